@@ -1,0 +1,41 @@
+# pushaff — every target sets itself up; `make demo` and `make test` work on a fresh machine.
+PY      ?= python3
+VENV    := .venv
+PYTHON  := $(VENV)/bin/python
+STAMP   := $(VENV)/.setup-stamp
+ARGS    ?=
+
+.PHONY: help setup test test-slow lint bench demo eval sweep report clean
+
+help:  ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	test -x $(PYTHON) || $(PY) -m venv $(VENV)
+	$(PYTHON) -m pip install -q --upgrade pip
+	$(PYTHON) -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+setup: $(STAMP)  ## create .venv and install pushaff with its dependencies (idempotent)
+
+test: setup  ## fast tests (slow ones excluded)
+	$(PYTHON) -m pytest $(ARGS)
+
+test-slow: setup  ## the slow tests too
+	$(PYTHON) -m pytest -m "" $(ARGS)
+
+lint: setup  ## ruff
+	$(VENV)/bin/ruff check pushaff datagen training evaluation tests benchmarks
+
+bench: setup  ## timings of the hot paths against the budgets of DESIGN §8
+	$(PYTHON) benchmarks/bench_planning.py
+	@test -f benchmarks/bench_sim.py && $(PYTHON) benchmarks/bench_sim.py || true
+
+demo: setup  ## small closed-loop evaluation; prints the table and where outputs are
+	$(PYTHON) -m evaluation.demo $(ARGS)
+
+eval: setup  ## default evaluation at paper scale (60 trials per object x task)
+	$(PYTHON) -m evaluation scale=paper $(ARGS)
+
+clean:  ## remove outputs (keeps .venv)
+	rm -rf outputs multirun

@@ -1,0 +1,176 @@
+"""Quasi-static planar pushing with an ellipsoidal limit surface (Lynch et al. 1992).
+
+With the limit surface H(f, m) = |f|^2 / f_max^2 + m^2 / m_max^2 and l = m_max / f_max, an
+applied force f at contact r (relative to the COM) moves the object with a twist
+proportional to (f, (r x f) / l^2). The contact point then moves with A f, where
+A = I + r_perp r_perp^T / l^2 and r_perp = (-r_y, r_x). Sticking: the contact moves with
+the pusher, f = A^-1 u. Sliding: f lies on the edge of the friction cone on the side of u,
+and only the normal component of the pusher motion is transmitted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pushaff.shapes import Shape
+
+
+def _cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _dot(a, b):
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
+
+
+def _rotate(v, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+
+def _contact_map(r, l, f):
+    """A f: contact-point velocity caused by force direction f at r."""
+    rp = np.stack([-r[..., 1], r[..., 0]], axis=-1)
+    return f + rp * (_dot(rp, f) / l**2)[..., None]
+
+
+def _contact_map_inv(r, l, v):
+    """A^-1 v, by Sherman-Morrison."""
+    rp = np.stack([-r[..., 1], r[..., 0]], axis=-1)
+    return v - rp * (_dot(rp, v) / (l**2 + _dot(r, r)))[..., None]
+
+
+def push_motion(r, n, u, l, mu):
+    """One-step quasi-static prediction (DESIGN §4 contract).
+
+    r: contact point relative to the COM (..., 2); n: unit inward surface normal (..., 2);
+    u: pusher displacement (..., 2); l: limit-surface ratio m_max/f_max (m); mu: pusher-object
+    friction coefficient. Returns (dxy (..., 2) COM displacement, dtheta (...) radians), in the
+    frame of the inputs. Zero where the pusher moves away from the surface (u.n <= 0).
+    """
+    r, n, u = (np.asarray(a, float) for a in (r, n, u))
+    shape = np.broadcast_shapes(r.shape, n.shape, u.shape)
+    r, n, u = (np.broadcast_to(a, shape) for a in (r, n, u))
+    l = np.broadcast_to(np.asarray(l, float), shape[:-1])
+    mu = np.broadcast_to(np.asarray(mu, float), shape[:-1])
+
+    alpha = np.arctan(mu)
+    edge_l = _rotate(n, alpha)  # friction-cone edges (force directions)
+    edge_r = _rotate(n, -alpha)
+    vl, vr = _contact_map(r, l, edge_l), _contact_map(r, l, edge_r)  # motion-cone edges
+
+    # Sticking when u lies between the motion-cone edges (A is positive definite, so it
+    # keeps their orientation: vl is counter-clockwise of vr).
+    inside = (_cross(vr, u) >= 0) & (_cross(u, vl) >= 0)
+    # Outside: slide along the edge u is angularly closer to (not the side of n it is on,
+    # which is wrong when the cone is skewed by a large offset r).
+    ang_l = np.arctan2(np.abs(_cross(vl, u)), _dot(vl, u))
+    ang_r = np.arctan2(np.abs(_cross(vr, u)), _dot(vr, u))
+    vb = np.where((ang_l <= ang_r)[..., None], vl, vr)
+    vb_n = _dot(vb, n)
+    u_n = _dot(u, n)
+    scale = np.where(vb_n > 1e-12, u_n / np.where(vb_n > 1e-12, vb_n, 1.0), 0.0)
+    v_contact = np.where(inside[..., None], u, vb * scale[..., None])
+    v_contact = np.where((u_n > 0)[..., None], v_contact, 0.0)
+
+    f = _contact_map_inv(r, l, v_contact)
+    return f, _cross(r, f) / l**2
+
+
+def sticks(r, n, u, l, mu):
+    """Whether the push sticks (u inside the motion cone and moving into the surface)."""
+    r, n, u = (np.asarray(a, float) for a in (r, n, u))
+    alpha = np.arctan(np.asarray(mu, float))
+    vl = _contact_map(r, l, _rotate(n, alpha))
+    vr = _contact_map(r, l, _rotate(n, -alpha))
+    return (_cross(vr, u) >= 0) & (_cross(u, vl) >= 0) & (_dot(u, n) > 0)
+
+
+# ---- substep rollout with contact tracking --------------------------------------------
+def pose_compose(pose, dxy_com, dtheta, com):
+    """New outline-frame pose after the COM moved by dxy (world) and rotated by dtheta."""
+    pose = np.asarray(pose, float)
+    th = pose[..., 2]
+    com_w = pose[..., :2] + _rotate(np.broadcast_to(com, pose[..., :2].shape), th)
+    th_new = th + dtheta
+    origin = com_w + dxy_com - _rotate(np.broadcast_to(com, pose[..., :2].shape), th_new)
+    return np.concatenate([origin, th_new[..., None]], axis=-1)
+
+
+def to_object(pose, pts):
+    """World points (..., 2) into the object frame of `pose` (..., 3)."""
+    return _rotate(np.asarray(pts, float) - pose[..., :2], -pose[..., 2])
+
+
+def to_world(pose, pts):
+    return _rotate(np.asarray(pts, float), pose[..., 2]) + pose[..., :2]
+
+
+@dataclass
+class Rollout:
+    """Result of pushing along straight lines, batched over B pushes and S substeps."""
+
+    poses: np.ndarray  # (B, S+1, 3) object pose after each substep (index 0: start)
+    lost: np.ndarray  # (B, S) contact was lost at or before this substep
+    pusher: np.ndarray  # (B, S+1, 2) pusher centre, world frame
+
+
+def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
+            radius: float = 0.0047, n_steps: int | None = None, contact_tol: float = 0.001,
+            ) -> Rollout:
+    """Roll the one-step model out over substeps of a straight pusher motion.
+
+    A disk pusher of `radius` starts with centre `start` (world, (B, 2)) and moves by `u`
+    ((B, 2)) in `n_steps` equal substeps (default: |u| / substep, at least 1). At each substep
+    the contact is the outline point closest to the pusher centre and the normal points from
+    the pusher centre to it, so the disk rolls around convex corners and finds the next
+    face in concave ones. Contact is lost once the pusher is more than `contact_tol` from
+    the outline (it slid off or separated); the object then stays put. `pose` (B, 3) or (3,),
+    `com` (2,) in the object frame, `l` and `mu` broadcast over B.
+    """
+    start = np.atleast_2d(np.asarray(start, float))
+    u = np.atleast_2d(np.asarray(u, float))
+    b = max(len(start), len(u))
+    start, u = np.broadcast_to(start, (b, 2)), np.broadcast_to(u, (b, 2))
+    pose = np.broadcast_to(np.asarray(pose, float), (b, 3)).copy()
+    com = np.asarray(com, float)
+    l = np.broadcast_to(np.asarray(l, float), (b,))
+    mu = np.broadcast_to(np.asarray(mu, float), (b,))
+    if n_steps is None:
+        n_steps = max(1, int(np.ceil(np.linalg.norm(u, axis=1).max() / substep - 1e-9)))
+    du = u / n_steps
+
+    poses = np.empty((b, n_steps + 1, 3))
+    pusher = np.empty((b, n_steps + 1, 2))
+    lost = np.zeros((b, n_steps), bool)
+    poses[:, 0], pusher[:, 0] = pose, start
+    q = start.copy()
+    gone = np.zeros(b, bool)
+    for k in range(n_steps):
+        q_obj = to_object(pose, q)
+        point, dist, _, _ = shape.closest_point(q_obj)
+        inside = shape.contains(q_obj)
+        gap = np.where(inside, -dist, dist) - radius
+        gone |= gap > contact_tol
+        # Normal from pusher centre to the contact (flipped if the centre went inside).
+        d = point - q_obj
+        nd = np.linalg.norm(d, axis=1, keepdims=True)
+        n_obj = np.where(inside[:, None], -d, d) / np.maximum(nd, 1e-12)
+        r_obj = point - com
+        du_obj = _rotate(du, -pose[:, 2])
+        # A pusher still approaching (gap > 0, within tolerance) transmits only the part of
+        # the substep after touching; one that penetrated (gap < 0, first-order error of the
+        # last substep) pushes the object back out along the normal.
+        frac = np.clip(1.0 - np.maximum(gap, 0.0) / np.maximum(_dot(du_obj, n_obj), 1e-12),
+                       0.0, 1.0)
+        u_eff = du_obj * frac[:, None] + np.maximum(-gap, 0.0)[:, None] * n_obj
+        dxy, dth = push_motion(r_obj, n_obj, u_eff, l, mu)
+        move = ~gone
+        new_pose = pose_compose(pose, _rotate(dxy, pose[:, 2]), dth, com)
+        pose = np.where(move[:, None], new_pose, pose)
+        q = q + du
+        poses[:, k + 1], pusher[:, k + 1] = pose, q
+        lost[:, k] = gone
+    return Rollout(poses, lost, pusher)

@@ -1,0 +1,334 @@
+"""Planar polygon objects: geometry, outline sampling, normals, object sets, shape encoding.
+
+Outlines are (V, 2) arrays in metres in the object frame, counter-clockwise, not closed
+(the last vertex is not a copy of the first). Concave outlines are fine.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+SAMPLE_SPACING = 0.002  # metres between outline samples (the paper's outline pixels)
+
+
+class ShapeError(ValueError):
+    """A degenerate or malformed outline; the message names the object and its source."""
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def signed_area(outline: np.ndarray) -> float:
+    x, y = outline[:, 0], outline[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _segments_intersect(outline: np.ndarray) -> tuple[int, int] | None:
+    """First pair of non-adjacent edges that cross, or None (O(V^2), vectorised per edge)."""
+    a, b = outline, np.roll(outline, -1, axis=0)
+    v = len(outline)
+    for i in range(v):
+        j = np.arange(i + 2, v)
+        if i == 0:
+            j = j[j != v - 1]  # edge 0 and edge V-1 share vertex 0
+        if len(j) == 0:
+            continue
+        p, r = a[i], b[i] - a[i]
+        q, s = a[j], b[j] - a[j]
+        rxs = _cross(r, s)
+        qp = q - p
+        ok = np.abs(rxs) > 1e-15
+        t = np.where(ok, _cross(qp, s) / np.where(ok, rxs, 1), -1)
+        w = np.where(ok, _cross(qp, r) / np.where(ok, rxs, 1), -1)
+        hit = ok & (t > 1e-9) & (t < 1 - 1e-9) & (w > 1e-9) & (w < 1 - 1e-9)
+        if hit.any():
+            return i, int(j[np.argmax(hit)])
+    return None
+
+
+def validate_outline(outline, name: str = "?", source: str = "inline") -> np.ndarray:
+    """Return a clean (V, 2) counter-clockwise outline or raise ShapeError.
+
+    Fixes (silently, as they lose nothing): a closing vertex equal to the first, and
+    repeated consecutive vertices. Rejects: fewer than 3 vertices, non-finite values,
+    zero area, self-intersection, and clockwise order (rejected rather than reversed,
+    because a clockwise outline usually means the x/y columns or the frame are wrong).
+    """
+    where = f"object '{name}' ({source})"
+    try:
+        pts = np.asarray(outline, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise ShapeError(f"{where}: outline is not a list of [x, y] pairs: {e}") from None
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ShapeError(f"{where}: outline must have shape (V, 2), got {pts.shape}")
+    if not np.isfinite(pts).all():
+        raise ShapeError(f"{where}: outline has non-finite coordinates")
+    if len(pts) > 1 and np.allclose(pts[0], pts[-1]):
+        pts = pts[:-1]
+    keep = np.linalg.norm(pts - np.roll(pts, 1, axis=0), axis=1) > 1e-9
+    pts = pts[keep] if keep.any() else pts[:1]
+    if len(pts) < 3:
+        raise ShapeError(f"{where}: outline needs at least 3 distinct vertices, got {len(pts)}")
+    crossing = _segments_intersect(pts)
+    if crossing is not None:
+        raise ShapeError(f"{where}: outline intersects itself (edges {crossing[0]} and "
+                         f"{crossing[1]}); give a simple polygon")
+    area = signed_area(pts)
+    scale = np.ptp(pts, axis=0).max()
+    if abs(area) < 1e-6 * max(scale, 1e-9) ** 2 or scale < 1e-6:
+        raise ShapeError(f"{where}: outline has zero area (collinear or coincident vertices)")
+    if area < 0:
+        raise ShapeError(f"{where}: outline is clockwise; vertices must be counter-clockwise "
+                         "(reverse the list if the coordinates are right)")
+    return pts
+
+
+@dataclass(frozen=True, eq=False)
+class Shape:
+    """A flat extruded object: a simple polygon outline plus its thickness."""
+
+    name: str
+    outline: np.ndarray  # (V, 2) counter-clockwise, object frame, metres
+    thickness: float = 0.0127
+    source: str = "inline"
+    spacing: float = field(default=SAMPLE_SPACING)
+
+    def __post_init__(self):
+        object.__setattr__(self, "outline", validate_outline(self.outline, self.name,
+                                                             self.source))
+        if not self.thickness > 0:
+            raise ShapeError(f"object '{self.name}' ({self.source}): thickness must be > 0")
+
+    # ---- integral properties -------------------------------------------------------
+    @cached_property
+    def area(self) -> float:
+        return signed_area(self.outline)
+
+    @cached_property
+    def centroid(self) -> np.ndarray:
+        """Area centroid (the centre of mass of a uniform object), object frame."""
+        p, q = self.outline, np.roll(self.outline, -1, axis=0)
+        c = _cross(p, q)
+        return np.array([np.sum((p[:, 0] + q[:, 0]) * c), np.sum((p[:, 1] + q[:, 1]) * c)]) / (
+            6.0 * self.area)
+
+    @cached_property
+    def _area_samples(self) -> np.ndarray:
+        return self.interior_samples(20000, seed=0)
+
+    def limit_surface_ratio(self, com: np.ndarray | None = None) -> float:
+        """l = m_max / f_max for uniform pressure: the mean distance of the area to the COM
+        (Monte Carlo over 20k fixed interior samples, ~0.2 % error)."""
+        com = self.centroid if com is None else np.asarray(com, float)
+        return float(np.mean(np.linalg.norm(self._area_samples - com, axis=1)))
+
+    @cached_property
+    def is_convex(self) -> bool:
+        e = np.roll(self.outline, -1, axis=0) - self.outline
+        return bool(np.all(_cross(e, np.roll(e, -1, axis=0)) >= -1e-12))
+
+    @cached_property
+    def radius(self) -> float:
+        """Largest distance of a vertex from the centroid."""
+        return float(np.linalg.norm(self.outline - self.centroid, axis=1).max())
+
+    # ---- point queries ---------------------------------------------------------------
+    def contains(self, pts: np.ndarray) -> np.ndarray:
+        """Point-in-polygon by the crossing rule, vectorised over (..., 2)."""
+        pts = np.asarray(pts, float)
+        x, y = pts[..., 0][..., None], pts[..., 1][..., None]
+        a, b = self.outline, np.roll(self.outline, -1, axis=0)
+        straddle = (a[:, 1] > y) != (b[:, 1] > y)
+        dy = np.where(b[:, 1] == a[:, 1], 1e-300, b[:, 1] - a[:, 1])
+        xi = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / dy
+        return (np.count_nonzero(straddle & (x < xi), axis=-1) % 2) == 1
+
+    def closest_point(self, pts: np.ndarray):
+        """Closest outline point to each of `pts` (..., 2).
+
+        Returns (point (..., 2), distance (...), edge index (...), edge parameter t (...)).
+        """
+        pts = np.asarray(pts, float)
+        a = self.outline
+        e = np.roll(a, -1, axis=0) - a
+        ee = np.einsum("ij,ij->i", e, e)
+        d = pts[..., None, :] - a  # (..., V, 2)
+        t = np.clip(np.einsum("...vj,vj->...v", d, e) / ee, 0.0, 1.0)
+        proj = a + t[..., None] * e
+        dist2 = np.sum((pts[..., None, :] - proj) ** 2, axis=-1)
+        idx = np.argmin(dist2, axis=-1)
+        take = np.expand_dims(idx, -1)
+        point = np.take_along_axis(proj, take[..., None], axis=-2)[..., 0, :]
+        dist = np.sqrt(np.take_along_axis(dist2, take, axis=-1)[..., 0])
+        return point, dist, idx, np.take_along_axis(t, take, axis=-1)[..., 0]
+
+    def signed_distance(self, pts: np.ndarray) -> np.ndarray:
+        """Distance to the outline, negative inside."""
+        _, dist, _, _ = self.closest_point(pts)
+        return np.where(self.contains(pts), -dist, dist)
+
+    # ---- outline samples -------------------------------------------------------------
+    @cached_property
+    def edge_normals(self) -> np.ndarray:
+        """Inward unit normal of each edge (left of the edge for a CCW outline)."""
+        e = np.roll(self.outline, -1, axis=0) - self.outline
+        n = np.stack([-e[:, 1], e[:, 0]], axis=1)
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+    def normal_at(self, edge: np.ndarray, t: np.ndarray, corner: float = 1e-9) -> np.ndarray:
+        """Inward normal at parameter t of edge; at a vertex, the bisector of both edges."""
+        edge = np.asarray(edge)
+        t = np.asarray(t, float)
+        v = len(self.outline)
+        n = self.edge_normals[edge]
+        at_start = t <= corner
+        at_end = t >= 1 - corner
+        prev_n = self.edge_normals[(edge - 1) % v]
+        next_n = self.edge_normals[(edge + 1) % v]
+        n = np.where(at_start[..., None], n + prev_n, n)
+        n = np.where(at_end[..., None], n + next_n, n)
+        norm = np.linalg.norm(n, axis=-1, keepdims=True)
+        return n / np.where(norm < 1e-12, 1.0, norm)
+
+    @cached_property
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """Outline points at about `spacing` apart and their inward unit normals.
+
+        Each edge gets points at its interior (never exactly on a vertex, where the normal
+        is ambiguous for a pusher), so every sample has the normal of its edge.
+        """
+        pts, nrm = [], []
+        a = self.outline
+        e = np.roll(a, -1, axis=0) - a
+        lengths = np.linalg.norm(e, axis=1)
+        for i, (start, edge, length) in enumerate(zip(a, e, lengths)):
+            k = max(1, int(round(length / self.spacing)))
+            t = (np.arange(k) + 0.5) / k
+            pts.append(start + t[:, None] * edge)
+            nrm.append(np.repeat(self.edge_normals[i][None], k, axis=0))
+        return np.concatenate(pts), np.concatenate(nrm)
+
+    @property
+    def points(self) -> np.ndarray:
+        return self.samples[0]
+
+    @property
+    def normals(self) -> np.ndarray:
+        return self.samples[1]
+
+    def interior_samples(self, n: int, seed: int = 0) -> np.ndarray:
+        """`n` points uniformly distributed inside the outline (rejection sampling)."""
+        rng = np.random.default_rng(seed)
+        lo, hi = self.outline.min(0), self.outline.max(0)
+        chunk = max(64, min(2 * n, 2_000_000 // len(self.outline)))  # bounds memory
+        out, have = [], 0
+        while have < n:
+            cand = rng.uniform(lo, hi, size=(chunk, 2))
+            out.append(cand[self.contains(cand)])
+            have += len(out[-1])
+        return np.concatenate(out)[:n]
+
+    def transformed(self, pose: np.ndarray, pts: np.ndarray | None = None) -> np.ndarray:
+        """Points of the object frame (default: the outline) in the world at `pose`."""
+        pts = self.outline if pts is None else pts
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        return pts @ np.array([[c, s], [-s, c]]) + pose[:2]
+
+
+# ---- shape encoding -------------------------------------------------------------------
+ENCODING_CHANNELS = ("mask", "x", "y", "outline", "normal_x", "normal_y")
+
+
+def rasterise(shape: Shape, size: int = 100, extent: float = 0.2, theta: float = 0.0,
+              centre: np.ndarray | None = None) -> np.ndarray:
+    """Object-centric top-down shape encoding, (size, size, 6) float32, channels as
+    ENCODING_CHANNELS: mask, pixel x and y in metres relative to `centre` (inputs of the
+    shape CNN), outline indicator and inward unit normal at outline pixels (its targets).
+
+    The image covers `extent` metres around `centre` (default: the centroid); row 0 is the
+    largest y, so the image reads as a top-down view; `theta` rotates the object.
+    """
+    centre = shape.centroid if centre is None else np.asarray(centre, float)
+    px = extent / size
+    coords = (np.arange(size) + 0.5) * px - extent / 2
+    gx, gy = np.meshgrid(coords, coords[::-1])
+    grid = np.stack([gx, gy], axis=-1)
+    c, s = np.cos(theta), np.sin(theta)
+    rot = np.array([[c, -s], [s, c]])
+    local = grid @ rot + centre  # pixel centres in the object frame (inverse rotation)
+    mask = shape.contains(local)
+    out = np.zeros((size, size, 6), np.float32)
+    out[..., 0] = mask
+    out[..., 1] = np.where(mask, gx, 0.0)
+    out[..., 2] = np.where(mask, gy, 0.0)
+    # outline pixels: those the sampled outline passes through (dense sampling, half a pixel)
+    dense = Shape(shape.name, shape.outline, shape.thickness, shape.source, spacing=px / 3)
+    pts, nrm = dense.samples
+    world = (pts - centre) @ rot.T
+    wn = nrm @ rot.T
+    col = np.clip(((world[:, 0] + extent / 2) / px).astype(int), 0, size - 1)
+    row = np.clip(((extent / 2 - world[:, 1]) / px).astype(int), 0, size - 1)
+    out[row, col, 3] = 1.0
+    np.add.at(out[..., 4], (row, col), wn[:, 0])
+    np.add.at(out[..., 5], (row, col), wn[:, 1])
+    norm = np.hypot(out[..., 4], out[..., 5])
+    nz = norm > 1e-9
+    out[..., 4][nz] /= norm[nz]
+    out[..., 5][nz] /= norm[nz]
+    return out
+
+
+# ---- object sets ----------------------------------------------------------------------
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+
+
+def read_outline_csv(path: Path, name: str) -> np.ndarray:
+    """Read an `x,y` CSV (an optional header row is skipped)."""
+    rows = []
+    with open(path, newline="") as f:
+        for i, row in enumerate(csv.reader(f)):
+            if not row or row[0].strip().startswith("#"):
+                continue
+            try:
+                rows.append([float(row[0]), float(row[1])])
+            except (ValueError, IndexError):
+                if i == 0:
+                    continue  # header
+                raise ShapeError(f"object '{name}' ({path}): line {i + 1} is not 'x,y': "
+                                 f"{row}") from None
+    return np.array(rows)
+
+
+def resolve_path(path: str | Path, root: Path | None = None) -> Path:
+    """Absolute, or relative to the project root (never the cwd, which Hydra changes)."""
+    p = Path(path).expanduser()
+    return p if p.is_absolute() else (root or PROJECT_ROOT) / p
+
+
+def shape_from_config(name: str, spec, root: Path | None = None) -> Shape:
+    """A Shape from one entry of an `objects` config: outline as a list or a CSV path."""
+    if not hasattr(spec, "get") or "outline" not in spec:
+        raise ShapeError(f"object '{name}': entry needs an 'outline' (list of [x, y] or a CSV "
+                         f"path), got {spec!r}")
+    outline = spec["outline"]
+    thickness = float(spec.get("thickness", 0.0127))
+    if isinstance(outline, (str, Path)):
+        path = resolve_path(outline, root)
+        if not path.is_file():
+            raise ShapeError(f"object '{name}': outline file not found: {path}")
+        return Shape(name, read_outline_csv(path, name), thickness, source=str(path))
+    return Shape(name, np.asarray(list(outline), dtype=object).tolist(), thickness,
+                 source="config")
+
+
+def load_object_set(shapes_cfg, root: Path | None = None) -> dict[str, Shape]:
+    """All shapes of an object-set config's `shapes:` mapping, by name, in order."""
+    if shapes_cfg is None or len(shapes_cfg) == 0:
+        raise ShapeError("object set has no shapes (expected a 'shapes:' mapping)")
+    return {str(n): shape_from_config(str(n), spec, root) for n, spec in shapes_cfg.items()}
