@@ -1,0 +1,780 @@
+"""MCAP episode logs: record one episode per file, read it back as typed steps.
+
+Files open in Foxglove: images, calibration, transforms and the 3D scene use Foxglove's
+schemas in their JSON-schema form (JSON message encoding, bytes as base64); everything
+else is JSON-schema messages under `/pushaff/...`. Log time is rig time in nanoseconds and
+never decreases. The writer flushes a chunk every `flush_every` messages, and a file left
+by a crash is read as far as it was written (`Episode.complete` is then False).
+
+Topics (schema):
+    /camera/rgb          foxglove.RawImage          rgb8
+    /camera/depth        foxglove.RawImage          32FC1, metres
+    /camera/mask         foxglove.RawImage          mono8 (0/255), ground-truth mask
+    /camera/calibration  foxglove.CameraCalibration
+    /tf                  foxglove.FrameTransforms   world -> object, goal, pusher, camera
+    /scene               foxglove.SceneUpdate       object (truth), estimate, goal, pusher
+    /scene/plan          foxglove.SceneUpdate       contact candidates + scores, chosen push
+    /pushaff/metadata    pushaff.EpisodeMetadata    metadata dict, object outline, goal
+    /pushaff/observation pushaff.Observation        ground-truth pose, pusher, exact K and T
+    /pushaff/estimate    pushaff.StateEstimate      mean (px,py,theta,cx,cy,l,mu), covariance
+    /pushaff/plan        pushaff.Plan
+    /pushaff/action      pushaff.PushResult
+    /pushaff/metrics     pushaff.Metrics
+    /pushaff/summary     pushaff.EpisodeSummary
+
+The /pushaff messages fit Foxglove's JSON-schema parser, which takes no arrays of arrays:
+matrices are flat row-major lists (like CameraCalibration.K), point lists are [{x, y}],
+and non-finite numbers are null (JSON has no NaN). Candidate scores are costs (eq. 1, lower
+is better); the scene draws the best candidate green.
+
+`camera_T_world` is the camera pose in the world in the optical convention Foxglove expects
+(+x right, +y down, +z forward).
+
+CLI: `python -m pushaff.logs <file.mcap>` prints topics, counts, duration and metadata.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import json
+import math
+import sys
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+from mcap.records import Channel, Footer, Message, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+from pushaff.rig.base import Observation, PushResult
+from pushaff.shapes import Shape
+
+FORMAT_VERSION = 1
+WORLD = "world"
+STATE_NAMES = ("px", "py", "theta", "cx", "cy", "l", "mu")
+
+try:  # mcap depends on zstandard; fall back to uncompressed chunks if it is missing
+    import zstandard  # noqa: F401
+
+    _COMPRESSION = CompressionType.ZSTD
+except ImportError:  # pragma: no cover
+    _COMPRESSION = CompressionType.NONE
+
+
+# ---- JSON schemas -----------------------------------------------------------------------
+# Foxglove's schemas with their exact names and field layout (descriptions left out).
+def _obj(title: str | None = None, **props) -> dict:
+    s: dict[str, Any] = {"type": "object", "properties": props}
+    if title:
+        s["title"] = title
+    return s
+
+
+def _arr(items: dict, n: int | None = None) -> dict:
+    s: dict[str, Any] = {"type": "array", "items": items}
+    if n is not None:
+        s["minItems"] = s["maxItems"] = n
+    return s
+
+
+def _enum(title: str, *names: str) -> dict:
+    return {"title": title, "oneOf": [{"title": n, "const": i} for i, n in enumerate(names)]}
+
+
+_NUM, _STR, _BOOL = {"type": "number"}, {"type": "string"}, {"type": "boolean"}
+_UINT = {"type": "integer", "minimum": 0}
+_BYTES = {"type": "string", "contentEncoding": "base64"}
+_NSEC = {"type": "integer", "minimum": 0, "maximum": 999999999}
+_TIME = {"type": "object", "title": "time", "properties": {"sec": _UINT, "nsec": _NSEC}}
+_DURATION = {"type": "object", "title": "duration",
+             "properties": {"sec": {"type": "integer"}, "nsec": _NSEC}}
+_VEC3 = _obj("foxglove.Vector3", x=_NUM, y=_NUM, z=_NUM)
+_POINT3 = _obj("foxglove.Point3", x=_NUM, y=_NUM, z=_NUM)
+_QUAT = _obj("foxglove.Quaternion", x=_NUM, y=_NUM, z=_NUM, w=_NUM)
+_POSE = _obj("foxglove.Pose", position=_VEC3, orientation=_QUAT)
+_COLOR = _obj("foxglove.Color", r=_NUM, g=_NUM, b=_NUM, a=_NUM)
+_INDICES = _arr(_UINT)
+
+_RAW_IMAGE = _obj("foxglove.RawImage", timestamp=_TIME, frame_id=_STR, width=_UINT,
+                  height=_UINT, encoding=_STR, step=_UINT, data=_BYTES)
+_CAMERA_CALIBRATION = _obj(
+    "foxglove.CameraCalibration", timestamp=_TIME, frame_id=_STR, width=_UINT, height=_UINT,
+    distortion_model=_STR, D=_arr(_NUM), K=_arr(_NUM, 9), R=_arr(_NUM, 9), P=_arr(_NUM, 12))
+_FRAME_TRANSFORM = _obj("foxglove.FrameTransform", timestamp=_TIME, parent_frame_id=_STR,
+                        child_frame_id=_STR, translation=_VEC3, rotation=_QUAT)
+_FRAME_TRANSFORMS = _obj("foxglove.FrameTransforms", transforms=_arr(_FRAME_TRANSFORM))
+_SCENE_ENTITY = _obj(
+    "foxglove.SceneEntity", timestamp=_TIME, frame_id=_STR, id=_STR, lifetime=_DURATION,
+    frame_locked=_BOOL, metadata=_arr(_obj("foxglove.KeyValuePair", key=_STR, value=_STR)),
+    arrows=_arr(_obj("foxglove.ArrowPrimitive", pose=_POSE, shaft_length=_NUM,
+                     shaft_diameter=_NUM, head_length=_NUM, head_diameter=_NUM, color=_COLOR)),
+    cubes=_arr(_obj("foxglove.CubePrimitive", pose=_POSE, size=_VEC3, color=_COLOR)),
+    spheres=_arr(_obj("foxglove.SpherePrimitive", pose=_POSE, size=_VEC3, color=_COLOR)),
+    cylinders=_arr(_obj("foxglove.CylinderPrimitive", pose=_POSE, size=_VEC3,
+                        bottom_scale=_NUM, top_scale=_NUM, color=_COLOR)),
+    lines=_arr(_obj("foxglove.LinePrimitive",
+                    type=_enum("foxglove.LineType", "LINE_STRIP", "LINE_LOOP", "LINE_LIST"),
+                    pose=_POSE, thickness=_NUM, scale_invariant=_BOOL, points=_arr(_POINT3),
+                    color=_COLOR, colors=_arr(_COLOR), indices=_INDICES)),
+    triangles=_arr(_obj("foxglove.TriangleListPrimitive", pose=_POSE, points=_arr(_POINT3),
+                        color=_COLOR, colors=_arr(_COLOR), indices=_INDICES)),
+    texts=_arr(_obj("foxglove.TextPrimitive", pose=_POSE, billboard=_BOOL, font_size=_NUM,
+                    scale_invariant=_BOOL, color=_COLOR, text=_STR)),
+    models=_arr(_obj("foxglove.ModelPrimitive", pose=_POSE, scale=_VEC3, color=_COLOR,
+                     override_color=_BOOL, url=_STR, media_type=_STR, data=_BYTES)),
+)
+_SCENE_UPDATE = _obj(
+    "foxglove.SceneUpdate",
+    deletions=_arr(_obj("foxglove.SceneEntityDeletion", timestamp=_TIME,
+                        type=_enum("foxglove.SceneEntityDeletionType", "MATCHING_ID", "ALL"),
+                        id=_STR)),
+    entities=_arr(_SCENE_ENTITY))
+
+# Our own messages, shaped so Foxglove's JSON-schema parser (mcap-support parseJsonSchema)
+# accepts them: one type per field, no arrays of arrays, `properties` on every object.
+# A null value (unknown, or a non-finite float) is fine at run time.
+_XY = _obj("pushaff.Point2", x=_NUM, y=_NUM)
+_VEC = _arr(_NUM)
+_FREE = {**_obj(), "additionalProperties": True}  # a free dict: its keys are not declared
+_PUSHAFF = {
+    "pushaff.EpisodeMetadata": _obj(
+        format_version=_UINT, metadata=_FREE, goal=_arr(_NUM, 3),
+        object=_obj(name=_STR, thickness=_NUM, outline=_arr(_XY))),
+    "pushaff.Observation": _obj(time=_NUM, pose=_arr(_NUM, 3), pusher=_arr(_NUM, 2),
+                                camera_K=_arr(_NUM, 9), camera_T_world=_arr(_NUM, 16)),
+    "pushaff.StateEstimate": _obj(time=_NUM, names=_arr(_STR), mean=_VEC, std=_VEC, cov=_VEC),
+    "pushaff.Plan": {**_obj(time=_NUM, contact=_VEC, normal=_VEC, push=_VEC, score=_NUM,
+                            predicted=_VEC, candidates=_arr(_XY), candidate_scores=_VEC,
+                            plan_ms=_NUM), "additionalProperties": True},
+    "pushaff.PushResult": _obj(time=_NUM, start=_VEC, end=_VEC, duration=_NUM,
+                               contact_lost=_BOOL, path=_arr(_XY)),
+    "pushaff.Metrics": _obj(time=_NUM, values=_FREE),  # values declared from the first call
+    "pushaff.EpisodeSummary": _obj(summary=_FREE),
+}
+
+SCHEMAS: dict[str, dict] = {s["title"]: s for s in (
+    _RAW_IMAGE, _CAMERA_CALIBRATION, _FRAME_TRANSFORMS, _SCENE_UPDATE)}
+SCHEMAS.update({name: {"title": name, **s} for name, s in _PUSHAFF.items()})
+
+TOPICS: dict[str, str] = {
+    "/camera/rgb": "foxglove.RawImage",
+    "/camera/depth": "foxglove.RawImage",
+    "/camera/mask": "foxglove.RawImage",
+    "/camera/calibration": "foxglove.CameraCalibration",
+    "/tf": "foxglove.FrameTransforms",
+    "/scene": "foxglove.SceneUpdate",
+    "/scene/plan": "foxglove.SceneUpdate",
+    "/pushaff/metadata": "pushaff.EpisodeMetadata",
+    "/pushaff/observation": "pushaff.Observation",
+    "/pushaff/estimate": "pushaff.StateEstimate",
+    "/pushaff/plan": "pushaff.Plan",
+    "/pushaff/action": "pushaff.PushResult",
+    "/pushaff/metrics": "pushaff.Metrics",
+    "/pushaff/summary": "pushaff.EpisodeSummary",
+}
+
+
+# ---- JSON conversion ------------------------------------------------------------------
+def _jsonable(v: Any, strict: bool = True) -> Any:
+    """Plain JSON types from numpy and Python values; non-finite floats become None.
+
+    strict: raise TypeError on anything else; otherwise fall back to str(v).
+    """
+    if v is None or isinstance(v, (bool, str)):
+        return v
+    if isinstance(v, (int, np.integer)) and not isinstance(v, np.bool_):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, np.bool_):
+        return bool(v)
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist(), strict)
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x, strict) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x, strict) for x in v]
+    if strict:
+        raise TypeError(f"not JSON-serialisable: {type(v).__name__}")
+    return str(v)
+
+
+def _flat(a) -> list | None:
+    """A numeric array as a flat row-major list of floats (None stays None)."""
+    return None if a is None else _jsonable(np.asarray(a, dtype=float).ravel())
+
+
+def _xy(a) -> list[dict]:
+    """(n, 2) points as [{x, y}, ...]."""
+    return [{"x": x, "y": y} for x, y in _jsonable(np.asarray(a, float).reshape(-1, 2))]
+
+
+def _array(v, shape: tuple | None = None) -> np.ndarray | None:
+    """Back from a flat list; null entries are NaN."""
+    if v is None:
+        return None
+    a = np.array(v, dtype=float)
+    return a.reshape(shape) if shape is not None else a
+
+
+def _points(v) -> np.ndarray | None:
+    """Back from [{x, y}, ...] to (n, 2)."""
+    return None if v is None else _array([[p["x"], p["y"]] for p in v], (-1, 2))
+
+
+def _plan_value(key: str, v):
+    """A plan entry in its logged form: declared keys as the schema says, extras as JSON."""
+    if key == "candidates":
+        return _xy(v)
+    if key in ("score", "plan_ms"):
+        return _jsonable(float(v))
+    if key in ("contact", "normal", "push", "predicted", "candidate_scores"):
+        return _flat(v)
+    return _jsonable(v)
+
+
+def _field_schema(v) -> dict | None:
+    """Schema of a plain JSON value for a declared field, None for composite ones."""
+    if isinstance(v, bool):
+        return _BOOL
+    if isinstance(v, str):
+        return _STR
+    return _NUM if v is None or isinstance(v, (int, float)) else None
+
+
+# ---- Foxglove helpers -------------------------------------------------------------------
+def _stamp(ns: int) -> dict:
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def _vec3(x=0.0, y=0.0, z=0.0) -> dict:
+    return {"x": float(x), "y": float(y), "z": float(z)}
+
+
+def _yaw_quat(theta: float) -> dict:
+    return {"x": 0.0, "y": 0.0, "z": math.sin(theta / 2), "w": math.cos(theta / 2)}
+
+
+def _matrix_quat(R: np.ndarray) -> dict:
+    """Unit quaternion of a rotation matrix (Shepperd's method, stable for all angles)."""
+    t = np.trace(R)
+    i = int(np.argmax([t, R[0, 0], R[1, 1], R[2, 2]]))
+    if i == 0:
+        s = 2.0 * math.sqrt(1.0 + t)
+        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, s / 4]
+    elif i == 1:
+        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = [s / 4, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s]
+    elif i == 2:
+        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q = [(R[0, 1] + R[1, 0]) / s, s / 4, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q = [(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, s / 4, (R[1, 0] - R[0, 1]) / s]
+    return dict(zip("xyzw", map(float, q), strict=True))
+
+
+def _pose(x=0.0, y=0.0, z=0.0, theta=0.0) -> dict:
+    return {"position": _vec3(x, y, z), "orientation": _yaw_quat(theta)}
+
+
+def _color(r, g, b, a=1.0) -> dict:
+    return {"r": float(r), "g": float(g), "b": float(b), "a": float(a)}
+
+
+def _transform(ns: int, child: str, translation: dict, rotation: dict) -> dict:
+    return {"timestamp": _stamp(ns), "parent_frame_id": WORLD, "child_frame_id": child,
+            "translation": translation, "rotation": rotation}
+
+
+def _entity(ns: int, id: str, **prims) -> dict:
+    """A world-frame SceneEntity; all primitive lists present so any viewer version parses it."""
+    e = {"timestamp": _stamp(ns), "frame_id": WORLD, "id": id, "lifetime": _stamp(0),
+         "frame_locked": False, "metadata": []}
+    for kind in ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts",
+                 "models"):
+        e[kind] = prims.get(kind, [])
+    return e
+
+
+def _loop(pts: np.ndarray, z: float, color: dict, thickness: float = 0.002) -> dict:
+    return {"type": 1, "pose": _pose(), "thickness": thickness, "scale_invariant": False,
+            "points": [_vec3(x, y, z) for x, y in pts], "color": color, "colors": [],
+            "indices": []}
+
+
+def _sphere(xy, z: float, diameter: float, color: dict) -> dict:
+    return {"pose": _pose(xy[0], xy[1], z), "size": _vec3(diameter, diameter, diameter),
+            "color": color}
+
+
+def _text(xy, z: float, text: str, color: dict) -> dict:
+    return {"pose": _pose(xy[0], xy[1], z), "billboard": True, "font_size": 12.0,
+            "scale_invariant": True, "color": color, "text": text}
+
+
+def _arrow(start, vec, z: float, color: dict) -> dict:
+    length = float(np.hypot(*vec))
+    return {"pose": _pose(start[0], start[1], z, math.atan2(vec[1], vec[0])),
+            "shaft_length": 0.75 * length, "shaft_diameter": 0.003,
+            "head_length": 0.25 * length, "head_diameter": 0.008, "color": color}
+
+
+def _score_color(good: float) -> dict:
+    """Red (worst, 0) to green (best, 1); grey for unknown."""
+    if not math.isfinite(good):
+        return _color(0.6, 0.6, 0.6)
+    good = min(max(good, 0.0), 1.0)
+    return _color(1.0 - good, good, 0.0)
+
+
+GT_COLOR, EST_COLOR, GOAL_COLOR = _color(0.2, 0.4, 1.0), _color(1.0, 0.6, 0.0), _color(0, 0.8, 0.2)
+PUSHER_COLOR, PUSH_COLOR = _color(0.5, 0.5, 0.5), _color(1.0, 0.0, 0.3)
+PUSHER_DIAMETER = 0.0094
+
+
+def _raw_image(ns: int, img: np.ndarray, encoding: str) -> dict:
+    img = np.ascontiguousarray(img)
+    h, w = img.shape[:2]
+    return {"timestamp": _stamp(ns), "frame_id": "camera", "width": w, "height": h,
+            "encoding": encoding, "step": img.nbytes // h,
+            "data": base64.b64encode(img.tobytes()).decode("ascii")}
+
+
+_IMAGE_DTYPES = {"rgb8": (np.uint8, 3), "mono8": (np.uint8, 1), "8UC1": (np.uint8, 1),
+                 "32FC1": (np.dtype("<f4"), 1), "16UC1": (np.dtype("<u2"), 1)}
+
+
+def _decode_image(msg: dict) -> np.ndarray:
+    dtype, channels = _IMAGE_DTYPES[msg["encoding"]]
+    h, w, step = msg["height"], msg["width"], msg["step"]
+    raw = np.frombuffer(base64.b64decode(msg["data"]), np.uint8).reshape(h, step)
+    row_bytes = w * channels * np.dtype(dtype).itemsize  # rows may be padded to `step`
+    img = raw[:, :row_bytes].copy().view(dtype).reshape(h, w, channels)  # writable, own memory
+    return img[..., 0] if channels == 1 else img
+
+
+# ---- recorder -------------------------------------------------------------------------
+class EpisodeRecorder:
+    """Writes one episode to an MCAP file; a context manager that always finishes the file.
+
+    Messages must come in rig-time order; a time earlier than the last one is logged at the
+    last log time (with a warning) so the file stays ordered, and keeps its own time in the
+    message body.
+    """
+
+    def __init__(self, path, metadata: dict, shape: Shape, goal: np.ndarray,
+                 flush_every: int = 20):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.shape = shape
+        self.goal = np.asarray(goal, dtype=float)
+        self.flush_every = max(1, int(flush_every))
+        self._z = float(shape.thickness)  # draw on the object's top face
+        self._last_ns = 0
+        self._unflushed = 0
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._closed = False
+        self._file = open(self.path, "wb")
+        try:
+            self._writer = Writer(self._file, compression=_COMPRESSION)
+            self._writer.start(library="pushaff.logs")
+            self._write_metadata(metadata)
+        except BaseException:
+            self._file.close()
+            raise
+
+    # ---- low level --------------------------------------------------------------------
+    def _channel(self, topic: str, schema: dict | None = None) -> int:
+        """Channel of a topic, registered with its schema (or `schema`) on first use."""
+        if topic not in self._channels:
+            name = TOPICS[topic]
+            if name not in self._schemas:
+                self._schemas[name] = self._writer.register_schema(
+                    name, "jsonschema", json.dumps(schema or SCHEMAS[name]).encode())
+            self._channels[topic] = self._writer.register_channel(
+                topic, "json", self._schemas[name])
+        return self._channels[topic]
+
+    def _ns(self, time: float) -> int:
+        ns = max(0, int(round(float(time) * 1e9)))
+        if ns < self._last_ns:
+            warnings.warn(f"log time {time:.9f} s is before the last message; logged at "
+                          f"{self._last_ns * 1e-9:.9f} s to keep the file in time order",
+                          stacklevel=3)
+            ns = self._last_ns
+        self._last_ns = ns
+        return ns
+
+    def _write(self, topic: str, ns: int, msg: dict) -> None:
+        if self._closed:
+            raise RuntimeError(f"episode log {self.path} is closed")
+        data = json.dumps(msg, allow_nan=False, separators=(",", ":")).encode()
+        self._writer.add_message(self._channel(topic), log_time=ns, data=data,
+                                 publish_time=ns)
+        self._unflushed += 1
+        if self._unflushed >= self.flush_every:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the open chunk and flush the file, so a crash loses nothing before here."""
+        self._writer.flush()
+        self._unflushed = 0
+
+    def _write_metadata(self, metadata: dict) -> None:
+        meta = _jsonable(dict(metadata or {}), strict=False)
+        msg = {"format_version": FORMAT_VERSION, "metadata": meta, "goal": _flat(self.goal),
+               "object": {"name": self.shape.name, "thickness": float(self.shape.thickness),
+                          "outline": _xy(self.shape.outline)}}
+        self._write("/pushaff/metadata", 0, msg)
+        # MCAP metadata record too, for `mcap info` and Foxglove's metadata view
+        self._writer.add_metadata("pushaff.episode", {k: json.dumps(v) for k, v in meta.items()})
+        self.flush()
+
+    # ---- public API -------------------------------------------------------------------
+    def observation(self, obs: Observation) -> None:
+        """Images (those not None), calibration, transforms, ground truth and scene."""
+        ns = self._ns(obs.time)
+        self._write("/pushaff/observation", ns, {
+            "time": float(obs.time), "pose": _flat(obs.pose), "pusher": _flat(obs.pusher),
+            "camera_K": _flat(obs.camera_K), "camera_T_world": _flat(obs.camera_T_world)})
+        if obs.rgb is not None:
+            self._write("/camera/rgb", ns, _raw_image(ns, np.asarray(obs.rgb, np.uint8), "rgb8"))
+        if obs.depth is not None:
+            depth = np.asarray(obs.depth, dtype="<f4")
+            self._write("/camera/depth", ns, _raw_image(ns, depth, "32FC1"))
+        if obs.mask is not None:
+            mask = np.where(np.asarray(obs.mask, bool), 255, 0).astype(np.uint8)
+            self._write("/camera/mask", ns, _raw_image(ns, mask, "mono8"))
+        if obs.camera_K is not None:
+            self._write("/camera/calibration", ns, self._calibration(ns, obs))
+        self._write("/tf", ns, {"transforms": self._transforms(ns, obs)})
+        self._write("/scene", ns, {"deletions": [], "entities": self._state_entities(ns, obs)})
+
+    def _calibration(self, ns: int, obs: Observation) -> dict:
+        K = np.asarray(obs.camera_K, dtype=float).reshape(3, 3)
+        img = obs.rgb if obs.rgb is not None else obs.depth
+        h, w = (0, 0) if img is None else np.shape(img)[:2]
+        P = np.hstack([K, np.zeros((3, 1))])
+        return {"timestamp": _stamp(ns), "frame_id": "camera", "width": int(w),
+                "height": int(h), "distortion_model": "plumb_bob", "D": [0.0] * 5,
+                "K": _flat(K), "R": _flat(np.eye(3)), "P": _flat(P)}
+
+    def _transforms(self, ns: int, obs: Observation) -> list[dict]:
+        g = self.goal
+        tfs = [_transform(ns, "goal", _vec3(g[0], g[1]), _yaw_quat(g[2]))]
+        if obs.pose is not None:
+            p = np.asarray(obs.pose, float)
+            tfs.append(_transform(ns, "object", _vec3(p[0], p[1]), _yaw_quat(p[2])))
+        if obs.pusher is not None:
+            tfs.append(_transform(ns, "pusher", _vec3(*obs.pusher[:2]), _yaw_quat(0.0)))
+        if obs.camera_T_world is not None:
+            T = np.asarray(obs.camera_T_world, float)
+            tfs.append(_transform(ns, "camera", _vec3(*T[:3, 3]), _matrix_quat(T[:3, :3])))
+        return tfs
+
+    def _state_entities(self, ns: int, obs: Observation) -> list[dict]:
+        # the goal goes out with every frame so that seeking in Foxglove always shows it
+        ents = [_entity(ns, "goal", lines=[
+            _loop(self.shape.transformed(self.goal), self._z, GOAL_COLOR)])]
+        if obs.pose is not None:
+            pts = self.shape.transformed(np.asarray(obs.pose, float))
+            ents.append(_entity(ns, "object", lines=[_loop(pts, self._z, GT_COLOR)]))
+        if obs.pusher is not None:
+            ents.append(_entity(ns, "pusher", spheres=[
+                _sphere(obs.pusher, self._z, PUSHER_DIAMETER, PUSHER_COLOR)]))
+        return ents
+
+    def estimate(self, time: float, mean: np.ndarray, cov: np.ndarray) -> None:
+        """State estimate: mean (px, py, theta, cx, cy, l, mu) and its covariance."""
+        ns = self._ns(time)
+        mean = np.asarray(mean, float).ravel()
+        cov = np.asarray(cov, float).reshape(len(mean), len(mean))
+        self._write("/pushaff/estimate", ns, {
+            "time": float(time), "names": list(STATE_NAMES[:len(mean)]), "mean": _flat(mean),
+            "std": _flat(np.sqrt(np.clip(np.diag(cov), 0, None))), "cov": _flat(cov)})
+        if len(mean) >= 5 and np.isfinite(mean[:5]).all():
+            pts = self.shape.transformed(mean[:3])
+            com = self.shape.transformed(mean[:3], mean[3:5][None])[0]
+            self._write("/scene", ns, {"deletions": [], "entities": [_entity(
+                ns, "estimate", lines=[_loop(pts, self._z, EST_COLOR)],
+                spheres=[_sphere(com, self._z, 0.006, EST_COLOR)])]})
+
+    def plan(self, time: float, plan: dict) -> None:
+        """The chosen push and its candidates, world frame (see the module docstring)."""
+        ns = self._ns(time)
+        msg = {"time": float(time)}
+        for k, v in plan.items():
+            try:
+                msg[str(k)] = _plan_value(k, v)
+            except TypeError as e:  # extras that JSON cannot hold are dropped, not fatal
+                warnings.warn(f"plan key {k!r} not logged: {e}", stacklevel=2)
+        self._write("/pushaff/plan", ns, msg)
+        self._write("/scene/plan", ns, {"deletions": [], "entities": self._plan_entities(
+            ns, plan)})
+
+    def _plan_entities(self, ns: int, plan: dict) -> list[dict]:
+        z = self._z + 0.002
+        cand = np.asarray(plan.get("candidates", np.zeros((0, 2))), float).reshape(-1, 2)
+        scores = np.asarray(plan.get("candidate_scores", []), float).ravel()
+        if len(scores) != len(cand):  # no (usable) scores: draw the candidates uncoloured
+            scores = np.full(len(cand), np.nan)
+        # scores are costs (eq. 1, lower is better): the best candidate is drawn green
+        finite = scores[np.isfinite(scores)]
+        lo, hi = (finite.min(), finite.max()) if finite.size else (0.0, 0.0)
+        good = (hi - scores) / (hi - lo) if hi > lo else np.where(np.isfinite(scores), 1.0, np.nan)
+        spheres = [_sphere(c, z, 0.006, _score_color(g))
+                   for c, g in zip(cand, good, strict=True)]
+        texts = [_text(c, z + 0.01, f"{s:.3g}", _color(1, 1, 1))
+                 for c, s in zip(cand, scores, strict=True)]
+        ents = [_entity(ns, "candidates", spheres=spheres, texts=texts)]
+        push = plan.get("push")
+        contact = plan.get("contact")
+        if contact is not None and push is not None and np.hypot(*np.ravel(push)[:2]) > 0:
+            c, u = np.ravel(contact).astype(float), np.ravel(push).astype(float)
+            ents.append(_entity(ns, "push", arrows=[_arrow(c, u, z, PUSH_COLOR)],
+                                spheres=[_sphere(c, z, 0.008, PUSH_COLOR)]))
+        else:  # remove a stale arrow from the previous step
+            ents.append(_entity(ns, "push"))
+        return ents
+
+    def action(self, time: float, result: PushResult) -> None:
+        ns = self._ns(time)
+        self._write("/pushaff/action", ns, {
+            "time": float(time), "start": _flat(result.start), "end": _flat(result.end),
+            "duration": float(result.duration), "contact_lost": bool(result.contact_lost),
+            "path": _xy(result.path)})
+
+    def metrics(self, time: float, metrics: dict) -> None:
+        ns = self._ns(time)
+        values = {str(k): _jsonable(v, strict=False) for k, v in metrics.items()}
+        if "/pushaff/metrics" not in self._channels:  # declare the first call's keys to plot
+            fields = {k: f for k, v in values.items() if (f := _field_schema(v)) is not None}
+            self._channel("/pushaff/metrics", {**SCHEMAS["pushaff.Metrics"], "properties": {
+                "time": _NUM, "values": {**_FREE, "properties": fields}}})
+        self._write("/pushaff/metrics", ns, {"time": float(time), "values": values})
+
+    def close(self, summary: dict | None = None) -> None:
+        """Write the summary (if given) and finish the file; idempotent."""
+        if self._closed:
+            return
+        try:
+            if summary is not None:
+                s = _jsonable(dict(summary), strict=False)
+                self._write("/pushaff/summary", self._last_ns, {"summary": s})
+                self._writer.add_metadata("pushaff.summary",
+                                          {k: json.dumps(v) for k, v in s.items()})
+        finally:
+            self._closed = True
+            try:
+                self._writer.finish()
+            finally:
+                self._file.close()
+
+    def __enter__(self) -> EpisodeRecorder:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        # an episode that died still gets a finished file, with the error as its summary
+        self.close(None if exc is None else {"error": repr(exc)})
+
+
+# ---- reader -----------------------------------------------------------------------------
+class Record(NamedTuple):
+    topic: str
+    schema: str
+    log_time: int  # nanoseconds of rig time
+    data: dict
+
+
+def read_records(path) -> tuple[list[Record], bool]:
+    """All messages in file order, decoded, and whether the file was finished.
+
+    A file cut short by a crash is read sequentially up to the last complete chunk.
+    """
+    records: list[Record] = []
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    complete = False
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f, validate_crcs=True).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec.name
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
+                elif isinstance(rec, Message):
+                    topic, schema = channels[rec.channel_id]
+                    records.append(Record(topic, schema, rec.log_time, json.loads(rec.data)))
+                elif isinstance(rec, Footer):
+                    complete = True
+        except Exception as e:  # any error in the tail means the writer stopped there
+            if not records:
+                raise
+            warnings.warn(f"{path}: unfinished MCAP file, read up to the cut "
+                          f"({type(e).__name__}: {e})", stacklevel=2)
+            complete = False
+    return records, complete
+
+
+@dataclass
+class Estimate:
+    time: float
+    mean: np.ndarray  # (7,) px, py, theta, cx, cy, l, mu
+    cov: np.ndarray  # (7, 7)
+
+
+_PLAN_SHAPES = {"contact": (2,), "normal": (2,), "push": (2,), "predicted": (3,),
+                "candidate_scores": (-1,)}
+
+
+@dataclass
+class Plan:
+    time: float
+    contact: np.ndarray | None = None  # (2,) world frame
+    normal: np.ndarray | None = None  # (2,) inward unit normal
+    push: np.ndarray | None = None  # (2,) pusher displacement
+    score: float | None = None
+    predicted: np.ndarray | None = None  # (3,) dx, dy, dtheta
+    candidates: np.ndarray | None = None  # (k, 2)
+    candidate_scores: np.ndarray | None = None  # (k,)
+    plan_ms: float | None = None
+    extra: dict = field(default_factory=dict)  # any other keys, as parsed JSON
+
+    @classmethod
+    def from_msg(cls, msg: dict) -> Plan:
+        msg = dict(msg)
+        kw = {k: _array(msg.pop(k, None), s) for k, s in _PLAN_SHAPES.items()}
+        kw["candidates"] = _points(msg.pop("candidates", None))
+        for k in ("score", "plan_ms"):  # absent: None; logged null (non-finite): NaN
+            if k in msg:
+                v = msg.pop(k)
+                kw[k] = math.nan if v is None else float(v)
+        return cls(time=msg.pop("time"), **kw, extra=msg)
+
+
+@dataclass
+class Step:
+    """One observation and what followed it until the next one."""
+
+    time: float
+    observation: Observation
+    estimate: Estimate | None = None  # the last estimate after the observation
+    plan: Plan | None = None
+    action: PushResult | None = None
+    metrics: dict = field(default_factory=dict)
+
+
+@dataclass
+class Episode:
+    metadata: dict
+    summary: dict | None
+    object_name: str
+    outline: np.ndarray  # (V, 2) object frame
+    thickness: float
+    goal: np.ndarray  # (3,) x, y, theta
+    steps: list[Step]
+    complete: bool = True  # False for a file the writer never finished
+
+    @property
+    def shape(self) -> Shape:
+        return Shape(self.object_name, self.outline, self.thickness, source="mcap log")
+
+
+def _observation(msg: dict) -> Observation:
+    return Observation(time=msg["time"], pose=_array(msg.get("pose")),
+                       pusher=_array(msg.get("pusher")),
+                       camera_K=_array(msg.get("camera_K"), (3, 3)),
+                       camera_T_world=_array(msg.get("camera_T_world"), (4, 4)))
+
+
+def _push_result(msg: dict) -> PushResult:
+    return PushResult(start=_array(msg["start"]), end=_array(msg["end"]),
+                      duration=msg["duration"], contact_lost=msg["contact_lost"],
+                      path=_points(msg["path"]))
+
+
+def _attach(step: Step, topic: str, msg: dict) -> None:
+    """Put a message that followed an observation into that observation's step."""
+    obs = step.observation
+    if topic == "/camera/rgb":
+        obs.rgb = _decode_image(msg)
+    elif topic == "/camera/depth":
+        depth = _decode_image(msg)
+        # 16UC1 is the millimetre convention of depth sensors; ours is 32FC1 metres
+        obs.depth = (depth * np.float32(1e-3) if depth.dtype == np.uint16 else depth).astype(
+            np.float32)
+    elif topic == "/camera/mask":
+        obs.mask = _decode_image(msg) > 0
+    elif topic == "/pushaff/estimate":
+        mean = _array(msg["mean"])
+        step.estimate = Estimate(msg["time"], mean, _array(msg["cov"], (len(mean), len(mean))))
+    elif topic == "/pushaff/plan":
+        step.plan = Plan.from_msg(msg)
+    elif topic == "/pushaff/action":
+        step.action = _push_result(msg)
+    elif topic == "/pushaff/metrics":
+        step.metrics.update({k: math.nan if v is None else v for k, v in msg["values"].items()})
+
+
+def read_episode(path) -> Episode:
+    """The episode in a log: metadata, object, goal and one Step per observation."""
+    records, complete = read_records(path)
+    head, summary, steps = None, None, []
+    for r in records:
+        if r.topic == "/pushaff/metadata":
+            head = r.data
+        elif r.topic == "/pushaff/summary":
+            summary = r.data["summary"]
+        elif r.topic == "/pushaff/observation":
+            steps.append(Step(time=r.data["time"], observation=_observation(r.data)))
+        elif steps:  # messages before the first observation belong to no step
+            _attach(steps[-1], r.topic, r.data)
+    if head is None:
+        raise ValueError(f"{path}: no /pushaff/metadata message; not a pushaff episode log")
+    obj = head["object"]
+    return Episode(metadata=head["metadata"], summary=summary, object_name=obj["name"],
+                   outline=_points(obj["outline"]), thickness=obj["thickness"],
+                   goal=_array(head["goal"]), steps=steps, complete=complete)
+
+
+# ---- CLI --------------------------------------------------------------------------------
+def describe(path) -> str:
+    """Topics, message counts, duration, metadata and summary of a log, as text."""
+    records, complete = read_records(path)
+    counts: dict[tuple[str, str], int] = {}
+    for r in records:
+        counts[(r.topic, r.schema)] = counts.get((r.topic, r.schema), 0) + 1
+    times = [r.log_time for r in records]
+    duration = (max(times) - min(times)) * 1e-9 if times else 0.0
+    lines = [f"file:      {path}{'' if complete else '  (UNFINISHED: writer did not close)'}",
+             f"messages:  {len(records)}", f"duration:  {duration:.3f} s", "topics:"]
+    width = max([len(t) for t, _ in counts] + [5])
+    lines += [f"  {t:<{width}}  {n:>6}  {s}" for (t, s), n in counts.items()]
+    for r in records:
+        if r.topic == "/pushaff/metadata":
+            lines.append(f"object:    {r.data['object']['name']}   goal: {r.data['goal']}")
+            lines.append("metadata:  " + json.dumps(r.data["metadata"], indent=2))
+        elif r.topic == "/pushaff/summary":
+            lines.append("summary:   " + json.dumps(r.data["summary"], indent=2))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pushaff.logs", description=describe.__doc__)
+    ap.add_argument("file", type=Path, help="episode log (.mcap)")
+    args = ap.parse_args(argv)
+    if not args.file.is_file():
+        print(f"no such file: {args.file}", file=sys.stderr)
+        return 2
+    print(describe(args.file))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,20 @@
+"""Rig backends behind one interface (`pushaff.rig.base.Rig`)."""
+
+from pushaff.rig.base import ObjectParams, Observation, PushResult, Rig
+
+
+def make_rig(cfg) -> Rig:
+    """Build the rig named by the `rig` config group (`name` plus backend kwargs)."""
+    kwargs = {k: v for k, v in dict(cfg).items() if k != "name"}
+    if cfg.name == "analytic":
+        from pushaff.rig.analytic import AnalyticRig
+
+        return AnalyticRig(**kwargs)
+    if cfg.name == "sim":
+        from pushaff.rig.sim_rig import SimRig
+
+        return SimRig(**kwargs)
+    raise ValueError(f"rig '{cfg.name}' unknown; one of analytic, sim")
+
+
+__all__ = ["ObjectParams", "Observation", "PushResult", "Rig", "make_rig"]
