@@ -69,7 +69,7 @@ class Rig(ABC):
         unit normal `normal`: the pusher is placed just outside the contact (its radius along
         the normal, plus a small clearance) and moved by the displacement `u` (metres)."""
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 (optional hook, most rigs hold nothing)
         """Release resources; idempotent."""
 
     def __enter__(self):

@@ -1,0 +1,2 @@
+# Centre of mass at the area centroid
+name: centred

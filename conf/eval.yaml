@@ -1,0 +1,38 @@
+# python -m evaluation [overrides]: closed-loop pushing trials -> trials.csv, summary.csv
+defaults:
+  - _self_  # first, so that scale and experiment files can set top-level values
+  - objects: test
+  - planner: ana
+  - task: translation
+  - goal: small
+  - estimation: ground_truth
+  - com: centred
+  - rig: analytic
+  - scale: paper
+  - optional experiment: null
+
+contacts: 1          # k contact candidates per step
+trials: 60           # per object x task; trial i: orientation i mod 20, seed index i // 20
+orientations: 20     # initial orientations evenly spread over 360 deg
+seed: 0
+record: false        # one MCAP log per episode under <output_dir>/logs
+only: null           # optional list of object names of the set to run
+progress: true
+
+# Physical properties of the evaluated objects (the analytical world derives l from the
+# shape and COM assuming uniform pressure).
+object_params:
+  mass: 0.5
+  mu_surface: 0.3
+  mu_pusher: 0.5
+
+planning:
+  lam: 2.0
+  translation_unit: mm
+  temperature: 2.0
+  substep: 0.005
+  max_length: 0.05
+  min_length: 0.01
+  pusher_radius: 0.0047
+
+output_dir: ${hydra:runtime.output_dir}

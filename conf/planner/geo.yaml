@@ -1,0 +1,2 @@
+# Contact proposal + push optimisation variant (pushaff.planning)
+method: geo

@@ -1,0 +1,55 @@
+"""`make demo`: a small closed-loop evaluation of ana, geo and rdn on the three tasks.
+
+Composes the same configs as `python -m evaluation` (scale=demo), runs every planner x
+task, then writes the aggregated table and figure and says where everything is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from omegaconf import open_dict
+
+from evaluation.report import report
+from evaluation.run import evaluate, format_summary
+
+CONF = str(Path(__file__).resolve().parent.parent / "conf")
+
+
+def run_demo(out: Path, overrides=(), planners=("ana", "geo", "rdn"),
+             tasks=("translation", "rotation", "mixed")) -> dict[str, Path]:
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        for i, planner in enumerate(planners):
+            for task in tasks:
+                cfg = compose("eval", overrides=["scale=demo", f"planner={planner}",
+                                                 f"task={task}", *overrides])
+                with open_dict(cfg):
+                    cfg.output_dir = str(out / f"{planner}_{task}")
+                    cfg.record = i == 0 and task == tasks[0]  # one set of MCAP logs
+                print(format_summary(evaluate(cfg)), "\n")
+    return report(out)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. rig=sim contacts=3")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    out = args.out or Path("outputs/demo") / time.strftime("%Y-%m-%d_%H-%M-%S")
+    t0 = time.time()
+    paths = run_demo(out.resolve(), args.overrides)
+    print(paths["table"].read_text())
+    logs = sorted(out.rglob("*.mcap"))
+    print(f"demo finished in {time.time() - t0:.0f} s")
+    print(f"  table:   {paths['table']}\n  figure:  {paths['figure']}")
+    print(f"  per-run trials.csv / summary.csv under {out}")
+    if logs:
+        print(f"  MCAP logs ({len(logs)}), e.g. {logs[0]} (open in Foxglove, or "
+              f"python -m pushaff.logs <file>)")
+
+
+if __name__ == "__main__":
+    main()

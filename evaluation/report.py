@@ -1,0 +1,116 @@
+"""Aggregate evaluation outputs (one run or a whole sweep) into a table and figures.
+
+`python -m evaluation.report <dir> [--out DIR] [--x contacts]` reads every trials.csv
+under <dir>, writes report.md (Markdown table averaged over objects) and figures:
+success rate and steps versus contact points per task, one bar per method, error bars
+the standard deviation over objects (success) and over successful trials (steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+METHOD_ORDER = ["rdn", "geo", "ana", "lrn", "ana_direct", "lrn_direct", "pushnet"]
+TASK_ORDER = ["translation", "rotation", "mixed", "real_rig"]
+
+
+def load_trials(root: Path) -> pd.DataFrame:
+    files = sorted(Path(root).rglob("trials.csv"))
+    if not files:
+        raise FileNotFoundError(f"no trials.csv under {root}")
+    return pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
+
+
+def aggregate(trials: pd.DataFrame, by=("task", "planner", "contacts")) -> pd.DataFrame:
+    """Over objects: success mean/std of per-object rates; steps over successful trials."""
+    by = [c for c in by if c in trials.columns]
+    per_obj = trials.groupby([*by, "object"]).success.mean().reset_index()
+    succ = per_obj.groupby(by).success.agg(success_rate="mean", success_std="std")
+    ok = trials[trials.success == 1]
+    steps = ok.groupby(by).steps.agg(steps_mean="mean", steps_std="std")
+    err = ok.groupby(by).agg(pos_err_mm=("end_pos_err_mm", "mean"),
+                             rot_err_deg=("end_rot_err_deg", "mean"),
+                             plan_ms=("mean_plan_ms", "mean"))
+    n = trials.groupby(by).size().rename("trials")
+    return pd.concat([n, succ, steps, err], axis=1).reset_index().fillna(
+        {"success_std": 0.0})
+
+
+def _ordered(values, order):
+    return sorted(values, key=lambda v: (order.index(v) if v in order else len(order), v))
+
+
+def plot(agg: pd.DataFrame, path: Path, x: str = "contacts") -> Path:
+    tasks = _ordered(agg.task.unique(), TASK_ORDER)
+    methods = _ordered(agg.planner.unique(), METHOD_ORDER)
+    xs = sorted(agg[x].unique())
+    fig, axes = plt.subplots(2, len(tasks), figsize=(3.6 * len(tasks), 5.4), squeeze=False,
+                             sharey="row")
+    width = 0.8 / len(methods)
+    for j, task in enumerate(tasks):
+        for i, m in enumerate(methods):
+            d = agg[(agg.task == task) & (agg.planner == m)].set_index(x).reindex(xs)
+            pos = np.arange(len(xs)) + (i - (len(methods) - 1) / 2) * width
+            axes[0, j].bar(pos, d.success_rate, width, yerr=d.success_std, label=m, capsize=2)
+            axes[1, j].bar(pos, d.steps_mean, width, yerr=d.steps_std, label=m, capsize=2)
+        for r in range(2):
+            axes[r, j].set_xticks(np.arange(len(xs)), [str(v) for v in xs])
+            axes[r, j].set_xlabel(x.replace("_", " "))
+        axes[0, j].set_title(task)
+        axes[0, j].set_ylim(0, 1.05)
+    axes[0, 0].set_ylabel("success rate")
+    axes[1, 0].set_ylabel("steps (successful trials)")
+    axes[0, -1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def markdown(agg: pd.DataFrame) -> str:
+    cols = ["task", "planner", "contacts", "trials", "success_rate", "steps_mean", "steps_std",
+            "pos_err_mm", "rot_err_deg", "plan_ms"]
+    cols = [c for c in cols if c in agg.columns]
+    d = agg.copy()
+    d["task"] = pd.Categorical(d.task, _ordered(d.task.unique(), TASK_ORDER))
+    d["planner"] = pd.Categorical(d.planner, _ordered(d.planner.unique(), METHOD_ORDER))
+    d = d.sort_values(["task", "contacts", "planner"])[cols]
+    head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
+
+    def fmt(v):
+        return f"{v:.2f}" if isinstance(v, float) else str(v)
+
+    return head + "".join("| " + " | ".join(fmt(v) for v in row) + " |\n"
+                          for row in d.itertuples(index=False))
+
+
+def report(root: Path, out: Path | None = None, x: str = "contacts") -> dict[str, Path]:
+    out = Path(out or root)
+    out.mkdir(parents=True, exist_ok=True)
+    agg = aggregate(load_trials(root))
+    agg.to_csv(out / "report.csv", index=False)
+    (out / "report.md").write_text(markdown(agg))
+    return {"table": out / "report.md", "figure": plot(agg, out / "report.png", x)}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("root", type=Path, help="an evaluation output or sweep directory")
+    ap.add_argument("--out", type=Path, default=None, help="where to write (default: root)")
+    ap.add_argument("--x", default="contacts", help="column on the x axis")
+    args = ap.parse_args(argv)
+    paths = report(args.root, args.out, args.x)
+    print((paths["table"]).read_text())
+    print(f"table: {paths['table']}\nfigure: {paths['figure']}")
+
+
+if __name__ == "__main__":
+    main()

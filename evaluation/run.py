@@ -1,0 +1,130 @@
+"""Evaluation trials over objects x tasks for one planner configuration.
+
+`evaluate(cfg)` writes trials.csv (one row per trial) and summary.csv (one row per object x
+task x planner x contacts x goal x estimation) into cfg.output_dir (DESIGN §4).
+"""
+
+from __future__ import annotations
+
+import logging
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from evaluation.episode import make_planner, run_episode
+from pushaff.rig import make_rig
+from pushaff.rig.base import ObjectParams
+from pushaff.shapes import Shape, load_object_set
+
+log = logging.getLogger(__name__)
+GROUP = ["object", "task", "planner", "contacts", "goal", "estimation"]
+
+
+def select_shapes(cfg: DictConfig) -> dict[str, Shape]:
+    shapes = load_object_set(cfg.objects.shapes)
+    if cfg.get("only"):
+        missing = [n for n in cfg.only if n not in shapes]
+        if missing:
+            raise ValueError(f"only={list(cfg.only)}: {missing} not in the object set "
+                             f"(has {list(shapes)})")
+        shapes = {n: shapes[n] for n in cfg.only}
+    return shapes
+
+
+def trial_setup(cfg: DictConfig, shape: Shape, trial: int):
+    """Start pose, goal, object parameters and planner rng of one trial, all from seeds."""
+    orient, seed_idx = trial % cfg.orientations, trial // cfg.orientations
+    seed = int(cfg.seed) + seed_idx
+    rng = np.random.default_rng([seed, orient, zlib.crc32(shape.name.encode())])
+    theta0 = 2 * np.pi * orient / cfg.orientations
+    start = np.array([0.0, 0.0, theta0])
+    goal = start + np.array([*cfg.task.translation, cfg.task.rotation])
+    com = shape.centroid.copy()
+    if cfg.com.name == "random":
+        com = shape.interior_samples(1, seed=int(rng.integers(2**31)))[0]
+    op = cfg.object_params
+    params = ObjectParams(com=com, mass=op.mass, mu_surface=op.mu_surface,
+                          mu_pusher=op.mu_pusher)
+    return start, goal, params, rng, seed
+
+
+def _recorder(cfg, shape, goal, row):
+    from pushaff.logs import EpisodeRecorder
+
+    path = Path(cfg.output_dir) / "logs" / (
+        f"{row['object']}_{row['task']}_{row['planner']}_k{row['contacts']}"
+        f"_t{row['trial']:03d}.mcap")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = dict(row, rig=cfg.rig.name, com=cfg.com.name)
+    return EpisodeRecorder(path, meta, shape, goal)
+
+
+def evaluate(cfg: DictConfig) -> pd.DataFrame:
+    """Run all trials; returns the summary table (also written to disk)."""
+    out = Path(cfg.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    shapes = select_shapes(cfg)
+    rows = []
+    jobs = [(name, t) for name in shapes for t in range(int(cfg.trials))]
+    rig = make_rig(cfg.rig)
+    try:
+        bar = tqdm(jobs, desc=f"{cfg.planner.method} k={cfg.contacts} {cfg.task.name}",
+                   disable=not cfg.progress, unit="trial")
+        for name, trial in bar:
+            shape = shapes[name]
+            start, goal, params, rng, seed = trial_setup(cfg, shape, trial)
+            row = {"object": name, "task": cfg.task.name, "planner": cfg.planner.method,
+                   "contacts": int(cfg.contacts), "goal": cfg.goal.name,
+                   "estimation": cfg.estimation.name, "trial": trial, "seed": seed}
+            planner = make_planner(cfg, shape, rng)
+            rec = _recorder(cfg, shape, goal, row) if cfg.record else None
+            try:
+                res = run_episode(rig, shape, start, goal, params, planner, cfg.goal,
+                                  int(cfg.task.max_steps), recorder=rec)
+            finally:
+                if rec is not None:
+                    rec.close()
+            rows.append(dict(row, success=int(res.success), steps=res.steps,
+                             end_pos_err_mm=res.end_pos_err_mm,
+                             end_rot_err_deg=res.end_rot_err_deg,
+                             mean_plan_ms=res.mean_plan_ms, rig_s=res.rig_s,
+                             contacts_lost=res.contacts_lost, com=cfg.com.name,
+                             rig=cfg.rig.name, com_x=params.com[0], com_y=params.com[1]))
+    finally:
+        rig.close()
+    trials = pd.DataFrame(rows)
+    trials.to_csv(out / "trials.csv", index=False)
+    summary = summarise(trials)
+    summary.to_csv(out / "summary.csv", index=False)
+    OmegaConf.save(cfg, out / "eval_config.yaml", resolve=True)
+    return summary
+
+
+def summarise(trials: pd.DataFrame, group=GROUP) -> pd.DataFrame:
+    """Success rate; steps and end errors over successful trials (DESIGN §4)."""
+
+    def one(g: pd.DataFrame) -> pd.Series:
+        ok = g[g.success == 1]
+        return pd.Series({
+            "trials": len(g),
+            "success_rate": g.success.mean(),
+            "steps_mean": ok.steps.mean(), "steps_std": ok.steps.std(ddof=0),
+            "end_pos_err_mm_mean": ok.end_pos_err_mm.mean(),
+            "end_pos_err_mm_std": ok.end_pos_err_mm.std(ddof=0),
+            "end_rot_err_deg_mean": ok.end_rot_err_deg.mean(),
+            "end_rot_err_deg_std": ok.end_rot_err_deg.std(ddof=0),
+            "mean_plan_ms": g.mean_plan_ms.mean(),
+            "rig_s_total": g.rig_s.sum(),
+        })
+
+    return trials.groupby(group, sort=False).apply(one, include_groups=False).reset_index()
+
+
+def format_summary(summary: pd.DataFrame) -> str:
+    cols = GROUP + ["trials", "success_rate", "steps_mean", "steps_std",
+                    "end_pos_err_mm_mean", "end_rot_err_deg_mean", "mean_plan_ms"]
+    return summary[cols].to_string(index=False, float_format=lambda v: f"{v:.2f}")

@@ -1,0 +1,108 @@
+import numpy as np
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+from omegaconf import open_dict
+
+from evaluation.report import report
+from evaluation.run import evaluate
+from tests.conftest import ROOT
+
+TRIAL_COLS = ["object", "task", "planner", "contacts", "goal", "estimation", "trial", "seed",
+              "success", "steps", "end_pos_err_mm", "end_rot_err_deg", "mean_plan_ms"]
+SUMMARY_COLS = ["object", "task", "planner", "contacts", "goal", "estimation", "trials",
+                "success_rate", "steps_mean", "steps_std", "end_pos_err_mm_mean",
+                "end_pos_err_mm_std", "end_rot_err_deg_mean", "end_rot_err_deg_std"]
+
+
+def cfg_for(tmp_path, overrides, name="run"):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("eval", overrides=["progress=false", *overrides])
+    with open_dict(cfg):
+        cfg.output_dir = str(tmp_path / name)
+    return cfg
+
+
+def test_evaluation_writes_contract_tables(tmp_path):
+    cfg = cfg_for(tmp_path, ["trials=4", "only=[hex,tri1]", "task=mixed", "contacts=3"])
+    summary = evaluate(cfg)
+    trials = pd.read_csv(tmp_path / "run/trials.csv")
+    assert list(trials.columns[: len(TRIAL_COLS)]) == TRIAL_COLS
+    assert len(trials) == 8 and set(trials.object) == {"hex", "tri1"}
+    assert set(trials.success) <= {0, 1} and (trials.contacts == 3).all()
+    on_disk = pd.read_csv(tmp_path / "run/summary.csv")
+    assert set(SUMMARY_COLS) <= set(on_disk.columns) and len(on_disk) == 2
+    ok = trials[trials.success == 1]
+    assert (ok.end_pos_err_mm < 7.5).all() and (ok.end_rot_err_deg < 5).all()
+    assert summary.trials.sum() == 8
+
+
+def test_same_config_same_results(tmp_path):
+    a = evaluate(cfg_for(tmp_path, ["trials=3", "only=[butter]", "planner=geo"], "a"))
+    b = evaluate(cfg_for(tmp_path, ["trials=3", "only=[butter]", "planner=geo"], "b"))
+    pd.testing.assert_frame_equal(a.drop(columns=["mean_plan_ms", "rig_s_total"]),
+                                  b.drop(columns=["mean_plan_ms", "rig_s_total"]))
+    ta = pd.read_csv(tmp_path / "a/trials.csv")
+    tb = pd.read_csv(tmp_path / "b/trials.csv")
+    assert ta.end_pos_err_mm.tolist() == tb.end_pos_err_mm.tolist()
+
+
+def test_trial_layout_orientations_times_seeds(tmp_path):
+    cfg = cfg_for(tmp_path, ["trials=6", "orientations=3", "only=[hex]", "task=rotation",
+                             "seed=10"])
+    evaluate(cfg)
+    t = pd.read_csv(tmp_path / "run/trials.csv")
+    assert t.seed.tolist() == [10, 10, 10, 11, 11, 11]
+
+
+def test_users_own_object_set_without_code_change(tmp_path):
+    conf = tmp_path / "myconf" / "objects"
+    conf.mkdir(parents=True)
+    (tmp_path / "tee.csv").write_text("x,y\n-0.05,0.02\n-0.015,0.02\n-0.015,-0.05\n"
+                                      "0.015,-0.05\n0.015,0.02\n0.05,0.02\n0.05,0.05\n"
+                                      "-0.05,0.05\n")
+    (conf / "mine.yaml").write_text(
+        "shapes:\n"
+        "  wedge:\n    outline: [[-0.05, -0.03], [0.06, -0.03], [-0.05, 0.04]]\n"
+        "    thickness: 0.0127\n"
+        f"  tee:\n    outline: {tmp_path / 'tee.csv'}\n    thickness: 0.0127\n")
+    cfg = cfg_for(tmp_path, ["objects=mine", f"hydra.searchpath=[file://{tmp_path}/myconf]",
+                             "trials=3", "task=mixed"])
+    summary = evaluate(cfg)
+    assert set(summary.object) == {"wedge", "tee"}
+    assert summary.success_rate.min() > 0
+
+
+def test_bad_overrides_fail_clearly(tmp_path):
+    with pytest.raises(ConfigCompositionException, match="planner"):
+        cfg_for(tmp_path, ["planner=magic"])
+    with pytest.raises(ConfigCompositionException, match="not_a_key"):
+        cfg_for(tmp_path, ["not_a_key=1"])
+    cfg = cfg_for(tmp_path, ["only=[ghost]"])
+    with pytest.raises(ValueError, match="ghost"):
+        evaluate(cfg)
+
+
+def test_report_figure_and_table(tmp_path):
+    for planner in ["ana", "rdn"]:
+        evaluate(cfg_for(tmp_path, ["trials=2", "only=[hex]", f"planner={planner}"],
+                         f"sweep/{planner}"))
+    paths = report(tmp_path / "sweep")
+    assert paths["figure"].stat().st_size > 10_000
+    table = paths["table"].read_text()
+    assert "| translation | rdn | 1 |" in table and "| translation | ana | 1 |" in table
+
+
+def test_recorded_episode_reads_back(tmp_path):
+    from pushaff.logs import read_episode
+
+    cfg = cfg_for(tmp_path, ["trials=1", "only=[tri1]", "record=true", "task=rotation"])
+    evaluate(cfg)
+    t = pd.read_csv(tmp_path / "run/trials.csv")
+    (log,) = (tmp_path / "run/logs").glob("*.mcap")
+    ep = read_episode(log)
+    assert len(ep.steps) == t.steps[0] + 1
+    last = ep.steps[-1].observation.pose
+    err = np.degrees(abs(ep.goal[2] - last[2]))
+    assert err == pytest.approx(t.end_rot_err_deg[0], abs=1e-6)

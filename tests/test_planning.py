@@ -1,0 +1,129 @@
+import numpy as np
+import pytest
+
+from pushaff.affordance import (
+    ANGLES_DEG,
+    N_PUSHES,
+    AnalyticalAffordance,
+    State,
+    origin_motion,
+    representative_pushes,
+)
+from pushaff.physics import push_motion
+from pushaff.planning import Planner, PlannerConfig, Scorer
+
+
+def state_of(shape, pose=(0, 0, 0), mu=0.5):
+    return State(np.array(pose, float), shape.centroid.copy(), shape.limit_surface_ratio(), mu)
+
+
+def test_representative_pushes():
+    n = np.array([[1.0, 0.0], [0.0, 1.0]])
+    p = representative_pushes(n)
+    assert p.shape == (2, N_PUSHES, 2)
+    lengths = np.linalg.norm(p, axis=-1)
+    assert np.allclose(sorted(set(lengths.round(6).ravel())), [0.01, 0.05])
+    ang = np.degrees(np.arctan2(p[0, :, 1], p[0, :, 0]))
+    assert np.allclose(ang[::2], ANGLES_DEG)
+
+
+def test_affordance_map_matches_one_step_model(test_shapes):
+    tri = test_shapes["tri1"]
+    st = state_of(tri)
+    amap = AnalyticalAffordance(tri).predict(st)
+    m = len(tri.points)
+    assert amap.motion.shape == (m, N_PUSHES, 3)
+    i, j = m // 3, 7
+    dxy, dth = push_motion(tri.points[i] - st.com, tri.normals[i], amap.pushes[i, j], st.l, st.mu)
+    assert np.allclose(amap.motion[i, j], origin_motion(dxy, np.array(dth), st.com))
+
+
+def test_origin_motion_of_pure_rotation_about_offset_com():
+    com = np.array([0.02, 0.0])
+    m = origin_motion(np.zeros(2), np.array(np.pi / 2), com)
+    # the origin swings around the COM: (0,0) -> com + R(90)(-com) = (0.02, -0.02)
+    assert np.allclose(m, [0.02, -0.02, np.pi / 2])
+
+
+def test_pusher_must_fit_in_concave_notch(ushape):
+    aff = AnalyticalAffordance(ushape)
+    pts = ushape.points
+    notch_floor = (np.abs(pts[:, 1] + 0.01) < 1e-9) & (np.abs(pts[:, 0]) < 0.02)
+    near_wall = notch_floor & (np.abs(pts[:, 0]) > 0.02 - 0.004)
+    assert not aff.feasible[near_wall].any()
+    assert aff.feasible[notch_floor & (np.abs(pts[:, 0]) < 0.01)].all()
+
+
+def test_contact_scores_prefer_face_behind_the_goal(square):
+    st = state_of(square)
+    amap = AnalyticalAffordance(square).predict(st)
+    scorer = Scorer(np.array([0.05, 0.0]), 0.0, 2.0, "mm")
+    s = Planner.contact_scores(amap, scorer)
+    best = amap.points[np.argmin(s)]
+    assert best[0] == pytest.approx(-0.045) and abs(best[1]) < 0.003
+    assert s.min() < 1.0  # a centred 5 cm push does it exactly
+
+
+def make(shape, method="ana", k=1, seed=0, **kw):
+    cfg = PlannerConfig(method=method, contacts=k, **kw)
+    return Planner(cfg, shape, AnalyticalAffordance(shape), np.random.default_rng(seed))
+
+
+@pytest.mark.parametrize("method", ["ana", "ana_direct"])
+def test_plan_straight_push_to_nearby_goal(square, method):
+    st = state_of(square)
+    goal = np.array([0.05, 0.0, 0.0])  # a representative length: the centre scores best
+    plan = make(square, method, k=3).plan(st, goal)
+    assert plan.contact[0] == pytest.approx(-0.045)
+    assert abs(plan.contact[1]) < 0.01
+    assert np.linalg.norm(plan.push - [0.05, 0]) < 0.004
+    assert np.linalg.norm(plan.predicted[:2] - goal[:2]) < 0.004
+    assert plan.candidates.shape == (3, 2)
+
+
+def test_optimised_plan_rotates_the_right_way(test_shapes):
+    hexagon = test_shapes["hex"]
+    st = state_of(hexagon, pose=(0.1, 0.2, 0.3))
+    plan = make(hexagon, "ana", k=3).plan(st, np.array([0.1, 0.2, 0.3 + 0.3]))
+    assert plan.predicted[2] > np.radians(5)  # counter-clockwise, as asked
+    assert plan.score < 2.0 * 17  # better than doing nothing (2 * 17.2 deg)
+
+
+def test_sampling_is_seeded_and_distinct(test_shapes):
+    butter = test_shapes["butter"]
+    st = state_of(butter)
+    goal = np.array([0.2, 0.0, 0.0])
+    a = make(butter, "ana", k=5, seed=3).plan(st, goal)
+    b = make(butter, "ana", k=5, seed=3).plan(st, goal)
+    assert np.array_equal(a.candidates, b.candidates)
+    assert len(np.unique(a.candidates, axis=0)) == 5
+
+
+def test_geo_candidates_behind_object_and_near_line(square):
+    st = state_of(square)
+    planner = make(square, "geo")
+    amap = planner.affordance.predict(st)
+    # pure translation along +x: behind (x < 0) and within 2 cm of the line y = 0
+    mask = planner.geo_mask(amap, st, np.array([0.2, 0.0, 0.0]))
+    pts = amap.points[mask]
+    assert len(pts) > 0 and (pts[:, 0] < 0).all() and (np.abs(pts[:, 1]) < 0.02).all()
+    # plus counter-clockwise rotation: right of the line (y < 0), still behind
+    mask = planner.geo_mask(amap, st, np.array([0.2, 0.0, 0.3]))
+    pts = amap.points[mask]
+    assert (pts[:, 0] < 0).all() and (pts[:, 1] < 0).all()
+
+
+def test_rdn_samples_uniformly(square):
+    st = state_of(square)
+    planner = make(square, "rdn", k=1, seed=0)
+    amap = planner.affordance.predict(st)
+    idx = np.concatenate([planner.propose(amap, None, st, np.zeros(3)) for _ in range(2000)])
+    counts = np.bincount(idx // (len(amap.points) // 4), minlength=4)[:4]
+    assert counts.min() > 400  # every face is sampled about equally
+
+
+def test_bad_config_is_rejected(square):
+    with pytest.raises(ValueError, match="unknown"):
+        PlannerConfig(method="magic")
+    with pytest.raises(ValueError, match="contacts"):
+        PlannerConfig(contacts=0)
