@@ -1,0 +1,115 @@
+"""The simulated rig: a `Rig` backed by the pybullet `SimWorld`.
+
+How a push is executed (`SimRig.push`): for a push into the surface (u . n > 0) the
+pusher starts at `contact - r n - clearance u/|u|`, i.e. touching the contact point's
+tangent line once it has travelled `clearance` along the push, and it is moved by
+`u + clearance u/|u|`. On a flat or convex edge at the true pose it therefore touches
+exactly at `contact` and is then displaced by exactly `u` (minus the soft contact's
+≈0.2 mm compression); backing off along the normal instead would shift the touching point
+sideways by clearance·tan(angle) and shorten the push for slanted pushes. A push that
+does not head into the surface starts at `contact - (r + clearance) n` and moves by `u`.
+If the start would overlap the object at its true pose (a wrong pose estimate, a narrow
+notch), the start is backed off further along the push line and the push lengthened to
+the same end point, as a robot approaching along the push line would.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from pushaff.rig.base import ObjectParams, Observation, PushResult, Rig
+from pushaff.shapes import Shape
+from pushaff.sim import SimConfig, SimPushResult, SimWorld
+
+
+class SimRig(Rig):
+    """Simulated rig. `retract`: park the pusher out of view after each push (as a robot
+    clears the camera's view before the next image); `render`: observations carry images;
+    `min_gap`: the least pusher-object gap a push may start with. Other keyword arguments
+    are `SimConfig` fields (overriding `cfg`), so `pushaff.rig.make_rig` can pass a `rig`
+    config group straight through: `SimRig(clearance=0.002, push_speed=0.02, ...)`.
+    """
+
+    def __init__(self, cfg: SimConfig | None = None, *, retract: bool = True,
+                 render: bool = True, min_gap: float = 0.0005, **sim):
+        base = {} if cfg is None else dataclasses.asdict(cfg)
+        self.cfg = SimConfig.from_config(base, **sim) if (sim or cfg is None) else cfg
+        self.world = SimWorld(self.cfg)
+        self.pusher_radius = self.cfg.pusher_radius
+        self.push_speed = self.cfg.push_speed
+        self.retract, self.render, self.min_gap = retract, render, min_gap
+        self.time = 0.0
+        self.last: SimPushResult | None = None  # the full result of the latest push
+        self._loaded: tuple | None = None
+
+    @classmethod
+    def from_config(cls, cfg=None) -> "SimRig":
+        """From a `rig` config group (mapping); `name` is ignored."""
+        d = {k: v for k, v in dict(cfg or {}).items() if k != "name"}
+        return cls(**d)
+
+    def reset(self, shape: Shape, pose: np.ndarray, params: ObjectParams) -> Observation:
+        key = (shape.name, shape.outline.tobytes(), shape.thickness,
+               np.asarray(params.com, float).tobytes(), float(params.mass))
+        if key != self._loaded:  # rebuilding costs ~50 ms; friction changes do not need it
+            self.world.load_object(shape, params)
+            self._loaded = key
+        self.world.set_friction(params.mu_surface, params.mu_pusher)
+        self.world.set_object_pose(pose)
+        self.time, self.last = 0.0, None
+        return self.observe()
+
+    def observe(self) -> Observation:
+        w = self.world
+        obs = Observation(time=self.time, pose=w.object_pose(),
+                          pusher=None if w.pusher_parked() else w.pusher_xy())
+        if self.render:
+            img = w.render()
+            obs.rgb, obs.depth, obs.mask = img["rgb"], img["depth"], img["mask"]
+            obs.camera_K, obs.camera_T_world = img["K"], img["camera_T_world"]
+        return obs
+
+    def plan_start(self, contact: np.ndarray, normal: np.ndarray,
+                   u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(pusher start, pusher displacement) for a push as described in the module doc."""
+        r, clr = self.cfg.pusher_radius, self.cfg.clearance
+        n = np.asarray(normal, float) / np.linalg.norm(normal)
+        u = np.asarray(u, float)
+        length = float(np.linalg.norm(u))
+        if length < 1e-12:
+            return contact - (r + clr) * n, np.zeros(2)
+        d = u / length
+        if d @ n > 0:
+            start, move = contact - r * n - clr * d, u + clr * d
+        else:
+            start, move = contact - (r + clr) * n, u
+        for _ in range(40):  # back off along the push line while overlapping the object
+            if self._gap(start) >= self.min_gap:
+                break
+            start, move = start - 0.001 * d, move + 0.001 * d
+        return start, move
+
+    def _gap(self, xy: np.ndarray) -> float:
+        """Distance between the pusher at `xy` and the object at its true pose."""
+        w = self.world
+        pose = w.object_pose()
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        local = np.array([[c, s], [-s, c]]) @ (np.asarray(xy, float) - pose[:2])
+        return float(w.shape.signed_distance(local)) - self.cfg.pusher_radius
+
+    def push(self, contact: np.ndarray, normal: np.ndarray, u: np.ndarray) -> PushResult:
+        start, move = self.plan_start(np.asarray(contact, float), normal, u)
+        res = self.world.push(start, move, record_at=())
+        if self.retract:
+            self.world.park_pusher()
+        self.time += res.duration
+        self.last = res
+        return PushResult(start=res.start, end=res.end, duration=res.duration,
+                          contact_lost=res.contact_lost, path=res.path)
+
+    def close(self) -> None:
+        if getattr(self, "world", None) is not None:
+            self.world.close()
+            self.world = None

@@ -1,0 +1,984 @@
+"""The pybullet world: table, one pushable object, a cylindrical pusher and a camera.
+
+This is the only module that imports pybullet. Every `SimWorld` owns its own DIRECT
+physics client, so several worlds per process are fine.
+
+Fidelity choices follow `shared/notes/pybullet-pushing.md`, re-measured here (numbers
+from `tests/test_sim.py` and `benchmarks/bench_sim.py`):
+
+- The object stands on `n_feet` small sphere feet at equal-area cell centres of its
+  outline, spread so that the friction torque about the COM is the uniform-pressure value
+  (`support_feet`); its hull is lifted `hull_lift` so only the feet touch the table, and
+  its contacts are soft (stiffness/damping). Measured: sliding force 0.97-1.00 mu m g,
+  torque 0.98-1.00 mu m g l over yaws and directions.
+- Concave outlines become a compound of convex prisms (`convex_decomposition`: ear
+  clipping + Hertel-Mehlhorn), as a collision mesh always becomes its convex hull; butter's
+  noisy outline is first simplified by `hull_tolerance`. Mesh hulls are inflated by the
+  collision margin, so prisms are shrunk by it (`shrink_piece`): contact distances match
+  the outline within 0.05 mm (median), up to +0.5 mm at sharp convex corners.
+- One URDF link keeps all its collision children (createCollisionShapeArray keeps 16).
+- The object is a maximal-coordinates rigid body (40 % faster steps than a one-link
+  multibody); the table stays a multibody, whose contacts get Bullet's cone friction (as
+  a rigid body, pyramid friction turned centred pushes by up to 30 deg).
+- Bullet's friction is still not isotropic in world x/y, so each push runs along the
+  world x axis (`align_pushes`, see `SimWorld.push`).
+- The pusher is a fixed-base multibody with prismatic x/y joints under POSITION_CONTROL
+  (one command per push), re-based along every push so the path is straight, plus a weak
+  z joint; its tip is light (1 g), as friction hangs most of the tip's weight on the
+  object (10 g added 1.4 % to the table load).
+- Friction coefficients multiply: table mu_surface x object 1, pusher mu_pusher x 1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import shutil
+import tempfile
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+
+from pushaff.rig.base import ObjectParams
+from pushaff.shapes import Shape, signed_area
+
+# ==== planar geometry: simplification, triangulation, convex decomposition ==============
+
+
+def _turn(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """z of (b - a) x (c - b): > 0 for a left (convex, CCW) turn at b."""
+    return (b[..., 0] - a[..., 0]) * (c[..., 1] - b[..., 1]) - (
+        b[..., 1] - a[..., 1]) * (c[..., 0] - b[..., 0])
+
+
+def simplify_outline(outline: np.ndarray, tol: float) -> np.ndarray:
+    """Douglas-Peucker on a closed outline: a subset of its vertices within `tol` of it.
+
+    Used for collision geometry only: a scanned outline (butter: 636 vertices, 288 of
+    them reflex from noise) would otherwise need hundreds of convex pieces.
+    """
+    pts = np.asarray(outline, float)
+    n = len(pts)
+    if tol <= 0 or n <= 4:
+        return pts
+    far = int(np.argmax(np.linalg.norm(pts - pts[0], axis=1)))
+    keep = np.zeros(n, bool)
+    keep[[0, far]] = True
+    stack = [(0, far), (far, n)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        ids = np.arange(a + 1, b)
+        pa, d = pts[a % n], pts[b % n] - pts[a % n]
+        rel = pts[ids % n] - pa
+        dist = np.abs(d[0] * rel[:, 1] - d[1] * rel[:, 0]) / max(np.hypot(*d), 1e-15)
+        k = int(np.argmax(dist))
+        if dist[k] > tol:
+            m = int(ids[k])
+            keep[m % n] = True
+            stack += [(a, m), (m, b)]
+    return pts[keep]
+
+
+def _min_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    """Smallest interior angle of triangle abc (radians)."""
+    def ang(p, q, r):
+        u, v = q - p, r - p
+        return math.atan2(abs(u[0] * v[1] - u[1] * v[0]), u @ v)
+    return min(ang(a, b, c), ang(b, c, a), ang(c, a, b))
+
+
+def triangulate(outline: np.ndarray) -> list[tuple[int, int, int]]:
+    """Ear-clipping triangulation of a simple CCW polygon: CCW index triples.
+
+    Clips the fattest ear (largest smallest angle) first: first-found ears fan out into
+    slivers, which the collision margin then erodes away.
+    """
+    pts = np.asarray(outline, float)
+    ring = list(range(len(pts)))
+    ear, quality = {}, {}
+
+    def update(k: int) -> None:
+        m = len(ring)
+        a, b, c = ring[(k - 1) % m], ring[k], ring[(k + 1) % m]
+        ok = _turn(pts[a], pts[b], pts[c]) > 0
+        if ok:
+            others = [i for i in ring if i not in (a, b, c)]
+            q = pts[others]
+            # no other vertex inside or on the candidate triangle
+            ok = len(q) == 0 or not np.any(
+                (_turn(pts[a], pts[b], q) >= 0) & (_turn(pts[b], pts[c], q) >= 0)
+                & (_turn(pts[c], pts[a], q) >= 0))
+        ear[b] = ok
+        quality[b] = _min_angle(pts[a], pts[b], pts[c]) if ok else -1.0
+
+    for k in range(len(ring)):
+        update(k)
+    tris = []
+    while len(ring) > 3:
+        best = max(ring, key=quality.__getitem__)
+        if not ear[best]:
+            raise ValueError("triangulate: no ear found (outline not simple or CCW?)")
+        k, m = ring.index(best), len(ring)
+        tris.append((ring[(k - 1) % m], best, ring[(k + 1) % m]))
+        ring.pop(k)
+        update((k - 1) % len(ring))
+        update(k % len(ring))
+    tris.append(tuple(ring))
+    return tris
+
+
+def _merge_convex(p1: list[int], p2: list[int], a: int, b: int,
+                  pts: np.ndarray) -> list[int] | None:
+    """Union of two pieces sharing the edge a->b (in p1) / b->a (in p2), if convex."""
+    i, j = p1.index(b), p2.index(a)
+    path1 = p1[i:] + p1[:i]  # b ... a
+    path2 = p2[j:] + p2[:j]  # a ... b
+    merged = path1 + path2[1:-1]
+    m = len(merged)
+    for v in (0, len(path1) - 1):  # only the two shared vertices change their angle
+        prev, nxt = merged[(v - 1) % m], merged[(v + 1) % m]
+        if _turn(pts[prev], pts[merged[v]], pts[nxt]) < -1e-15:
+            return None
+    return merged
+
+
+def convex_pieces(outline: np.ndarray) -> list[list[int]]:
+    """Hertel-Mehlhorn: triangulate, then drop diagonals while both sides stay convex.
+
+    Returns CCW vertex-index lists into `outline`; at most 4x the optimal piece count.
+    """
+    pts = np.asarray(outline, float)
+    pieces = {i: list(t) for i, t in enumerate(triangulate(pts))}
+    owner = {}  # directed edge -> piece id
+    for pid, poly in pieces.items():
+        for u, v in zip(poly, poly[1:] + poly[:1]):
+            owner[(u, v)] = pid
+    diagonals = [e for e in owner if (e[1], e[0]) in owner and e[0] < e[1]]
+    for a, b in diagonals:
+        p1, p2 = owner.get((a, b)), owner.get((b, a))
+        if p1 is None or p2 is None or p1 == p2:
+            continue
+        merged = _merge_convex(pieces[p1], pieces[p2], a, b, pts)
+        if merged is None:
+            continue
+        del pieces[p2], owner[(a, b)], owner[(b, a)]
+        pieces[p1] = merged
+        for u, v in zip(merged, merged[1:] + merged[:1]):
+            owner[(u, v)] = p1
+    return list(pieces.values())
+
+
+def convex_decomposition(outline: np.ndarray, tol: float = 0.0) -> list[np.ndarray]:
+    """Convex pieces (each (k, 2), CCW) whose union is the outline (simplified by `tol`).
+
+    With tol = 0 the pieces tile the outline exactly; a convex outline is one piece.
+    """
+    pts = simplify_outline(np.asarray(outline, float), tol)
+    return [pts[idx] for idx in convex_pieces(pts)]
+
+
+def clip_halfplane(poly: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Sutherland-Hodgman: the part of convex `poly` where (x - point) . normal >= 0."""
+    if len(poly) == 0:
+        return poly
+    s = (poly - point) @ normal
+    out = []
+    for i in range(len(poly)):
+        j = (i + 1) % len(poly)
+        if s[i] >= 0:
+            out.append(poly[i])
+        if (s[i] >= 0) != (s[j] >= 0):
+            t = s[i] / (s[i] - s[j])
+            out.append(poly[i] + t * (poly[j] - poly[i]))
+    return np.array(out).reshape(-1, 2)
+
+
+def shrink_piece(outline: np.ndarray, idx: list[int], margin: float) -> np.ndarray:
+    """Piece `outline[idx]` shrunk so that, once Bullet inflates it by `margin`, it
+    reaches the outline but never beyond it.
+
+    Bullet inflates a mesh hull by its collision margin (rounded corners). The piece's
+    outline edges move inward by `margin`; its internal cut edges stay (neighbouring
+    pieces then overlap instead of leaving seams). Where the piece touches an outline
+    vertex, the inflated corner would poke out of the object: at a convex vertex the
+    piece is also clipped by both incident outline edges, at a reflex vertex that none
+    of its own edges meets, by a line `margin` away from the outside wedge.
+    """
+    pts = np.asarray(outline, float)
+    n, k = len(pts), len(idx)
+    own = {idx[i] for i in range(k) if (idx[(i + 1) % k] - idx[i]) % n == 1}
+    cuts = set(own)  # outline edge j runs from vertex j to j + 1
+    extra = []
+    for v in idx:
+        prev, nxt = pts[(v - 1) % n], pts[(v + 1) % n]
+        if _turn(prev, pts[v], nxt) > 0:  # convex outline vertex
+            cuts |= {(v - 1) % n, v}
+        elif (v - 1) % n not in own and v not in own:  # apex at a reflex vertex
+            a = pts[v] - prev
+            b = nxt - pts[v]
+            w = b / np.hypot(*b) - a / np.hypot(*a)  # bisector of the outside wedge
+            s = -w / np.hypot(*w)
+            extra.append((pts[v] + margin * s, s))
+    out = pts[idx]
+    for j in sorted(cuts):
+        e = pts[(j + 1) % n] - pts[j]
+        nrm = np.array([-e[1], e[0]]) / np.hypot(*e)  # inward for CCW
+        out = clip_halfplane(out, pts[j] + margin * nrm, nrm)
+    for point, nrm in extra:
+        out = clip_halfplane(out, point, nrm)
+    return out
+
+
+# ==== support feet ==========================================================================
+
+
+def kmeans(points: np.ndarray, k: int, seed: int = 0, iters: int = 50) -> np.ndarray:
+    """Lloyd's k-means with k-means++ seeding; returns the (k, 2) cluster means."""
+    rng = np.random.default_rng(seed)
+    centres = [points[rng.integers(len(points))]]
+    for _ in range(1, k):
+        d2 = np.min(((points[:, None] - np.array(centres)[None]) ** 2).sum(-1), axis=1)
+        centres.append(points[rng.choice(len(points), p=d2 / d2.sum())])
+    centres = np.array(centres)
+    for _ in range(iters):
+        label = np.argmin(((points[:, None] - centres[None]) ** 2).sum(-1), axis=1)
+        new = np.array([points[label == j].mean(0) if np.any(label == j) else centres[j]
+                        for j in range(k)])
+        if np.allclose(new, centres, atol=1e-9):
+            break
+        centres = new
+    return centres
+
+
+def foot_loads(feet: np.ndarray, com: np.ndarray) -> np.ndarray:
+    """Load fractions of feet on equally stiff springs under a rigid body (sum 1).
+
+    A rigid plate on springs sinks along a plane, so loads are affine in position; feet
+    that would pull are dropped (unilateral contact) and the rest re-solved.
+    """
+    active = np.ones(len(feet), bool)
+    for _ in range(len(feet)):
+        a = np.c_[np.ones(active.sum()), feet[active] - com]
+        # minimum-norm loads f = a @ w with sum f = 1 and sum f * (x - com) = 0
+        w = np.linalg.lstsq(a.T @ a, np.array([1.0, 0.0, 0.0]), rcond=None)[0]
+        f = np.zeros(len(feet))
+        f[active] = a @ w
+        if np.all(f[active] >= -1e-12):
+            return np.clip(f, 0, None) / np.clip(f, 0, None).sum()
+        active &= f > 0
+    raise ValueError("foot_loads: the centre of mass is outside the support of the feet")
+
+
+def area_samples(outline: np.ndarray, n: int, seed: int = 0,
+                 tris: list | None = None) -> np.ndarray:
+    """`n` points uniform over the outline's area, drawn per triangle (no point-in-polygon
+    test: 40 times faster than rejection sampling on a 636-vertex outline)."""
+    pts = np.asarray(outline, float)
+    t = pts[np.array(tris if tris is not None else triangulate(pts))]  # (T, 3, 2)
+    area = np.abs(_turn(t[:, 0], t[:, 1], t[:, 2])) / 2
+    rng = np.random.default_rng(seed)
+    which = rng.choice(len(t), size=n, p=area / area.sum())
+    r1, r2 = rng.random(n), rng.random(n)
+    flip = r1 + r2 > 1
+    r1, r2 = np.where(flip, 1 - r1, r1), np.where(flip, 1 - r2, r2)
+    a, b, c = t[which, 0], t[which, 1], t[which, 2]
+    return a + r1[:, None] * (b - a) + r2[:, None] * (c - a)
+
+
+def support_feet(shape: Shape, com: np.ndarray, cells: np.ndarray, samples: np.ndarray,
+                 inset: float = 0.002) -> np.ndarray:
+    """Foot positions (object frame) that give the uniform-pressure friction torque.
+
+    `cells` are the centres of equal-area cells of the outline (k-means on the uniform
+    area `samples`). They are scaled about the COM so that sum(load_i * |foot_i - com|)
+    equals the area's mean distance to the COM (the uniform-pressure `l`, as in
+    `shape.limit_surface_ratio(com)`): turning about the COM then costs mu*m*g*l. Loads
+    follow a rigid body on equal springs (`foot_loads`); with the COM at the feet's
+    centroid they are equal. Feet that would leave the outline are pulled back `inset`
+    inside it and the scale re-solved.
+    """
+    com = np.asarray(com, float)
+    target = float(np.mean(np.linalg.norm(samples - com, axis=1)))
+    feet = np.asarray(cells, float)
+    for _ in range(10):
+        loads = foot_loads(feet, com)
+        r = np.linalg.norm(feet - com, axis=1)
+        feet = com + (feet - com) * (target / float(loads @ r))
+        moved = _pull_inside(shape, feet, inset)
+        if np.allclose(moved, feet, atol=1e-7):
+            break
+        feet = moved
+    return feet
+
+
+def _pull_inside(shape: Shape, pts: np.ndarray, inset: float) -> np.ndarray:
+    """Points closer than `inset` to (or outside) the outline moved to `inset` inside it."""
+    sd = shape.signed_distance(pts)
+    bad = sd > -inset
+    if not bad.any():
+        return pts
+    out = pts.copy()
+    closest, _, edge, _ = shape.closest_point(pts[bad])
+    out[bad] = closest + inset * shape.edge_normals[edge]
+    return out
+
+
+# ==== generated URDF ========================================================================
+
+
+def prism_obj(poly: np.ndarray, z0: float, z1: float) -> str:
+    """OBJ text of a convex polygon extruded from z0 to z1 (collision: its hull is used)."""
+    k = len(poly)
+    v = [f"v {x:.9g} {y:.9g} {z:.9g}" for z in (z0, z1) for x, y in poly]
+    f = ["f " + " ".join(str(i + 1) for i in reversed(range(k))),
+         "f " + " ".join(str(k + i + 1) for i in range(k))]
+    f += [f"f {i + 1} {(i + 1) % k + 1} {k + (i + 1) % k + 1} {k + i + 1}" for i in range(k)]
+    return "\n".join(v + f) + "\n"
+
+
+def extrusion_obj(outline: np.ndarray, z0: float, z1: float, tris=None) -> str:
+    """OBJ text with normals of a (possibly concave) outline extruded from z0 to z1."""
+    k = len(outline)
+    tris = triangulate(outline) if tris is None else tris
+    v = [f"v {x:.9g} {y:.9g} {z:.9g}" for z in (z0, z1) for x, y in outline]
+    e = np.roll(outline, -1, axis=0) - outline
+    side = np.c_[e[:, 1], -e[:, 0]] / np.linalg.norm(e, axis=1, keepdims=True)
+    vn = ["vn 0 0 -1", "vn 0 0 1"] + [f"vn {nx:.6g} {ny:.6g} 0" for nx, ny in side]
+    f = [f"f {a + 1}//1 {c + 1}//1 {b + 1}//1" for a, b, c in tris]
+    f += [f"f {k + a + 1}//2 {k + b + 1}//2 {k + c + 1}//2" for a, b, c in tris]
+    for i in range(k):
+        j, n = (i + 1) % k, i + 3
+        f += [f"f {i + 1}//{n} {j + 1}//{n} {k + j + 1}//{n}",
+              f"f {i + 1}//{n} {k + j + 1}//{n} {k + i + 1}//{n}"]
+    return "\n".join(v + vn + f) + "\n"
+
+
+def slab_inertia(shape: Shape, samples: np.ndarray, com: np.ndarray,
+                 mass: float) -> dict[str, float]:
+    """Diagonal inertia about `com` of a uniform slab, in the object frame.
+
+    The product of inertia is left out on purpose: pybullet diagonalises the tensor and
+    would silently rotate the base (COM) frame to its principal axes, so that
+    getBasePositionAndOrientation no longer gave the object frame's yaw. Quasi-static
+    pushing does not feel the difference.
+    """
+    d = samples - com
+    h2 = shape.thickness ** 2 / 12.0
+    xx, yy = np.mean(d[:, 0] ** 2), np.mean(d[:, 1] ** 2)
+    return dict(ixx=mass * (yy + h2), iyy=mass * (xx + h2), izz=mass * (xx + yy),
+                ixy=0.0, ixz=0.0, iyz=0.0)
+
+
+def _origin(xyz) -> str:
+    return '<origin xyz="{:.9g} {:.9g} {:.9g}" rpy="0 0 0"/>'.format(*xyz)
+
+
+# ==== configuration and results =============================================================
+
+
+@dataclass
+class SimConfig:
+    """Simulation settings, SI units; `SimConfig(**cfg)` or `SimConfig.from_config(cfg)`
+    take a Hydra config group directly."""
+
+    time_step: float = 1.0 / 120.0  # s; 120 Hz with 20 iterations matches 960 Hz (notes)
+    solver_iterations: int = 20
+    gravity: float = 9.81
+    push_speed: float = 0.02  # m/s
+    pusher_radius: float = 0.0047  # m, the MIT Push Dataset tip
+    pusher_length: float = 0.04  # m
+    pusher_gap: float = 0.002  # m between the table and the pusher's lower end
+    pusher_mass: float = 0.001  # kg of the tip link: friction hangs ~75 % of its weight
+    # on the object (a 10 g tip added 1.4 % to the table load, 1 g adds 0.16 %)
+    pusher_z_force: float = 0.05  # N the z joint resists beyond the tip's weight
+    pusher_max_force: float = 200.0  # N of the x/y motors
+    clearance: float = 0.002  # m between pusher and outline when a push starts (rig)
+    n_feet: int = 12
+    foot_radius: float = 0.001  # m
+    hull_lift: float = 0.001  # m between table and hull; only the feet touch
+    collision_margin: float = 0.001  # m; pybullet's default margin of URDF meshes
+    hull_tolerance: float = 0.00025  # m; outline simplification for collision hulls
+    contact_stiffness: float = 1.0e4  # N/m of the object's contacts
+    contact_damping: float = 30.0
+    contact_breaking_threshold: float = 0.0005  # m; below hull_lift (see __init__)
+    contact_force: float = 1e-3  # N of normal force that counts as pusher contact
+    lost_distance: float = 0.001  # m of pusher travel without contact that counts as lost
+    settle_speed: float = 1e-4  # m/s (and rad/s x 0.05 m) below which the object rests
+    settle_time: float = 0.25  # s, at most, after the pusher stops
+    release: float = 0.0005  # m the pusher backs off after a push (see _release)
+    image_width: int = 128
+    image_height: int = 128
+    camera_height: float = 1.5  # m above the table; far and narrow: near-orthographic
+    camera_fov: float = 15.0  # deg, vertical
+    camera_target: tuple[float, float] = (0.0, 0.0)  # table point below the camera
+    camera_tilt: float = 0.0  # deg the camera leans back from straight down (about x)
+    near: float = 0.5  # m
+    far: float = 3.0  # m
+    align_pushes: bool = True  # run every push along the world x axis (see push)
+    park_xy: tuple[float, float] = (10.0, 10.0)  # where an idle pusher waits (out of view)
+    seed: int = 0  # of the feet's k-means
+
+    def __post_init__(self):
+        self.camera_target = tuple(float(v) for v in self.camera_target)
+        self.park_xy = tuple(float(v) for v in self.park_xy)
+
+    @classmethod
+    def from_config(cls, cfg=None, **overrides) -> "SimConfig":
+        """From a mapping (dict / DictConfig); `_target_` and similar Hydra keys ignored."""
+        d = dict(cfg or {})
+        d.update(overrides)
+        d = {k: v for k, v in d.items() if not str(k).startswith("_")}
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise TypeError(f"SimConfig: unknown keys {sorted(unknown)}")
+        return cls(**d)
+
+
+@dataclass
+class SimPushResult:
+    """One executed push (world frame). Poses are of the outline frame (x, y, theta)."""
+
+    start: np.ndarray  # (2,) pusher centre at the start
+    end: np.ndarray  # (2,) pusher centre at the end (backed off by cfg.release)
+    pose: np.ndarray  # (3,) object pose after the object came to rest
+    poses_at: np.ndarray  # (len(record_at), 3) object pose when the pusher had travelled d
+    record_at: tuple[float, ...]
+    touched: bool  # the pusher touched the object at some point
+    contact_lost: bool  # never touched, or no contact for the last `lost_distance`+
+    path: np.ndarray  # (T, 2) pusher centre after each step
+    duration: float  # simulated seconds, settling included
+    start_distance: float  # pusher-object distance at the start (< 0: started inside)
+    min_distance: float  # smallest pusher-object contact distance seen (penetration < 0)
+    stopped_early: bool = False  # ended by stop_on_lost
+
+
+# ==== the world =============================================================================
+
+
+class SimWorld:
+    """A table, at most one object, a pusher and a camera in a private pybullet client."""
+
+    def __init__(self, cfg: SimConfig | None = None):
+        self.cfg = cfg or SimConfig()
+        self.cid = p.connect(p.DIRECT)
+        self._tmp = Path(tempfile.mkdtemp(prefix="pushaff_sim_"))
+        self.obj: int | None = None
+        self.shape: Shape | None = None
+        self.params: ObjectParams | None = None
+        self._com3 = np.zeros(3)  # COM in the object link frame
+        self.feet = np.zeros((0, 2))  # support feet of the loaded object, object frame
+        self._geometry_cache: dict = {}
+        # a small breaking threshold keeps the lifted hull out of the table's contact
+        # manifold (22 idle points for butter doubled the step time)
+        p.setPhysicsEngineParameter(fixedTimeStep=self.cfg.time_step,
+                                    numSolverIterations=self.cfg.solver_iterations,
+                                    contactBreakingThreshold=self.cfg.contact_breaking_threshold,
+                                    numSubSteps=0, deterministicOverlappingPairs=1,
+                                    physicsClientId=self.cid)
+        p.setGravity(0, 0, -self.cfg.gravity, physicsClientId=self.cid)
+        self.table = self._make_table()
+        self.pusher = self._make_pusher()
+        self.park_pusher()
+
+    # ---- lifecycle -------------------------------------------------------------------
+    def close(self) -> None:
+        if self.cid is not None:
+            try:
+                p.disconnect(physicsClientId=self.cid)
+            finally:
+                self.cid = None
+                shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    def _call(self, fn, *args, **kw):
+        return fn(*args, physicsClientId=self.cid, **kw)
+
+    # ---- bodies ----------------------------------------------------------------------
+    def _make_table(self) -> int:
+        col = self._call(p.createCollisionShape, p.GEOM_PLANE)
+        vis = self._call(p.createVisualShape, p.GEOM_BOX, halfExtents=[2, 2, 0.005],
+                         visualFramePosition=[0, 0, -0.005], rgbaColor=[0.55, 0.55, 0.55, 1])
+        # a multibody (the default), not maximal coordinates: its contacts get the
+        # multibody solver's cone friction, near isotropic
+        return self._call(p.createMultiBody, 0, col, vis)
+
+    def _make_pusher(self) -> int:
+        c = self.cfg
+        zc = c.pusher_gap + c.pusher_length / 2
+        geo = f'<cylinder radius="{c.pusher_radius:.9g}" length="{c.pusher_length:.9g}"/>'
+        slider = ('<inertial><mass value="0.1"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" '
+                  'ixy="0" ixz="0" iyz="0"/></inertial>')
+        tip = (f'<inertial>{_origin((0, 0, zc))}<mass value="{c.pusher_mass:.9g}"/>'
+               '<inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial>'
+               f'<visual>{_origin((0, 0, zc))}<geometry>{geo}</geometry><material name="tip">'
+               '<color rgba="0.15 0.15 0.18 1"/></material></visual>'
+               f'<collision>{_origin((0, 0, zc))}<geometry>{geo}</geometry></collision>')
+
+        def joint(name, parent, child, axis):
+            return (f'<joint name="{name}" type="prismatic"><parent link="{parent}"/>'
+                    f'<child link="{child}"/><axis xyz="{axis}"/>{_origin((0, 0, 0))}'
+                    '<limit lower="-100" upper="100" effort="1000" velocity="10"/></joint>')
+
+        urdf = ('<robot name="pusher"><link name="world"/>'
+                f'<link name="px">{slider}</link><link name="py">{slider}</link>'
+                f'<link name="tip">{tip}</link>'
+                + joint("x", "world", "px", "1 0 0") + joint("y", "px", "py", "0 1 0")
+                + joint("z", "py", "tip", "0 0 1") + '</robot>')
+        path = self._tmp / "pusher.urdf"
+        path.write_text(urdf)
+        # implicit cylinder: the default convex-hull cylinder is inflated by the margin
+        body = self._call(p.loadURDF, str(path), useFixedBase=True,
+                          flags=p.URDF_USE_IMPLICIT_CYLINDER)
+        self.tip_link = 2
+        self._call(p.setCollisionFilterPair, body, self.table, self.tip_link, -1, 0)
+        weak = c.pusher_mass * c.gravity + c.pusher_z_force
+        self._call(p.setJointMotorControl2, body, 2, p.POSITION_CONTROL, targetPosition=0.0,
+                   force=weak, positionGain=1.0)
+        return body
+
+    def object_geometry(self, shape: Shape) -> dict:
+        """Per-shape collision prisms, area samples and foot cells (cached)."""
+        key = (shape.name, shape.outline.tobytes())
+        if key not in self._geometry_cache:
+            c = self.cfg
+            simple = simplify_outline(shape.outline, 0.0 if shape.is_convex else c.hull_tolerance)
+            pieces = [shrink_piece(simple, idx, c.collision_margin)
+                      for idx in convex_pieces(simple)]
+            pieces = [q for q in pieces if len(q) >= 3 and signed_area(q) > 1e-9]
+            tris = triangulate(shape.outline)
+            samples = area_samples(shape.outline, 20000, seed=c.seed, tris=tris)
+            cells = kmeans(samples[:4000], c.n_feet, seed=c.seed)
+            self._geometry_cache[key] = dict(pieces=pieces, samples=samples, cells=cells,
+                                             tris=tris)
+        return self._geometry_cache[key]
+
+    def load_object(self, shape: Shape, params: ObjectParams) -> int:
+        """Build `shape` as a generated URDF (replacing any previous object); returns its id.
+
+        The link frame is the outline frame with z = 0 at the table; the object rests at
+        the origin until `set_object_pose`.
+        """
+        c = self.cfg
+        self.remove_object()
+        com = np.asarray(params.com, float)
+        geo = self.object_geometry(shape)
+        feet = support_feet(shape, com, geo["cells"], geo["samples"])
+        self.feet = feet
+        tag = uuid.uuid4().hex[:8]  # unique file names: pybullet caches meshes by name
+        z0, z1 = c.hull_lift + c.collision_margin, shape.thickness - c.collision_margin
+        cols = [f'<collision>{_origin((x, y, c.foot_radius))}<geometry><sphere radius='
+                f'"{c.foot_radius:.9g}"/></geometry></collision>' for x, y in feet]
+        for i, piece in enumerate(geo["pieces"]):
+            f = self._tmp / f"{tag}_hull{i}.obj"
+            f.write_text(prism_obj(piece, z0, z1))
+            cols.append(f'<collision><geometry><mesh filename="{f}"/></geometry></collision>')
+        vis_file = self._tmp / f"{tag}_visual.obj"
+        vis_file.write_text(extrusion_obj(shape.outline, 0.0, shape.thickness, geo["tris"]))
+        self._com3 = np.array([com[0], com[1], shape.thickness / 2])
+        inertia = " ".join(f'{k}="{v:.9g}"' for k, v in
+                           slab_inertia(shape, geo["samples"], com, params.mass).items())
+        urdf = (f'<robot name="{tag}"><link name="object"><inertial>{_origin(self._com3)}'
+                f'<mass value="{params.mass:.9g}"/><inertia {inertia}/></inertial>'
+                f'<visual><geometry><mesh filename="{vis_file}"/></geometry>'
+                '<material name="obj"><color rgba="0.85 0.45 0.15 1"/></material></visual>'
+                + "".join(cols) + "</link></robot>")
+        urdf_file = self._tmp / f"{tag}.urdf"
+        urdf_file.write_text(urdf)
+        # maximal coordinates (a rigid body, not a one-link multibody): 40 % faster steps
+        self.obj = self._call(p.loadURDF, str(urdf_file), useMaximalCoordinates=True,
+                              flags=p.URDF_USE_INERTIA_FROM_FILE)
+        self.shape, self.params = shape, params
+        self._files = [urdf_file, vis_file] + [self._tmp / f"{tag}_hull{i}.obj"
+                                               for i in range(len(geo["pieces"]))]
+        self.set_friction(params.mu_surface, params.mu_pusher)
+        self._call(p.changeDynamics, self.obj, -1, contactStiffness=c.contact_stiffness,
+                   contactDamping=c.contact_damping, linearDamping=0.0, angularDamping=0.0,
+                   restitution=0.0, rollingFriction=0.0, spinningFriction=0.0)
+        # static sinking of the soft feet, so a reset pose starts in equilibrium
+        self._sink = params.mass * c.gravity / (c.n_feet * c.contact_stiffness)
+        self.set_object_pose(np.zeros(3))
+        self._check_inertial_frame(geo["pieces"])
+        return self.obj
+
+    def _check_inertial_frame(self, pieces: list[np.ndarray]) -> None:
+        """The base (COM) frame must be the object frame shifted, not rotated.
+
+        pybullet rotates it to the principal axes of a non-diagonal inertia; then the
+        bounding box at pose 0 would not be that of the collision pieces.
+        """
+        lo, hi = (np.array(v)[:2] for v in self._call(p.getAABB, self.obj))
+        allp = np.concatenate(pieces)
+        plo, phi = allp.min(0), allp.max(0)
+        grow = (hi - lo) - (phi - plo)  # margins plus pybullet's AABB padding
+        if not (np.allclose(lo + hi, plo + phi, atol=1e-3) and np.all(np.abs(grow) < 1e-2)):
+            raise RuntimeError(f"SimWorld: object frame mismatch, AABB {lo} {hi}")
+
+    def set_friction(self, mu_surface: float, mu_pusher: float) -> None:
+        """Pybullet multiplies coefficients: table x object(1), pusher x object(1)."""
+        self._call(p.changeDynamics, self.table, -1, lateralFriction=mu_surface)
+        self._call(p.changeDynamics, self.obj, -1, lateralFriction=1.0)
+        self._call(p.changeDynamics, self.pusher, self.tip_link, lateralFriction=mu_pusher)
+        if self.params is not None:
+            self.params = dataclasses.replace(self.params, mu_surface=mu_surface,
+                                              mu_pusher=mu_pusher)
+
+    def remove_object(self) -> None:
+        if self.obj is not None:
+            self._call(p.removeBody, self.obj)
+            for f in self._files:
+                f.unlink(missing_ok=True)
+            self.obj, self.shape, self.params = None, None, None
+
+    # ---- object pose -----------------------------------------------------------------
+    def _require_object(self):
+        if self.obj is None:
+            raise RuntimeError("SimWorld: no object loaded (call load_object first)")
+
+    def set_object_pose(self, pose) -> None:
+        """Place the object's outline frame at (x, y, theta), at rest on its feet."""
+        self._require_object()
+        self.park_pusher()  # never teleport the object onto the pusher
+        self._place_object(pose)
+
+    def _place_object(self, pose) -> None:
+        x, y, th = map(float, pose)
+        c, s = math.cos(th), math.sin(th)
+        cx, cy, cz = self._com3
+        pos = [x + c * cx - s * cy, y + s * cx + c * cy, cz - self._sink]
+        quat = self._call(p.getQuaternionFromEuler, [0, 0, th])
+        self._call(p.resetBasePositionAndOrientation, self.obj, pos, quat)
+        self._call(p.resetBaseVelocity, self.obj, [0, 0, 0], [0, 0, 0])
+
+    def object_pose(self) -> np.ndarray:
+        """(x, y, theta) of the outline frame (pybullet reports the COM frame)."""
+        self._require_object()
+        pos, q = self._call(p.getBasePositionAndOrientation, self.obj)
+        return self._outline_pose(pos, q)
+
+    def _outline_pose(self, pos, q) -> np.ndarray:
+        x, y, z, w = q
+        th = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        c, s = math.cos(th), math.sin(th)
+        cx, cy = self._com3[0], self._com3[1]
+        return np.array([pos[0] - (c * cx - s * cy), pos[1] - (s * cx + c * cy), th])
+
+    def object_tilt(self) -> float:
+        """Angle (rad) between the object's z axis and the world's: 0 when flat."""
+        _, q = self._call(p.getBasePositionAndOrientation, self.obj)
+        m = np.array(self._call(p.getMatrixFromQuaternion, q)).reshape(3, 3)
+        return float(math.acos(min(1.0, m[2, 2])))
+
+    def object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        v, w = self._call(p.getBaseVelocity, self.obj)
+        return np.array(v), np.array(w)
+
+    # ---- pusher ----------------------------------------------------------------------
+    # The pusher's fixed base is re-placed for every push: origin at the start, x joint
+    # along the push. The x motor then runs at push_speed to the end point (one command
+    # per push) while the y motor only holds the line: an exactly straight path in any
+    # direction, which per-axis speed limits in world x/y do not give.
+    def pusher_xy(self) -> np.ndarray:
+        return self._pusher_state()[1]
+
+    def pusher_parked(self) -> bool:
+        return bool(np.allclose(self.pusher_xy(), self.cfg.park_xy, atol=1e-6))
+
+    def _teleport_pusher(self, xy, direction=(1.0, 0.0)) -> None:
+        """Put the pusher at rest at `xy`, its x joint along `direction`."""
+        d = np.asarray(direction, float)
+        self._pusher_origin = np.array(xy, float)
+        self._pusher_dir = d / np.hypot(*d)
+        yaw = math.atan2(self._pusher_dir[1], self._pusher_dir[0])
+        self._call(p.resetBasePositionAndOrientation, self.pusher, [xy[0], xy[1], 0.0],
+                   self._call(p.getQuaternionFromEuler, [0, 0, yaw]))
+        for j in range(3):
+            self._call(p.resetJointState, self.pusher, j, 0.0, 0.0)
+        self._command_pusher(0.0)
+        if self.obj is not None:  # drop contacts cached before the jump (ejections)
+            self._call(p.setCollisionFilterPair, self.pusher, self.obj, self.tip_link, -1, 0)
+            self._call(p.setCollisionFilterPair, self.pusher, self.obj, self.tip_link, -1, 1)
+
+    def _command_pusher(self, travel: float, speed: float | None = None) -> None:
+        """Drive the pusher to `travel` along its line at `speed` (default: stop there)."""
+        speed = self.cfg.push_speed if speed is None else speed
+        # positionGain 1: head for the target at maxVelocity and stop on it; the y motor
+        # may correct drift off the line at 1 % of the push speed
+        for j, target, vmax in ((0, travel, speed), (1, 0.0, 0.01 * self.cfg.push_speed)):
+            self._call(p.setJointMotorControl2, self.pusher, j, p.POSITION_CONTROL,
+                       targetPosition=float(target), targetVelocity=0.0, positionGain=1.0,
+                       velocityGain=1.0, maxVelocity=float(vmax),
+                       force=self.cfg.pusher_max_force)
+
+    def _pusher_state(self) -> tuple[float, np.ndarray]:
+        """(travel along the push line, world xy) of the pusher centre."""
+        (x, _, _, _), (y, _, _, _) = self._call(p.getJointStates, self.pusher, [0, 1])
+        o, (c, s) = self._pusher_origin, self._pusher_dir
+        return x, np.array([o[0] + c * x - s * y, o[1] + s * x + c * y])
+
+    def park_pusher(self) -> None:
+        """Move the pusher out of the way and out of the camera's view."""
+        self._teleport_pusher(self.cfg.park_xy)
+
+    def pusher_object_distance(self, max_distance: float = 0.05) -> float:
+        """Signed closest distance between pusher and object (inf if farther)."""
+        pts = self._call(p.getClosestPoints, self.pusher, self.obj, max_distance,
+                         linkIndexA=self.tip_link)
+        return min((c[8] for c in pts), default=math.inf)
+
+    def _contact(self) -> tuple[float, float]:
+        """(total normal force, smallest distance) of the pusher-object contacts now."""
+        pts = self._call(p.getContactPoints, self.pusher, self.obj, self.tip_link, -1)
+        if not pts:
+            return 0.0, math.inf
+        return sum(c[9] for c in pts), min(c[8] for c in pts)
+
+    # ---- pushing ---------------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        for _ in range(n):
+            self._call(p.stepSimulation)
+
+    def push(self, start_xy, u, record_at=(0.01,), stop_on_lost: bool = False,
+             callback=None) -> SimPushResult:
+        """Place the pusher centre at `start_xy` (outside the object, else ValueError),
+        move it by `u` at `push_speed`, and let the object come to rest.
+
+        `poses_at[i]` is the object pose when the pusher had travelled `record_at[i]`
+        from `start_xy` (interpolated between steps; the final pose if it never got that
+        far). `callback(world)` runs after every step (diagnostics, tests); with
+        `cfg.align_pushes` it sees the scene in the push frame.
+
+        With `cfg.align_pushes`, the object (at rest) is first moved into a frame whose
+        x axis is the push direction, and back afterwards. Bullet's friction is not
+        isotropic in the world's x/y (centred pushes on a square turned 1-2 deg when
+        heading 30 or 60 deg off the x axis, at 120 or 480 Hz alike, against 0.004 deg
+        along x); aligned, a push's outcome relative to the object no longer depends on
+        where it heads in the world.
+        """
+        self._require_object()
+        start, u = np.asarray(start_xy, float), np.asarray(u, float)
+        length = float(np.hypot(*u))
+        self._teleport_pusher(start)
+        if self.pusher_object_distance() < -1e-4:  # the jump would kick the object away
+            self.park_pusher()
+            raise ValueError(f"SimWorld.push: the pusher at {start} overlaps the object; "
+                             "start outside it (SimRig.plan_start backs off)")
+        align = self.cfg.align_pushes and length > 0
+        frame = _Frame(start, math.atan2(u[1], u[0])) if align else _Frame(np.zeros(2), 0.0)
+        self._place_object(frame.to_local(self.object_pose()))
+        self._teleport_pusher(frame.point_to_local(start), frame.dir_to_local(u)
+                              if length > 0 else (1.0, 0.0))
+        res = self._run_push(length, tuple(float(d) for d in record_at), stop_on_lost,
+                             callback)
+        if align:  # back to the world: the object rests, the pusher stays where it ended
+            self._place_object(frame.to_world(res.pose))
+            end_travel = self._pusher_state()[0]
+            self._teleport_pusher(start, u)
+            self._call(p.resetJointState, self.pusher, 0, end_travel, 0.0)
+            self._command_pusher(end_travel)
+        res.start = start
+        res.pose = frame.to_world(res.pose)
+        res.poses_at = np.array([frame.to_world(q) for q in res.poses_at]).reshape(-1, 3)
+        res.path = frame.point_to_world(res.path)
+        res.end = frame.point_to_world(res.end)
+        return res
+
+    def _run_push(self, length, record_at, stop_on_lost, callback) -> SimPushResult:
+        """Drive the pusher (already placed) `length` along its line; see `push`."""
+        c = self.cfg
+        start_distance = self.pusher_object_distance()
+        self._command_pusher(length)
+        max_steps = int(math.ceil(length / c.push_speed / c.time_step)) + 20 if length else 0
+        path, recorded = [], [None] * len(record_at)
+        prev_pose, prev_travel = self.object_pose(), 0.0
+        touched, last_contact, min_dist, stopped, steps = False, 0.0, math.inf, False, 0
+        while steps < max_steps:
+            self._call(p.stepSimulation)
+            steps += 1
+            travel, xy = self._pusher_state()
+            pose = self.object_pose()
+            force, dist = self._contact()
+            min_dist = min(min_dist, dist)
+            if force > c.contact_force:
+                touched, last_contact = True, travel
+            for i, d in enumerate(record_at):
+                if recorded[i] is None and travel >= d:
+                    recorded[i] = _interp_pose(prev_pose, pose, prev_travel, travel, d)
+            path.append(xy)
+            prev_pose, prev_travel = pose, travel
+            if callback is not None:
+                callback(self)
+            if travel >= length - 1e-7:
+                break
+            if stop_on_lost and touched and travel - last_contact > c.lost_distance:
+                self._command_pusher(travel)  # halt where it is
+                stopped = True
+                break
+        steps += self._settle(callback)
+        end_travel = self._pusher_state()[0]
+        lost = (not touched) or (end_travel - last_contact > c.lost_distance)
+        steps += self._release(end_travel, callback)
+        end_xy = self._pusher_state()[1]
+        pose = self.object_pose()
+        poses_at = np.array([pose if r is None else r for r in recorded]).reshape(-1, 3)
+        return SimPushResult(start=self._pusher_origin.copy(), end=end_xy, pose=pose,
+                             poses_at=poses_at, record_at=record_at, touched=touched,
+                             contact_lost=bool(lost), path=np.array(path).reshape(-1, 2),
+                             duration=steps * c.time_step, start_distance=start_distance,
+                             min_distance=min_dist, stopped_early=stopped)
+
+    def _release(self, travel: float, callback=None) -> int:
+        """Back the pusher off by `release` so the soft contact's compression (~0.2 mm at
+        mu m g) no longer pushes; otherwise the object creeps on after the push, and
+        re-made contacts (after a teleport) push it again. Returns the steps."""
+        c = self.cfg
+        if c.release <= 0 or self._contact()[0] <= 0:
+            return 0
+        self._command_pusher(travel - c.release)
+        n = int(math.ceil(c.release / c.push_speed / c.time_step)) + 1
+        for _ in range(n):
+            self._call(p.stepSimulation)
+            if callback is not None:
+                callback(self)
+        return n + self._settle(callback)
+
+    def _settle(self, callback=None) -> int:
+        """Step until the object rests (quasi-static end of a push); returns the steps."""
+        c = self.cfg
+        n_max = int(math.ceil(c.settle_time / c.time_step))
+        for n in range(1, n_max + 1):
+            self._call(p.stepSimulation)
+            if callback is not None:
+                callback(self)
+            v, w = self.object_velocity()
+            if np.hypot(v[0], v[1]) < c.settle_speed and abs(w[2]) * 0.05 < c.settle_speed:
+                return n
+        return n_max
+
+    # ---- camera ----------------------------------------------------------------------
+    def camera(self) -> tuple[list, list, np.ndarray, np.ndarray]:
+        """(view matrix, projection matrix, K, camera_T_world) of the configured camera.
+
+        camera_T_world is the camera's pose in the world in the OpenCV convention (x right,
+        y down, z along the view), the frame K projects from; pixel (u, v) = (column, row)
+        with integer coordinates at pixel centres.
+        """
+        c = self.cfg
+        tx, ty = c.camera_target
+        t = math.radians(c.camera_tilt)
+        eye = [tx, ty - c.camera_height * math.tan(t), c.camera_height]
+        view = self._call(p.computeViewMatrix, eye, [tx, ty, 0.0], [0, 1, 0])
+        aspect = c.image_width / c.image_height
+        proj = self._call(p.computeProjectionMatrixFOV, c.camera_fov, aspect, c.near, c.far)
+        f = (c.image_height / 2) / math.tan(math.radians(c.camera_fov) / 2)
+        # principal point measured on TinyRenderer images (tests/test_sim.py): it samples
+        # pixels at integer positions and flips rows, so (W/2, H/2 - 1), not the
+        # ((W-1)/2, (H-1)/2) of an ideal pixel-centre camera
+        k = np.array([[f, 0, c.image_width / 2], [0, f, c.image_height / 2 - 1], [0, 0, 1]])
+        gl_T_world = np.array(view).reshape(4, 4).T  # pybullet matrices are column-major
+        cam_T = np.linalg.inv(gl_T_world) @ np.diag([1.0, -1.0, -1.0, 1.0])
+        return view, proj, k, cam_T
+
+    def render(self) -> dict[str, np.ndarray]:
+        """rgb (H,W,3) uint8, depth (H,W) float32 metres along the optical axis, mask
+        (H,W) bool of the object, K (3,3), camera_T_world (4,4)."""
+        c = self.cfg
+        view, proj, k, cam_T = self.camera()
+        w, h, rgba, zbuf, seg = self._call(p.getCameraImage, c.image_width, c.image_height,
+                                           view, proj, renderer=p.ER_TINY_RENDERER)
+        rgb = np.asarray(rgba, np.uint8).reshape(h, w, 4)[..., :3].copy()
+        zbuf = np.asarray(zbuf, np.float64).reshape(h, w)
+        # OpenGL depth buffer in [0, 1] -> metric z of the eye frame
+        depth = (c.far * c.near / (c.far - (c.far - c.near) * zbuf)).astype(np.float32)
+        seg = np.asarray(seg).reshape(h, w)
+        mask = (seg == self.obj) if self.obj is not None else np.zeros((h, w), bool)
+        return dict(rgb=rgb, depth=depth, mask=mask, K=k, camera_T_world=cam_T)
+
+
+# ==== fidelity probes (tests, benchmarks) ===================================================
+
+
+def sliding_friction_ratio(world: SimWorld, theta: float, direction: float,
+                           n: int = 30) -> float:
+    """Friction force / (mu m g) while a force of 2 mu m g at the COM slides the object
+    (yaw `theta`) towards `direction`; from the acceleration after it is sliding."""
+    prm, g, dt = world.params, world.cfg.gravity, world.cfg.time_step
+    world.set_object_pose([0, 0, theta])
+    f = 2 * prm.mu_surface * prm.mass * g * np.array([math.cos(direction),
+                                                        math.sin(direction), 0])
+    v = []
+    for _ in range(n):
+        com, _ = world._call(p.getBasePositionAndOrientation, world.obj)
+        world._call(p.applyExternalForce, world.obj, -1, f.tolist(), com, p.WORLD_FRAME)
+        world.step()
+        v.append(world.object_velocity()[0][:2])
+    acc = (v[-1] - v[9]) / (dt * (n - 10))
+    return float(np.linalg.norm(f[:2] - prm.mass * acc) / (prm.mu_surface * prm.mass * g))
+
+
+def friction_torque_ratio(world: SimWorld, theta: float, n: int = 30) -> float:
+    """Friction torque / (mu m g l), l = shape.limit_surface_ratio(com) (uniform
+    pressure), while a torque of 2 mu m g l spins the object from yaw `theta`."""
+    prm, g, dt = world.params, world.cfg.gravity, world.cfg.time_step
+    l = world.shape.limit_surface_ratio(prm.com)
+    izz = world._call(p.getDynamicsInfo, world.obj, -1)[2][2]
+    world.set_object_pose([0, 0, theta])
+    tau = 2 * prm.mu_surface * prm.mass * g * l
+    w = []
+    for _ in range(n):
+        world._call(p.applyExternalTorque, world.obj, -1, [0, 0, tau], p.WORLD_FRAME)
+        world.step()
+        w.append(world.object_velocity()[1][2])
+    alpha = (w[-1] - w[9]) / (dt * (n - 10))
+    return float((tau - izz * alpha) / (prm.mu_surface * prm.mass * g * l))
+
+
+class _Frame:
+    """A planar frame (origin, angle) in the world: poses and points in and out of it."""
+
+    def __init__(self, origin: np.ndarray, angle: float):
+        self.o, self.a = np.asarray(origin, float), float(angle)
+        c, s = math.cos(angle), math.sin(angle)
+        self.rot = np.array([[c, -s], [s, c]])  # local -> world
+
+    def point_to_world(self, pts) -> np.ndarray:
+        return np.asarray(pts, float) @ self.rot.T + self.o
+
+    def point_to_local(self, pts) -> np.ndarray:
+        return (np.asarray(pts, float) - self.o) @ self.rot
+
+    def dir_to_local(self, v) -> np.ndarray:
+        return np.asarray(v, float) @ self.rot
+
+    def to_world(self, pose) -> np.ndarray:
+        return np.r_[self.point_to_world(pose[:2]), _wrap(pose[2] + self.a)]
+
+    def to_local(self, pose) -> np.ndarray:
+        return np.r_[self.point_to_local(pose[:2]), _wrap(pose[2] - self.a)]
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def _interp_pose(p0: np.ndarray, p1: np.ndarray, t0: float, t1: float, t: float) -> np.ndarray:
+    """Pose at travel t between two steps (angles unwrapped)."""
+    a = 0.0 if t1 <= t0 else (t - t0) / (t1 - t0)
+    dth = (p1[2] - p0[2] + math.pi) % (2 * math.pi) - math.pi
+    return np.array([p0[0] + a * (p1[0] - p0[0]), p0[1] + a * (p1[1] - p0[1]), p0[2] + a * dth])
