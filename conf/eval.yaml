@@ -16,6 +16,7 @@ trials: 60           # per object x task; trial i: orientation i mod 20, seed in
 orientations: 20     # initial orientations evenly spread over 360 deg
 seed: 0
 record: false        # one MCAP log per episode under <output_dir>/logs
+record_limit: null   # record at most this many episodes per run (null: all)
 only: null           # optional list of object names of the set to run
 progress: true
 

@@ -1,7 +1,9 @@
 """`make demo`: a small closed-loop evaluation of ana, geo and rdn on the three tasks.
 
-Composes the same configs as `python -m evaluation` (scale=demo), runs every planner x
-task, then writes the aggregated table and figure and says where everything is.
+Composes the same configs as `python -m evaluation` (scale=demo, rig=sim: pybullet),
+runs every planner x task, records one episode as MCAP, then writes the aggregated table
+and figure and says where everything is. Extra Hydra overrides pass through
+(`make demo ARGS="rig=analytic"`).
 """
 
 from __future__ import annotations
@@ -24,11 +26,12 @@ def run_demo(out: Path, overrides=(), planners=("ana", "geo", "rdn"),
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         for i, planner in enumerate(planners):
             for task in tasks:
-                cfg = compose("eval", overrides=["scale=demo", f"planner={planner}",
-                                                 f"task={task}", *overrides])
+                first = i == 0 and task == tasks[0]
+                cfg = compose("eval", overrides=["scale=demo", "rig=sim", f"planner={planner}",
+                                                 f"task={task}", f"record={first}",
+                                                 "record_limit=1", *overrides])
                 with open_dict(cfg):
                     cfg.output_dir = str(out / f"{planner}_{task}")
-                    cfg.record = i == 0 and task == tasks[0]  # one set of MCAP logs
                 print(format_summary(evaluate(cfg)), "\n")
     return report(out)
 
@@ -47,8 +50,7 @@ def main(argv=None):
     print(f"  table:   {paths['table']}\n  figure:  {paths['figure']}")
     print(f"  per-run trials.csv / summary.csv under {out}")
     if logs:
-        print(f"  MCAP logs ({len(logs)}), e.g. {logs[0]} (open in Foxglove, or "
-              f"python -m pushaff.logs <file>)")
+        print(f"  MCAP log:  {logs[0]} (open in Foxglove, or python -m pushaff.logs <file>)")
 
 
 if __name__ == "__main__":

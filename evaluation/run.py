@@ -81,7 +81,9 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
                    "contacts": int(cfg.contacts), "goal": cfg.goal.name,
                    "estimation": cfg.estimation.name, "trial": trial, "seed": seed}
             planner = make_planner(cfg, shape, rng)
-            rec = _recorder(cfg, shape, goal, row) if cfg.record else None
+            limit = cfg.get("record_limit")
+            want = cfg.record and (limit is None or len(rows) < limit)
+            rec = _recorder(cfg, shape, goal, row) if want else None
             try:
                 res = run_episode(rig, shape, start, goal, params, planner, cfg.goal,
                                   int(cfg.task.max_steps), recorder=rec)

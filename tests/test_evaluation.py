@@ -106,3 +106,19 @@ def test_recorded_episode_reads_back(tmp_path):
     last = ep.steps[-1].observation.pose
     err = np.degrees(abs(ep.goal[2] - last[2]))
     assert err == pytest.approx(t.end_rot_err_deg[0], abs=1e-6)
+
+
+def test_pybullet_rig_closed_loop_with_images_in_log(tmp_path):
+    from pushaff.logs import read_episode
+
+    cfg = cfg_for(tmp_path, ["rig=sim", "trials=2", "only=[hex]", "task=rotation",
+                             "record=true", "record_limit=1", "rig.image_width=64",
+                             "rig.image_height=48"])
+    summary = evaluate(cfg)
+    assert summary.success_rate[0] == 1.0
+    logs = list((tmp_path / "run/logs").glob("*.mcap"))
+    assert len(logs) == 1  # record_limit
+    ep = read_episode(logs[0])
+    obs = ep.steps[0].observation
+    assert obs.rgb.shape == (48, 64, 3) and obs.depth.shape == (48, 64)
+    assert obs.mask.sum() > 20  # the object is in view
