@@ -126,16 +126,19 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
     ((B, 2)) in `n_steps` equal substeps (default: |u| / substep, at least 1). At each substep
     the contact is the outline point closest to the pusher centre and the normal points from
     the pusher centre to it, so the disk rolls around convex corners and finds the next
-    face in concave ones. Contact is lost once the pusher is more than `contact_tol` from
-    the outline (it slid off or separated); the object then stays put. `pose` (B, 3) or (3,),
-    `com` (2,) in the object frame, `l` and `mu` broadcast over B.
+    face in concave ones. A pusher that starts off the surface moves freely until it
+    touches; once it has touched, contact is lost when it is more than `contact_tol` from
+    the outline (it slid off or separated), and the object then stays put. A pusher that
+    never touches counts as lost too. `pose` (B, 3) or (3,), `com` (2,) or (B, 2) in the
+    object frame, `l` and `mu` broadcast over B.
     """
     start = np.atleast_2d(np.asarray(start, float))
     u = np.atleast_2d(np.asarray(u, float))
-    b = max(len(start), len(u))
+    pose, com = np.atleast_2d(np.asarray(pose, float)), np.atleast_2d(np.asarray(com, float))
+    b = max(len(start), len(u), len(pose), len(com), np.size(l), np.size(mu))
     start, u = np.broadcast_to(start, (b, 2)), np.broadcast_to(u, (b, 2))
-    pose = np.broadcast_to(np.asarray(pose, float), (b, 3)).copy()
-    com = np.asarray(com, float)
+    pose = np.broadcast_to(pose, (b, 3)).copy()
+    com = np.broadcast_to(com, (b, 2))
     l = np.broadcast_to(np.asarray(l, float), (b,))
     mu = np.broadcast_to(np.asarray(mu, float), (b,))
     if n_steps is None:
@@ -148,12 +151,14 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
     poses[:, 0], pusher[:, 0] = pose, start
     q = start.copy()
     gone = np.zeros(b, bool)
+    touched = np.zeros(b, bool)
     for k in range(n_steps):
         q_obj = to_object(pose, q)
         point, dist, _, _ = shape.closest_point(q_obj)
         inside = shape.contains(q_obj)
         gap = np.where(inside, -dist, dist) - radius
-        gone |= gap > contact_tol
+        gone |= touched & (gap > contact_tol)
+        touched |= gap <= contact_tol
         # Normal from pusher centre to the contact (flipped if the centre went inside).
         d = point - q_obj
         nd = np.linalg.norm(d, axis=1, keepdims=True)
@@ -167,10 +172,10 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
                        0.0, 1.0)
         u_eff = du_obj * frac[:, None] + np.maximum(-gap, 0.0)[:, None] * n_obj
         dxy, dth = push_motion(r_obj, n_obj, u_eff, l, mu)
-        move = ~gone
+        move = touched & ~gone
         new_pose = pose_compose(pose, _rotate(dxy, pose[:, 2]), dth, com)
         pose = np.where(move[:, None], new_pose, pose)
         q = q + du
         poses[:, k + 1], pusher[:, k + 1] = pose, q
-        lost[:, k] = gone
+        lost[:, k] = gone | ~touched
     return Rollout(poses, lost, pusher)

@@ -122,9 +122,20 @@ def test_rollout_concave_finds_inner_face(ushape):
     # with the hull) and only touches the bottom face at y = -0.01.
     start = np.array([0.0, 0.06])
     ro = rollout(ushape, [0, 0, 0], ushape.centroid, 0.035, MU, start, [0.0, -0.09],
-                 substep=0.001, contact_tol=0.08)
+                 substep=0.001)
     moved = np.abs(ro.poses[0, :, 1]) > 1e-6
     first = np.argmax(moved)
     # first motion happens once the pusher centre is within its radius of y = -0.01
     assert ro.pusher[0, first - 1, 1] == pytest.approx(-0.01 + 0.0047, abs=0.0015)
     assert ro.poses[0, -1, 1] < -0.02
+
+
+def test_rollout_approach_from_clearance_then_push(square):
+    # starting 2 mm off the surface: free motion for 2 mm, then the object moves 3 cm
+    ro = rollout(square, [0, 0, 0], [0, 0], L, MU, [-0.045 - 0.0047 - 0.002, 0.0],
+                 [0.032, 0.0], substep=0.001)
+    assert ro.poses[0, -1, 0] == pytest.approx(0.030, abs=2e-4)
+    assert not ro.lost[0, -1]
+    # moving away never touches: no motion, reported lost
+    ro = rollout(square, [0, 0, 0], [0, 0], L, MU, [-0.06, 0.0], [-0.02, 0.0])
+    assert np.allclose(ro.poses[0, -1], 0) and ro.lost[0, -1]
