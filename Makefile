@@ -5,7 +5,7 @@ PYTHON  := $(VENV)/bin/python
 STAMP   := $(VENV)/.setup-stamp
 ARGS    ?=
 
-.PHONY: help setup test test-slow lint bench demo eval sweep report clean
+.PHONY: help setup test test-slow lint bench demo eval datagen clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -29,13 +29,19 @@ lint: setup  ## ruff
 
 bench: setup  ## timings of the hot paths against the budgets of DESIGN §8
 	$(PYTHON) benchmarks/bench_planning.py
-	@test -f benchmarks/bench_sim.py && $(PYTHON) benchmarks/bench_sim.py || true
+	$(PYTHON) benchmarks/bench_sim.py
+	$(PYTHON) benchmarks/bench_datagen.py
 
 demo: setup  ## small closed-loop evaluation; prints the table and where outputs are
 	$(PYTHON) -m evaluation.demo $(ARGS)
 
 eval: setup  ## default evaluation at paper scale (60 trials per object x task)
 	$(PYTHON) -m evaluation scale=paper $(ARGS)
+
+datagen: setup  ## the annotated pybullet dataset at paper scale, 2 shards in parallel, merged
+	$(PYTHON) -m datagen -m scale=paper shard=0,1 num_shards=2 hydra/launcher=joblib $(ARGS)
+	$(PYTHON) -m datagen.merge data/pushaff_paper.h5 multirun/datagen/paper-seed0/shard*/dataset.h5
+	$(PYTHON) -m datagen.inspect data/pushaff_paper.h5 --png data/pushaff_paper_grid.png
 
 clean:  ## remove outputs (keeps .venv)
 	rm -rf outputs multirun

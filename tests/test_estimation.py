@@ -42,7 +42,10 @@ def test_linearisation_predicts_small_perturbations(test_shapes):
         assert lin_err[2] < 0.1 * change[2] + 5e-4
 
 
-def simulate(shape, ekf, com, n=15, seed=0, noise=(0.002, 0.002, np.radians(1))):
+NOISE = (0.002, 0.002, np.radians(1.0))
+
+
+def simulate(shape, ekf, com, n=15, seed=0, noise=NOISE):
     rng = np.random.default_rng(seed)
     pose = ekf.x[:3].copy()
     l_true = shape.limit_surface_ratio(com)

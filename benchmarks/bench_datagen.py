@@ -1,0 +1,69 @@
+"""Dataset-generation throughput (one process = one core).
+
+python benchmarks/bench_datagen.py [--samples N] [--contacts K] [--cores C]
+
+Generates N full samples (K contacts x 5 pybullet pushes of 5 cm each, render, top-down
+encoding, HDF5 write) with the datagen config into a temporary directory and prints
+pybullet pushes per second per core (time inside the push loop), samples per second
+(wall clock, everything included) and the estimated wall time of the paper-scale dataset
+on C cores (shards in parallel processes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import h5py  # noqa: E402
+from hydra import compose, initialize_config_dir  # noqa: E402
+
+from datagen.generate import generate, n_total  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--samples", type=int, default=6)
+    ap.add_argument("--contacts", type=int, default=20)
+    ap.add_argument("--cores", type=int, default=2)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+            cfg = compose("datagen", overrides=[
+                "progress=false", f"output_dir={tmp}", f"n_train={args.samples}", "n_val=0",
+                "n_test=0", f"contacts.n={args.contacts}"])
+            paper = compose("datagen", overrides=["scale=paper", f"output_dir={tmp}"])
+        t0 = time.perf_counter()
+        path = generate(cfg)
+        wall = time.perf_counter() - t0
+        with h5py.File(path, "r") as f:
+            st = json.loads(f.attrs["stats"])
+        size = Path(path).stat().st_size
+    pps = st["pushes"] / st["push_s"]
+    sps = args.samples / wall
+    per_sample = wall / args.samples
+    print(f"datagen: {args.samples} samples x {args.contacts} contacts x 5 pushes "
+          f"({st['pushes']} pybullet pushes of 5 cm at {cfg.sim.push_speed * 1e3:.0f} mm/s, "
+          f"{1 / cfg.sim.time_step:.0f} Hz)")
+    print(f"  pushes/s per core (push loop):   {pps:8.1f}   (target >= 90)")
+    print(f"  pushes/s per CPU-second (push loop, process_time; contention-free estimate): "
+          f"{st['pushes'] / st['push_cpu_s']:8.1f}")
+    print(f"  pushes/s per core (all included): {st['pushes'] / wall:8.1f}")
+    print(f"  samples/s per core:              {sps:8.3f}   ({per_sample:.2f} s/sample, "
+          f"{(per_sample - st['push_s'] / args.samples) * 1e3:.0f} ms outside pushes)")
+    print(f"  file: {size / args.samples / 1e3:.0f} kB per sample")
+    n = n_total(paper)
+    hours = n * per_sample / args.cores / 3600
+    print(f"  paper scale ({n} samples) on {args.cores} cores: {hours:.2f} h estimated "
+          f"(target <= 2.5 h), {n * size / args.samples / 1e9:.1f} GB")
+
+
+if __name__ == "__main__":
+    main()

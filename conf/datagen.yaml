@@ -1,0 +1,57 @@
+# python -m datagen [overrides]: the annotated pybullet dataset (DESIGN §5) -> one HDF5 file.
+#   python -m datagen scale=demo                      # a few hundred samples, minutes
+#   python -m datagen scale=paper                     # 15k train+val samples + test split
+#   python -m datagen -m scale=paper shard=0,1 num_shards=2 hydra/launcher=joblib
+#   python -m datagen.merge data.h5 multirun/datagen/paper-seed0/shard*/dataset.h5
+# Rerunning the same command resumes an interrupted run (the output dir is deterministic).
+defaults:
+  - _self_  # first, so that scale / datagen_scale files can set top-level values
+  - objects@train_objects: train   # train and val samples
+  - objects@test_objects: test     # test samples only: test objects never in train/val
+  - rig@sim: sim                   # the pybullet world (SimConfig fields, as the sim rig)
+  - scale: demo
+  - datagen_scale: ${scale}        # n_train / n_val / n_test of this scale
+
+seed: 0
+n_train: 200         # set by datagen_scale
+n_val: 50
+n_test: 50
+shard: 0             # this process generates sample indices shard::num_shards
+num_shards: 1
+stop_after: null     # stop (resumably) after this many new samples (tests, time slots)
+flush_every: 8       # samples buffered between writes (and n_done updates) to the file
+progress: true
+record: false        # (the rig group's render: ${record}; datagen renders once per sample)
+
+sample:
+  pose_xy: 0.1       # m: object origin uniform within +-pose_xy of the camera target
+  mass: [0.2, 1.0]   # kg, uniform
+  mu_surface: [0.15, 0.45]   # object-table friction, uniform
+  mu_pusher: [0.1, 0.7]      # pusher-object friction, uniform
+  com_margin: 0.005  # m: COM uniform inside the outline shrunk by this much
+
+contacts:
+  n: 20              # random outline points per sample where the pusher fits
+  stop_on_lost: true # end a push once contact is lost (its outcome is then final); also
+                     # how the 1 cm lost flag is read (false: only never-touched pushes)
+  min_gap: 0.001     # m, least outline gap of every push start of a drawn contact (the
+                     # collision hull is within ~0.5 mm of the outline)
+
+topdown:
+  size: 100          # pixels; channels pushaff.shapes.ENCODING_CHANNELS
+  extent: 0.2        # m covered around the object's area centroid
+
+storage:
+  compression: gzip  # gzip | lzf | null
+  compression_opts: 4
+  chunk: 16          # samples per chunk of the image datasets
+
+output_dir: ${hydra:runtime.output_dir}
+file: ${output_dir}/dataset.h5
+
+hydra:
+  run:
+    dir: outputs/datagen/${hydra.runtime.choices.scale}-seed${seed}-shard${shard}of${num_shards}
+  sweep:
+    dir: multirun/datagen/${hydra.runtime.choices.scale}-seed${seed}
+    subdir: shard${shard}

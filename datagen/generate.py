@@ -1,0 +1,452 @@
+"""Dataset generation: annotated pybullet pushes -> the HDF5 layout of DESIGN §5.
+
+`generate(cfg)` writes (or resumes) one file holding the sample indices `shard::num_shards`
+of the configured dataset. Sample `i` is fully determined by `(cfg.seed, i)` (its own
+`SeedSequence`), so shards, resumed runs and single runs give identical samples.
+
+Indices `[0, n_train)` are train samples, the next `n_val` val, the last `n_test` test;
+train/val samples draw objects of `train_objects`, test samples of `test_objects`.
+
+Per sample: object, pose, mass, COM (uniform inside the outline, `com_margin` in),
+mu_surface, mu_pusher; one RGB-D render with its mask; the top-down shape encoding at the
+sample's orientation; `contacts.n` outline points where the pusher fits, each pushed in
+the 5 representative directions for 5 cm in pybullet (the 1 cm outcome is read during the
+5 cm push). Pushes start as on the sim rig (`pushaff.rig.sim_rig`): the pusher centre at
+`contact - r n - clearance d` and moved by `u + clearance d`, so it touches the contact
+after `clearance` of travel and then moves exactly `u`. Motions are the displacement of the
+object origin and the rotation, in the object frame at the push start (as
+`pushaff.affordance.origin_motion`).
+
+Resumability: datasets grow along the sample axis; every `flush_every` samples the rows are
+appended, then the root attribute `n_done` is set and the file flushed. A restart truncates
+to `n_done` and continues. A killed process loses at most the buffered samples, which are
+regenerated identically.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import logging
+import math
+import subprocess
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from pushaff.affordance import N_PUSHES, pusher_fits, representative_pushes
+from pushaff.rig.base import ObjectParams
+from pushaff.shapes import ENCODING_CHANNELS, PROJECT_ROOT, Shape, load_object_set, rasterise
+from pushaff.sim import SimConfig, SimWorld
+
+log = logging.getLogger("datagen")
+
+FORMAT_VERSION = 1
+ALGORITHM_VERSION = 1  # bump when the draws or the simulation of a sample change (resume)
+SPLITS = ("train", "val", "test")
+N_DIRS = N_PUSHES // 2
+COM_TRIES = 8
+RETRY_BACKOFF = (0.0, 0.001, 0.002, 0.003, -0.001, -0.0015)  # m, added to the clearance
+RIG_ONLY_KEYS = ("name", "render", "retract", "min_gap")  # rig group keys, not SimConfig
+L_METHOD = ("uniform pressure: mean distance of the object's area to the COM, Monte Carlo "
+            "over 20k fixed interior samples (pushaff.shapes.Shape.limit_surface_ratio); the "
+            "pybullet object's support feet reproduce this friction torque")
+# keys that do not change the generated samples (excluded from the resume fingerprint)
+VOLATILE_KEYS = ("stop_after", "flush_every", "progress", "output_dir", "file", "storage",
+                 "hydra")
+
+
+# ---- configuration helpers -----------------------------------------------------------
+def sim_config(cfg) -> SimConfig:
+    d = {k: v for k, v in OmegaConf.to_container(cfg.sim, resolve=False).items()
+         if k not in RIG_ONLY_KEYS}
+    return SimConfig.from_config(d)
+
+
+def object_library(cfg) -> tuple[list[str], dict[str, Shape], list[str], list[str]]:
+    """(all names, shapes by name, train names, test names); names must not repeat."""
+    train = load_object_set(cfg.train_objects.shapes, PROJECT_ROOT)
+    test = load_object_set(cfg.test_objects.shapes, PROJECT_ROOT)
+    both = set(train) & set(test)
+    if both:
+        raise ValueError(f"datagen: objects in both train and test sets: {sorted(both)}")
+    names = list(train) + list(test)
+    return names, {**train, **test}, list(train), list(test)
+
+
+def n_total(cfg) -> int:
+    return int(cfg.n_train) + int(cfg.n_val) + int(cfg.n_test)
+
+
+def split_of(cfg, index: int) -> int:
+    """0 train, 1 val, 2 test."""
+    if index < cfg.n_train:
+        return 0
+    return 1 if index < cfg.n_train + cfg.n_val else 2
+
+
+def shard_indices(cfg) -> np.ndarray:
+    if not 0 <= cfg.shard < cfg.num_shards:
+        raise ValueError(f"datagen: shard={cfg.shard} not in [0, num_shards={cfg.num_shards})")
+    return np.arange(int(cfg.shard), n_total(cfg), int(cfg.num_shards))
+
+
+def fingerprint(cfg) -> str:
+    """Hash of everything that determines the samples (not the shard or bookkeeping)."""
+    d = OmegaConf.to_container(cfg, resolve=False)
+    for k in (*VOLATILE_KEYS, "shard", "num_shards"):
+        d.pop(k, None)
+    d["_algorithm"] = ALGORITHM_VERSION
+    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def config_yaml(cfg) -> str:
+    try:
+        return OmegaConf.to_yaml(cfg, resolve=True)
+    except Exception:  # noqa: BLE001 (e.g. ${hydra:...} outside a Hydra run)
+        return OmegaConf.to_yaml(cfg, resolve=False)
+
+
+def git_rev() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=PROJECT_ROOT, text=True,
+                              capture_output=True, timeout=5).stdout.strip() or "unknown"
+    except Exception:  # noqa: BLE001
+        return "unknown"
+
+
+# ---- one sample --------------------------------------------------------------------------
+def sample_rng(seed: int, index: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
+
+
+def draw_params(cfg, index: int, shapes: dict, train: list, test: list, target) -> dict:
+    """The random draws of sample `index` (everything but the simulation)."""
+    rng = sample_rng(cfg.seed, index)
+    names = test if split_of(cfg, index) == 2 else train
+    name = names[int(rng.integers(len(names)))]
+    shape = shapes[name]
+    s = cfg.sample
+    xy = np.asarray(target, float) + rng.uniform(-s.pose_xy, s.pose_xy, 2)
+    pose = np.array([xy[0], xy[1], rng.uniform(-math.pi, math.pi)])
+    # COM uniform inside the outline shrunk by com_margin; spare draws (own stream) in
+    # case the world cannot build the object for one (simulate_sample)
+    com_rng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), int(index), 1]))
+    coms = []
+    while len(coms) < COM_TRIES:
+        c = com_rng.uniform(shape.outline.min(0), shape.outline.max(0))
+        if shape.signed_distance(c) < -s.com_margin:
+            coms.append(c)
+    mass, mu_s, mu_p = (float(rng.uniform(*s[k])) for k in ("mass", "mu_surface", "mu_pusher"))
+    fits = np.flatnonzero(feasible_contacts(shape, float(cfg.sim.pusher_radius),
+                                            float(cfg.sim.clearance),
+                                            float(cfg.contacts.min_gap)))
+    if len(fits) == 0:
+        raise ValueError(f"datagen: the pusher fits nowhere on '{name}'")
+    k = int(cfg.contacts.n)
+    pick = rng.choice(fits, size=k, replace=len(fits) < k)
+    return dict(name=name, shape=shape, pose=pose, coms=coms, mass=mass, mu_surface=mu_s,
+                mu_pusher=mu_p, contacts=pick)
+
+
+_FEASIBLE: dict = {}
+
+
+def feasible_contacts(shape: Shape, radius: float, clearance: float, min_gap: float):
+    """Outline samples where the pusher fits (`pusher_fits`) and each of the 5
+    representative directions can start `min_gap` clear of the outline (false next to
+    inner corners, where a slanted push would have to come through the other face)."""
+    key = (shape.name, shape.outline.tobytes(), radius, clearance, min_gap)
+    if key not in _FEASIBLE:
+        pts, nrm = shape.points, shape.normals
+        u = representative_pushes(nrm)[:, 1::2]
+        d = u / np.linalg.norm(u, axis=-1, keepdims=True)
+        start = pts[:, None] - radius * nrm[:, None] - clearance * d
+        ok = np.all(shape.signed_distance(start) - radius >= min_gap, axis=1)
+        _FEASIBLE[key] = ok & pusher_fits(shape, radius, clearance)
+    return _FEASIBLE[key]
+
+
+def push_starts(shape: Shape, point, normal, u, radius, clearance, min_gap):
+    """Sim-rig starts (object frame) of pushes (..., 2): (start, move, backoff)."""
+    length = np.linalg.norm(u, axis=-1, keepdims=True)
+    d = u / length
+    start = point - radius * normal - clearance * d
+    back = np.full(length.shape, clearance)
+    for _ in range(40):  # back off along the push line while overlapping (narrow notches)
+        bad = (shape.signed_distance(start) - radius < min_gap)[..., None]
+        if not bad.any():
+            break
+        start = np.where(bad, start - 0.001 * d, start)
+        back = np.where(bad, back + 0.001, back)
+    return start, u + (back - 0.0) * d, back[..., 0]
+
+
+def _to_world(pose, v, point=True):
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    out = np.asarray(v, float) @ np.array([[c, s], [-s, c]])
+    return out + pose[:2] if point else out
+
+
+def _motion(pose0, pose1) -> np.ndarray:
+    """Origin displacement and rotation from pose0 to pose1, in the frame of pose0."""
+    c, s = math.cos(pose0[2]), math.sin(pose0[2])
+    d = pose1[:2] - pose0[:2]
+    dth = (pose1[2] - pose0[2] + math.pi) % (2 * math.pi) - math.pi
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], dth])
+
+
+def simulate_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
+    shape, pose = draw["shape"], draw["pose"]
+    for t, com in enumerate(draw["coms"]):
+        params = ObjectParams(com=com, mass=draw["mass"], mu_surface=draw["mu_surface"],
+                              mu_pusher=draw["mu_pusher"])
+        try:  # SimWorld refuses some COMs deep in sharp corners (feet outside the hull)
+            world.load_object(shape, params)
+            break
+        except RuntimeError as e:
+            if t == len(draw["coms"]) - 1:
+                raise RuntimeError(f"datagen: cannot build '{shape.name}' for any of "
+                                   f"{len(draw['coms'])} COMs: {e}") from e
+            stats["com_redraws"] = stats.get("com_redraws", 0) + 1
+    draw["com"] = com
+    world.set_object_pose(pose)
+    img = world.render()
+    pts, nrm = shape.points[draw["contacts"]], shape.normals[draw["contacts"]]
+    pushes = representative_pushes(nrm)  # (K, 10, 2)
+    long = pushes[:, 1::2]  # (K, 5, 2) the 5 cm pushes
+    sc = world.cfg
+    start, move, back = push_starts(shape, pts[:, None], nrm[:, None], long, sc.pusher_radius,
+                                    sc.clearance, cfg.contacts.min_gap)
+    k = len(pts)
+    motion = np.zeros((k, N_PUSHES, 3))
+    lost = np.zeros((k, N_PUSHES), bool)
+    short = float(np.linalg.norm(pushes[0, 0]))
+    t0, c0 = time.perf_counter(), time.process_time()
+    for i in range(k):
+        for j in range(N_DIRS):
+            d = long[i, j] / np.linalg.norm(long[i, j])
+            # the collision hull is off the outline by up to ~0.5 mm (simplified, shrunk
+            # pieces): if pybullet finds the start inside it, back off along the push line,
+            # then try closer starts
+            for extra in RETRY_BACKOFF:
+                world.set_object_pose(pose)
+                p0 = world.object_pose()
+                d1 = float(back[i, j] + extra) + short
+                s0 = _to_world(pose, start[i, j] - extra * d)
+                try:
+                    res = world.push(s0, _to_world(pose, move[i, j] + extra * d, False),
+                                     record_at=(d1,), stop_on_lost=cfg.contacts.stop_on_lost)
+                    break
+                except ValueError as e:  # starts inside the hull
+                    if extra == RETRY_BACKOFF[-1]:
+                        raise ValueError(f"datagen: no pusher start outside '{shape.name}' "
+                                         f"for contact {pts[i]}, push {long[i, j]}: {e}"
+                                         ) from e
+            stats["retries"] = stats.get("retries", 0) + int(extra != 0)
+            motion[i, 2 * j] = _motion(p0, res.poses_at[0])
+            motion[i, 2 * j + 1] = _motion(p0, res.pose)
+            lost[i, 2 * j + 1] = res.contact_lost
+            if not res.touched:
+                lost[i, 2 * j] = True
+            elif res.stopped_early:  # stopped lost_distance after the last contact
+                travel = float(np.dot(res.path[-1] - s0, _to_world(pose, d, False))
+                               ) if len(res.path) else 0.0
+                lost[i, 2 * j] = travel < d1
+    stats["push_s"] += time.perf_counter() - t0
+    stats["push_cpu_s"] = stats.get("push_cpu_s", 0.0) + time.process_time() - c0
+    stats["pushes"] += k * N_DIRS
+    world.set_object_pose(pose)
+    return dict(
+        pose=pose, com=draw["com"], mass=draw["mass"], mu_surface=draw["mu_surface"],
+        mu_pusher=draw["mu_pusher"], l=shape.limit_surface_ratio(draw["com"]),
+        camera_T_world=img["camera_T_world"], rgb=img["rgb"], depth=img["depth"],
+        mask=img["mask"], K=img["K"],
+        topdown=rasterise(shape, size=cfg.topdown.size, extent=cfg.topdown.extent,
+                          theta=pose[2]),
+        point=pts, normal=nrm, push=pushes, motion=motion, lost=lost)
+
+
+# ---- file layout ---------------------------------------------------------------------------
+def layout(cfg) -> dict[str, tuple[tuple, str]]:
+    """Per-sample datasets: name -> (shape without the sample axis, dtype)."""
+    k, h, w, t = int(cfg.contacts.n), int(cfg.sim.image_height), int(cfg.sim.image_width), \
+        int(cfg.topdown.size)
+    return {
+        "samples/index": ((), "int64"), "samples/split": ((), "uint8"),
+        "samples/object_id": ((), "int32"), "samples/pose": ((3,), "float64"),
+        "samples/com": ((2,), "float64"), "samples/mass": ((), "float64"),
+        "samples/mu_surface": ((), "float64"), "samples/mu_pusher": ((), "float64"),
+        "samples/l": ((), "float64"), "samples/camera_T_world": ((4, 4), "float64"),
+        "samples/rgb": ((h, w, 3), "uint8"), "samples/depth": ((h, w), "float32"),
+        "samples/mask": ((h, w), "bool"),
+        "samples/topdown": ((t, t, len(ENCODING_CHANNELS)), "float32"),
+        "samples/contacts/point": ((k, 2), "float64"),
+        "samples/contacts/normal": ((k, 2), "float64"),
+        "samples/contacts/push": ((k, N_PUSHES, 2), "float64"),
+        "samples/contacts/motion": ((k, N_PUSHES, 3), "float64"),
+        "samples/contacts/lost": ((k, N_PUSHES), "bool"),
+    }
+
+
+def create_datasets(f: h5py.File, lay: dict, storage) -> None:
+    comp = storage.compression or None
+    opts = storage.compression_opts if comp == "gzip" else None
+    for name, (shp, dt) in lay.items():
+        big = int(np.prod(shp)) > 1000
+        chunk = (int(storage.chunk) if big else 1024, *shp)
+        f.create_dataset(name, shape=(0, *shp), maxshape=(None, *shp), dtype=dt,
+                         chunks=chunk, compression=comp, compression_opts=opts,
+                         shuffle=comp is not None)
+
+
+def write_rows(f: h5py.File, rows: list[dict], n_done: int) -> int:
+    if not rows:
+        return n_done
+    n = n_done + len(rows)
+    for name in f["samples"].attrs["datasets"]:
+        key = name.split("/")[-1]
+        data = np.stack([r[key] for r in rows])
+        ds = f[name]
+        ds.resize(n, axis=0)
+        ds[n_done:n] = data
+    f.attrs["n_done"] = n
+    f.flush()
+    return n
+
+
+def write_splits(f: h5py.File) -> None:
+    split = f["samples/split"][:]
+    if "splits" in f:
+        del f["splits"]
+    g = f.create_group("splits")
+    for s, name in enumerate(SPLITS):
+        g.create_dataset(name, data=np.flatnonzero(split == s).astype(np.int64))
+
+
+def write_objects(f: h5py.File, names: list[str], shapes: dict, test: list[str]) -> None:
+    g = f.create_group("objects")
+    g.create_dataset("names", data=np.array(names, dtype=h5py.string_dtype()))
+    g.create_dataset("test", data=np.array([n in test for n in names]))
+    o = g.create_group("outlines")
+    for n in names:
+        o.create_dataset(n, data=shapes[n].outline)
+        o[n].attrs["thickness"] = shapes[n].thickness
+
+
+def _open(cfg, path: Path, names, shapes, test, n_shard: int) -> tuple[h5py.File, int]:
+    fp = fingerprint(cfg)
+    if path.exists():
+        f = h5py.File(path, "r+")
+        want = dict(fingerprint=fp, shard=int(cfg.shard), num_shards=int(cfg.num_shards),
+                    n_shard=n_shard)
+        have = {k: f.attrs.get(k) for k in want}
+        if any(have[k] != v for k, v in want.items()):
+            f.close()
+            raise ValueError(f"datagen: {path} was made with another configuration "
+                             f"({have} != {want}); delete it or choose another output_dir")
+        n_done = int(f.attrs["n_done"])
+        for name in f["samples"].attrs["datasets"]:  # rows past n_done: an interrupted write
+            if f[name].shape[0] != n_done:
+                f[name].resize(n_done, axis=0)
+        if n_done:
+            log.info("resuming %s at %d / %d samples", path, n_done, n_shard)
+        return f, n_done
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".part")
+    f = h5py.File(tmp, "w")
+    f.attrs.update(format_version=FORMAT_VERSION,
+                   created=datetime.datetime.now(datetime.timezone.utc).isoformat(),
+                   config=config_yaml(cfg), seed=int(cfg.seed), git_rev=git_rev(),
+                   fingerprint=fp, shard=int(cfg.shard), num_shards=int(cfg.num_shards),
+                   n_total=n_total(cfg), n_shard=n_shard, n_done=0, complete=False,
+                   n_train=int(cfg.n_train), n_val=int(cfg.n_val), n_test=int(cfg.n_test),
+                   push_lengths=[0.01, 0.05], push_angles_deg=[-60, -30, 0, 30, 60],
+                   pusher_radius=float(cfg.sim.pusher_radius),
+                   clearance=float(cfg.sim.clearance), push_speed=float(cfg.sim.push_speed),
+                   stats=json.dumps(dict(push_s=0.0, push_cpu_s=0.0, pushes=0, samples=0,
+                                         wall_s=0.0)))
+    write_objects(f, names, shapes, test)
+    lay = layout(cfg)
+    create_datasets(f, lay, cfg.storage)
+    g = f["samples"]
+    g.attrs["datasets"] = list(lay)
+    g.attrs["topdown_channels"] = list(ENCODING_CHANNELS)
+    g.attrs["topdown_extent"] = float(cfg.topdown.extent)
+    g.attrs["topdown_centre"] = "area centroid of the outline, rotated by the pose's theta"
+    g["l"].attrs["method"] = L_METHOD
+    g["contacts/motion"].attrs["convention"] = (
+        "dx, dy of the object origin and dtheta, in the object frame at the push start "
+        "(pushaff.affordance.origin_motion); push index = direction index * 2 + length index")
+    g["contacts/lost"].attrs["meaning"] = (
+        "the pusher never touched or had no contact for the last lost_distance of travel "
+        "(1 cm pushes: contact lost before 1 cm of travel)")
+    g["depth"].attrs["unit"] = "m along the optical axis"
+    f.close()
+    tmp.rename(path)
+    return _open(cfg, path, names, shapes, test, n_shard)
+
+
+def output_path(cfg) -> Path:
+    path = Path(str(cfg.file))
+    if not path.is_absolute():
+        path = PROJECT_ROOT / path
+    return path
+
+
+def generate(cfg: DictConfig) -> Path:
+    """Generate (or continue) the dataset shard of `cfg`; returns the HDF5 path."""
+    from tqdm import tqdm
+
+    path = output_path(cfg)
+    names, shapes, train, test = object_library(cfg)
+    ids = {n: i for i, n in enumerate(names)}
+    indices = shard_indices(cfg)
+    f, n_done = _open(cfg, path, names, shapes, test, len(indices))
+    stats = json.loads(f.attrs["stats"])
+    wall0 = time.perf_counter()
+    todo = indices[n_done:]
+    if cfg.stop_after is not None:
+        todo = todo[:int(cfg.stop_after)]
+    sc = sim_config(cfg)
+    world = SimWorld(sc)
+    bar = tqdm(total=len(indices), initial=n_done, disable=not cfg.progress, unit="sample",
+               desc=f"datagen shard {cfg.shard}/{cfg.num_shards}", dynamic_ncols=True)
+    rows: list[dict] = []
+    try:
+        for index in todo:
+            draw = draw_params(cfg, int(index), shapes, train, test, sc.camera_target)
+            row = simulate_sample(world, cfg, draw, stats)
+            row.update(index=int(index), split=split_of(cfg, int(index)),
+                       object_id=ids[draw["name"]])
+            if "camera_K" not in f["samples"]:
+                f["samples"].create_dataset("camera_K", data=row["K"])
+            rows.append(row)
+            stats["samples"] += 1
+            bar.update(1)
+            if stats["pushes"]:
+                bar.set_postfix(pushes_s=f"{stats['pushes'] / stats['push_s']:.0f}")
+            if len(rows) >= cfg.flush_every:
+                n_done = write_rows(f, rows, n_done)
+                rows = []
+                stats["wall_s"] += time.perf_counter() - wall0
+                wall0 = time.perf_counter()
+                f.attrs["stats"] = json.dumps(stats)
+        n_done = write_rows(f, rows, n_done)
+        stats["wall_s"] += time.perf_counter() - wall0
+        f.attrs["stats"] = json.dumps(stats)
+        if n_done == len(indices):
+            write_splits(f)
+            f.attrs["complete"] = True
+        f.flush()
+    finally:
+        bar.close()
+        world.close()
+        f.close()
+    log.info("%s: %d / %d samples of shard %d/%d", path, n_done, len(indices), cfg.shard,
+             cfg.num_shards)
+    return path
