@@ -1,9 +1,10 @@
 """Aggregate evaluation outputs (one run or a whole sweep) into a table and figures.
 
-`python -m evaluation.report <dir> [--out DIR] [--x contacts]` reads every trials.csv
-under <dir>, writes report.md (Markdown table averaged over objects) and figures:
-success rate and steps versus contact points per task, one bar per method, error bars
-the standard deviation over objects (success) and over successful trials (steps).
+`python -m evaluation.report <dir> [--out DIR] [--x contacts] [--bars planner]` reads every
+trials.csv under <dir>, writes report.md (Markdown table averaged over objects) and a
+figure: success rate and steps versus contact points per task, one bar per method (or
+per `--bars` column), error bars the standard deviation over objects (success) and over
+successful trials (steps).
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ def load_trials(root: Path) -> pd.DataFrame:
     return pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
 
 
-def aggregate(trials: pd.DataFrame, by=("task", "planner", "contacts")) -> pd.DataFrame:
+def aggregate(trials: pd.DataFrame, by=("task", "planner", "contacts", "estimation", "com")
+              ) -> pd.DataFrame:
     """Over objects: success mean/std of per-object rates; steps over successful trials."""
     by = [c for c in by if c in trials.columns]
     per_obj = trials.groupby([*by, "object"]).success.mean().reset_index()
@@ -37,8 +39,13 @@ def aggregate(trials: pd.DataFrame, by=("task", "planner", "contacts")) -> pd.Da
     ok = trials[trials.success == 1]
     steps = ok.groupby(by).steps.agg(steps_mean="mean", steps_std="std")
     err = ok.groupby(by).agg(pos_err_mm=("end_pos_err_mm", "mean"),
+                             pos_err_mm_std=("end_pos_err_mm", "std"),
                              rot_err_deg=("end_rot_err_deg", "mean"),
+                             rot_err_deg_std=("end_rot_err_deg", "std"),
                              plan_ms=("mean_plan_ms", "mean"))
+    if "com_err_mm" in trials.columns:
+        err = err.join(trials.groupby(by).agg(com_err_mm=("com_err_mm", "mean"),
+                                              com_err_mm_std=("com_err_mm", "std")))
     n = trials.groupby(by).size().rename("trials")
     return pd.concat([n, succ, steps, err], axis=1).reset_index().fillna(
         {"success_std": 0.0})
@@ -48,16 +55,16 @@ def _ordered(values, order):
     return sorted(values, key=lambda v: (order.index(v) if v in order else len(order), v))
 
 
-def plot(agg: pd.DataFrame, path: Path, x: str = "contacts") -> Path:
+def plot(agg: pd.DataFrame, path: Path, x: str = "contacts", bars: str = "planner") -> Path:
     tasks = _ordered(agg.task.unique(), TASK_ORDER)
-    methods = _ordered(agg.planner.unique(), METHOD_ORDER)
+    methods = _ordered(agg[bars].unique(), METHOD_ORDER)
     xs = sorted(agg[x].unique())
     fig, axes = plt.subplots(2, len(tasks), figsize=(3.6 * len(tasks), 5.4), squeeze=False,
                              sharey="row")
     width = 0.8 / len(methods)
     for j, task in enumerate(tasks):
         for i, m in enumerate(methods):
-            d = agg[(agg.task == task) & (agg.planner == m)].set_index(x).reindex(xs)
+            d = agg[(agg.task == task) & (agg[bars] == m)].set_index(x).reindex(xs)
             pos = np.arange(len(xs)) + (i - (len(methods) - 1) / 2) * width
             axes[0, j].bar(pos, d.success_rate, width, yerr=d.success_std, label=m, capsize=2)
             axes[1, j].bar(pos, d.steps_mean, width, yerr=d.steps_std, label=m, capsize=2)
@@ -76,13 +83,19 @@ def plot(agg: pd.DataFrame, path: Path, x: str = "contacts") -> Path:
 
 
 def markdown(agg: pd.DataFrame) -> str:
-    cols = ["task", "planner", "contacts", "trials", "success_rate", "steps_mean", "steps_std",
-            "pos_err_mm", "rot_err_deg", "plan_ms"]
+    cols = ["task", "planner", "contacts", "estimation", "com", "trials", "success_rate",
+            "steps_mean", "steps_std", "pos_err_mm", "pos_err_mm_std", "rot_err_deg",
+            "rot_err_deg_std", "com_err_mm", "plan_ms"]
+    # constant columns say nothing in a table of one sweep
+    cols = [c for c in cols if c in agg.columns and (c in ("task", "planner", "contacts")
+                                                     or agg[c].nunique() > 1
+                                                     or c not in ("estimation", "com"))]
     cols = [c for c in cols if c in agg.columns]
     d = agg.copy()
     d["task"] = pd.Categorical(d.task, _ordered(d.task.unique(), TASK_ORDER))
     d["planner"] = pd.Categorical(d.planner, _ordered(d.planner.unique(), METHOD_ORDER))
-    d = d.sort_values(["task", "contacts", "planner"])[cols]
+    d = d.sort_values([c for c in ("task", "contacts", "estimation", "com", "planner")
+                       if c in cols])[cols]
     head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
 
     def fmt(v):
@@ -92,13 +105,14 @@ def markdown(agg: pd.DataFrame) -> str:
                           for row in d.itertuples(index=False))
 
 
-def report(root: Path, out: Path | None = None, x: str = "contacts") -> dict[str, Path]:
+def report(root: Path, out: Path | None = None, x: str = "contacts",
+           bars: str = "planner") -> dict[str, Path]:
     out = Path(out or root)
     out.mkdir(parents=True, exist_ok=True)
     agg = aggregate(load_trials(root))
     agg.to_csv(out / "report.csv", index=False)
     (out / "report.md").write_text(markdown(agg))
-    return {"table": out / "report.md", "figure": plot(agg, out / "report.png", x)}
+    return {"table": out / "report.md", "figure": plot(agg, out / "report.png", x, bars)}
 
 
 def main(argv=None):
@@ -106,8 +120,9 @@ def main(argv=None):
     ap.add_argument("root", type=Path, help="an evaluation output or sweep directory")
     ap.add_argument("--out", type=Path, default=None, help="where to write (default: root)")
     ap.add_argument("--x", default="contacts", help="column on the x axis")
+    ap.add_argument("--bars", default="planner", help="column with one bar each")
     args = ap.parse_args(argv)
-    paths = report(args.root, args.out, args.x)
+    paths = report(args.root, args.out, args.x, args.bars)
     print((paths["table"]).read_text())
     print(f"table: {paths['table']}\nfigure: {paths['figure']}")
 

@@ -15,7 +15,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from evaluation.episode import make_planner, run_episode
+from evaluation.episode import make_estimator, make_planner, run_episode
 from pushaff.rig import make_rig
 from pushaff.rig.base import ObjectParams
 from pushaff.shapes import Shape, load_object_set
@@ -81,12 +81,14 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
                    "contacts": int(cfg.contacts), "goal": cfg.goal.name,
                    "estimation": cfg.estimation.name, "trial": trial, "seed": seed}
             planner = make_planner(cfg, shape, rng)
+            estimator = make_estimator(cfg.estimation, shape, params, rng,
+                                       cfg.planning.pusher_radius)
             limit = cfg.get("record_limit")
             want = cfg.record and (limit is None or len(rows) < limit)
             rec = _recorder(cfg, shape, goal, row) if want else None
             try:
                 res = run_episode(rig, shape, start, goal, params, planner, cfg.goal,
-                                  int(cfg.task.max_steps), recorder=rec)
+                                  int(cfg.task.max_steps), estimator, recorder=rec)
             finally:
                 if rec is not None:
                     rec.close()
@@ -95,6 +97,8 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
                              end_rot_err_deg=res.end_rot_err_deg,
                              mean_plan_ms=res.mean_plan_ms, rig_s=res.rig_s,
                              contacts_lost=res.contacts_lost, com=cfg.com.name,
+                             true_success=int(res.true_success), com_err_mm=res.com_err_mm,
+                             est_pos_err_mm=res.est_pos_err_mm,
                              rig=cfg.rig.name, com_x=params.com[0], com_y=params.com[1]))
     finally:
         rig.close()
@@ -121,6 +125,8 @@ def summarise(trials: pd.DataFrame, group=GROUP) -> pd.DataFrame:
             "end_rot_err_deg_std": ok.end_rot_err_deg.std(ddof=0),
             "mean_plan_ms": g.mean_plan_ms.mean(),
             "rig_s_total": g.rig_s.sum(),
+            "true_success_rate": g.true_success.mean(),
+            "com_err_mm_mean": g.com_err_mm.mean(), "com_err_mm_std": g.com_err_mm.std(ddof=0),
         })
 
     return trials.groupby(group, sort=False).apply(one, include_groups=False).reset_index()

@@ -122,3 +122,17 @@ def test_pybullet_rig_closed_loop_with_images_in_log(tmp_path):
     obs = ep.steps[0].observation
     assert obs.rgb.shape == (48, 64, 3) and obs.depth.shape == (48, 64)
     assert obs.mask.sum() > 20  # the object is in view
+
+
+def test_ekf_in_the_loop_and_fixed_com_ablation(tmp_path):
+    over = ["trials=3", "only=[tri1]", "task=mixed", "contacts=3", "com=random"]
+    evaluate(cfg_for(tmp_path, [*over, "estimation=ekf"], "ekf"))
+    evaluate(cfg_for(tmp_path, [*over, "estimation=fixed_com"], "fixed"))
+    ekf = pd.read_csv(tmp_path / "ekf/trials.csv")
+    fixed = pd.read_csv(tmp_path / "fixed/trials.csv")
+    assert (ekf.estimation == "ekf").all() and {"true_success", "com_err_mm"} <= set(ekf.columns)
+    # same trials, same true COMs; fixed_com keeps c at the origin, the EKF moves towards it
+    true_com = np.hypot(fixed.com_x, fixed.com_y) * 1e3
+    assert np.allclose(fixed.com_err_mm, true_com, atol=1e-6)
+    assert ekf.com_err_mm.mean() < fixed.com_err_mm.mean()
+    assert ekf.success.mean() > 0.5

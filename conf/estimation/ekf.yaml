@@ -1,0 +1,24 @@
+# EKF over (p, theta, c, l, mu) with the rollout as process model (pushaff.estimation).
+# The planner uses the estimate; success is judged on it (as the paper); the true end-pose
+# error is reported too. Observed poses: the true pose plus Gaussian noise until the
+# perception module is in the loop.
+name: ekf
+obs_pos_std: 0.002      # m
+obs_rot_std_deg: 1.0
+ekf:                    # pushaff.estimation.EKFConfig fields
+  estimate_com: true
+  l0: null              # null: the shape's uniform-pressure value about its origin
+  mu0: 0.4
+  p0_pos: 0.002
+  p0_rot_deg: 2.0
+  p0_com: 0.02
+  p0_l: 0.01
+  p0_mu: 0.2
+  q_pos: 0.002
+  q_rot_deg: 1.5
+  q_com: 0.0005
+  q_l: 0.0005
+  q_mu: 0.01
+  r_pos: 0.002
+  r_rot_deg: 1.0
+  substep: 0.005
