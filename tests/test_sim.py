@@ -401,3 +401,29 @@ def test_files_in_temp_dir_are_removed():
     assert tmp.exists()
     w.close()
     assert not tmp.exists()
+
+
+def test_rig_push_survives_a_start_inside_the_hull(monkeypatch):
+    """A start Bullet finds overlapping is backed off along the push, not an exception."""
+    from pushaff.rig.sim_rig import SimRig
+
+    rig = SimRig(render=False)
+    try:
+        sq = Shape("sq", [[-0.045, -0.045], [0.045, -0.045], [0.045, 0.045], [-0.045, 0.045]])
+        rig.reset(sq, np.zeros(3), ObjectParams(com=np.zeros(2)))
+        calls = []
+        real = rig.world.push
+
+        def flaky(start, move, **kw):
+            calls.append(start.copy())
+            if len(calls) < 3:
+                raise ValueError("overlaps the object")
+            return real(start, move, **kw)
+
+        monkeypatch.setattr(rig.world, "push", flaky)
+        res = rig.push(np.array([-0.045, 0.0]), np.array([1.0, 0.0]), np.array([0.02, 0.0]))
+        assert len(calls) == 3 and calls[2][0] < calls[0][0]  # backed off along -x
+        assert rig.observe().pose[0] == pytest.approx(0.02, abs=0.002)
+        assert not res.contact_lost
+    finally:
+        rig.close()

@@ -16,12 +16,16 @@ the same end point, as a robot approaching along the push line would.
 from __future__ import annotations
 
 import dataclasses
+import logging
 
 import numpy as np
 
 from pushaff.rig.base import ObjectParams, Observation, PushResult, Rig
 from pushaff.shapes import Shape
 from pushaff.sim import SimConfig, SimPushResult, SimWorld
+
+log = logging.getLogger(__name__)
+_RETRIES = 10  # backing off 2 mm each
 
 
 class SimRig(Rig):
@@ -101,7 +105,19 @@ class SimRig(Rig):
 
     def push(self, contact: np.ndarray, normal: np.ndarray, u: np.ndarray) -> PushResult:
         start, move = self.plan_start(np.asarray(contact, float), normal, u)
-        res = self.world.push(start, move, record_at=())
+        d = move / max(float(np.linalg.norm(move)), 1e-12)
+        for _ in range(_RETRIES):
+            try:
+                res = self.world.push(start, move, record_at=())
+                break
+            except ValueError:
+                # The outline test of plan_start passed but Bullet's collision hull (margin,
+                # simplified outline) still overlaps: back off further along the push line.
+                start, move = start - 0.002 * d, move + 0.002 * d
+        else:
+            log.warning("push at %s skipped: no start clear of the object", contact)
+            self.world.park_pusher()
+            return PushResult(start=start, end=start, duration=0.0, contact_lost=True)
         if self.retract:
             self.world.park_pusher()
         self.time += res.duration
