@@ -135,7 +135,16 @@ def run_episode(rig: Rig, shape: Shape, start, goal, params: ObjectParams, plann
         est_pos_err_mm=float(np.linalg.norm(state.pose[:2] - obs.pose[:2])) * 1e3)
 
 
+def make_affordance(planner_cfg, shape: Shape, radius: float):
+    """ana* and the baselines use the analytical affordances; lrn* the learned ones."""
+    if planner_cfg.method.startswith("lrn"):
+        from pushaff.learned_affordance import LearnedAffordance  # torch only when needed
+
+        return LearnedAffordance(shape, planner_cfg.get("checkpoint"), pusher_radius=radius)
+    return AnalyticalAffordance(shape, radius)
+
+
 def make_planner(cfg, shape: Shape, rng: np.random.Generator) -> Planner:
     pcfg = PlannerConfig(method=cfg.planner.method, contacts=int(cfg.contacts),
                          **dict(cfg.planning))
-    return Planner(pcfg, shape, AnalyticalAffordance(shape, pcfg.pusher_radius), rng)
+    return Planner(pcfg, shape, make_affordance(cfg.planner, shape, pcfg.pusher_radius), rng)

@@ -1,0 +1,3 @@
+# Learned affordances (pushaff.learned_affordance); checkpoint null: the committed one
+method: lrn_direct
+checkpoint: null

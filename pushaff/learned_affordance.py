@@ -1,0 +1,146 @@
+"""Learned affordances (the paper's `lrn`): AffordanceNet behind the AnalyticalAffordance
+interface.
+
+Frames. The net sees the shape encoding rasterised at the object's orientation theta around
+its area centroid c^ (`pushaff.shapes.rasterise`, the dataset's `samples/topdown`), so its
+image frame is the world-aligned frame centred on the centroid. It predicts the motion of
+the raster centre (the centroid) in that image frame. AffordanceMap motions, like the
+dataset's `contacts/motion`, are the motion of the object-frame ORIGIN in the object frame
+at push start. With R(a) the rotation by a:
+
+    d_centroid_obj = d_origin + R(dtheta) c^ - c^        d_centroid_img = R(theta) d_centroid_obj
+
+and back (`origin_motion_from_centroid`). No Lightning here: the checkpoint is a plain torch
+file {"state_dict", "hparams", "format", ...} exported by `python -m training
+model=affordance`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pushaff.affordance import AffordanceMap, State, pusher_fits, representative_pushes
+from pushaff.nets import AffordanceNet
+from pushaff.shapes import PROJECT_ROOT, Shape, rasterise
+
+DEFAULT_CHECKPOINT = PROJECT_ROOT / "pushaff/assets/checkpoints/affordance.pt"
+CHECKPOINT_FORMAT = "pushaff.affordance_net/1"
+ENCODING_INDEX = (3, 1, 2, 4, 5)  # ENCODING channels in rasterise()'s channel order
+
+
+def _rot(v: np.ndarray, a) -> np.ndarray:
+    a = np.asarray(a, float)
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+
+def encoding_channels(topdown: np.ndarray) -> np.ndarray:
+    """(H, W, 6) rasterise()/dataset topdown -> (5, H, W) float32 net encoding."""
+    return np.ascontiguousarray(np.moveaxis(topdown[..., ENCODING_INDEX], -1, 0),
+                                dtype=np.float32)
+
+
+def contact_pixels(points: np.ndarray, theta: float, centroid: np.ndarray, size: int = 100,
+                   extent: float = 0.2):
+    """Object-frame points -> (rows, cols, valid) of the raster at theta around centroid."""
+    px = extent / size
+    w = _rot(np.asarray(points, float) - centroid, theta)
+    col = np.floor((w[..., 0] + extent / 2) / px).astype(np.int64)
+    row = np.floor((extent / 2 - w[..., 1]) / px).astype(np.int64)
+    valid = (row >= 0) & (row < size) & (col >= 0) & (col < size)
+    return row, col, valid
+
+
+def centroid_motion_from_origin(motion: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
+    """(..., 3) origin motion in the object frame -> centroid motion in the image frame."""
+    motion = np.asarray(motion, float)
+    dth = motion[..., 2]
+    c = np.broadcast_to(np.asarray(centroid, float), motion[..., :2].shape)
+    d_obj = motion[..., :2] + _rot(c, dth) - c
+    return np.concatenate([_rot(d_obj, theta), dth[..., None]], axis=-1)
+
+
+def origin_motion_from_centroid(motion: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
+    """Inverse of centroid_motion_from_origin."""
+    motion = np.asarray(motion, float)
+    dth = motion[..., 2]
+    c = np.broadcast_to(np.asarray(centroid, float), motion[..., :2].shape)
+    d_obj = _rot(motion[..., :2], -np.asarray(theta, float))
+    return np.concatenate([d_obj - _rot(c, dth) + c, dth[..., None]], axis=-1)
+
+
+def com_image(com: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
+    """Object-frame COM -> image frame, relative to the raster centre (the centroid)."""
+    return _rot(np.asarray(com, float) - centroid, theta)
+
+
+def load_checkpoint(path: str | Path | None = None, map_location="cpu"):
+    """(AffordanceNet in eval mode, checkpoint dict) from a plain torch file."""
+    path = Path(path) if path is not None else DEFAULT_CHECKPOINT
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"learned affordance checkpoint not found: {path}; train with "
+            f"`python -m training model=affordance data=<dataset.h5>` (it exports "
+            f"<output_dir>/affordance.pt; copy it to {DEFAULT_CHECKPOINT} or pass its path)")
+    ckpt = torch.load(path, map_location=map_location, weights_only=False)
+    if not isinstance(ckpt, dict) or "state_dict" not in ckpt or "hparams" not in ckpt:
+        raise ValueError(f"{path} is not an exported affordance checkpoint (expected a dict "
+                         f"with 'state_dict' and 'hparams', format {CHECKPOINT_FORMAT})")
+    net = AffordanceNet(**ckpt["hparams"])
+    net.load_state_dict(ckpt["state_dict"])
+    net.eval()
+    return net, ckpt
+
+
+class LearnedAffordance:
+    """AffordanceNet at every outline point: same interface as AnalyticalAffordance."""
+
+    name = "lrn"
+
+    def __init__(self, shape: Shape, checkpoint: str | Path | AffordanceNet | None = None,
+                 pusher_radius: float = 0.0047, size: int = 100, extent: float = 0.2,
+                 cache_size: int = 64):
+        self.shape = shape
+        if isinstance(checkpoint, AffordanceNet):
+            self.net, self.meta = checkpoint.eval(), {}
+        else:
+            self.net, self.meta = load_checkpoint(checkpoint)
+        self.size = int(self.meta.get("size", size))
+        self.extent = float(self.meta.get("extent", extent))
+        self.pushes = representative_pushes(shape.normals)
+        self.feasible = pusher_fits(shape, pusher_radius)
+        self.centroid = shape.centroid
+        self._cache: dict[float, tuple] = {}  # theta -> (encoding tensor, rows, cols)
+        self._cache_size = cache_size
+
+    def _encoding(self, theta: float):
+        key = round(float(theta), 6)
+        hit = self._cache.get(key)
+        if hit is None:
+            topdown = rasterise(self.shape, self.size, self.extent, theta)
+            enc = torch.from_numpy(encoding_channels(topdown))[None]
+            rows, cols, _ = contact_pixels(self.shape.points, theta, self.centroid, self.size,
+                                           self.extent)
+            hit = (enc, torch.from_numpy(rows)[None], torch.from_numpy(cols)[None])
+            if len(self._cache) >= self._cache_size:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[key] = hit
+        return hit
+
+    def predict_image(self, state: State) -> np.ndarray:
+        """(M, 10, 3) centroid motion in the image frame (metres, radians)."""
+        theta = float(state.pose[2])
+        enc, rows, cols = self._encoding(theta)
+        com = torch.from_numpy(com_image(state.com, theta, self.centroid)).float()[None]
+        with torch.no_grad():
+            y = self.net.unscale(self.net.forward_at(enc, com, rows, cols))[0]
+        return y.double().numpy()
+
+    def predict(self, state: State) -> AffordanceMap:
+        theta = float(state.pose[2])
+        motion = origin_motion_from_centroid(self.predict_image(state), theta, self.centroid)
+        return AffordanceMap(self.shape.points, self.shape.normals, self.pushes, motion,
+                             self.feasible)

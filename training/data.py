@@ -1,0 +1,153 @@
+"""LightningDataModule over the HDF5 dataset (DESIGN §5) for the learned affordance model.
+
+h5py is opened lazily in each process that reads (first __getitem__ in a DataLoader
+worker), never in the parent, so workers do not share a file handle. The topdown images
+are gzip-chunked along the sample axis; the train sampler shuffles whole chunks and then the
+samples inside them, and the file is opened with a chunk cache that holds a few chunks, so
+each chunk is decompressed about once per epoch instead of once per sample.
+
+Per sample (all torch tensors):
+  encoding (5, H, W)  outline, x, y, normal_x, normal_y  (pushaff.nets.ENCODING)
+  com (2,)            image frame, relative to the raster centre, metres
+  rows, cols (K,)     pixels of the annotated contacts (clipped into the image)
+  target (K, 10, 3)   centroid motion in the image frame, metres / radians
+  valid (K,)          contact pixel inside the image
+  lost (K, 10)        pusher lost contact (for error splits)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset, Sampler
+
+from pushaff.learned_affordance import (
+    centroid_motion_from_origin,
+    com_image,
+    contact_pixels,
+    encoding_channels,
+)
+from pushaff.shapes import Shape
+
+
+class DataError(ValueError):
+    pass
+
+
+def check_dataset(path) -> Path:
+    if path is None or str(path) in ("", "???"):
+        raise DataError("no dataset given: pass data=<dataset.h5> (make one with "
+                        "`python -m datagen`)")
+    p = Path(str(path)).expanduser()
+    if not p.is_file():
+        raise DataError(f"dataset not found: {p} (data=<dataset.h5>; make one with "
+                        f"`python -m datagen`)")
+    return p
+
+
+class AffordanceDataset(Dataset):
+    def __init__(self, path, split: str = "train", indices=None, chunk_cache_mb: int = 64):
+        self.path = check_dataset(path)
+        self.cache = int(chunk_cache_mb) * 2**20
+        with h5py.File(self.path, "r") as f:
+            for key in ("samples/topdown", "samples/contacts/motion", f"splits/{split}"):
+                if key not in f:
+                    raise DataError(f"{self.path}: no '{key}' (not a pushaff dataset?)")
+            idx = f[f"splits/{split}"][:] if indices is None else np.asarray(indices)
+            self.indices = np.sort(idx.astype(np.int64))
+            names = [n.decode() if isinstance(n, bytes) else str(n)
+                     for n in f["objects/names"][:]]
+            self.centroids = np.array([Shape(n, f[f"objects/outlines/{n}"][:]).centroid
+                                       for n in names])
+            g = f["samples"]
+            self.extent = float(g.attrs.get("topdown_extent", 0.2))
+            self.size = int(g["topdown"].shape[1])
+            self.chunk = int((g["topdown"].chunks or (1,))[0])
+        self._f = None
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def _file(self) -> h5py.File:
+        if self._f is None:
+            self._f = h5py.File(self.path, "r", rdcc_nbytes=self.cache, rdcc_nslots=10007)
+        return self._f
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_f"] = None  # never pickle an open handle into workers
+        return d
+
+    def __getitem__(self, i: int) -> dict:
+        g = self._file()["samples"]
+        n = int(self.indices[i])
+        pose, com = g["pose"][n], g["com"][n]
+        centroid = self.centroids[int(g["object_id"][n])]
+        theta = float(pose[2])
+        point = g["contacts/point"][n]
+        rows, cols, valid = contact_pixels(point, theta, centroid, self.size, self.extent)
+        target = centroid_motion_from_origin(g["contacts/motion"][n], theta, centroid)
+        return dict(
+            encoding=torch.from_numpy(encoding_channels(g["topdown"][n])),
+            com=torch.from_numpy(com_image(com, theta, centroid)).float(),
+            rows=torch.from_numpy(np.clip(rows, 0, self.size - 1)),
+            cols=torch.from_numpy(np.clip(cols, 0, self.size - 1)),
+            target=torch.from_numpy(target).float(),
+            valid=torch.from_numpy(valid),
+            lost=torch.from_numpy(g["contacts/lost"][n].astype(bool)),
+            index=n)
+
+
+class ChunkShuffleSampler(Sampler):
+    """Random order of HDF5 chunks, then random order inside each chunk (seeded per epoch)."""
+
+    def __init__(self, dataset: AffordanceDataset, seed: int = 0):
+        self.ds, self.seed, self.epoch = dataset, int(seed), 0
+
+    def __len__(self) -> int:
+        return len(self.ds)
+
+    def __iter__(self):
+        rng = np.random.default_rng((self.seed, self.epoch))
+        self.epoch += 1
+        blocks = self.ds.indices // max(self.ds.chunk, 1)
+        order = []
+        for b in rng.permutation(np.unique(blocks)):
+            order.extend(rng.permutation(np.flatnonzero(blocks == b)).tolist())
+        return iter(order)
+
+
+class AffordanceDataModule(L.LightningDataModule):
+    def __init__(self, path, batch_size: int = 16, num_workers: int = 0, seed: int = 0,
+                 train_indices=None, val_indices=None, chunk_cache_mb: int = 64):
+        super().__init__()
+        self.path = check_dataset(path)
+        self.batch_size, self.num_workers, self.seed = int(batch_size), int(num_workers), seed
+        self.train_indices, self.val_indices = train_indices, val_indices
+        self.chunk_cache_mb = chunk_cache_mb
+        self.train_set = self.val_set = None
+
+    def setup(self, stage=None) -> None:
+        if self.train_set is None:
+            self.train_set = AffordanceDataset(self.path, "train", self.train_indices,
+                                               self.chunk_cache_mb)
+            self.val_set = AffordanceDataset(self.path, "val", self.val_indices,
+                                             self.chunk_cache_mb)
+            if len(self.train_set) == 0 or len(self.val_set) == 0:
+                raise DataError(f"{self.path}: empty train or val split "
+                                f"({len(self.train_set)} / {len(self.val_set)} samples)")
+
+    def _loader(self, ds, sampler=None) -> DataLoader:
+        return DataLoader(ds, batch_size=self.batch_size, sampler=sampler,
+                          num_workers=self.num_workers,
+                          persistent_workers=self.num_workers > 0)
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader(self.train_set, ChunkShuffleSampler(self.train_set, self.seed))
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader(self.val_set)
