@@ -15,6 +15,7 @@ import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
 from pushaff.affordance import AnalyticalAffordance, State  # noqa: E402
+from pushaff.estimation import EKFConfig, PushEKF  # noqa: E402
 from pushaff.planning import Planner, PlannerConfig  # noqa: E402
 from pushaff.shapes import PROJECT_ROOT, load_object_set  # noqa: E402
 
@@ -50,6 +51,20 @@ def main(argv=None):
             budget = "20 ms" if k == 3 else ""
             print(f"{f'planning step ana k={k}':34s} {name:7s} {len(shape.points):6d} {m:9.2f} "
                   f"{lo:7.2f} {hi:7.2f}  {budget}")
+        plan = Planner(PlannerConfig(method="ana", contacts=1), shape, aff,
+                       np.random.default_rng(0)).plan(st, goal)
+        start = plan.contact - 0.0047 * plan.normal
+
+        ekf = PushEKF(shape, EKFConfig(), st.pose)
+
+        def ekf_step(p=plan, s=st, ekf=ekf, start=start):
+            ekf.ekf.x[:3, 0] = s.pose  # the same push from the same pose every repeat
+            ekf.predict(start, p.push)
+            ekf.update(s.pose + 0.001)
+
+        m, lo, hi = timeit(ekf_step, args.repeats)
+        print(f"{'EKF predict + update':34s} {name:7s} {len(shape.points):6d} {m:9.2f} "
+              f"{lo:7.2f} {hi:7.2f}  2 ms")
 
 
 if __name__ == "__main__":

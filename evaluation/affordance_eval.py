@@ -1,0 +1,364 @@
+"""`python -m evaluation.affordance_eval <dataset.h5> [--checkpoint affordance.pt]
+[--split test] [--out DIR] [--figure-only] [--rollout]`
+
+Affordance model quality (issue 6, "Must show"):
+
+(a) per-push prediction error against pybullet on a dataset split (default: test, the
+    held-out test objects) of the analytical one-step model (`ana`: push_motion with the
+    sample's true COM, l = samples/l and mu = samples/mu_pusher) and of the learned model
+    (`lrn`: the AffordanceNet of the checkpoint, fed the sample's COM and evaluated at the
+    sample's annotated contact pixels, exactly as LearnedAffordance does at outline points).
+    Errors are |delta (dx, dy)| of the object-frame origin motion in mm and |delta dtheta|
+    in degrees; median and 90th percentile by push length (1 cm / 5 cm / all) and by whether
+    the pusher lost contact in pybullet (kept / lost / all). Written as
+    `affordance_errors.md` and `affordance_errors.csv` in --out and printed. `--rollout` adds
+    the substep rollout of pushaff.physics (datagen.inspect.predictions) as a third model.
+(b) `affordance_figure.png`: like the paper's affordance figure, the predicted translation
+    magnitude (of the COM) of the 5 cm push along the normal and at 60 degrees over the
+    outline of the three test objects, ana beside lrn (3 rows x 4 columns), centred COM,
+    l = shape.limit_surface_ratio(), mu = 0.5, one shared colour bar.
+
+Frames: the dataset's contacts/motion and AffordanceMap.motion are both the motion of the
+object-frame origin in the object frame at push start (pushaff.affordance); the net works in
+the image frame rotated by the sample's theta around the centroid, converted back with
+pushaff.learned_affordance.origin_motion_from_centroid.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+import torch
+
+from datagen.inspect import predictions, shapes_of
+from pushaff.affordance import ANGLES_DEG, LENGTHS, AnalyticalAffordance, State, origin_motion
+from pushaff.learned_affordance import (
+    DEFAULT_CHECKPOINT,
+    LearnedAffordance,
+    com_image,
+    contact_pixels,
+    encoding_channels,
+    load_checkpoint,
+    origin_motion_from_centroid,
+)
+from pushaff.physics import push_motion
+from pushaff.shapes import PROJECT_ROOT, Shape, load_object_set, rasterise
+
+SPLITS = ("train", "val", "test")
+LENGTH_LABELS = tuple(f"{round(x * 100)} cm" for x in LENGTHS)  # ("1 cm", "5 cm")
+CONTACT_LABELS = ("kept", "lost", "all")
+COLUMNS = ("model", "push", "contact", "n", "trans_median_mm", "trans_p90_mm",
+           "rot_median_deg", "rot_p90_deg")
+FIGURE_ANGLES = (0.0, 60.0)  # push directions of the figure, degrees from the normal
+FIGURE_LENGTH = 1  # index into LENGTHS: the 5 cm push
+TEST_OBJECTS = PROJECT_ROOT / "conf/objects/test.yaml"
+
+
+# ---- data ----------------------------------------------------------------------------------
+@dataclass
+class Pushes:
+    """The annotated pushes of some dataset rows (R samples, K contacts, 10 pushes)."""
+
+    rows: np.ndarray  # (R,) sample rows, increasing
+    object_id: np.ndarray  # (R,)
+    pose: np.ndarray  # (R, 3)
+    com: np.ndarray  # (R, 2) object frame
+    l: np.ndarray  # (R,)
+    mu: np.ndarray  # (R,) pusher-object friction
+    point: np.ndarray  # (R, K, 2)
+    normal: np.ndarray  # (R, K, 2)
+    push: np.ndarray  # (R, K, 10, 2)
+    motion: np.ndarray  # (R, K, 10, 3) pybullet origin motion, object frame
+    lost: np.ndarray  # (R, K, 10) bool
+    shapes: list[Shape]  # by object id
+
+    @property
+    def object_names(self) -> list[str]:
+        return sorted({self.shapes[o].name for o in self.object_id.tolist()})
+
+
+def load_pushes(f: h5py.File, split: str = "test", rows=None) -> Pushes:
+    if rows is None:
+        if f"splits/{split}" not in f:
+            raise KeyError(f"no 'splits/{split}' in {f.filename}")
+        rows = f[f"splits/{split}"][:]
+    rows = np.unique(np.asarray(rows, np.int64))  # sorted, for h5py fancy indexing
+    g = f["samples"]
+
+    def get(k):
+        return g[k][rows] if len(rows) else np.empty((0, *g[k].shape[1:]), g[k].dtype)
+    return Pushes(rows, get("object_id").astype(int), get("pose"), get("com"), get("l"),
+                  get("mu_pusher"), get("contacts/point"), get("contacts/normal"),
+                  get("contacts/push"), get("contacts/motion"),
+                  get("contacts/lost").astype(bool), shapes_of(f))
+
+
+# ---- predictions ---------------------------------------------------------------------------
+def analytical_motion(p: Pushes) -> np.ndarray:
+    """(R, K, 10, 3) one-step push_motion prediction (origin motion, object frame), with the
+    true COM, l and mu of each sample (vectorised datagen.inspect.predictions' `ana`)."""
+    r = (p.point - p.com[:, None])[:, :, None]
+    dxy, dth = push_motion(r, p.normal[:, :, None], p.push, p.l[:, None, None],
+                           p.mu[:, None, None])
+    return origin_motion(dxy, dth, p.com[:, None, None])
+
+
+def learned_motion(p: Pushes, net, size: int = 100, extent: float = 0.2,
+                   batch: int = 64) -> np.ndarray:
+    """(R, K, 10, 3) AffordanceNet prediction at the annotated contacts, converted to the
+    origin motion in the object frame. Same input as LearnedAffordance.predict(State(pose,
+    com, ...)): the shape rasterised at the sample's theta around its centroid, the COM in
+    that image frame; only evaluated at the contact pixels instead of all outline points."""
+    out = np.empty(p.motion.shape)
+    cents = np.array([p.shapes[o].centroid for o in p.object_id]).reshape(-1, 2)
+    for a in range(0, len(p.rows), batch):
+        b = min(len(p.rows), a + batch)
+        enc, com, rr, cc = [], [], [], []
+        for i in range(a, b):
+            shape, th = p.shapes[p.object_id[i]], float(p.pose[i, 2])
+            enc.append(encoding_channels(rasterise(shape, size, extent, th)))
+            com.append(com_image(p.com[i], th, cents[i]))
+            r_, c_, _ = contact_pixels(p.point[i], th, cents[i], size, extent)
+            rr.append(r_)
+            cc.append(c_)
+        with torch.no_grad():
+            y = net.unscale(net.forward_at(torch.from_numpy(np.stack(enc)),
+                                           torch.from_numpy(np.stack(com)).float(),
+                                           torch.from_numpy(np.stack(rr)),
+                                           torch.from_numpy(np.stack(cc))))
+        out[a:b] = origin_motion_from_centroid(y.double().numpy(),
+                                               p.pose[a:b, 2][:, None, None],
+                                               cents[a:b][:, None, None])
+    return out
+
+
+# ---- errors --------------------------------------------------------------------------------
+def push_errors(pred: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(translation error mm, rotation error deg), each of shape pred.shape[:-1]."""
+    et = np.linalg.norm(pred[..., :2] - truth[..., :2], axis=-1) * 1e3
+    er = np.degrees(np.abs((pred[..., 2] - truth[..., 2] + np.pi) % (2 * np.pi) - np.pi))
+    return et, er
+
+
+def _pct(v: np.ndarray, q: float) -> float:
+    return float(np.percentile(v, q)) if v.size else float("nan")
+
+
+def error_table(preds: dict[str, np.ndarray], truth: np.ndarray, lost: np.ndarray
+                ) -> list[dict]:
+    """One row per model x push length (1 cm, 5 cm, all) x contact (kept, lost, all);
+    statistics are NaN where a row has no pushes (n = 0)."""
+    rows = []
+    n_len = len(LENGTHS)
+    for name, pred in preds.items():
+        et, er = push_errors(pred, truth)
+        for li, length in [*enumerate(LENGTH_LABELS), (None, "all")]:
+            by_len = np.zeros(lost.shape, bool)
+            by_len[..., (slice(None) if li is None else slice(li, None, n_len))] = True
+            for contact in CONTACT_LABELS:
+                sel = by_len if contact == "all" else by_len & (lost == (contact == "lost"))
+                n = int(sel.sum())
+                t, r = et[sel], er[sel]
+                rows.append(dict(model=name, push=length, contact=contact, n=n,
+                                 trans_median_mm=_pct(t, 50), trans_p90_mm=_pct(t, 90),
+                                 rot_median_deg=_pct(r, 50), rot_p90_deg=_pct(r, 90)))
+    return rows
+
+
+def markdown_table(rows: list[dict], title: str = "") -> str:
+    head = ["model", "push", "contact", "n", "trans median [mm]", "trans p90 [mm]",
+            "rot median [deg]", "rot p90 [deg]"]
+    lines = [title, ""] if title else []
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * 3 + "---:|" * 5]
+    for r in rows:
+        vals = [r["model"], r["push"], r["contact"], str(r["n"])]
+        vals += ["–" if not np.isfinite(r[k]) else f"{r[k]:.2f}" for k in COLUMNS[4:]]
+        lines.append("| " + " | ".join(vals) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(rows: list[dict], path: Path) -> Path:
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k])
+                        for k in COLUMNS})
+    return path
+
+
+def evaluate_errors(dataset: Path, net=None, meta: dict | None = None, split: str = "test",
+                    rollout: bool = False) -> tuple[list[dict], str]:
+    """(table rows, title line) for the dataset split; lrn only when `net` is given."""
+    meta = meta or {}
+    with h5py.File(dataset, "r") as f:
+        p = load_pushes(f, split)
+        if not len(p.rows):
+            raise ValueError(f"{dataset}: split '{split}' is empty")
+        preds = {"ana": analytical_motion(p)}
+        if net is not None:
+            preds["lrn"] = learned_motion(p, net, int(meta.get("size", 100)),
+                                          float(meta.get("extent", 0.2)))
+        if rollout:
+            preds["rollout"] = predictions(f, p.rows)[1]
+    title = (f"Per-push prediction error against pybullet: {Path(dataset).name}, split "
+             f"'{split}', {len(p.rows)} samples, {p.lost.size} pushes "
+             f"({p.lost.mean():.1%} lost contact), objects: {', '.join(p.object_names)}")
+    return error_table(preds, p.motion, p.lost), title
+
+
+# ---- figure --------------------------------------------------------------------------------
+def _push_index(angle_deg: float, length_index: int = FIGURE_LENGTH) -> int:
+    return ANGLES_DEG.index(angle_deg) * len(LENGTHS) + length_index
+
+
+def com_translation(motion: np.ndarray, com: np.ndarray) -> np.ndarray:
+    """|COM displacement| (same units as motion) from (..., 3) origin motion."""
+    dth = motion[..., 2]
+    c, s = np.cos(dth), np.sin(dth)
+    rc = np.stack([c * com[0] - s * com[1], s * com[0] + c * com[1]], -1)
+    return np.linalg.norm(motion[..., :2] + rc - com, axis=-1)
+
+
+def figure_data(shapes: dict[str, Shape], checkpoint: Path | None, mu: float = 0.5) -> dict:
+    """{object: {(model, angle): (points, magnitude mm, feasible)}} for the 5 cm pushes."""
+    data = {}
+    for name, shape in shapes.items():
+        com = shape.centroid
+        state = State(np.zeros(3), com, shape.limit_surface_ratio(), mu)
+        models = {"ana": AnalyticalAffordance(shape)}
+        if checkpoint is not None:
+            models["lrn"] = LearnedAffordance(shape, checkpoint)
+        data[name] = {}
+        for mname, model in models.items():
+            amap = model.predict(state)
+            for ang in FIGURE_ANGLES:
+                k = _push_index(ang)
+                data[name][mname, ang] = (amap.points, com_translation(amap.motion[:, k], com)
+                                          * 1e3, amap.feasible, amap.pushes[:, k])
+    return data
+
+
+def affordance_figure(out: Path, checkpoint: Path | None, mu: float = 0.5,
+                      shapes: dict[str, Shape] | None = None) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from omegaconf import OmegaConf
+
+    if shapes is None:
+        shapes = load_object_set(OmegaConf.load(TEST_OBJECTS).shapes)
+    data = figure_data(shapes, checkpoint, mu)
+    vmax = max(float(m.max()) for d in data.values() for (_, m, _, _) in d.values())
+    vmax = max(vmax, 1e-6)
+    cols = [(m, a) for a in FIGURE_ANGLES for m in ("ana", "lrn")]
+    fig, axes = plt.subplots(len(shapes), len(cols), figsize=(3.0 * len(cols),
+                             2.9 * len(shapes)), squeeze=False, constrained_layout=True)
+    cmap = plt.get_cmap("inferno")
+    sc = None
+    for i, (name, shape) in enumerate(shapes.items()):
+        o = np.vstack([shape.outline, shape.outline[:1]])
+        for j, (mname, ang) in enumerate(cols):
+            ax = axes[i, j]
+            ax.plot(o[:, 0], o[:, 1], "-", color="0.6", lw=0.8)
+            ax.plot(*shape.centroid, "+", color="tab:blue", ms=7)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            pad = 0.025
+            lo, hi = shape.outline.min(0) - pad, shape.outline.max(0) + pad
+            ax.set_xlim(lo[0], hi[0])
+            ax.set_ylim(lo[1], hi[1])
+            if i == 0:
+                ax.set_title(f"{mname}, {ang:.0f}° to the normal", fontsize=10)
+            if j == 0:
+                ax.set_ylabel(name, fontsize=11)
+            if (mname, ang) not in data[name]:
+                ax.text(0.5, 0.5, "no checkpoint", ha="center", va="center",
+                        transform=ax.transAxes, color="0.4")
+                continue
+            pts, mag, feas, push = data[name][mname, ang]
+            sc = ax.scatter(pts[:, 0], pts[:, 1], c=mag, cmap=cmap, vmin=0, vmax=vmax, s=9,
+                            edgecolors="none", zorder=3)
+            if (~feas).any():  # the pusher does not fit there (inside narrow notches)
+                ax.scatter(pts[~feas, 0], pts[~feas, 1], marker="x", s=10, c="tab:cyan",
+                           lw=0.6, zorder=4)
+            step = max(1, len(pts) // 10)  # a few arrows: the push direction (1 cm long)
+            d = push[::step] / np.linalg.norm(push[::step], axis=1, keepdims=True) * 0.01
+            start = pts[::step] - 1.3 * d
+            ax.quiver(start[:, 0], start[:, 1], d[:, 0], d[:, 1], angles="xy",
+                      scale_units="xy", scale=1, width=0.006, color="0.35", zorder=2)
+    if sc is not None:
+        cb = fig.colorbar(sc, ax=axes.ravel().tolist(), shrink=0.8)
+        cb.set_label("predicted COM translation of the 5 cm push [mm]")
+    fig.suptitle(f"Predicted translation magnitude (brighter is higher), centred COM, "
+                 f"l = limit_surface_ratio(), μ = {mu}", fontsize=10)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+# ---- CLI -----------------------------------------------------------------------------------
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m evaluation.affordance_eval",
+                                 description="Affordance model errors vs pybullet and the "
+                                 "paper's affordance figure.")
+    ap.add_argument("dataset", type=Path, nargs="?", help="HDF5 dataset (python -m datagen)")
+    ap.add_argument("--checkpoint", type=Path, default=None,
+                    help=f"lrn checkpoint (default {DEFAULT_CHECKPOINT}; if that is missing, "
+                         "only ana is evaluated)")
+    ap.add_argument("--split", default="test", choices=SPLITS)
+    ap.add_argument("--out", type=Path, default=Path("outputs/affordance_eval"))
+    ap.add_argument("--figure-only", action="store_true", help="only write the figure")
+    ap.add_argument("--rollout", action="store_true",
+                    help="also evaluate the substep rollout (slower)")
+    ap.add_argument("--mu", type=float, default=0.5, help="pusher friction of the figure")
+    args = ap.parse_args(argv)
+    if args.dataset is None and not args.figure_only:
+        ap.error("a dataset is required unless --figure-only")
+
+    ckpt = args.checkpoint
+    net = meta = None
+    if ckpt is None and not DEFAULT_CHECKPOINT.is_file():
+        print(f"affordance_eval: no checkpoint at {DEFAULT_CHECKPOINT}; evaluating ana only",
+              file=sys.stderr)
+    else:
+        ckpt = ckpt if ckpt is not None else DEFAULT_CHECKPOINT
+        try:
+            net, meta = load_checkpoint(ckpt)
+        except (FileNotFoundError, ValueError) as e:
+            print(f"affordance_eval: {e}", file=sys.stderr)
+            return 1
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    if not args.figure_only:
+        t0 = time.time()
+        try:
+            rows, title = evaluate_errors(args.dataset, net, meta, args.split, args.rollout)
+        except (OSError, KeyError, ValueError) as e:
+            print(f"affordance_eval: {e}", file=sys.stderr)
+            return 1
+        md = markdown_table(rows, title)
+        (args.out / "affordance_errors.md").write_text(md)
+        write_csv(rows, args.out / "affordance_errors.csv")
+        print(md)
+        print(f"errors: {args.out / 'affordance_errors.md'}, "
+              f"{args.out / 'affordance_errors.csv'} ({time.time() - t0:.1f} s)")
+    t0 = time.time()
+    png = affordance_figure(args.out / "affordance_figure.png", ckpt if net is not None
+                            else None, args.mu)
+    print(f"figure: {png} ({time.time() - t0:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
