@@ -136,3 +136,10 @@ def test_ekf_in_the_loop_and_fixed_com_ablation(tmp_path):
     assert np.allclose(fixed.com_err_mm, true_com, atol=1e-6)
     assert ekf.com_err_mm.mean() < fixed.com_err_mm.mean()
     assert ekf.success.mean() > 0.5
+
+
+@pytest.mark.parametrize("planner", ["lrn", "lrn_direct"])
+def test_learned_planner_with_committed_checkpoint(tmp_path, planner):
+    summary = evaluate(cfg_for(tmp_path, [f"planner={planner}", "trials=2", "only=[hex]",
+                                          "task=rotation", "contacts=3"]))
+    assert summary.success_rate[0] == 1.0
