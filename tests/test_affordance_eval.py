@@ -8,9 +8,7 @@ import h5py
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
-from datagen.generate import generate
 from evaluation.affordance_eval import (
     CONTACT_LABELS,
     LENGTH_LABELS,
@@ -23,25 +21,16 @@ from pushaff.affordance import State
 from pushaff.learned_affordance import LearnedAffordance
 from pushaff.nets import AffordanceNet
 from pushaff.physics import _rotate, pose_compose, push_motion, to_world
+from tests.conftest import train_cfg
 from training.train import train
-
-ROOT = Path(__file__).resolve().parent.parent
-# the tiny dataset of tests/test_affordance_net.py
-TINY = ["progress=false", "n_train=8", "n_val=2", "n_test=1", "contacts.n=4",
-        "sim.image_width=64", "sim.image_height=64", "flush_every=4"]
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory) -> tuple[Path, Path]:
-    """(dataset.h5, affordance.pt of a fast_dev_run) as in tests/test_affordance_net.py."""
-    out = tmp_path_factory.mktemp("aff_eval_data")
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        data = generate(compose("datagen", overrides=[*TINY, f"output_dir={out}"]))
-        run = tmp_path_factory.mktemp("aff_eval_train")
-        train(compose("train", overrides=[
-            f"output_dir={run}", "num_workers=0", "trainer.enable_progress_bar=false",
-            f"data={data}", "trainer.fast_dev_run=true", "batch_size=4"]))
-    return data, run / "affordance.pt"
+def tiny(tiny_dataset, tmp_path_factory) -> tuple[Path, Path]:
+    """(dataset.h5, affordance.pt of a fast_dev_run on it)."""
+    run = tmp_path_factory.mktemp("aff_eval_train")
+    train(train_cfg(run, f"data={tiny_dataset}", "trainer.fast_dev_run=true", "batch_size=4"))
+    return tiny_dataset, run / "affordance.pt"
 
 
 def read_csv(path):

@@ -7,9 +7,7 @@ import h5py
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
-from datagen.generate import generate
 from pushaff.affordance import N_PUSHES, State
 from pushaff.learned_affordance import (
     LearnedAffordance,
@@ -22,26 +20,14 @@ from pushaff.learned_affordance import (
 )
 from pushaff.nets import AffordanceNet, count_parameters
 from pushaff.shapes import Shape
+from tests.conftest import train_cfg
 from training.data import AffordanceDataset, DataError
 from training.train import train
 
-ROOT = Path(__file__).resolve().parent.parent
-TINY = ["progress=false", "n_train=8", "n_val=2", "n_test=1", "contacts.n=4",
-        "sim.image_width=64", "sim.image_height=64", "flush_every=4"]
-
 
 @pytest.fixture(scope="session")
-def dataset(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("aff_data")
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("datagen", overrides=[*TINY, f"output_dir={out}"])
-    return generate(cfg)
-
-
-def train_cfg(out: Path, *overrides):
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose("train", overrides=[f"output_dir={out}", "num_workers=0",
-                                           "trainer.enable_progress_bar=false", *overrides])
+def dataset(tiny_dataset) -> Path:
+    return tiny_dataset
 
 
 def sample(path: Path, n: int) -> dict:
