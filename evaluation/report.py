@@ -90,6 +90,8 @@ def markdown(agg: pd.DataFrame) -> str:
     cols = [c for c in cols if c in agg.columns and (c in ("task", "planner", "contacts")
                                                      or agg[c].nunique() > 1
                                                      or c not in ("estimation", "com"))]
+    if "com_err_mm" in cols and not agg.com_err_mm.fillna(0).any():
+        cols.remove("com_err_mm")  # ground truth only: nothing estimated
     cols = [c for c in cols if c in agg.columns]
     d = agg.copy()
     d["task"] = pd.Categorical(d.task, _ordered(d.task.unique(), TASK_ORDER))
