@@ -7,7 +7,7 @@ and rotation error in degrees weighted by lambda.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,8 +26,9 @@ class PlannerConfig:
     lam: float = 2.0  # eq. 1 weight of the rotation error (degrees)
     # Eq. 1 mixes a length and degrees and the paper leaves the length unit open; with
     # millimetres, lambda = 2 weighs 1 degree as 2 mm, "stronger" than translation as the
-    # paper says. Centimetres (1 degree = 2 cm) made the planner so averse to rotation that
-    # it crept along in 1 cm pushes (tri1 translation: 75 % success, 18 steps).
+    # paper says. Centimetres (1 degree = 2 cm) make the planner so averse to rotation that
+    # it creeps along in short pushes (tri1 translation, 60 trials: 23 % success, 22.5 steps;
+    # `python -m evaluation planning.translation_unit=cm only=[tri1]`).
     translation_unit: str = "mm"
     # Softmax temperature in score units (mm-equivalents); the paper leaves it open. 2 keeps
     # the best points likely while still sampling their neighbours.
@@ -41,7 +42,6 @@ class PlannerConfig:
     geo_band: float = 0.02  # geo: half-width of the band around m (2 cm)
     geo_min_translation: float = 0.005  # geo: below this, select by torque sign only
     pusher_radius: float = 0.0047
-    interp_length: bool = field(default=False)  # refine the length between substeps
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -180,8 +180,6 @@ class Planner:
         s2, d2 = self._rollout_scores(state, starts, u_dir * cfg.max_length, scorer)
         best, s_star = self._truncate(s2, n_sub)
         length = (best + 1) * cfg.max_length / n_sub
-        if cfg.interp_length:
-            length = np.array([self._interp_length(row, b, n_sub) for row, b in zip(s2, best)])
         pushes = u_dir * length[:, None]
         predicted = d2[np.arange(k), best]
         return pushes, s_star, predicted
@@ -195,14 +193,7 @@ class Planner:
             idx = idx[-1] - np.array([2, 1, 0])
         return _parabola_min(self.angles[idx], sbar_row[idx])
 
-    def _interp_length(self, row, b, n_sub):
-        lengths = (np.arange(n_sub) + 1) * self.cfg.max_length / n_sub
-        idx = np.clip([b - 1, b, b + 1], 0, n_sub - 1)
-        if len(set(idx.tolist())) < 3:
-            return lengths[b]
-        return max(self.cfg.min_length, _parabola_min(lengths[idx], row[idx]))
-
-    def direct(self, amap: AffordanceMap, cand, pose, scorer: Scorer):
+    def direct(self, amap: AffordanceMap, cand, scorer: Scorer):
         """Direct variant: the affordance predictions of the 5 directions, linearly rescaled
         to the desired motion instead of rolled out (directions interpolated linearly)."""
         cfg = self.cfg
@@ -240,7 +231,7 @@ class Planner:
         pts_w = to_world(pose, amap.points[cand])
         nrm_w = _rotate(amap.normals[cand], pose[2])
         if self.cfg.method.endswith("_direct"):
-            pushes_o, s_star, pred_o = self.direct(amap, cand, pose, obj_scorer)
+            pushes_o, s_star, pred_o = self.direct(amap, cand, obj_scorer)
             pushes = _rotate(pushes_o, pose[2])
             pred = np.concatenate([_rotate(pred_o[:, :2], pose[2]), pred_o[:, 2:]], axis=1)
         else:
