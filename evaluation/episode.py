@@ -9,6 +9,7 @@ import numpy as np
 
 from pushaff.affordance import AnalyticalAffordance, State
 from pushaff.estimation import EKFConfig, PushEKF
+from pushaff.physics import to_object, to_world
 from pushaff.planning import Planner, PlannerConfig, wrap
 from pushaff.rig.base import ObjectParams, Rig
 from pushaff.shapes import Shape
@@ -26,6 +27,8 @@ class EpisodeResult:
     true_success: bool = False  # the true end pose in the goal region
     com_err_mm: float = 0.0  # |estimated - true COM| at the end
     est_pos_err_mm: float = 0.0  # |estimated - true position| at the end
+    perc_pos_err_mm: float = float("nan")  # median over the episode's frames (perception)
+    perc_rot_err_deg: float = float("nan")
 
 
 class GroundTruth:
@@ -49,7 +52,7 @@ class GroundTruth:
 
 
 class EKFEstimate:
-    """The EKF fed by the executed pushes and observed poses. Until perception is in the
+    """The EKF fed by the executed pushes and observed poses. Without perception in the
     loop, the observed pose is the true one plus Gaussian noise (cfg.obs_*)."""
 
     def __init__(self, shape: Shape, cfg, rng: np.random.Generator, radius: float):
@@ -77,7 +80,68 @@ class EKFEstimate:
         return self.ekf.P
 
 
-def make_estimator(cfg, shape: Shape, params: ObjectParams, rng, radius: float):
+def pose_mul(a, b) -> np.ndarray:
+    """Pose b (given in the frame of pose a) in the world: a * b."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.array([*to_world(a, b[:2]), a[2] + b[2]])
+
+
+def pose_between(a, b) -> np.ndarray:
+    """Pose b in the frame of pose a: a^-1 * b."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.array([*to_object(a, b[:2]), float(wrap(b[2] - a[2]))])
+
+
+class PerceivedEKF(EKFEstimate):
+    """Perception in the loop (the paper's full system). The object is unknown: the shape
+    comes from perception's first frame, in the perceived frame (origin at the top face's
+    centroid, axes the world's at the first frame; pushaff.perception), and the EKF tracks
+    that frame from the perceived poses. The planner therefore works in the perceived
+    frame: `goal_in_frame` maps the task's goal (given for the true outline frame) through
+    the constant offset between the two frames, which the simulation knows at the start;
+    on a real rig the goal is given relative to the first perceived pose instead."""
+
+    def __init__(self, perception, cfg, rng: np.random.Generator, radius: float):
+        self.perception, self.cfg, self.rng, self.radius = perception, cfg, rng, radius
+        self.ekf_cfg = EKFConfig(**dict(cfg.ekf))
+        self.frame_errors: list[tuple[float, float]] = []
+
+    def start(self, obs) -> None:
+        p = self.perception.reset(obs)
+        self.shape = self.perception.shape
+        self.offset = pose_between(obs.pose, p.pose) if obs.pose is not None else None
+        self._record(obs, p.pose)
+        self.ekf = PushEKF(self.shape, self.ekf_cfg, p.pose, self.radius)
+
+    def goal_in_frame(self, goal) -> np.ndarray:
+        return pose_mul(goal, self.offset)
+
+    def true_in_frame(self, pose) -> np.ndarray:
+        """The true pose of the perceived frame, given the true outline-frame pose."""
+        return pose_mul(pose, self.offset)
+
+    def com_in_frame(self, com) -> np.ndarray:
+        return to_object(self.offset, np.asarray(com, float))
+
+    def _record(self, obs, pose) -> None:
+        if obs.pose is not None:
+            pos, rot = pose_error(pose, self.true_in_frame(obs.pose))
+            self.frame_errors.append((pos, rot))
+
+    def step(self, result, obs) -> None:
+        self.ekf.predict(result.start, result.end - result.start)
+        p = self.perception.observe(obs, prior_theta=float(self.ekf.state.pose[2]))
+        self._record(obs, p.pose)
+        self.ekf.update(p.pose)
+
+
+def make_estimator(cfg, shape: Shape, params: ObjectParams, rng, radius: float,
+                   perception=None):
+    if perception is not None:
+        if cfg.name == "ground_truth":
+            raise ValueError("perception in the loop needs estimation=ekf or fixed_com (the "
+                             "ground-truth estimator ignores what perception sees)")
+        return PerceivedEKF(perception, cfg, rng, radius)
     if cfg.name == "ground_truth":
         return GroundTruth(shape, params)
     return EKFEstimate(shape, cfg, rng, radius)
@@ -94,13 +158,20 @@ def reached(pose, goal, region) -> bool:
     return pos < region.pos and rot < region.rot_deg
 
 
-def run_episode(rig: Rig, shape: Shape, start, goal, params: ObjectParams, planner: Planner,
+def run_episode(rig: Rig, shape: Shape, start, goal, params: ObjectParams, planner,
                 region, max_steps: int, estimator=None, recorder=None) -> EpisodeResult:
     """Push until the pose the planner sees reaches the goal region (checked before each
-    step) or max_steps pushes were made."""
+    step) or max_steps pushes were made. `planner`: a Planner, or a callable shape ->
+    Planner (needed with perception, whose shape is known only after the first frame)."""
     estimator = estimator or GroundTruth(shape, params)
     obs = rig.reset(shape, start, params)
     estimator.start(obs)
+    true_goal, true_com = goal, params.com
+    if isinstance(estimator, PerceivedEKF):  # plan and judge in the perceived frame
+        goal = estimator.goal_in_frame(goal)
+        true_com = estimator.com_in_frame(params.com)
+    if not isinstance(planner, Planner):
+        planner = planner(getattr(estimator, "shape", shape))
     plan_ms, rig_s, lost, steps = [], 0.0, 0, 0
     while True:
         state = estimator.state
@@ -123,16 +194,23 @@ def run_episode(rig: Rig, shape: Shape, start, goal, params: ObjectParams, plann
         steps += 1
         if recorder is not None:
             recorder.action(obs.time, result)
-            pos, rot = pose_error(obs.pose, goal)
+            pos, rot = pose_error(obs.pose, true_goal)
             recorder.metrics(obs.time, {"pos_err_mm": pos * 1e3, "rot_err_deg": rot,
                                         "plan_ms": plan.plan_ms})
-    pos, rot = pose_error(obs.pose, goal)
-    return EpisodeResult(
+    pos, rot = pose_error(obs.pose, true_goal)
+    true_pose = obs.pose
+    if isinstance(estimator, PerceivedEKF):
+        true_pose = estimator.true_in_frame(obs.pose)
+    res = EpisodeResult(
         reached(state.pose, goal, region), steps, pos * 1e3, rot,
         float(np.mean(plan_ms)) if plan_ms else 0.0, rig_s, lost,
-        true_success=reached(obs.pose, goal, region),
-        com_err_mm=float(np.linalg.norm(state.com - params.com)) * 1e3,
-        est_pos_err_mm=float(np.linalg.norm(state.pose[:2] - obs.pose[:2])) * 1e3)
+        true_success=reached(obs.pose, true_goal, region),
+        com_err_mm=float(np.linalg.norm(state.com - true_com)) * 1e3,
+        est_pos_err_mm=float(np.linalg.norm(state.pose[:2] - true_pose[:2])) * 1e3)
+    errs = np.array(getattr(estimator, "frame_errors", []) or [(np.nan, np.nan)])
+    res.perc_pos_err_mm = float(np.median(errs[:, 0]) * 1e3)
+    res.perc_rot_err_deg = float(np.median(errs[:, 1]))
+    return res
 
 
 def make_affordance(planner_cfg, shape: Shape, radius: float):

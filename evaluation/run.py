@@ -16,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from evaluation.episode import make_estimator, make_planner, run_episode
+from pushaff.perception import make_perception
 from pushaff.rig import make_rig
 from pushaff.rig.base import ObjectParams
 from pushaff.shapes import Shape, load_object_set
@@ -70,6 +71,12 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
     shapes = select_shapes(cfg)
     rows = []
     jobs = [(name, t) for name in shapes for t in range(int(cfg.trials))]
+    perception = make_perception(cfg.get("perception"))
+    if perception is not None:
+        if "render" not in cfg.rig:
+            raise ValueError(f"perception={cfg.perception.name} needs camera frames: "
+                             f"rig={cfg.rig.name} has no camera (use rig=sim)")
+        cfg.rig.render = True
     rig = make_rig(cfg.rig)
     try:
         bar = tqdm(jobs, desc=f"{cfg.planner.method} k={cfg.contacts} {cfg.task.name}",
@@ -80,9 +87,11 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
             row = {"object": name, "task": cfg.task.name, "planner": cfg.planner.method,
                    "contacts": int(cfg.contacts), "goal": cfg.goal.name,
                    "estimation": cfg.estimation.name, "trial": trial, "seed": seed}
-            planner = make_planner(cfg, shape, rng)
+            def planner(shp, rng=rng):  # built on the shape the estimator knows
+                return make_planner(cfg, shp, rng)
+
             estimator = make_estimator(cfg.estimation, shape, params, rng,
-                                       cfg.planning.pusher_radius)
+                                       cfg.planning.pusher_radius, perception)
             limit = cfg.get("record_limit")
             want = cfg.record and (limit is None or len(rows) < limit)
             rec = _recorder(cfg, shape, goal, row) if want else None
@@ -99,6 +108,9 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
                              contacts_lost=res.contacts_lost, com=cfg.com.name,
                              true_success=int(res.true_success), com_err_mm=res.com_err_mm,
                              est_pos_err_mm=res.est_pos_err_mm,
+                             perception=cfg.get("perception", {}).get("name", "none"),
+                             perc_pos_err_mm=res.perc_pos_err_mm,
+                             perc_rot_err_deg=res.perc_rot_err_deg,
                              rig=cfg.rig.name, com_x=params.com[0], com_y=params.com[1]))
     finally:
         rig.close()
@@ -127,6 +139,8 @@ def summarise(trials: pd.DataFrame, group=GROUP) -> pd.DataFrame:
             "rig_s_total": g.rig_s.sum(),
             "true_success_rate": g.true_success.mean(),
             "com_err_mm_mean": g.com_err_mm.mean(), "com_err_mm_std": g.com_err_mm.std(ddof=0),
+            "perc_pos_err_mm_median": g.perc_pos_err_mm.median(),
+            "perc_rot_err_deg_median": g.perc_rot_err_deg.median(),
         })
 
     return trials.groupby(group, sort=False).apply(one, include_groups=False).reset_index()

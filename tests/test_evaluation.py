@@ -143,3 +143,26 @@ def test_learned_planner_with_committed_checkpoint(tmp_path, planner):
     summary = evaluate(cfg_for(tmp_path, [f"planner={planner}", "trials=2", "only=[hex]",
                                           "task=rotation", "contacts=3"]))
     assert summary.success_rate[0] == 1.0
+
+
+def test_perception_in_the_loop_plans_in_the_perceived_frame(tmp_path):
+    cfg = cfg_for(tmp_path, ["rig=sim", "estimation=ekf", "perception=oracle", "trials=3",
+                             "only=[hex]", "task=mixed", "contacts=3"])
+    evaluate(cfg)
+    t = pd.read_csv(tmp_path / "run/trials.csv")
+    assert (t.perception == "oracle").all()
+    # the estimate reaches the goal and so does the true object: the goal was mapped into
+    # the perceived frame correctly (a wrong mapping leaves the true pose centimetres off)
+    assert t.success.mean() == 1.0 and t.true_success.mean() >= 2 / 3
+    assert (t.end_pos_err_mm < 12).all()
+    assert (t.perc_pos_err_mm < 1.5).all() and (t.perc_rot_err_deg < 2.0).all()
+
+
+def test_perception_needs_a_camera(tmp_path):
+    cfg = cfg_for(tmp_path, ["rig=analytic", "estimation=ekf", "perception=oracle"])
+    with pytest.raises(ValueError, match="no camera"):
+        evaluate(cfg)
+    cfg = cfg_for(tmp_path, ["rig=sim", "estimation=ground_truth", "perception=oracle",
+                             "trials=1", "only=[hex]"])
+    with pytest.raises(ValueError, match="needs estimation=ekf"):
+        evaluate(cfg)

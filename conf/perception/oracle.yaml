@@ -1,0 +1,11 @@
+# Perception with the simulator's ground-truth mask instead of the segmentation CNN and the
+# outline traced from the top-down mask instead of the shape CNN (isolates the geometry:
+# pose from mask + depth, orientation matching, outline extraction). Needs rig=sim.
+name: oracle
+segmentation: null
+shape: null
+size: 100             # top-down view, pixels (pushaff.perception.PerceptionConfig)
+extent: 0.2           # m
+min_pixels: 20
+coarse_step_deg: 4.0
+symmetry_tol: 0.05     # minima within best + tol (area fraction) count as symmetric

@@ -1,0 +1,353 @@
+"""Perception: RGB-D frame + calibration -> object mask, position, orientation, shape.
+
+The perceived object frame. An unknown object has no outline frame of its own, so
+perception defines one at the first frame of an episode: its origin is the area centroid
+of the object's top face (from the mask and depth), its axes are the world axes at that
+frame. Later frames give the centroid again (position) and the rotation of the current
+top-down view against the first one (orientation relative to the first frame). The
+outline and normals (the shape encoding) are computed once, at the first frame, in this
+frame.
+
+Geometry. The camera is calibrated (K, camera_T_world in the OpenCV convention, as
+`pushaff.sim.SimWorld.camera`). The object's top face is a plane z = h, h from the median
+depth of the mask; the 100x100 object-centric top-down view is that plane resampled on a
+grid of `extent` metres around the centroid (row 0 is the largest y, as
+`pushaff.shapes.rasterise`): the mask is sampled bilinearly, so the view is a soft mask
+with sub-pixel edges.
+
+Orientation. The current view is compared with the first view rotated by candidate angles
+(mean squared difference of the soft masks): every `coarse_step_deg` over the full circle,
+then finer steps around the chosen minimum. A symmetric object (the hexagon: every 60
+degrees) has several minima of almost equal score (measured on the dataset: symmetric copies
+within 0.005 of the best, as a fraction of the object's area, other minima 0.28 and more);
+all minima within `symmetry_tol` of the best are kept and the one nearest the prior (the
+previous estimate or the EKF's prediction) wins, so the estimate follows the object
+continuously instead of jumping between symmetric poses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from pushaff.shapes import Shape, ShapeError
+
+
+class PerceptionError(ValueError):
+    """A frame perception cannot use (no object, bad depth); the message says why."""
+
+
+@dataclass
+class PerceptionConfig:
+    size: int = 100  # pixels of the top-down view (the shape-encoding size)
+    extent: float = 0.2  # m covered by the top-down view
+    min_pixels: int = 20  # fewer mask pixels than this: no object in the frame
+    mask_threshold: float = 0.5  # segmentation probability -> mask
+    depth_range: tuple[float, float] = (0.2, 5.0)  # m of plausible depths (units check)
+    coarse_step_deg: float = 4.0
+    fine_steps_deg: tuple[float, ...] = (1.0, 0.25, 0.05)
+    symmetry_tol: float = 0.05  # minima within best + tol (area fraction) are symmetric
+    simplify_px: float = 0.7  # polygon approximation tolerance of the outline, pixels
+
+    def __post_init__(self):
+        self.depth_range = tuple(float(v) for v in self.depth_range)
+        self.fine_steps_deg = tuple(float(v) for v in self.fine_steps_deg)
+
+
+# ---- camera geometry -------------------------------------------------------------------
+def pixel_rays(uv: np.ndarray, K: np.ndarray, cam_T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(origin (3,), directions (N, 3)) in the world of pixels (N, 2) = (col, row)."""
+    uv = np.asarray(uv, float)
+    d_cam = np.stack([(uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1],
+                      np.ones(len(uv))], axis=-1)
+    return cam_T[:3, 3], d_cam @ cam_T[:3, :3].T
+
+
+def backproject(uv: np.ndarray, z: np.ndarray, K: np.ndarray, cam_T: np.ndarray) -> np.ndarray:
+    """World points (N, 3) of pixels (N, 2) at optical-axis depths z (N,)."""
+    o, d = pixel_rays(uv, K, cam_T)
+    return o + d * np.asarray(z, float)[:, None]
+
+
+def plane_points(uv: np.ndarray, height: float, K: np.ndarray, cam_T: np.ndarray) -> np.ndarray:
+    """World xy (N, 2) where the rays of pixels (N, 2) meet the plane z = height."""
+    o, d = pixel_rays(uv, K, cam_T)
+    t = (height - o[2]) / d[:, 2]
+    return (o + d * t[:, None])[:, :2]
+
+
+def project(xyz: np.ndarray, K: np.ndarray, cam_T: np.ndarray) -> np.ndarray:
+    """Pixels (N, 2) = (col, row) of world points (N, 3)."""
+    world_T_cam = np.linalg.inv(cam_T)
+    p = np.asarray(xyz, float) @ world_T_cam[:3, :3].T + world_T_cam[:3, 3]
+    return np.stack([K[0, 0] * p[:, 0] / p[:, 2] + K[0, 2],
+                     K[1, 1] * p[:, 1] / p[:, 2] + K[1, 2]], axis=-1)
+
+
+def view_grid(centre, size: int, extent: float) -> tuple[np.ndarray, np.ndarray]:
+    """World x, y (size, size) of the top-down view's pixel centres around `centre`."""
+    px = extent / size
+    coords = (np.arange(size) + 0.5) * px - extent / 2
+    gx, gy = np.meshgrid(coords, coords[::-1])
+    return gx + centre[0], gy + centre[1]
+
+
+def check_frame(depth: np.ndarray, shape_hw: tuple[int, int], cfg: PerceptionConfig) -> None:
+    if depth is None:
+        raise PerceptionError("no depth image: perception needs RGB-D frames")
+    if depth.shape != tuple(shape_hw):
+        raise PerceptionError(f"depth image of size {depth.shape} does not match the colour "
+                              f"image {tuple(shape_hw)}")
+    valid = depth[np.isfinite(depth) & (depth > 0)]
+    if valid.size == 0:
+        raise PerceptionError("depth image has no valid pixels")
+    med = float(np.median(valid))
+    lo, hi = cfg.depth_range
+    if not lo <= med <= hi:
+        hint = " (millimetres? depth must be in metres)" if med > hi else ""
+        raise PerceptionError(f"median depth {med:.3g} outside the plausible range "
+                              f"{lo}-{hi} m{hint}")
+
+
+def top_height(mask: np.ndarray, depth: np.ndarray, K, cam_T) -> float:
+    """World z of the object's top face: median over mask pixels with valid depth."""
+    rows, cols = np.nonzero(mask & np.isfinite(depth) & (depth > 0))
+    if len(rows) == 0:
+        return 0.0  # no depth on the object (holes): assume a flat object on the table
+    pts = backproject(np.stack([cols, rows], -1), depth[rows, cols], K, cam_T)
+    return float(np.median(pts[:, 2]))
+
+
+def mask_centroid(mask: np.ndarray, height: float, K, cam_T) -> np.ndarray:
+    """World xy of the mask's area centroid on the plane z = height."""
+    rows, cols = np.nonzero(mask)
+    return plane_points(np.stack([cols, rows], -1), height, K, cam_T).mean(axis=0)
+
+
+def topdown_view(prob: np.ndarray, height: float, centre, K, cam_T, size: int = 100,
+                 extent: float = 0.2) -> np.ndarray:
+    """(size, size) float32 top-down view of the image-space map `prob` (mask or
+    probability), resampled bilinearly on the plane z = height around `centre`."""
+    gx, gy = view_grid(centre, size, extent)
+    xyz = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, height)], -1)
+    uv = project(xyz, K, cam_T).astype(np.float32).reshape(size, size, 2)
+    return cv2.remap(np.asarray(prob, np.float32), uv[..., 0], uv[..., 1], cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+
+
+def encoding_inputs(view: np.ndarray, extent: float = 0.2, threshold: float = 0.5) -> np.ndarray:
+    """(size, size, 3) float32 shape-CNN inputs mask, x, y (ENCODING_CHANNELS[:3]) of a
+    top-down view, x and y in metres relative to the view centre (as rasterise)."""
+    size = view.shape[0]
+    gx, gy = view_grid((0.0, 0.0), size, extent)
+    m = (view >= threshold).astype(np.float32)
+    return np.stack([m, gx * m, gy * m], -1).astype(np.float32)
+
+
+# ---- orientation -----------------------------------------------------------------------
+def rotate_view(view: np.ndarray, angle: float) -> np.ndarray:
+    """The view rotated counter-clockwise (world frame, row 0 = largest y) by `angle` rad
+    about its centre."""
+    size = view.shape[0]
+    c = (size - 1) / 2.0
+    m = cv2.getRotationMatrix2D((c, c), math.degrees(angle), 1.0)
+    return cv2.warpAffine(view, m, (size, size), flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+
+
+def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Squared mismatch of the rotated reference and the current view, as a fraction of
+    the current view's area (0: identical; ~0.01 from pixelisation; a wrong pose: 0.3+)."""
+    area = max(float(cur.sum()), 1e-9)
+    return np.array([float(np.sum((rotate_view(ref, a) - cur) ** 2)) / area for a in angles])
+
+
+def _wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
+                   cfg: PerceptionConfig | None = None) -> tuple[float, float, int]:
+    """Rotation (rad, in (-pi, pi]) that maps the view `ref` onto `cur`, its score and the
+    number of near-equal (symmetric) minima found by the coarse search."""
+    cfg = cfg or PerceptionConfig()
+    step = math.radians(cfg.coarse_step_deg)
+    angles = np.arange(-math.pi, math.pi, step)
+    s = _scores(ref, cur, angles)
+    # local minima of the circular score curve, and those as good as the best
+    is_min = (s <= np.roll(s, 1)) & (s <= np.roll(s, -1))
+    cand = np.flatnonzero(is_min)
+    best = s[cand].min()
+    near = cand[s[cand] <= best + cfg.symmetry_tol]
+    if prior is None:
+        pick = near[np.argmin(s[near])]
+    else:
+        pick = near[np.argmin(np.abs(_wrap(angles[near] - prior)))]
+    a, width = float(angles[pick]), step
+    for fine in cfg.fine_steps_deg:
+        f = math.radians(fine)
+        trial = a + np.arange(-width, width + f / 2, f)
+        ts = _scores(ref, cur, trial)
+        i = int(np.argmin(ts))
+        if 0 < i < len(ts) - 1:  # parabola through the minimum and its neighbours
+            den = ts[i - 1] - 2 * ts[i] + ts[i + 1]
+            off = 0.5 * (ts[i - 1] - ts[i + 1]) / den if den > 0 else 0.0
+            a = float(trial[i] + np.clip(off, -0.5, 0.5) * f)
+        else:
+            a = float(trial[i])
+        width = f
+    return float(_wrap(a)), float(_scores(ref, cur, np.array([a]))[0]), int(len(near))
+
+
+# ---- the outline from a shape encoding -------------------------------------------------
+def shape_from_encoding(outline: np.ndarray, mask: np.ndarray | None = None,
+                        extent: float = 0.2, name: str = "perceived", thickness: float = 0.0127,
+                        simplify_px: float = 0.7) -> Shape:
+    """A polygon Shape (metres, the view's frame) from the outline map of a shape encoding
+    (and the view's mask, which fills the inside of an outline ring that is not closed)."""
+    size = outline.shape[0]
+    region = (outline >= 0.5)
+    if mask is not None:
+        region |= mask >= 0.5
+    region = region.astype(np.uint8)
+    contours, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        raise PerceptionError("the shape encoding has no outline")
+    c = max(contours, key=cv2.contourArea)
+    c = cv2.approxPolyDP(c, simplify_px, True)[:, 0, :].astype(float)  # (V, 2) col, row
+    if len(c) < 3:
+        raise PerceptionError(f"the perceived outline is degenerate ({len(c)} vertices)")
+    px = extent / size
+    pts = np.stack([(c[:, 0] + 0.5) * px - extent / 2, extent / 2 - (c[:, 1] + 0.5) * px], -1)
+    area = 0.5 * np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1])
+    if area < 0:
+        pts = pts[::-1]
+    try:
+        return Shape(name, pts, thickness, source="perception")
+    except ShapeError as e:
+        raise PerceptionError(f"the perceived outline is not a simple polygon: {e}") from e
+
+
+# ---- the perception object -------------------------------------------------------------
+@dataclass
+class Percept:
+    """What one frame gives: mask, top-down view and the perceived pose."""
+
+    mask: np.ndarray  # (H, W) bool
+    view: np.ndarray  # (size, size) float32 soft top-down mask around `centre`
+    centre: np.ndarray  # (2,) world xy of the top face's area centroid
+    height: float  # world z of the top face
+    theta: float  # rotation since the first frame, rad
+    symmetric_minima: int = 1
+    pose: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (x, y, theta) world
+
+
+class Perception:
+    """mask -> pose of the perceived frame; the shape encoding at the first frame.
+
+    segmenter: callable (rgb, depth) -> (H, W) object probability, or None to use the
+    frame's ground-truth mask (simulation only). shape_net: callable (size, size, 3) shape-
+    CNN inputs -> (size, size, 3) outline probability, normal x, normal y; or None: the
+    outline is taken from the top-down mask itself.
+    """
+
+    def __init__(self, cfg: PerceptionConfig | None = None, segmenter=None, shape_net=None):
+        self.cfg = cfg or PerceptionConfig()
+        self.segmenter, self.shape_net = segmenter, shape_net
+        self.ref: Percept | None = None
+        self.encoding = self.shape = None
+
+    def segment(self, obs) -> np.ndarray:
+        if obs.rgb is None:
+            raise PerceptionError("the frame has no colour image: is the rig rendering? "
+                                  "(rig.render=true)")
+        check_frame(obs.depth, obs.rgb.shape[:2], self.cfg)
+        if self.segmenter is None:
+            if obs.mask is None:
+                raise PerceptionError("no segmenter and no ground-truth mask in the frame")
+            mask = np.asarray(obs.mask, bool)
+        else:
+            mask = np.asarray(self.segmenter(obs.rgb, obs.depth)) >= self.cfg.mask_threshold
+        n = int(mask.sum())
+        if n < self.cfg.min_pixels:
+            raise PerceptionError(f"no object found: {n} mask pixels (< min_pixels="
+                                  f"{self.cfg.min_pixels})")
+        return largest_component(mask)
+
+    def _percept(self, obs) -> Percept:
+        c = self.cfg
+        mask = self.segment(obs)
+        K, T = obs.camera_K, obs.camera_T_world
+        h = top_height(mask, obs.depth, K, T)
+        centre = mask_centroid(mask, h, K, T)
+        view = topdown_view(mask.astype(np.float32), h, centre, K, T, c.size, c.extent)
+        return Percept(mask, view, centre, h, 0.0)
+
+    def reset(self, obs) -> Percept:
+        """First frame of an episode: defines the perceived frame, computes the shape."""
+        p = self._percept(obs)
+        p.pose = np.array([*p.centre, 0.0])
+        self.ref = p
+        inputs = encoding_inputs(p.view, self.cfg.extent)
+        if self.shape_net is None:
+            self.encoding = None
+            outline = inputs[..., 0]
+        else:
+            self.encoding = np.asarray(self.shape_net(inputs), np.float32)
+            outline = self.encoding[..., 0]
+        self.shape = shape_from_encoding(outline, inputs[..., 0], self.cfg.extent,
+                                         simplify_px=self.cfg.simplify_px)
+        return p
+
+    def observe(self, obs, prior_theta: float | None = None) -> Percept:
+        """Pose of the perceived frame in this frame; prior_theta (the predicted rotation
+        since the first frame) picks among symmetric orientations."""
+        if self.ref is None:
+            raise PerceptionError("observe() before reset(): call reset on the first frame")
+        p = self._percept(obs)
+        prior = self.last_theta if prior_theta is None else prior_theta
+        p.theta, _, p.symmetric_minima = match_rotation(self.ref.view, p.view, prior, self.cfg)
+        p.pose = np.array([*p.centre, p.theta])
+        self.last_theta = p.theta
+        return p
+
+    last_theta: float = 0.0
+
+
+def largest_component(mask: np.ndarray) -> np.ndarray:
+    """The largest 8-connected component of a boolean mask (drops speckle)."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+    if n <= 2:
+        return mask.astype(bool)
+    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    return labels == k
+
+
+def make_perception(cfg) -> Perception | None:
+    """From the `perception` config group: name none | oracle | cnn; `segmentation` and
+    `shape`: checkpoint paths (pushaff.nets.save_net files) or null; the rest are
+    PerceptionConfig fields."""
+    if cfg is None or cfg.get("name", "none") == "none":
+        return None
+    d = {k: v for k, v in dict(cfg).items() if k not in ("name", "segmentation", "shape")}
+    names = {f.name for f in PerceptionConfig.__dataclass_fields__.values()}
+    unknown = set(d) - names
+    if unknown:
+        raise ValueError(f"perception: unknown keys {sorted(unknown)} (known: name, "
+                         f"segmentation, shape, {', '.join(sorted(names))})")
+    seg = shape = None
+    if cfg.get("segmentation"):
+        seg = _load(cfg.segmentation, "segmentation").predict
+    if cfg.get("shape"):
+        shape = _load(cfg.shape, "shape").predict
+    return Perception(PerceptionConfig(**d), seg, shape)
+
+
+def _load(path, expected: str):
+    from pushaff.nets import load_net  # torch only when a net is used
+    from pushaff.shapes import resolve_path
+
+    return load_net(resolve_path(str(path)), expected=expected)

@@ -1,0 +1,123 @@
+"""Perception geometry: camera model, top-down view, position, orientation, outline."""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from pushaff.perception import (
+    Perception,
+    PerceptionConfig,
+    PerceptionError,
+    backproject,
+    match_rotation,
+    project,
+    shape_from_encoding,
+)
+from pushaff.shapes import rasterise
+
+
+@pytest.fixture(scope="module")
+def world():
+    from pushaff.sim import SimConfig, SimWorld
+
+    w = SimWorld(SimConfig(camera_fov=20.0, camera_target=(0.08, 0.0)))
+    yield w
+    w.close()
+
+
+def frame(world, shape, pose):
+    from pushaff.rig.base import ObjectParams, Observation
+
+    world.load_object(shape, ObjectParams(com=shape.centroid))
+    world.set_object_pose(pose)
+    img = world.render()
+    return Observation(time=0.0, pose=world.object_pose(), rgb=img["rgb"], depth=img["depth"],
+                       mask=img["mask"], camera_K=img["K"], camera_T_world=img["camera_T_world"])
+
+
+def centroid_world(shape, pose):
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return np.asarray(pose[:2]) + np.array([[c, -s], [s, c]]) @ shape.centroid
+
+
+def test_project_inverts_backproject(world):
+    _, _, K, T = world.camera()
+    uv = np.array([[3.0, 5.0], [64.0, 63.0], [120.5, 17.25]])
+    z = np.array([1.4, 1.5, 1.6])
+    assert np.allclose(project(backproject(uv, z, K, T), K, T), uv, atol=1e-9)
+
+
+def test_position_and_view_match_the_true_object(world, test_shapes):
+    per = Perception()
+    for name, shape in test_shapes.items():
+        pose = np.array([0.05, 0.03, 0.7])
+        obs = frame(world, shape, pose)
+        p = per.reset(obs)
+        true_c = centroid_world(shape, obs.pose)
+        assert np.linalg.norm(p.centre - true_c) < 1e-3, name  # 4 mm pixels, ~0.3 mm error
+        assert abs(p.height - shape.thickness) < 2e-3
+        truth = rasterise(shape, theta=obs.pose[2])[..., 0] > 0.5
+        seen = p.view >= 0.5
+        assert (truth & seen).sum() / (truth | seen).sum() > 0.9, name
+        # the outline traced from the view encloses the object's area within 8 %
+        assert abs(per.shape.area - shape.area) / shape.area < 0.08, name
+
+
+def test_orientation_follows_the_object(world, test_shapes):
+    shape = test_shapes["tri1"]
+    per = Perception()
+    per.reset(frame(world, shape, np.array([0.08, 0.0, 0.3])))
+    for dth in (0.2, -0.9, 2.5):
+        obs = frame(world, shape, np.array([0.1, -0.02, 0.3 + dth]))
+        p = per.observe(obs)
+        assert abs(math.remainder(p.theta - dth, 2 * math.pi)) < math.radians(1.5)
+        assert p.symmetric_minima == 1
+
+
+def test_match_rotation_recovers_a_rotation(ushape):
+    shape = ushape  # no rotational symmetry (butter has a near-symmetric 180 deg copy)
+    ref = rasterise(shape, theta=0.4)[..., 0]
+    for d in (-2.0, 0.013, 1.0, 3.0):
+        cur = rasterise(shape, theta=0.4 + d)[..., 0]
+        est, score, _ = match_rotation(ref, cur)
+        assert abs(math.remainder(est - d, 2 * math.pi)) < math.radians(0.5)
+        assert score < 0.05
+
+
+def test_symmetric_object_takes_the_copy_nearest_the_prior(test_shapes):
+    hexagon = test_shapes["hex"]
+    ref = rasterise(hexagon, theta=0.0)[..., 0]
+    cur = rasterise(hexagon, theta=0.3)[..., 0]
+    for k in range(-2, 4):
+        prior = 0.3 + k * math.pi / 3 + 0.2  # 11 deg off one of the 6 equivalent answers
+        est, _, n = match_rotation(ref, cur, prior=prior)
+        assert n == 6
+        assert abs(math.remainder(est - (0.3 + k * math.pi / 3), 2 * math.pi)) < 0.02
+
+
+def test_outline_from_encoding_is_the_shape(test_shapes):
+    shape = test_shapes["tri1"]
+    enc = rasterise(shape, theta=0.0)
+    poly = shape_from_encoding(enc[..., 3], enc[..., 0])
+    assert abs(poly.area - shape.area) / shape.area < 0.08
+    # vertices lie on the true outline (frame: centred on the centroid)
+    d = np.abs(shape.signed_distance(poly.outline + shape.centroid))
+    assert d.max() < 3e-3
+
+
+def test_bad_frames_raise_actionable_errors(world, test_shapes):
+    obs = frame(world, test_shapes["hex"], np.array([0.08, 0.0, 0.0]))
+    per = Perception(PerceptionConfig())
+    empty = SimpleNamespace(**{**obs.__dict__, "mask": np.zeros_like(obs.mask)})
+    with pytest.raises(PerceptionError, match="no object found"):
+        per.reset(empty)
+    mm = SimpleNamespace(**{**obs.__dict__, "depth": obs.depth * 1000})
+    with pytest.raises(PerceptionError, match="millimetres"):
+        per.reset(mm)
+    small = SimpleNamespace(**{**obs.__dict__, "depth": obs.depth[:64]})
+    with pytest.raises(PerceptionError, match="does not match"):
+        per.reset(small)
+    with pytest.raises(PerceptionError, match="before reset"):
+        Perception().observe(obs)
