@@ -89,6 +89,16 @@ def validate_outline(outline, name: str = "?", source: str = "inline") -> np.nda
     return pts
 
 
+def edge_samples(outline: np.ndarray, normals: np.ndarray, spacing: float):
+    """Points at about `spacing` along each edge's interior, with the edge's normal."""
+    e = np.roll(outline, -1, axis=0) - outline
+    k = np.maximum(1, np.round(np.linalg.norm(e, axis=1) / spacing).astype(int))
+    edge = np.repeat(np.arange(len(outline)), k)
+    first = np.cumsum(k) - k
+    t = (np.arange(k.sum()) - first[edge] + 0.5) / k[edge]
+    return outline[edge] + t[:, None] * e[edge], normals[edge]
+
+
 @dataclass(frozen=True, eq=False)
 class Shape:
     """A flat extruded object: a simple polygon outline plus its thickness."""
@@ -139,9 +149,18 @@ class Shape:
         return float(np.linalg.norm(self.outline - self.centroid, axis=1).max())
 
     # ---- point queries ---------------------------------------------------------------
+    @cached_property
+    def _path(self):
+        from matplotlib.path import Path  # C crossing test: 10x faster on many vertices
+
+        return Path(self.outline)
+
     def contains(self, pts: np.ndarray) -> np.ndarray:
         """Point-in-polygon by the crossing rule, vectorised over (..., 2)."""
         pts = np.asarray(pts, float)
+        if len(self.outline) > 16 and pts.size > 2000:
+            flat = pts.reshape(-1, 2)
+            return self._path.contains_points(flat).reshape(pts.shape[:-1])
         x, y = pts[..., 0][..., None], pts[..., 1][..., None]
         a, b = self.outline, np.roll(self.outline, -1, axis=0)
         straddle = (a[:, 1] > y) != (b[:, 1] > y)
@@ -203,16 +222,7 @@ class Shape:
         Each edge gets points at its interior (never exactly on a vertex, where the normal
         is ambiguous for a pusher), so every sample has the normal of its edge.
         """
-        pts, nrm = [], []
-        a = self.outline
-        e = np.roll(a, -1, axis=0) - a
-        lengths = np.linalg.norm(e, axis=1)
-        for i, (start, edge, length) in enumerate(zip(a, e, lengths)):
-            k = max(1, int(round(length / self.spacing)))
-            t = (np.arange(k) + 0.5) / k
-            pts.append(start + t[:, None] * edge)
-            nrm.append(np.repeat(self.edge_normals[i][None], k, axis=0))
-        return np.concatenate(pts), np.concatenate(nrm)
+        return edge_samples(self.outline, self.edge_normals, self.spacing)
 
     @property
     def points(self) -> np.ndarray:
@@ -268,8 +278,7 @@ def rasterise(shape: Shape, size: int = 100, extent: float = 0.2, theta: float =
     out[..., 1] = np.where(mask, gx, 0.0)
     out[..., 2] = np.where(mask, gy, 0.0)
     # outline pixels: those the sampled outline passes through (dense sampling, half a pixel)
-    dense = Shape(shape.name, shape.outline, shape.thickness, shape.source, spacing=px / 3)
-    pts, nrm = dense.samples
+    pts, nrm = edge_samples(shape.outline, shape.edge_normals, px / 3)
     world = (pts - centre) @ rot.T
     wn = nrm @ rot.T
     col = np.clip(((world[:, 0] + extent / 2) / px).astype(int), 0, size - 1)
