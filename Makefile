@@ -29,6 +29,7 @@ lint: setup  ## ruff
 
 bench: setup  ## timings of the hot paths against the budgets of DESIGN §8
 	$(PYTHON) benchmarks/bench_planning.py
+	$(PYTHON) benchmarks/bench_perception.py
 	$(PYTHON) benchmarks/bench_sim.py
 	$(PYTHON) benchmarks/bench_datagen.py
 

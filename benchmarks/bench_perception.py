@@ -1,0 +1,103 @@
+"""Perception per frame against the DESIGN §8 budget (50 ms, one core).
+
+python benchmarks/bench_perception.py [--repeats N] [--segmentation CKPT] [--shape CKPT]
+
+Renders the test objects in the pybullet world (the evaluation camera) and times, per frame:
+the segmentation CNN, pose from mask + depth with the top-down view, and the orientation
+match against the first frame; and, once per episode, the shape CNN with the outline
+extraction. Without a segmentation checkpoint the ground-truth mask is used (and said).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # budgets are per core
+
+import numpy as np  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
+
+from pushaff.perception import (  # noqa: E402
+    Perception,
+    mask_centroid,
+    match_rotation,
+    top_height,
+    topdown_view,
+)
+from pushaff.rig.base import ObjectParams  # noqa: E402
+from pushaff.rig.sim_rig import SimRig  # noqa: E402
+from pushaff.shapes import PROJECT_ROOT, load_object_set  # noqa: E402
+
+DEFAULT = PROJECT_ROOT / "pushaff/assets/checkpoints"
+
+
+def timeit(fn, repeats):
+    fn()
+    t = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        t.append((time.perf_counter() - t0) * 1e3)
+    return np.median(t), np.percentile(t, 90)
+
+
+def bench_object(rig, shape, seg, shp, repeats: int) -> str:
+    obs0 = rig.reset(shape, np.array([0.06, 0.01, 0.3]), ObjectParams(shape.centroid))
+    obs = rig.reset(shape, np.array([0.1, -0.02, 1.1]), ObjectParams(shape.centroid))
+    per = Perception(segmenter=seg, shape_net=shp)
+    t_shape, _ = timeit(lambda: per.reset(obs0), max(3, repeats // 5))
+    mask = per.segment(obs)
+    K, T = obs.camera_K, obs.camera_T_world
+
+    def pose_view():
+        h = top_height(mask, obs.depth, K, T)
+        c = mask_centroid(mask, h, K, T)
+        return topdown_view(mask.astype(np.float32), h, c, K, T)
+
+    view = pose_view()
+    t_seg, _ = timeit(lambda: per.segment(obs), repeats)
+    t_pose, _ = timeit(pose_view, repeats)
+    t_rot, _ = timeit(lambda: match_rotation(per.ref.view, view, 0.8), repeats)
+    t_all, p90 = timeit(lambda: per.observe(obs, 0.8), repeats)
+    return (f"{t_seg:8.2f} {t_pose:9.2f} {t_rot:7.2f} {t_all:7.2f} {p90:6.2f} "
+            f"{t_shape:12.2f}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--segmentation", default=str(DEFAULT / "segmentation.pt"))
+    ap.add_argument("--shape", default=str(DEFAULT / "shape.pt"))
+    args = ap.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)
+    seg = shp = None
+    if os.path.isfile(args.segmentation):
+        from pushaff.nets import load_net
+
+        seg = load_net(args.segmentation, expected="segmentation").predict
+    if os.path.isfile(args.shape):
+        from pushaff.nets import load_net
+
+        shp = load_net(args.shape, expected="shape").predict
+    print(f"segmentation: {'CNN ' + args.segmentation if seg else 'ground-truth mask'}; "
+          f"shape: {'CNN ' + args.shape if shp else 'traced from the view'}")
+    cfg = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim.yaml")
+    sim = {k: v for k, v in OmegaConf.to_container(cfg, resolve=False).items()
+           if k not in ("name", "render", "retract")}
+    rig = SimRig(render=True, **sim)
+    shapes = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)
+    print(f"{'object':7s} {'segment':>8s} {'pose+view':>9s} {'orient':>7s} {'frame':>7s} "
+          f"{'p90':>6s} {'shape (once)':>12s}  ms; budget per frame 50")
+    try:
+        for name, shape in shapes.items():
+            print(f"{name:7s} " + bench_object(rig, shape, seg, shp, args.repeats))
+    finally:
+        rig.close()
+
+
+if __name__ == "__main__":
+    main()
