@@ -170,6 +170,8 @@ def run_episode(rig: Rig, shape: Shape, start, goal, params: ObjectParams, plann
     if isinstance(estimator, PerceivedEKF):  # plan and judge in the perceived frame
         goal = estimator.goal_in_frame(goal)
         true_com = estimator.com_in_frame(params.com)
+        if recorder is not None:  # draw the estimate with the outline perception saw
+            recorder.estimate_shape = estimator.shape
     if not isinstance(planner, Planner):
         planner = planner(getattr(estimator, "shape", shape))
     plan_ms, rig_s, lost, steps = [], 0.0, 0, 0

@@ -372,6 +372,7 @@ class EpisodeRecorder:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.shape = shape
+        self.estimate_shape: Shape | None = None  # the estimator's own (perceived) outline
         self.goal = np.asarray(goal, dtype=float)
         self.flush_every = max(1, int(flush_every))
         self._z = float(shape.thickness)  # draw on the object's top face
@@ -499,8 +500,9 @@ class EpisodeRecorder:
             "time": float(time), "names": list(STATE_NAMES[:len(mean)]), "mean": _flat(mean),
             "std": _flat(np.sqrt(np.clip(np.diag(cov), 0, None))), "cov": _flat(cov)})
         if len(mean) >= 5 and np.isfinite(mean[:5]).all():
-            pts = self.shape.transformed(mean[:3])
-            com = self.shape.transformed(mean[:3], mean[3:5][None])[0]
+            shape = self.estimate_shape or self.shape
+            pts = shape.transformed(mean[:3])
+            com = shape.transformed(mean[:3], mean[3:5][None])[0]
             self._write("/scene", ns, {"deletions": [], "entities": [_entity(
                 ns, "estimate", lines=[_loop(pts, self._z, EST_COLOR)],
                 spheres=[_sphere(com, self._z, 0.006, EST_COLOR)])]})
