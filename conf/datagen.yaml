@@ -3,6 +3,9 @@
 #   python -m datagen scale=paper                     # 15k train+val samples + test split
 #   python -m datagen -m scale=paper shard=0,1 num_shards=2 hydra/launcher=joblib
 #   python -m datagen.merge data.h5 multirun/datagen/paper-seed0/shard*/dataset.h5
+#   python -m datagen rig@sim=sim_shifted datagen_scale=domain_shift seed=7
+#       # images only (contacts.n=0: no pushes, one render per sample) with another table,
+#       # light and D415-like depth: the segmentation fine-tuning set (conf/rig/sim_shifted)
 # Rerunning the same command resumes an interrupted run (the output dir is deterministic).
 defaults:
   - _self_  # first, so that scale / datagen_scale files can set top-level values

@@ -4,21 +4,25 @@
 of the configured dataset. Sample `i` is fully determined by `(cfg.seed, i)` (its own
 `SeedSequence`), so shards, resumed runs and single runs give identical samples.
 
-Indices `[0, n_train)` are train samples, the next `n_val` val, the last `n_test` test;
-train/val samples draw objects of `train_objects`, test samples of `test_objects`.
+Splits are interleaved over the index (`split_table`): exactly `n_train` / `n_val` /
+`n_test` samples in all, and every prefix of the index holds them in proportion (within
++-1), so a partial run already has val and test samples. Train/val samples draw objects of
+`train_objects`, test samples of `test_objects`.
 
 Per sample: object, pose, mass, COM (uniform inside the outline, `com_margin` in),
 mu_surface, mu_pusher; one RGB-D render with its mask; the top-down shape encoding at the
 sample's orientation; `contacts.n` outline points where the pusher fits, each pushed in
 the 5 representative directions for 5 cm in pybullet (the 1 cm outcome is read during the
-5 cm push). Pushes start as on the sim rig (`pushaff.rig.sim_rig`): the pusher centre at
+5 cm push; `contacts.n=0` gives an images-only set, `image_sample`). Pushes start as on
+the sim rig (`pushaff.rig.sim_rig`): the pusher centre at
 `contact - r n - clearance d` and moved by `u + clearance d`, so it touches the contact
 after `clearance` of travel and then moves exactly `u`. Motions are the displacement of the
 object origin and the rotation, in the object frame at the push start (as
 `pushaff.affordance.origin_motion`).
 
 Resumability: datasets grow along the sample axis; every `flush_every` samples the rows are
-appended, then the root attribute `n_done` is set and the file flushed. A restart truncates
+appended and /splits rewritten (a partial file has the splits so far), then the root
+attribute `n_done` is set and the file flushed. A restart truncates
 to `n_done` and continues. A killed process loses at most the buffered samples, which are
 regenerated identically.
 """
@@ -26,6 +30,7 @@ regenerated identically.
 from __future__ import annotations
 
 import datetime
+import functools
 import hashlib
 import json
 import logging
@@ -46,7 +51,7 @@ from pushaff.sim import SimConfig, SimWorld
 log = logging.getLogger("datagen")
 
 FORMAT_VERSION = 1
-ALGORITHM_VERSION = 1  # bump when the draws or the simulation of a sample change (resume)
+ALGORITHM_VERSION = 2  # bump when the draws or the simulation of a sample change (resume)
 SPLITS = ("train", "val", "test")
 N_DIRS = N_PUSHES // 2
 COM_TRIES = 8
@@ -82,11 +87,29 @@ def n_total(cfg) -> int:
     return int(cfg.n_train) + int(cfg.n_val) + int(cfg.n_test)
 
 
+@functools.lru_cache(maxsize=16)
+def split_table(n_train: int, n_val: int, n_test: int) -> np.ndarray:
+    """Split (0 train, 1 val, 2 test) of every sample index, interleaved: index `m` goes
+    to the split furthest behind its share (largest `(m + 1) n_s / N - count_s`, ties to
+    the lower split), exact in integers. Every prefix `[0, m)` then holds each split's
+    `m n_s / N` within +-1 and the whole range exactly `n_s`, so a partial (resumed) run
+    already has val and test samples in proportion."""
+    n = (int(n_train), int(n_val), int(n_test))
+    total = sum(n)
+    count = [0, 0, 0]
+    out = np.empty(total, np.uint8)
+    for m in range(total):
+        d = [(m + 1) * n[s] - count[s] * total for s in range(3)]
+        s = 0 if d[0] >= d[1] and d[0] >= d[2] else (1 if d[1] >= d[2] else 2)
+        count[s] += 1
+        out[m] = s
+    out.setflags(write=False)
+    return out
+
+
 def split_of(cfg, index: int) -> int:
-    """0 train, 1 val, 2 test."""
-    if index < cfg.n_train:
-        return 0
-    return 1 if index < cfg.n_train + cfg.n_val else 2
+    """0 train, 1 val, 2 test (`split_table`)."""
+    return int(split_table(int(cfg.n_train), int(cfg.n_val), int(cfg.n_test))[index])
 
 
 def shard_indices(cfg) -> np.ndarray:
@@ -271,6 +294,35 @@ def simulate_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
         point=pts, normal=nrm, push=pushes, motion=motion, lost=lost)
 
 
+def image_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
+    """An images-only sample (contacts.n=0): the scene and its one render, no pushes;
+    contact arrays with a 0-size contact axis. Same object build (COM redraws) as
+    `simulate_sample`, so its images equal those of a sample with pushes."""
+    shape, pose = draw["shape"], draw["pose"]
+    for t, com in enumerate(draw["coms"]):
+        params = ObjectParams(com=com, mass=draw["mass"], mu_surface=draw["mu_surface"],
+                              mu_pusher=draw["mu_pusher"])
+        try:
+            world.load_object(shape, params)
+            break
+        except RuntimeError as e:
+            if t == len(draw["coms"]) - 1:
+                raise RuntimeError(f"datagen: cannot build '{shape.name}' for any of "
+                                   f"{len(draw['coms'])} COMs: {e}") from e
+            stats["com_redraws"] = stats.get("com_redraws", 0) + 1
+    world.set_object_pose(pose)
+    img = world.render()
+    return dict(
+        pose=pose, com=com, mass=draw["mass"], mu_surface=draw["mu_surface"],
+        mu_pusher=draw["mu_pusher"], l=shape.limit_surface_ratio(com),
+        camera_T_world=img["camera_T_world"], rgb=img["rgb"], depth=img["depth"],
+        mask=img["mask"], K=img["K"],
+        topdown=rasterise(shape, size=cfg.topdown.size, extent=cfg.topdown.extent,
+                          theta=pose[2]),
+        point=np.zeros((0, 2)), normal=np.zeros((0, 2)), push=np.zeros((0, N_PUSHES, 2)),
+        motion=np.zeros((0, N_PUSHES, 3)), lost=np.zeros((0, N_PUSHES), bool))
+
+
 # ---- file layout ---------------------------------------------------------------------------
 def layout(cfg) -> dict[str, tuple[tuple, str]]:
     """Per-sample datasets: name -> (shape without the sample axis, dtype)."""
@@ -298,7 +350,8 @@ def create_datasets(f: h5py.File, lay: dict, storage) -> None:
     opts = storage.compression_opts if comp == "gzip" else None
     for name, (shp, dt) in lay.items():
         big = int(np.prod(shp)) > 1000
-        chunk = (int(storage.chunk) if big else 1024, *shp)
+        # a 0-size axis (contacts.n=0: images only) cannot be chunked by hand
+        chunk = (int(storage.chunk) if big else 1024, *shp) if all(shp) else True
         f.create_dataset(name, shape=(0, *shp), maxshape=(None, *shp), dtype=dt,
                          chunks=chunk, compression=comp, compression_opts=opts,
                          shuffle=comp is not None)
@@ -314,18 +367,28 @@ def write_rows(f: h5py.File, rows: list[dict], n_done: int) -> int:
         ds = f[name]
         ds.resize(n, axis=0)
         ds[n_done:n] = data
+    write_splits(f)
     f.attrs["n_done"] = n
     f.flush()
     return n
 
 
 def write_splits(f: h5py.File) -> None:
+    """/splits/{train,val,test}: the rows of each split in `samples/split` (all rows
+    written so far: also on a partial file, rewritten at every flush). Resized in place
+    (deleting and re-creating them at every flush would leave unreclaimed file space)."""
     split = f["samples/split"][:]
-    if "splits" in f:
-        del f["splits"]
-    g = f.create_group("splits")
+    g = f.require_group("splits")
     for s, name in enumerate(SPLITS):
-        g.create_dataset(name, data=np.flatnonzero(split == s).astype(np.int64))
+        rows = np.flatnonzero(split == s).astype(np.int64)
+        ds = g.get(name)
+        if ds is not None and ds.maxshape[0] is None:
+            ds.resize(len(rows), axis=0)
+            ds[:] = rows
+        else:
+            if ds is not None:
+                del g[name]
+            g.create_dataset(name, data=rows, maxshape=(None,), chunks=(4096,))
 
 
 def write_objects(f: h5py.File, names: list[str], shapes: dict, test: list[str]) -> None:
@@ -353,6 +416,8 @@ def _open(cfg, path: Path, names, shapes, test, n_shard: int) -> tuple[h5py.File
         for name in f["samples"].attrs["datasets"]:  # rows past n_done: an interrupted write
             if f[name].shape[0] != n_done:
                 f[name].resize(n_done, axis=0)
+        if "splits" in f:  # may list rows of an interrupted write
+            write_splits(f)
         if n_done:
             log.info("resuming %s at %d / %d samples", path, n_done, n_shard)
         return f, n_done
@@ -420,7 +485,9 @@ def generate(cfg: DictConfig) -> Path:
     try:
         for index in todo:
             draw = draw_params(cfg, int(index), shapes, train, test, sc.camera_target)
-            row = simulate_sample(world, cfg, draw, stats)
+            world.seed_render(int(cfg.seed), int(index))  # sensor noise: per sample
+            sample = simulate_sample if int(cfg.contacts.n) > 0 else image_sample
+            row = sample(world, cfg, draw, stats)
             row.update(index=int(index), split=split_of(cfg, int(index)),
                        object_id=ids[draw["name"]])
             if "camera_K" not in f["samples"]:

@@ -5,7 +5,9 @@ Prints counts, splits and the range of every physical parameter; validates the f
 to the representative pushes, split disjointness by object) and exits with status 1 and
 a list of the problems if it is broken; optionally writes a PNG grid of samples with their
 annotated pushes; reports the fidelity of the analytical one-step model (push_motion) and
-the substep rollout against the pybullet outcomes on the same pushes.
+the substep rollout against the pybullet outcomes on the same pushes. Images-only
+datasets (`contacts.n=0`: contacts arrays with a 0-size contact axis) validate too; the
+push statistics and the fidelity report are then skipped.
 """
 
 from __future__ import annotations
@@ -92,6 +94,7 @@ def validate(f: h5py.File) -> list[str]:
         errs.append(f"samples/object_id outside [0, {len(shapes)})")
         return errs
     pts, nrm = f["samples/contacts/point"][:], f["samples/contacts/normal"][:]
+    k_contacts = pts.shape[1]  # 0: an images-only dataset (contacts.n=0)
     norm = np.linalg.norm(nrm, axis=-1)
     bad = np.abs(norm - 1) > UNIT_TOL
     if bad.any():
@@ -102,8 +105,9 @@ def validate(f: h5py.File) -> list[str]:
     for o, shape in enumerate(shapes):
         sel = oid == o
         if sel.any():
-            _, dist, _, _ = shape.closest_point(pts[sel])
-            off += int(np.count_nonzero(~(dist < ON_OUTLINE_TOL)))
+            if k_contacts:
+                _, dist, _, _ = shape.closest_point(pts[sel])
+                off += int(np.count_nonzero(~(dist < ON_OUTLINE_TOL)))
             outside_com += int(np.count_nonzero(~shape.contains(com[sel])))
     if off:
         errs.append(f"samples/contacts/point: {off} contact points farther than "
@@ -154,8 +158,9 @@ def summary(f: h5py.File) -> str:
     lines = [f"samples: {n} (format {a.get('format_version')}, seed {a.get('seed')}, git "
              f"{str(a.get('git_rev'))[:10]}, created {a.get('created')}, complete "
              f"{bool(a.get('complete', True))}, shard {a.get('shard')}/{a.get('num_shards')})"]
-    for s in SPLITS:
-        rows = f[f"splits/{s}"][:] if f"splits/{s}" in f else np.array([], int)
+    split = f["samples/split"][:]
+    for i, s in enumerate(SPLITS):  # a partial file written before /splits: samples/split
+        rows = f[f"splits/{s}"][:] if f"splits/{s}" in f else np.flatnonzero(split == i)
         objs = sorted({shapes[o].name for o in oid[rows]})
         lines.append(f"  {s:5s}: {len(rows):6d} samples, {len(objs)} objects: "
                      f"{', '.join(objs)}")
@@ -163,8 +168,11 @@ def summary(f: h5py.File) -> str:
     lines.append("  per object: " + ", ".join(f"{s.name} {c}" for s, c in zip(shapes, counts)))
     k = f["samples/contacts/point"].shape[1]
     lost = f["samples/contacts/lost"][:]
-    lines.append(f"  contacts per sample: {k}; pushes: {lost.size} "
-                 f"(lost: 1 cm {lost[..., 0::2].mean():.1%}, 5 cm {lost[..., 1::2].mean():.1%})")
+    if k:
+        lines.append(f"  contacts per sample: {k}; pushes: {lost.size} (lost: 1 cm "
+                     f"{lost[..., 0::2].mean():.1%}, 5 cm {lost[..., 1::2].mean():.1%})")
+    else:
+        lines.append("  contacts per sample: 0 (images only: no pushes)")
     lines.append(f"  images: rgb {f['samples/rgb'].shape[1:]}, topdown "
                  f"{f['samples/topdown'].shape[1:]}")
     lines.append("ranges (min / median / max):")
@@ -183,12 +191,16 @@ def summary(f: h5py.File) -> str:
     for k_, unit in (("mass", "kg"), ("mu_surface", ""), ("mu_pusher", ""), ("l", "m")):
         rng(k_, f[f"samples/{k_}"][:], unit)
     mo = f["samples/contacts/motion"][:]
-    rng("5cm |dxy|", np.linalg.norm(mo[..., 1::2, :2], axis=-1), "m")
-    rng("5cm |dtheta|", np.degrees(np.abs(mo[..., 1::2, 2])), "deg")
-    rng("1cm |dxy|", np.linalg.norm(mo[..., 0::2, :2], axis=-1), "m")
-    rng("1cm |dtheta|", np.degrees(np.abs(mo[..., 0::2, 2])), "deg")
+    if k:
+        rng("5cm |dxy|", np.linalg.norm(mo[..., 1::2, :2], axis=-1), "m")
+        rng("5cm |dtheta|", np.degrees(np.abs(mo[..., 1::2, 2])), "deg")
+        rng("1cm |dxy|", np.linalg.norm(mo[..., 0::2, :2], axis=-1), "m")
+        rng("1cm |dtheta|", np.degrees(np.abs(mo[..., 0::2, 2])), "deg")
     depth = f["samples/depth"][:min(n, 64)]
     rng("depth (64 samples)", depth, "m")
+    valid = depth[depth > 0]
+    lines.append(f"  depth missing (= 0, 64 samples): {1 - valid.size / depth.size:.2%}"
+                 + (f"; valid {valid.min():.4g} .. {valid.max():.4g} m" if valid.size else ""))
     if "stats" in a:
         st = json.loads(a["stats"])
         if st.get("push_s"):
@@ -223,6 +235,8 @@ def predictions(f: h5py.File, rows: np.ndarray, substep: float = 0.005):
 
 def fidelity(f: h5py.File, n: int = 200, seed: int = 0) -> str:
     total = f["samples/index"].shape[0]
+    if f["samples/contacts/point"].shape[1] == 0:
+        return "fidelity: skipped (images-only dataset, no pushes)"
     rows = np.sort(np.random.default_rng(seed).choice(total, size=min(n, total),
                                                       replace=False))
     ana, rol, sim = predictions(f, rows)
@@ -274,7 +288,7 @@ def grid_png(f: h5py.File, out: Path, n: int = 8, seed: int = 0) -> Path:
         pts, push = f["samples/contacts/point"][r], f["samples/contacts/push"][r]
         mo, lost = f["samples/contacts/motion"][r], f["samples/contacts/lost"][r]
         dth = np.abs(mo[:, 1::2, 2])
-        vmax = max(float(dth.max()), 1e-6)
+        vmax = max(float(dth.max(initial=0.0)), 1e-6)
         for i, p0 in enumerate(pts):
             for j in range(5):
                 u = push[i, 2 * j + 1] * 0.4  # 5 cm pushes drawn at 2 cm
@@ -312,6 +326,12 @@ def main(argv=None) -> int:
     with f:
         errs = validate(f)
         if errs:
+            if not f.attrs.get("complete", True):  # a partial run: what it has so far
+                try:
+                    print(summary(f))
+                except (KeyError, ValueError, IndexError) as e:
+                    print(f"datagen.inspect: no summary of the partial file: {e}",
+                          file=sys.stderr)
             print(f"datagen.inspect: {args.file} is INVALID:", file=sys.stderr)
             for e in errs:
                 print(f"  - {e}", file=sys.stderr)

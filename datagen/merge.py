@@ -74,7 +74,9 @@ def merge(out: Path, paths: list[Path], block: int = 256) -> Path:
                 d = shards[0][name]
                 ds = g.create_dataset(name, shape=(n, *d.shape[1:]), maxshape=(None, *d.shape[1:]),
                                       dtype=d.dtype,
-                                      chunks=d.chunks, compression=d.compression,
+                                      # a 0-size axis (images only): h5py's own chunks
+                                      chunks=d.chunks if all(d.shape[1:]) else True,
+                                      compression=d.compression,
                                       compression_opts=d.compression_opts, shuffle=d.shuffle)
                 for k, v in d.attrs.items():
                     ds.attrs[k] = v

@@ -422,10 +422,38 @@ class SimConfig:
     align_pushes: bool = True  # run every push along the world x axis (see push)
     park_xy: tuple[float, float] = (10.0, 10.0)  # where an idle pusher waits (out of view)
     seed: int = 0  # of the feet's k-means
+    # ---- appearance and sensor model (rendering only; the defaults are the plain look) --
+    table_rgba: tuple[float, ...] = (0.55, 0.55, 0.55, 1.0)
+    table_texture: str | None = None  # None: plain; "noise": seeded wood-like texture
+    object_rgba: tuple[float, ...] = (0.85, 0.45, 0.15, 1.0)
+    light_direction: tuple[float, float, float] | None = None  # None: pybullet's defaults
+    light_color: tuple[float, float, float] | None = None  # rgb in [0, 1]
+    light_distance: float | None = None
+    light_ambient: float | None = None  # TinyRenderer's lightAmbientCoeff
+    light_diffuse: float | None = None  # lightDiffuseCoeff
+    light_specular: float | None = None  # lightSpecularCoeff
+    shadow: bool | None = None
+    depth_noise_std: float = 0.0  # m of depth noise at z = 1 m; grows with z^2 (stereo)
+    depth_hole_rate: float = 0.0  # fraction of pixels dropped (depth 0) in small blobs
+    depth_hole_radius: float = 1.5  # px, radius of a hole blob
+    depth_edge_holes: float = 0.0  # probability to drop a pixel at a depth discontinuity
+    depth_edge_step: float = 0.005  # m of depth jump to a 4-neighbour that is an edge
+    depth_quantisation: float = 0.0  # m, depth rounded to multiples of this (0: off)
+    rgb_noise_std: float = 0.0  # additive gaussian rgb noise, fraction of full scale
+    rgb_gain: float = 1.0  # exposure: rgb multiplied by this
+    render_seed: int = 0  # of the texture and the sensor noise (with a per-render counter)
 
     def __post_init__(self):
         self.camera_target = tuple(float(v) for v in self.camera_target)
         self.park_xy = tuple(float(v) for v in self.park_xy)
+        self.table_rgba = tuple(float(v) for v in self.table_rgba)
+        self.object_rgba = tuple(float(v) for v in self.object_rgba)
+        for k in ("light_direction", "light_color"):
+            if getattr(self, k) is not None:
+                setattr(self, k, tuple(float(v) for v in getattr(self, k)))
+        if self.table_texture not in (None, "noise"):
+            raise ValueError(f"SimConfig: table_texture {self.table_texture!r} is not "
+                             "None or 'noise'")
 
     @classmethod
     def from_config(cls, cfg=None, **overrides) -> "SimConfig":
@@ -474,6 +502,8 @@ class SimWorld:
         self._com3 = np.zeros(3)  # COM in the object link frame
         self.feet = np.zeros((0, 2))  # support feet of the loaded object, object frame
         self._geometry_cache: dict = {}
+        self._render_key: tuple[int, ...] = ()  # see seed_render
+        self._render_count = 0
         # a small breaking threshold keeps the lifted hull out of the table's contact
         # manifold (22 idle points for butter doubled the step time)
         p.setPhysicsEngineParameter(fixedTimeStep=self.cfg.time_step,
@@ -512,12 +542,40 @@ class SimWorld:
 
     # ---- bodies ----------------------------------------------------------------------
     def _make_table(self) -> int:
+        c = self.cfg
         col = self._call(p.createCollisionShape, p.GEOM_PLANE)
-        vis = self._call(p.createVisualShape, p.GEOM_BOX, halfExtents=[2, 2, 0.005],
-                         visualFramePosition=[0, 0, -0.005], rgbaColor=[0.55, 0.55, 0.55, 1])
+        if c.table_texture is None:
+            vis = self._call(p.createVisualShape, p.GEOM_BOX, halfExtents=[2, 2, 0.005],
+                             visualFramePosition=[0, 0, -0.005], rgbaColor=list(c.table_rgba))
+        else:  # a textured square (UVs 0..1) covering the camera's view, centred below it
+            half = self._table_half_extent()
+            cx, cy = c.camera_target
+            obj = self._tmp / "table.obj"
+            obj.write_text(
+                "".join(f"v {cx + sx * half:.9g} {cy + sy * half:.9g} 0\n"
+                        for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1)))
+                + "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n"
+                "f 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n")
+            vis = self._call(p.createVisualShape, p.GEOM_MESH, fileName=str(obj),
+                             rgbaColor=[1, 1, 1, 1])
         # a multibody (the default), not maximal coordinates: its contacts get the
         # multibody solver's cone friction, near isotropic
-        return self._call(p.createMultiBody, 0, col, vis)
+        body = self._call(p.createMultiBody, 0, col, vis)
+        if c.table_texture is not None:
+            png = self._tmp / "table.png"
+            tex = table_texture(c.table_texture, c.table_rgba, size=1024, seed=c.render_seed)
+            write_png(png, tex)
+            tid = self._call(p.loadTexture, str(png))
+            self._call(p.changeVisualShape, body, -1, textureUniqueId=tid)
+        return body
+
+    def _table_half_extent(self) -> float:
+        """Half side (m) of a square about the camera target that holds the whole view."""
+        c = self.cfg
+        aspect = max(c.image_width / c.image_height, 1.0)
+        t = math.radians(c.camera_tilt)
+        reach = c.camera_height / math.cos(t) * math.tan(math.radians(c.camera_fov) / 2)
+        return 2.0 * reach * aspect + c.camera_height * abs(math.tan(t)) + 0.1
 
     def _make_pusher(self) -> int:
         c = self.cfg
@@ -594,10 +652,11 @@ class SimWorld:
         self._com3 = np.array([com[0], com[1], shape.thickness / 2])
         inertia = " ".join(f'{k}="{v:.9g}"' for k, v in
                            slab_inertia(shape, geo["samples"], com, params.mass).items())
+        rgba = " ".join(f"{v:.9g}" for v in c.object_rgba)
         urdf = (f'<robot name="{tag}"><link name="object"><inertial>{_origin(self._com3)}'
                 f'<mass value="{params.mass:.9g}"/><inertia {inertia}/></inertial>'
                 f'<visual><geometry><mesh filename="{vis_file}"/></geometry>'
-                '<material name="obj"><color rgba="0.85 0.45 0.15 1"/></material></visual>'
+                f'<material name="obj"><color rgba="{rgba}"/></material></visual>'
                 + "".join(cols) + "</link></robot>")
         urdf_file = self._tmp / f"{tag}.urdf"
         urdf_file.write_text(urdf)
@@ -805,28 +864,47 @@ class SimWorld:
         start_distance = self.pusher_object_distance()
         self._command_pusher(length)
         max_steps = int(math.ceil(length / c.push_speed / c.time_step)) + 20 if length else 0
-        path, recorded = [], [None] * len(record_at)
+        joints, recorded = [], [None] * len(record_at)
         prev_pose, prev_travel = self.object_pose(), 0.0
         touched, last_contact, min_dist, stopped, steps = False, 0.0, math.inf, False, 0
-        while steps < max_steps:
-            self._call(p.stepSimulation)
+        # per step only the pusher's joints and contacts are read, by direct pybullet calls
+        # (pose, state and contact helpers every step took ~30 % of a push); the object
+        # pose only within `window` of a pending record point, where the interpolation
+        # needs it (the pusher moves <= push_speed * time_step a step: the same poses)
+        cid, pusher, obj, tip, f_min = self.cid, self.pusher, self.obj, self.tip_link, \
+            c.contact_force
+        step, joint_states, contact_points = p.stepSimulation, p.getJointStates, \
+            p.getContactPoints
+        window = 4.0 * c.push_speed * c.time_step
+        pending = sorted(range(len(record_at)), key=lambda i: record_at[i])
+        end, lost_d, joint_ids, append = length - 1e-7, c.lost_distance, (0, 1), joints.append
+        while steps < max_steps:  # positional physicsClientId: faster argument parsing
+            step(cid)
             steps += 1
-            travel, xy = self._pusher_state()
-            pose = self.object_pose()
-            force, dist = self._contact()
-            min_dist = min(min_dist, dist)
-            if force > c.contact_force:
-                touched, last_contact = True, travel
-            for i, d in enumerate(record_at):
-                if recorded[i] is None and travel >= d:
-                    recorded[i] = _interp_pose(prev_pose, pose, prev_travel, travel, d)
-            path.append(xy)
-            prev_pose, prev_travel = pose, travel
+            (travel, _, _, _), (lateral, _, _, _) = joint_states(pusher, joint_ids, cid)
+            pts = contact_points(pusher, obj, tip, -1, cid)
+            if pts:
+                if len(pts) == 1:
+                    dist, force = pts[0][8], pts[0][9]
+                else:
+                    dist, force = min(q[8] for q in pts), sum(q[9] for q in pts)
+                if dist < min_dist:
+                    min_dist = dist
+                if force > f_min:
+                    touched, last_contact = True, travel
+            if pending and travel >= record_at[pending[0]] - window:
+                pose = self.object_pose()
+                while pending and travel >= record_at[pending[0]]:
+                    i = pending.pop(0)
+                    recorded[i] = _interp_pose(prev_pose, pose, prev_travel, travel,
+                                               record_at[i])
+                prev_pose, prev_travel = pose, travel
+            append((travel, lateral))
             if callback is not None:
                 callback(self)
-            if travel >= length - 1e-7:
+            if travel >= end:
                 break
-            if stop_on_lost and touched and travel - last_contact > c.lost_distance:
+            if stop_on_lost and touched and travel - last_contact > lost_d:
                 self._command_pusher(travel)  # halt where it is
                 stopped = True
                 break
@@ -839,9 +917,16 @@ class SimWorld:
         poses_at = np.array([pose if r is None else r for r in recorded]).reshape(-1, 3)
         return SimPushResult(start=self._pusher_origin.copy(), end=end_xy, pose=pose,
                              poses_at=poses_at, record_at=record_at, touched=touched,
-                             contact_lost=bool(lost), path=np.array(path).reshape(-1, 2),
+                             contact_lost=bool(lost), path=self._joints_to_xy(joints),
                              duration=steps * c.time_step, start_distance=start_distance,
                              min_distance=min_dist, stopped_early=stopped)
+
+    def _joints_to_xy(self, joints) -> np.ndarray:
+        """World xy (T, 2) of the pusher centre from (travel, lateral) joint positions."""
+        j = np.array(joints, float).reshape(-1, 2)
+        o, (c, s) = self._pusher_origin, self._pusher_dir
+        return np.stack([o[0] + c * j[:, 0] - s * j[:, 1], o[1] + s * j[:, 0] + c * j[:, 1]],
+                        axis=1)
 
     def _release(self, travel: float, callback=None) -> int:
         """Back the pusher off by `release` so the soft contact's compression (~0.2 mm at
@@ -862,12 +947,13 @@ class SimWorld:
         """Step until the object rests (quasi-static end of a push); returns the steps."""
         c = self.cfg
         n_max = int(math.ceil(c.settle_time / c.time_step))
+        cid, obj, vmax = self.cid, self.obj, c.settle_speed
         for n in range(1, n_max + 1):
-            self._call(p.stepSimulation)
+            p.stepSimulation(physicsClientId=cid)
             if callback is not None:
                 callback(self)
-            v, w = self.object_velocity()
-            if np.hypot(v[0], v[1]) < c.settle_speed and abs(w[2]) * 0.05 < c.settle_speed:
+            v, w = p.getBaseVelocity(obj, physicsClientId=cid)
+            if math.hypot(v[0], v[1]) < vmax and abs(w[2]) * 0.05 < vmax:
                 return n
         return n_max
 
@@ -900,15 +986,155 @@ class SimWorld:
         (H,W) bool of the object, K (3,3), camera_T_world (4,4)."""
         c = self.cfg
         view, proj, k, cam_T = self.camera()
+        light = {kw: v for kw, v in (
+            ("lightDirection", c.light_direction), ("lightColor", c.light_color),
+            ("lightDistance", c.light_distance), ("shadow", c.shadow),
+            ("lightAmbientCoeff", c.light_ambient), ("lightDiffuseCoeff", c.light_diffuse),
+            ("lightSpecularCoeff", c.light_specular)) if v is not None}
+        if "shadow" in light:
+            light["shadow"] = int(bool(light["shadow"]))
         w, h, rgba, zbuf, seg = self._call(p.getCameraImage, c.image_width, c.image_height,
-                                           view, proj, renderer=p.ER_TINY_RENDERER)
+                                           view, proj, renderer=p.ER_TINY_RENDERER, **light)
         rgb = np.asarray(rgba, np.uint8).reshape(h, w, 4)[..., :3].copy()
         zbuf = np.asarray(zbuf, np.float64).reshape(h, w)
         # OpenGL depth buffer in [0, 1] -> metric z of the eye frame
         depth = (c.far * c.near / (c.far - (c.far - c.near) * zbuf)).astype(np.float32)
         seg = np.asarray(seg).reshape(h, w)
         mask = (seg == self.obj) if self.obj is not None else np.zeros((h, w), bool)
+        noisy_depth = (c.depth_noise_std > 0 or c.depth_hole_rate > 0
+                       or c.depth_edge_holes > 0 or c.depth_quantisation > 0)
+        noisy_rgb = c.rgb_noise_std > 0 or c.rgb_gain != 1.0
+        if noisy_depth or noisy_rgb:
+            rng = np.random.default_rng(np.random.SeedSequence(
+                [int(c.render_seed), *self._render_key, self._render_count]))
+            if noisy_depth:
+                depth = depth_sensor_model(
+                    depth, rng, noise_std=c.depth_noise_std, hole_rate=c.depth_hole_rate,
+                    hole_radius=c.depth_hole_radius, edge_holes=c.depth_edge_holes,
+                    edge_step=c.depth_edge_step, quantisation=c.depth_quantisation)
+            if noisy_rgb:
+                rgb = rgb_sensor_model(rgb, rng, noise_std=c.rgb_noise_std, gain=c.rgb_gain)
+        self._render_count += 1
         return dict(rgb=rgb, depth=depth, mask=mask, K=k, camera_T_world=cam_T)
+
+    def seed_render(self, *key: int) -> None:
+        """Key the sensor noise of the following renders: render n after this call draws
+        from SeedSequence([render_seed, *key, n]). Without a call the key is empty and n
+        counts every render of the world; datagen keys each sample by (seed, index) so a
+        sample's noise does not depend on the shard or a resume."""
+        self._render_key = tuple(int(v) for v in key)
+        self._render_count = 0
+
+
+# ==== appearance and sensor models (pure numpy) ===============================================
+
+
+def depth_sensor_model(depth: np.ndarray, rng: np.random.Generator, noise_std: float = 0.0,
+                       hole_rate: float = 0.0, hole_radius: float = 1.5,
+                       edge_holes: float = 0.0, edge_step: float = 0.005,
+                       quantisation: float = 0.0) -> np.ndarray:
+    """A D415-like depth image from the exact one: (H, W) float32 metres, 0 = missing.
+
+    - `noise_std`: gaussian axial noise of this std (m) at z = 1 m, growing with z^2 (a
+      stereo camera's constant disparity noise: sigma_z = z^2 sigma_d / (f b));
+    - `quantisation`: depth rounded to multiples of this (m);
+    - `edge_holes`: probability that a pixel at a depth discontinuity (a jump of more than
+      `edge_step` to a 4-neighbour, in the exact depth) is missing, as stereo matching
+      fails at object borders;
+    - `hole_rate`: expected fraction of pixels missing in random discs of `hole_radius`
+      pixels (specular / textureless spots).
+    Exact zeros (missing already) stay missing.
+    """
+    z = np.asarray(depth, np.float64)
+    out = z.copy()
+    if noise_std > 0:
+        out += rng.standard_normal(z.shape) * (noise_std * z ** 2)
+    if quantisation > 0:
+        out = np.round(out / quantisation) * quantisation
+    drop = ~(z > 0)
+    if edge_holes > 0:
+        edge = np.zeros(z.shape, bool)
+        jump_y = np.abs(np.diff(z, axis=0)) > edge_step
+        jump_x = np.abs(np.diff(z, axis=1)) > edge_step
+        edge[1:] |= jump_y
+        edge[:-1] |= jump_y
+        edge[:, 1:] |= jump_x
+        edge[:, :-1] |= jump_x
+        drop |= edge & (rng.random(z.shape) < edge_holes)
+    if hole_rate > 0:
+        r = max(float(hole_radius), 0.5)
+        ri = int(math.floor(r))
+        offs = [(dy, dx) for dy in range(-ri, ri + 1) for dx in range(-ri, ri + 1)
+                if dy * dy + dx * dx <= r * r]
+        # blob centres at a density that leaves `hole_rate` of the pixels covered
+        seed_p = 1.0 - (1.0 - min(hole_rate, 0.999)) ** (1.0 / len(offs))
+        seeds = rng.random(z.shape) < seed_p
+        h, w = z.shape
+        pad = np.zeros((h + 2 * ri, w + 2 * ri), bool)
+        pad[ri:ri + h, ri:ri + w] = seeds
+        for dy, dx in offs:
+            drop |= pad[ri + dy:ri + dy + h, ri + dx:ri + dx + w]
+    out[drop] = 0.0
+    return np.clip(out, 0.0, None).astype(np.float32)
+
+
+def rgb_sensor_model(rgb: np.ndarray, rng: np.random.Generator, noise_std: float = 0.0,
+                     gain: float = 1.0) -> np.ndarray:
+    """Exposure `gain` and additive gaussian noise (std as a fraction of full scale) on an
+    (H, W, 3) uint8 image."""
+    out = np.asarray(rgb, np.float64) * gain
+    if noise_std > 0:
+        out += rng.standard_normal(out.shape) * (255.0 * noise_std)
+    return np.clip(np.round(out), 0, 255).astype(np.uint8)
+
+
+def _smooth_noise(rng: np.random.Generator, size: int, cells: tuple[int, int]) -> np.ndarray:
+    """(size, size) value noise in [0, 1]: a random grid of `cells`, bilinear upsampled."""
+    gy, gx = cells
+    grid = rng.random((gy + 1, gx + 1))
+    y = np.linspace(0, gy, size, endpoint=False)
+    x = np.linspace(0, gx, size, endpoint=False)
+    y0, x0 = y.astype(int), x.astype(int)
+    fy, fx = (y - y0)[:, None], (x - x0)[None, :]
+    fy, fx = fy * fy * (3 - 2 * fy), fx * fx * (3 - 2 * fx)  # smoothstep
+    a, b = grid[y0][:, x0], grid[y0][:, x0 + 1]
+    c, d = grid[y0 + 1][:, x0], grid[y0 + 1][:, x0 + 1]
+    return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy
+
+
+def table_texture(kind: str, rgba, size: int = 1024, seed: int = 0) -> np.ndarray:
+    """(size, size, 3) uint8 table texture of colour `rgba`: "noise" is a seeded wood-like
+    pattern (grain stretched along one axis, wavy rings, speckle) around that colour."""
+    if kind != "noise":
+        raise ValueError(f"table_texture: unknown kind {kind!r}")
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7]))
+    warp = _smooth_noise(rng, size, (4, 4))
+    grain = _smooth_noise(rng, size, (96, 6))  # long streaks along x
+    y = np.linspace(0.0, 1.0, size)[:, None]
+    rings = 0.5 + 0.5 * np.sin(2 * math.pi * (14 * y + 2.5 * warp))
+    speckle = rng.random((size, size))
+    shade = 0.78 + 0.16 * rings + 0.14 * grain + 0.06 * speckle  # ~[0.78, 1.14]
+    base = np.asarray(rgba, float)[:3]
+    img = np.clip(base[None, None] * shade[..., None], 0.0, 1.0)
+    return np.round(img * 255).astype(np.uint8)
+
+
+def write_png(path, rgb: np.ndarray) -> None:
+    """Write an (H, W, 3) uint8 image as an 8-bit RGB PNG (zlib only, no imaging library)."""
+    import struct
+    import zlib
+
+    rgb = np.ascontiguousarray(rgb, np.uint8)
+    h, w = rgb.shape[:2]
+    raw = b"".join(b"\x00" + rgb[r].tobytes() for r in range(h))
+
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + tag + data
+                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
+
+    Path(path).write_bytes(b"\x89PNG\r\n\x1a\n"
+                           + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+                           + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
 
 
 # ==== fidelity probes (tests, benchmarks) ===================================================

@@ -8,7 +8,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from datagen import inspect as dg_inspect
-from datagen.generate import generate
+from datagen.generate import generate, split_table
 from datagen.merge import MergeError, merge
 from pushaff.shapes import Shape
 
@@ -96,12 +96,32 @@ def test_layout(full):
     assert dg_inspect.main([str(full), "--fidelity", "3"]) == 0
 
 
+@pytest.mark.parametrize("n", [(3, 1, 2), (13500, 1500, 1500), (200, 50, 50),
+                               (300, 50, 200), (7, 0, 0), (0, 0, 5), (5, 0, 3), (1, 1, 1),
+                               (97, 13, 29)])
+def test_splits_interleaved(n):
+    """Exact counts over the whole index, each split in proportion in every prefix."""
+    t = split_table(*n)
+    assert len(t) == sum(n)
+    assert np.bincount(t, minlength=3).tolist() == list(n)
+    counts = np.cumsum(np.eye(3, dtype=np.int64)[t], axis=0)  # (N, 3) prefix counts
+    m = np.arange(1, len(t) + 1)[:, None]
+    # |count - m n_s / N| < 1, in integers
+    assert np.all(np.abs(counts * sum(n) - m * np.array(n)) < sum(n))
+    np.testing.assert_array_equal(t, split_table(*n))  # deterministic
+
+
 def test_resume_identical(full, tmp_path):
     cfg = make_cfg(tmp_path, "stop_after=3")
     path = generate(cfg)
     with h5py.File(path, "r") as f:
         assert f.attrs["n_done"] == 3 and not f.attrs["complete"]
-        assert "splits" not in f
+        # a partial file has the splits of its rows so far (interleaved: test already)
+        split = f["samples/split"][:]
+        for s, name in enumerate(("train", "val", "test")):
+            np.testing.assert_array_equal(f[f"splits/{name}"][:], np.flatnonzero(split == s))
+        assert split.tolist() == [0, 2, 0]
+    assert dg_inspect.main([str(path), "--no-fidelity"]) == 1  # incomplete: reported
     # a kill in the middle of a write: rows appended past n_done, attribute not updated
     with h5py.File(path, "r+") as f:
         for name in f["samples"].attrs["datasets"][:5]:

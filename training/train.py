@@ -81,6 +81,9 @@ def train(cfg: DictConfig) -> Path:
                         **kwargs)
     t0 = time.perf_counter()
     trainer.fit(module, datamodule=data, ckpt_path=_resume_path(cfg, out))
+    # ModelCheckpoint writes last.ckpt at validation time only; a run that stops between
+    # validations (max_steps, max_time) must still resume from where it stopped
+    trainer.save_checkpoint(out / "checkpoints" / "last.ckpt")
     log.info("fit: %.1f s, %d epochs, %d steps", time.perf_counter() - t0,
              trainer.current_epoch, trainer.global_step)
     best = Path(ckpt_cb.best_model_path) if ckpt_cb.best_model_path else None
