@@ -85,15 +85,21 @@ def main():
     cfg = world.cfg
     print(f"render {cfg.image_width}x{cfg.image_height}: {np.median(t):.1f} ms")
 
-    print("\nfidelity (ratio to the uniform-pressure value; several yaws and directions)")
-    for name, offset in (("rect1", (0, 0)), ("tee", (0.008, -0.004)), ("butter", (0, 0))):
+    print("\nfidelity (sliding force / mu m g; torque / mu m g l for l of the feet's loads,"
+          " SimWorld.limit_surface_ratio, and of uniform pressure; several yaws and"
+          " directions)")
+    for name, offset in (("rect1", (0, 0)), ("tee", (0.008, -0.004)), ("butter", (0, 0)),
+                         ("hex", (0.035, 0.01))):
         shape = shapes[name]
         world.load_object(shape, ObjectParams(com=shape.centroid + np.array(offset)))
         slide = [sliding_friction_ratio(world, th, d) for th in (0.0, 0.5)
                  for d in (0.0, 0.8, 2.0)]
-        torque = [friction_torque_ratio(world, th) for th in (0.0, 0.6, 1.3)]
+        l_feet = world.limit_surface_ratio()
+        torque = [friction_torque_ratio(world, th, l=l_feet) for th in (0.0, 0.6, 1.3)]
+        k = l_feet / shape.limit_surface_ratio(world.params.com)
         print(f"{name:8s} com+{offset}: sliding force {min(slide):.3f}-{max(slide):.3f}, "
-              f"torque {min(torque):.3f}-{max(torque):.3f}")
+              f"torque/feet {min(torque):.3f}-{max(torque):.3f}, "
+              f"/uniform {k * min(torque):.3f}-{k * max(torque):.3f}")
 
     rect = shapes["rect1"]
     world.load_object(rect, ObjectParams(com=rect.centroid))

@@ -51,15 +51,18 @@ from pushaff.sim import SimConfig, SimWorld
 log = logging.getLogger("datagen")
 
 FORMAT_VERSION = 1
-ALGORITHM_VERSION = 2  # bump when the draws or the simulation of a sample change (resume)
+ALGORITHM_VERSION = 3  # bump when the draws or the simulation of a sample change (resume)
 SPLITS = ("train", "val", "test")
 N_DIRS = N_PUSHES // 2
 COM_TRIES = 8
 RETRY_BACKOFF = (0.0, 0.001, 0.002, 0.003, -0.001, -0.0015)  # m, added to the clearance
 RIG_ONLY_KEYS = ("name", "render", "retract", "min_gap")  # rig group keys, not SimConfig
-L_METHOD = ("uniform pressure: mean distance of the object's area to the COM, Monte Carlo "
-            "over 20k fixed interior samples (pushaff.shapes.Shape.limit_surface_ratio); the "
-            "pybullet object's support feet reproduce this friction torque")
+L_METHOD = ("foot loads: sum_i w_i |f_i - c| over the pybullet object's support feet f_i "
+            "with their loads w_i (rigid body on equal springs; pushaff.sim.SimWorld."
+            "limit_surface_ratio), the feet spread to the linear pressure of a rigid object "
+            "on an elastic table with its centre at the COM (pushaff.sim."
+            "pressure_limit_surface_ratio over 20k area samples; uniform pressure for the "
+            "centred COM)")
 # keys that do not change the generated samples (excluded from the resume fingerprint)
 VOLATILE_KEYS = ("stop_after", "flush_every", "progress", "output_dir", "file", "storage",
                  "hydra")
@@ -228,7 +231,7 @@ def simulate_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
     for t, com in enumerate(draw["coms"]):
         params = ObjectParams(com=com, mass=draw["mass"], mu_surface=draw["mu_surface"],
                               mu_pusher=draw["mu_pusher"])
-        try:  # SimWorld refuses some COMs deep in sharp corners (feet outside the hull)
+        try:  # a safeguard: SimWorld refuses an object whose frame comes out wrong
             world.load_object(shape, params)
             break
         except RuntimeError as e:
@@ -237,6 +240,7 @@ def simulate_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
                                    f"{len(draw['coms'])} COMs: {e}") from e
             stats["com_redraws"] = stats.get("com_redraws", 0) + 1
     draw["com"] = com
+    l_sim = world.limit_surface_ratio()  # of the feet as simulated (L_METHOD)
     world.set_object_pose(pose)
     img = world.render()
     pts, nrm = shape.points[draw["contacts"]], shape.normals[draw["contacts"]]
@@ -286,7 +290,7 @@ def simulate_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
     world.set_object_pose(pose)
     return dict(
         pose=pose, com=draw["com"], mass=draw["mass"], mu_surface=draw["mu_surface"],
-        mu_pusher=draw["mu_pusher"], l=shape.limit_surface_ratio(draw["com"]),
+        mu_pusher=draw["mu_pusher"], l=l_sim,
         camera_T_world=img["camera_T_world"], rgb=img["rgb"], depth=img["depth"],
         mask=img["mask"], K=img["K"],
         topdown=rasterise(shape, size=cfg.topdown.size, extent=cfg.topdown.extent,
@@ -314,7 +318,7 @@ def image_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
     img = world.render()
     return dict(
         pose=pose, com=com, mass=draw["mass"], mu_surface=draw["mu_surface"],
-        mu_pusher=draw["mu_pusher"], l=shape.limit_surface_ratio(com),
+        mu_pusher=draw["mu_pusher"], l=world.limit_surface_ratio(),
         camera_T_world=img["camera_T_world"], rgb=img["rgb"], depth=img["depth"],
         mask=img["mask"], K=img["K"],
         topdown=rasterise(shape, size=cfg.topdown.size, extent=cfg.topdown.extent,

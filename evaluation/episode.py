@@ -166,6 +166,8 @@ def run_episode(rig: Rig, shape: Shape, start, goal, params: ObjectParams, plann
     estimator = estimator or GroundTruth(shape, params)
     obs = rig.reset(shape, start, params)
     estimator.start(obs)
+    if isinstance(estimator, GroundTruth) and rig.limit_surface_ratio() is not None:
+        estimator.l = rig.limit_surface_ratio()  # the simulated object's own l
     true_goal, true_com = goal, params.com
     if isinstance(estimator, PerceivedEKF):  # plan and judge in the perceived frame
         goal = estimator.goal_in_frame(goal)

@@ -36,6 +36,17 @@ def select_shapes(cfg: DictConfig) -> dict[str, Shape]:
     return shapes
 
 
+def random_com(shape: Shape, margin: float, seed: int) -> np.ndarray:
+    """A COM uniform inside the outline shrunk by `margin` (an object whose COM is at its
+    very edge tips over; the pybullet object's support feet stay inside by 1.5 mm)."""
+    for k in range(50):
+        pts = shape.interior_samples(64, seed=seed + k)
+        ok = pts[shape.signed_distance(pts) < -margin]
+        if len(ok):
+            return ok[0]
+    raise ValueError(f"com.margin={margin}: no point of '{shape.name}' that far inside")
+
+
 def trial_setup(cfg: DictConfig, shape: Shape, trial: int):
     """Start pose, goal, object parameters and planner rng of one trial, all from seeds."""
     orient, seed_idx = trial % cfg.orientations, trial // cfg.orientations
@@ -46,7 +57,7 @@ def trial_setup(cfg: DictConfig, shape: Shape, trial: int):
     goal = start + np.array([*cfg.task.translation, cfg.task.rotation])
     com = shape.centroid.copy()
     if cfg.com.name == "random":
-        com = shape.interior_samples(1, seed=int(rng.integers(2**31)))[0]
+        com = random_com(shape, float(cfg.com.get("margin", 0.0)), int(rng.integers(2**31)))
     op = cfg.object_params
     params = ObjectParams(com=com, mass=op.mass, mu_surface=op.mu_surface,
                           mu_pusher=op.mu_pusher)
@@ -64,6 +75,17 @@ def _recorder(cfg, shape, goal, row):
     return EpisodeRecorder(path, meta, shape, goal)
 
 
+def perception_config(cfg: DictConfig):
+    """The perception group, with `auto` resolved: perception in the loop when the planner
+    uses an estimate and the rig has a camera."""
+    pc = cfg.get("perception")
+    if pc is None or pc.name != "auto":
+        return pc
+    if cfg.estimation.name == "ground_truth" or "render" not in cfg.rig:
+        return None
+    return pc
+
+
 def evaluate(cfg: DictConfig) -> pd.DataFrame:
     """Run all trials; returns the summary table (also written to disk)."""
     out = Path(cfg.output_dir)
@@ -71,7 +93,7 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
     shapes = select_shapes(cfg)
     rows = []
     jobs = [(name, t) for name in shapes for t in range(int(cfg.trials))]
-    perception = make_perception(cfg.get("perception"))
+    perception = make_perception(perception_config(cfg))
     if perception is not None:
         if "render" not in cfg.rig:
             raise ValueError(f"perception={cfg.perception.name} needs camera frames: "
@@ -108,7 +130,7 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
                              contacts_lost=res.contacts_lost, com=cfg.com.name,
                              true_success=int(res.true_success), com_err_mm=res.com_err_mm,
                              est_pos_err_mm=res.est_pos_err_mm,
-                             perception=cfg.get("perception", {}).get("name", "none"),
+                             perception=perception_name(cfg, perception),
                              perc_pos_err_mm=res.perc_pos_err_mm,
                              perc_rot_err_deg=res.perc_rot_err_deg,
                              rig=cfg.rig.name, com_x=params.com[0], com_y=params.com[1]))
@@ -120,6 +142,13 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
     summary.to_csv(out / "summary.csv", index=False)
     OmegaConf.save(cfg, out / "eval_config.yaml", resolve=True)
     return summary
+
+
+def perception_name(cfg, perception) -> str:
+    if perception is None:
+        return "none"
+    name = cfg.perception.name
+    return "cnn" if name == "auto" else name
 
 
 def summarise(trials: pd.DataFrame, group=GROUP) -> pd.DataFrame:

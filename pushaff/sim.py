@@ -6,11 +6,16 @@ physics client, so several worlds per process are fine.
 Fidelity choices follow `shared/notes/pybullet-pushing.md`, re-measured here (numbers
 from `tests/test_sim.py` and `benchmarks/bench_sim.py`):
 
-- The object stands on `n_feet` small sphere feet at equal-area cell centres of its
-  outline, spread so that the friction torque about the COM is the uniform-pressure value
-  (`support_feet`); its hull is lifted `hull_lift` so only the feet touch the table, and
-  its contacts are soft (stiffness/damping). Measured: sliding force 0.97-1.00 mu m g,
-  torque 0.98-1.00 mu m g l over yaws and directions.
+- The object stands on `n_feet` small sphere feet (`support_feet`): a pattern of
+  `n_hull_feet` convex-hull vertices and equal-area cell centres, centred on the COM so
+  that all feet carry equal loads (the COM is the centre of pressure, well inside the
+  support polygon: no tipping or tilt at rest for any COM `foot_inset` + 1 mm inside the
+  outline), spread so that the friction torque is that of a rigid object on an elastic
+  table (linear pressure centred on the COM, `pressure_limit_surface_ratio`; uniform for
+  the centred COM). `SimWorld.limit_surface_ratio` gives the simulated l. Its hull is
+  lifted `hull_lift` so only the feet touch the table, and its contacts are soft
+  (stiffness/damping). Measured: sliding force 0.96-1.00 mu m g, torque 0.98-1.01
+  mu m g l over yaws and directions (off-centre COMs: 0.94-1.00 of the feet's l).
 - Concave outlines become a compound of convex prisms (`convex_decomposition`: ear
   clipping + Hertel-Mehlhorn), as a collision mesh always becomes its convex hull; butter's
   noisy outline is first simplified by `hull_tolerance`. Mesh hulls are inflated by the
@@ -290,41 +295,128 @@ def area_samples(outline: np.ndarray, n: int, seed: int = 0,
     return a + r1[:, None] * (b - a) + r2[:, None] * (c - a)
 
 
-def support_feet(shape: Shape, com: np.ndarray, cells: np.ndarray, samples: np.ndarray,
-                 inset: float = 0.002) -> np.ndarray:
-    """Foot positions (object frame) that give the uniform-pressure friction torque.
+def convex_hull(pts: np.ndarray) -> np.ndarray:
+    """Indices of the convex hull of 2-D points, counter-clockwise (monotone chain)."""
+    pts = np.asarray(pts, float)
+    order = np.lexsort((pts[:, 1], pts[:, 0]))
 
-    `cells` are the centres of equal-area cells of the outline (k-means on the uniform
-    area `samples`). They are scaled about the COM so that sum(load_i * |foot_i - com|)
-    equals the area's mean distance to the COM (the uniform-pressure `l`, as in
-    `shape.limit_surface_ratio(com)`): turning about the COM then costs mu*m*g*l. Loads
-    follow a rigid body on equal springs (`foot_loads`); with the COM at the feet's
-    centroid they are equal. Feet that would leave the outline are pulled back `inset`
-    inside it and the scale re-solved.
-    """
+    def chain(idx):
+        out: list[int] = []
+        for i in idx:
+            while len(out) >= 2 and _turn(pts[out[-2]], pts[out[-1]], pts[i]) <= 1e-15:
+                out.pop()
+            out.append(int(i))
+        return out
+
+    lower, upper = chain(order), chain(order[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def hull_foot_sites(shape: Shape, inset: float) -> np.ndarray:
+    """The outline's convex-hull vertices, each moved `inset` inside both of its outline
+    edges (CCW): where feet span the widest support polygon a foot sphere allows."""
+    idx = convex_hull(shape.outline)
+    nrm = shape.edge_normals
+    n1, n2 = nrm[(idx - 1) % len(nrm)], nrm[idx]
+    sites = shape.outline[idx] + inset * (n1 + n2) / (1.0 + np.sum(n1 * n2, 1))[:, None]
+    for _ in range(3):  # tiny edges (butter): the bisector point may leave the outline
+        sites = _pull_inside(shape, sites, inset)
+    return sites[np.r_[True, np.linalg.norm(np.diff(sites, axis=0), axis=1) > 1e-6]]
+
+
+def support_margin(feet: np.ndarray, com: np.ndarray) -> float:
+    """Distance of `com` inside the convex hull of the feet (< 0: outside)."""
+    h = feet[convex_hull(feet)]
+    e = np.roll(h, -1, axis=0) - h
+    e = e / np.linalg.norm(e, axis=1, keepdims=True)
+    return float(np.min((com - h)[:, 1] * e[:, 0] - (com - h)[:, 0] * e[:, 1]))
+
+
+def farthest_points(pts: np.ndarray, k: int, start: np.ndarray) -> np.ndarray:
+    """`k` of `pts` by farthest-point selection, the first farthest from `start`."""
+    pick = [int(np.argmax(np.linalg.norm(pts - start, axis=1)))]
+    d = np.linalg.norm(pts - pts[pick[0]], axis=1)
+    while len(pick) < min(k, len(pts)):
+        pick.append(int(np.argmax(d)))
+        d = np.minimum(d, np.linalg.norm(pts - pts[pick[-1]], axis=1))
+    return pts[np.array(pick)]
+
+
+def centre_feet(shape: Shape, feet: np.ndarray, com: np.ndarray, inset: float,
+                iters: int = 60, tol: float = 1e-6) -> np.ndarray:
+    """`feet` translated until their mean is `com`, feet that would leave the outline
+    held `inset` inside it. Equally stiff feet then carry equal loads: a rigid body rests
+    level (no tilt of the soft contacts) with its COM at the centre of pressure, well
+    inside the support polygon."""
     com = np.asarray(com, float)
-    target = float(np.mean(np.linalg.norm(samples - com, axis=1)))
-    feet = np.asarray(cells, float)
-    for _ in range(10):
-        loads = foot_loads(feet, com)
-        r = np.linalg.norm(feet - com, axis=1)
-        feet = com + (feet - com) * (target / float(loads @ r))
-        moved = _pull_inside(shape, feet, inset)
-        if np.allclose(moved, feet, atol=1e-7):
+    f = _pull_inside(shape, np.asarray(feet, float), inset)
+    for _ in range(iters):
+        d = com - f.mean(0)
+        if np.linalg.norm(d) < tol:
             break
-        feet = moved
-    return feet
+        f = _pull_inside(shape, f + d * (len(f) / max(1, len(f) - 1)), inset)
+    return f
 
 
+def pressure_limit_surface_ratio(samples: np.ndarray, com: np.ndarray) -> float:
+    """l = m_max / f_max of a rigid object on an elastic table: the linear pressure over
+    its area (`samples`, uniform) whose centre is the COM (`foot_loads` of the samples,
+    lifting off where it would pull). With the COM at the centroid it is uniform."""
+    com = np.asarray(com, float)
+    return float(foot_loads(samples, com) @ np.linalg.norm(samples - com, axis=1))
+
+
+def spread_feet(shape: Shape, pattern: np.ndarray, com: np.ndarray, target: float,
+                inset: float) -> np.ndarray:
+    """`pattern` scaled about its mean and centred on the COM (`centre_feet`), the scale
+    chosen so that the feet's mean distance to the COM (equal loads: the friction torque
+    over mu m g) is `target`."""
+    com = np.asarray(com, float)
+    pattern = np.asarray(pattern, float)
+    mid = pattern.mean(0)
+    s_lo, s_hi, best = 0.0, 2.5, None
+    for _ in range(24):  # bisection on the scale
+        s = 0.5 * (s_lo + s_hi)
+        feet = centre_feet(shape, com + (pattern - mid) * s, com, inset)
+        l = float(np.mean(np.linalg.norm(feet - com, axis=1)))
+        if best is None or abs(l - target) < abs(best[0] - target):
+            best = (l, feet)
+        if abs(l - target) < 1e-4 * target:
+            break
+        s_lo, s_hi = (s, s_hi) if l < target else (s_lo, s)
+    return best[1]
+
+
+def base_feet(shape: Shape, cells: np.ndarray, sites: np.ndarray, n_hull: int) -> np.ndarray:
+    """The COM-independent foot pattern: `n_hull` hull feet (farthest-point picks of the
+    inset hull vertices `sites`) and the interior `cells`; `spread_feet` places it."""
+    hull = farthest_points(sites, n_hull, shape.centroid) if n_hull else np.zeros((0, 2))
+    return np.r_[hull, np.asarray(cells, float)]
+
+
+def support_feet(shape: Shape, pattern: np.ndarray, samples: np.ndarray, com: np.ndarray,
+                 inset: float) -> np.ndarray:
+    """Feet of an object with its COM at `com`: the foot `pattern` centred on the COM
+    with equal loads and spread to the friction torque of a rigid object on an elastic
+    table (`pressure_limit_surface_ratio`; uniform pressure for the centred COM). All feet
+    carry load, the COM is the centre of pressure well inside their support polygon, and
+    the object rests level. (Feet fixed under an off-centre COM left it near or outside
+    their support polygon: it tipped onto its hull edge, up to 14 deg.)"""
+    return spread_feet(shape, pattern, com, pressure_limit_surface_ratio(samples, com), inset)
+
+
+def limit_surface_ratio(feet: np.ndarray, com: np.ndarray) -> float:
+    """l = m_max / f_max of the feet's loads: sum_i w_i |f_i - com| (`foot_loads`, sum 1)."""
+    com = np.asarray(com, float)
+    return float(foot_loads(feet, com) @ np.linalg.norm(feet - com, axis=1))
 def _pull_inside(shape: Shape, pts: np.ndarray, inset: float) -> np.ndarray:
     """Points closer than `inset` to (or outside) the outline moved to `inset` inside it."""
-    sd = shape.signed_distance(pts)
-    bad = sd > -inset
+    closest, dist, edge, _ = shape.closest_point(pts)
+    bad = (dist < inset) | ~shape.contains(pts)
     if not bad.any():
         return pts
     out = pts.copy()
-    closest, _, edge, _ = shape.closest_point(pts[bad])
-    out[bad] = closest + inset * shape.edge_normals[edge]
+    out[bad] = closest[bad] + inset * shape.edge_normals[edge[bad]]
     return out
 
 
@@ -398,7 +490,9 @@ class SimConfig:
     pusher_z_force: float = 0.05  # N the z joint resists beyond the tip's weight
     pusher_max_force: float = 200.0  # N of the x/y motors
     clearance: float = 0.002  # m between pusher and outline when a push starts (rig)
-    n_feet: int = 12
+    n_feet: int = 12  # n_hull_feet on the convex hull + interior cells (support_feet)
+    n_hull_feet: int = 4
+    foot_inset: float = 0.0015  # m between a foot's centre and the outline
     foot_radius: float = 0.001  # m
     hull_lift: float = 0.001  # m between table and hull; only the feet touch
     collision_margin: float = 0.001  # m; pybullet's default margin of URDF meshes
@@ -622,9 +716,12 @@ class SimWorld:
             pieces = [q for q in pieces if len(q) >= 3 and signed_area(q) > 1e-9]
             tris = triangulate(shape.outline)
             samples = area_samples(shape.outline, 20000, seed=c.seed, tris=tris)
-            cells = kmeans(samples[:4000], c.n_feet, seed=c.seed)
+            sites = hull_foot_sites(shape, c.foot_inset)
+            n_hull = min(c.n_hull_feet, len(sites))
+            cells = kmeans(samples[:4000], c.n_feet - n_hull, seed=c.seed)
+            pattern = base_feet(shape, cells, sites, n_hull)
             self._geometry_cache[key] = dict(pieces=pieces, samples=samples, cells=cells,
-                                             tris=tris)
+                                             tris=tris, pattern=pattern)
         return self._geometry_cache[key]
 
     def load_object(self, shape: Shape, params: ObjectParams) -> int:
@@ -637,7 +734,7 @@ class SimWorld:
         self.remove_object()
         com = np.asarray(params.com, float)
         geo = self.object_geometry(shape)
-        feet = support_feet(shape, com, geo["cells"], geo["samples"])
+        feet = support_feet(shape, geo["pattern"], geo["samples"], com, c.foot_inset)
         self.feet = feet
         tag = uuid.uuid4().hex[:8]  # unique file names: pybullet caches meshes by name
         z0, z1 = c.hull_lift + c.collision_margin, shape.thickness - c.collision_margin
@@ -671,20 +768,28 @@ class SimWorld:
                    contactDamping=c.contact_damping, linearDamping=0.0, angularDamping=0.0,
                    restitution=0.0, rollingFriction=0.0, spinningFriction=0.0)
         # static sinking of the soft feet, so a reset pose starts in equilibrium
-        self._sink = params.mass * c.gravity / (c.n_feet * c.contact_stiffness)
+        self._sink = params.mass * c.gravity / (len(feet) * c.contact_stiffness)
         self.set_object_pose(np.zeros(3))
-        self._check_inertial_frame(geo["pieces"])
+        self._check_inertial_frame(geo["pieces"], feet)
         return self.obj
 
-    def _check_inertial_frame(self, pieces: list[np.ndarray]) -> None:
+    def limit_surface_ratio(self) -> float:
+        """l = m_max / f_max of the loaded object as simulated: sum_i w_i |f_i - c| over
+        its feet f_i with the loads w_i of a rigid body on equal springs (`foot_loads`)."""
+        self._require_object()
+        return limit_surface_ratio(self.feet, np.asarray(self.params.com, float))
+
+    def _check_inertial_frame(self, pieces: list[np.ndarray], feet: np.ndarray) -> None:
         """The base (COM) frame must be the object frame shifted, not rotated.
 
         pybullet rotates it to the principal axes of a non-diagonal inertia; then the
         bounding box at pose 0 would not be that of the collision pieces.
         """
         lo, hi = (np.array(v)[:2] for v in self._call(p.getAABB, self.obj))
-        allp = np.concatenate(pieces)
-        plo, phi = allp.min(0), allp.max(0)
+        allp = np.concatenate(pieces)  # feet near an acute tip reach past its pieces
+        r = self.cfg.foot_radius
+        plo = np.minimum(allp.min(0), feet.min(0) - r)
+        phi = np.maximum(allp.max(0), feet.max(0) + r)
         grow = (hi - lo) - (phi - plo)  # margins plus pybullet's AABB padding
         if not (np.allclose(lo + hi, plo + phi, atol=1e-3) and np.all(np.abs(grow) < 1e-2)):
             raise RuntimeError(f"SimWorld: object frame mismatch, AABB {lo} {hi}")
@@ -1158,11 +1263,13 @@ def sliding_friction_ratio(world: SimWorld, theta: float, direction: float,
     return float(np.linalg.norm(f[:2] - prm.mass * acc) / (prm.mu_surface * prm.mass * g))
 
 
-def friction_torque_ratio(world: SimWorld, theta: float, n: int = 30) -> float:
-    """Friction torque / (mu m g l), l = shape.limit_surface_ratio(com) (uniform
-    pressure), while a torque of 2 mu m g l spins the object from yaw `theta`."""
+def friction_torque_ratio(world: SimWorld, theta: float, n: int = 30,
+                          l: float | None = None) -> float:
+    """Friction torque / (mu m g l) while a torque of 2 mu m g l spins the object from yaw
+    `theta`; `l` defaults to shape.limit_surface_ratio(com) (uniform pressure; pass
+    world.limit_surface_ratio() for the feet's own value)."""
     prm, g, dt = world.params, world.cfg.gravity, world.cfg.time_step
-    l = world.shape.limit_surface_ratio(prm.com)
+    l = world.shape.limit_surface_ratio(prm.com) if l is None else float(l)
     izz = world._call(p.getDynamicsInfo, world.obj, -1)[2][2]
     world.set_object_pose([0, 0, theta])
     tau = 2 * prm.mu_surface * prm.mass * g * l

@@ -11,6 +11,7 @@ from datagen import inspect as dg_inspect
 from datagen.generate import generate, split_table
 from datagen.merge import MergeError, merge
 from pushaff.shapes import Shape
+from pushaff.sim import area_samples, pressure_limit_surface_ratio
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["progress=false", "n_train=3", "n_val=1", "n_test=2", "contacts.n=4",
@@ -67,7 +68,7 @@ def test_layout(full):
             assert s[name].shape == shape, name
             assert np.issubdtype(s[name].dtype, dt), (name, s[name].dtype)
         assert s["rgb"].compression in ("gzip", "lzf")
-        assert "uniform pressure" in s["l"].attrs["method"]
+        assert "foot loads" in s["l"].attrs["method"]
         names = [x.decode() for x in f["objects/names"][:]]
         shapes = [Shape(nm, f[f"objects/outlines/{nm}"][:]) for nm in names]
         oid = s["object_id"][:]
@@ -78,8 +79,10 @@ def test_layout(full):
             assert dist.max() < 1e-9
             assert shapes[oid[i]].contains(s["com"][i])
             assert s["mask"][i].any()  # the object is in view
-            # l as computed by the shape for this COM
-            assert s["l"][i] == pytest.approx(shapes[oid[i]].limit_surface_ratio(s["com"][i]))
+            # l of the simulated feet: the linear pressure centred on the COM
+            samples = area_samples(shapes[oid[i]].outline, 20000)
+            assert s["l"][i] == pytest.approx(
+                pressure_limit_surface_ratio(samples, s["com"][i]), rel=0.01)
         sp = {x: f[f"splits/{x}"][:] for x in ("train", "val", "test")}
         assert (len(sp["train"]), len(sp["val"]), len(sp["test"])) == (3, 1, 2)
         assert len(set(np.concatenate(list(sp.values())))) == n

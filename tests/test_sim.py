@@ -23,9 +23,12 @@ from pushaff.sim import (
     SimWorld,
     convex_decomposition,
     convex_pieces,
+    foot_loads,
     friction_torque_ratio,
+    pressure_limit_surface_ratio,
     simplify_outline,
     sliding_friction_ratio,
+    support_margin,
     triangulate,
 )
 
@@ -208,14 +211,63 @@ def test_sliding_friction_is_mu_m_g(world, shapes, name, offset):
     assert np.all(np.abs(np.array(ratios) - 1) < 0.035), ratios
 
 
-@pytest.mark.parametrize("name,offset", [("rect1", (0, 0)), ("hex", (0.01, -0.005)),
-                                         ("ushape", (0.0, 0.0)), ("butter", (0.0, 0.0))])
-def test_friction_torque_is_uniform_pressure_value(world, shapes, name, offset):
+@pytest.mark.parametrize("name", ["rect1", "ushape", "butter"])
+def test_friction_torque_is_uniform_pressure_value(world, shapes, name):
+    """Centred COM: the feet reproduce the uniform-pressure friction torque."""
     shape = shapes[name]
-    load(world, shape, com=shape.centroid + np.array(offset))
+    load(world, shape)
+    assert world.limit_surface_ratio() == pytest.approx(shape.limit_surface_ratio(), rel=0.01)
     ratios = np.array([friction_torque_ratio(world, th) for th in (0.0, 0.6, 1.3)])
     assert np.all(np.abs(ratios - 1) < 0.03), ratios
     assert np.ptp(ratios) < 0.01  # independent of orientation
+
+
+@pytest.mark.parametrize("name,offset", [("hex", (0.01, -0.005)), ("hex", (0.035, 0.01)),
+                                         ("rect3", (0.05, -0.03))])
+def test_friction_torque_of_offcentre_com_is_the_feet_value(world, shapes, name, offset):
+    """Off-centre COM: the torque is that of the feet's loads (world.limit_surface_ratio,
+    the linear pressure centred on the COM), not the uniform-pressure value."""
+    shape = shapes[name]
+    com = shape.centroid + np.array(offset)
+    load(world, shape, com=com)
+    l = world.limit_surface_ratio()
+    assert l == pytest.approx(pressure_limit_surface_ratio(
+        world.object_geometry(shape)["samples"], com), rel=1e-3)
+    ratios = np.array([friction_torque_ratio(world, th, l=l) for th in (0.0, 1.3)])
+    assert np.all(np.abs(ratios - 1) < 0.04), ratios
+
+
+def test_offcentre_com_rests_level_on_its_feet(shapes):
+    """Any COM 3 mm+ inside the outline (datagen: 5 mm) lies strictly inside the feet's
+    support polygon with equal loads: placed, the object neither tips nor creeps (fixed
+    feet under an off-centre COM tipped onto the hull by up to 14 deg)."""
+    rng = np.random.default_rng(5)
+    with SimWorld() as w:
+        for name in ("ushape", "octagon", "cross", "ell", "tri2", "rect3"):
+            shape = shapes[name]
+            coms = shape.interior_samples(400, seed=1)
+            sd = shape.signed_distance(coms)
+            # the COMs nearest the outline, and nearest a hull vertex
+            pick = [np.argmin(np.where(sd < -0.003, -sd, np.inf))]
+            far = np.linalg.norm(coms - shape.centroid, axis=1)
+            pick.append(np.argmax(np.where(sd < -0.005, far, -np.inf)))
+            for com in coms[pick]:
+                load(w, shape, com=com, mass=float(rng.uniform(0.2, 1.0)))
+                loads = foot_loads(w.feet, com)
+                assert len(w.feet) <= 14 and loads.min() > 0.5 / len(w.feet)
+                assert support_margin(w.feet, com) > 1e-3
+                w.set_object_pose([0.01, -0.02, 0.4])
+                p0, tilt = w.object_pose(), 0.0
+                for _ in range(60):
+                    w.step()
+                    tilt = max(tilt, w.object_tilt())
+                # all feet stay loaded; a compact foot group under a COM in a corner leans
+                # up to 0.13 deg on pybullet's not quite linear soft contacts (0.08 deg
+                # at most over 210 datagen draws); tipping onto the hull was 1-14 deg
+                assert tilt < math.radians(0.15), (name, com, math.degrees(tilt))
+                cps = p.getContactPoints(w.obj, w.table, physicsClientId=w.cid)
+                assert len(cps) == len(w.feet), (name, com)
+                assert np.linalg.norm(w.object_pose()[:2] - p0[:2]) < 5e-5, (name, com)
 
 
 # ---- pushing ---------------------------------------------------------------------------------
@@ -290,9 +342,10 @@ def test_concave_notch_is_not_the_hull(world, shapes):
     start = np.array([0.0, 0.06])
     res = world.push(start, [0.0, -0.07], record_at=(0.03, 0.055))
     # at travel 0.03 the pusher centre is at y = 0.03: inside the convex hull (y < 0.04)
-    assert np.allclose(res.poses_at[0], 0, atol=1e-5)
+    # (untouched, Bullet's static friction lets the yaw creep ~1e-5 rad/s)
+    assert np.allclose(res.poses_at[0], 0, atol=5e-5)
     # it touches the notch floor (y = -0.01) at centre y = -0.0053, i.e. travel 0.0653
-    assert np.allclose(res.poses_at[1], 0, atol=1e-5)
+    assert np.allclose(res.poses_at[1], 0, atol=5e-5)
     assert res.touched
     assert res.pose[1] == pytest.approx(-0.07 + 0.0653, abs=5e-4)
 

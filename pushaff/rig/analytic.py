@@ -30,6 +30,9 @@ class AnalyticRig(Rig):
         self.time = 0.0
         return self.observe()
 
+    def limit_surface_ratio(self) -> float:
+        return self.l
+
     def observe(self) -> Observation:
         if self.shape is None:
             raise RuntimeError("AnalyticRig.observe() before reset()")

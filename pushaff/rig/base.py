@@ -69,6 +69,10 @@ class Rig(ABC):
         unit normal `normal`: the pusher is placed just outside the contact (its radius along
         the normal, plus a small clearance) and moved by the displacement `u` (metres)."""
 
+    def limit_surface_ratio(self) -> float | None:
+        """The object's true limit-surface ratio l (m), where the rig knows it."""
+        return None
+
     def close(self) -> None:  # noqa: B027 (optional hook, most rigs hold nothing)
         """Release resources; idempotent."""
 

@@ -125,6 +125,10 @@ class SimRig(Rig):
         return PushResult(start=res.start, end=res.end, duration=res.duration,
                           contact_lost=res.contact_lost, path=res.path)
 
+    def limit_surface_ratio(self) -> float:
+        """l of the simulated support (its feet's loads; uniform pressure if centred)."""
+        return self.world.limit_surface_ratio()
+
     def close(self) -> None:
         if getattr(self, "world", None) is not None:
             self.world.close()

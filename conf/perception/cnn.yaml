@@ -1,0 +1,10 @@
+# The paper's perception: segmentation CNN -> mask -> position from mask + depth, top-down
+# view, orientation by matching against the first frame; the shape CNN's outline + normals
+# once per episode. Checkpoints: `python -m training model=segmentation|shape` (exported
+# .pt files); the committed defaults are described in pushaff/assets/checkpoints/README.md.
+defaults:
+  - oracle
+  - _self_
+name: cnn
+segmentation: pushaff/assets/checkpoints/segmentation.pt
+shape: pushaff/assets/checkpoints/shape.pt
