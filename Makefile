@@ -5,7 +5,7 @@ PYTHON  := $(VENV)/bin/python
 STAMP   := $(VENV)/.setup-stamp
 ARGS    ?=
 
-.PHONY: help setup test test-slow lint bench demo eval datagen clean
+.PHONY: help setup test test-slow lint bench demo eval datagen train clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -43,6 +43,12 @@ datagen: setup  ## the annotated pybullet dataset at paper scale, 2 shards in pa
 	$(PYTHON) -m datagen -m scale=paper shard=0,1 num_shards=2 hydra/launcher=joblib $(ARGS)
 	$(PYTHON) -m datagen.merge data/pushaff_paper.h5 multirun/datagen/paper-seed0/shard*/dataset.h5
 	$(PYTHON) -m datagen.inspect data/pushaff_paper.h5 --png data/pushaff_paper_grid.png
+
+DATA ?= data/pushaff_paper.h5
+train: setup  ## the segmentation, shape and affordance nets on $(DATA) (exports under outputs/train)
+	$(PYTHON) -m training model=segmentation data=$(DATA) $(ARGS)
+	$(PYTHON) -m training model=shape data=$(DATA) $(ARGS)
+	$(PYTHON) -m training model=affordance data=$(DATA) $(ARGS)
 
 clean:  ## remove outputs (keeps .venv)
 	rm -rf outputs multirun

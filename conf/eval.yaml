@@ -6,7 +6,7 @@ defaults:
   - task: translation
   - goal: small
   - estimation: ground_truth
-  - perception: none     # none | oracle | cnn | auto (cnn/oracle need rig=sim, estimation=ekf)
+  - perception: auto     # auto | none | oracle | cnn (cnn/oracle need rig=sim, estimation=ekf)
   - com: centred
   - rig: analytic
   - scale: paper

@@ -1,26 +1,36 @@
-# python -m training model=affordance data=<dataset.h5> [trainer.max_epochs=N] [overrides]
+# python -m training model=<affordance|segmentation|shape> data=<dataset.h5> [overrides]
 #   resume an interrupted run:  ... hydra.run.dir=<its output dir> resume=true
 #                          or:  ... ckpt_path=<a Lightning .ckpt>
+#   fine-tune (fresh optimiser and epoch count, e.g. on domain-shifted or real data):
+#                               ... finetune_from=<a .ckpt or exported .pt of the same model>
+#   segmentation on MCAP episode logs with masks (pushaff.logs; frames split by episode,
+#   every model.val_every-th log sorted by path is validation):
+#     python -m training model=segmentation data=<dir of .mcap> finetune_from=<segmentation.pt>
+#     python -m training model=segmentation 'data=[a.mcap,b.mcap,logs_dir]'
 # Writes into its output dir: checkpoints/{best-*,last}.ckpt, csv/version_<n>/metrics.csv,
 # tb/version_<n> (TensorBoard; a resumed run logs into the next version)
-# and, for model=affordance, affordance.pt (the plain torch file LearnedAffordance loads;
-# copy it to pushaff/assets/checkpoints/affordance.pt to make it the default).
+# and <model.name>.pt, the plain torch file of the best weights: affordance.pt for
+# LearnedAffordance (copy it to pushaff/assets/checkpoints/affordance.pt to make it the
+# default), segmentation.pt / shape.pt for pushaff.nets.load_net.
 defaults:
   - _self_
   - model: affordance
   - optimizer: adam
   - trainer: default
 
-data: null            # required: path of the HDF5 dataset (python -m datagen)
+data: null            # required: the HDF5 dataset (python -m datagen); segmentation also
+                      #   takes an .mcap log, a directory of them or a list
 batch_size: 16
 num_workers: 1        # DataLoader workers (each opens the HDF5 file lazily)
 chunk_cache_mb: 64    # h5py chunk cache per open file
 seed: 0               # seed_everything(seed, workers=true)
 train_indices: null   # optional subset of sample indices (default: splits/train)
 val_indices: null     # (default: splits/val)
+max_samples: null     # image models: at most this many samples per split (the first ones)
 resume: false         # true: continue from ${output_dir}/checkpoints/last.ckpt
 ckpt_path: null       # or continue from this Lightning checkpoint
-export: ${output_dir}/affordance.pt
+finetune_from: null   # start from these weights (.ckpt or exported .pt), fresh optimiser
+export: ${output_dir}/${model.name}.pt
 
 output_dir: ${hydra:runtime.output_dir}
 

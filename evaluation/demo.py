@@ -1,9 +1,10 @@
-"""`make demo`: a small closed-loop evaluation of ana, geo and rdn on the three tasks.
+"""`make demo`: a small closed-loop evaluation in pybullet with the committed checkpoints.
 
-Composes the same configs as `python -m evaluation` (scale=demo, rig=sim: pybullet),
-runs every planner x task, records one episode as MCAP, then writes the aggregated table
-and figure and says where everything is. Extra Hydra overrides pass through
-(`make demo ARGS="rig=analytic"`).
+Composes the same configs as `python -m evaluation` (scale=demo, rig=sim): ana, geo and
+rdn on the three tasks with the true state, then the full system (perception with the
+segmentation and shape CNNs, the EKF, ana with k = 3) on the three tasks; records one
+episode of each as MCAP, writes the aggregated table and figure and says where everything
+is. Extra Hydra overrides pass through (`make demo ARGS="trials=3"`).
 """
 
 from __future__ import annotations
@@ -21,18 +22,28 @@ from evaluation.run import evaluate, format_summary
 CONF = str(Path(__file__).resolve().parent.parent / "conf")
 
 
+def runs(planners, tasks, full_system: bool):
+    """(name, overrides, record) of every demo run."""
+    for i, planner in enumerate(planners):
+        for task in tasks:
+            yield f"{planner}_{task}", [f"planner={planner}", f"task={task}"], \
+                i == 0 and task == tasks[0]
+    if full_system:
+        for task in tasks:
+            yield f"full_system_{task}", ["planner=ana", "contacts=3", "estimation=ekf",
+                                          "perception=cnn", f"task={task}"], task == tasks[0]
+
+
 def run_demo(out: Path, overrides=(), planners=("ana", "geo", "rdn"),
-             tasks=("translation", "rotation", "mixed")) -> dict[str, Path]:
+             tasks=("translation", "rotation", "mixed"), full_system=True) -> dict[str, Path]:
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        for i, planner in enumerate(planners):
-            for task in tasks:
-                first = i == 0 and task == tasks[0]
-                cfg = compose("eval", overrides=["scale=demo", "rig=sim", f"planner={planner}",
-                                                 f"task={task}", f"record={first}",
-                                                 "record_limit=1", *overrides])
-                with open_dict(cfg):
-                    cfg.output_dir = str(out / f"{planner}_{task}")
-                print(format_summary(evaluate(cfg)), "\n")
+        for name, over, record in runs(planners, tasks, full_system):
+            cfg = compose("eval", overrides=["scale=demo", "rig=sim", *over,
+                                             f"record={record}", "record_limit=1",
+                                             *overrides])
+            with open_dict(cfg):
+                cfg.output_dir = str(out / name)
+            print(format_summary(evaluate(cfg)), "\n")
     return report(out)
 
 
@@ -49,8 +60,8 @@ def main(argv=None):
     print(f"demo finished in {time.time() - t0:.0f} s")
     print(f"  table:   {paths['table']}\n  figure:  {paths['figure']}")
     print(f"  per-run trials.csv / summary.csv under {out}")
-    if logs:
-        print(f"  MCAP log:  {logs[0]} (open in Foxglove, or python -m pushaff.logs <file>)")
+    for log in logs:
+        print(f"  MCAP log:  {log} (open in Foxglove, or python -m pushaff.logs <file>)")
 
 
 if __name__ == "__main__":

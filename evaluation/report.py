@@ -98,10 +98,15 @@ def markdown(agg: pd.DataFrame) -> str:
     d["planner"] = pd.Categorical(d.planner, _ordered(d.planner.unique(), METHOD_ORDER))
     d = d.sort_values([c for c in ("task", "contacts", "estimation", "com", "planner")
                        if c in cols])[cols]
-    head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
+    return md_table(d)
+
+
+def md_table(d: pd.DataFrame, digits: int = 2) -> str:
+    """A markdown table of a data frame, floats with `digits` decimals."""
+    head = "| " + " | ".join(map(str, d.columns)) + " |\n|" + "---|" * len(d.columns) + "\n"
 
     def fmt(v):
-        return f"{v:.2f}" if isinstance(v, float) else str(v)
+        return f"{v:.{digits}f}" if isinstance(v, float) else str(v)
 
     return head + "".join("| " + " | ".join(fmt(v) for v in row) + " |\n"
                           for row in d.itertuples(index=False))

@@ -1,5 +1,11 @@
 """Plain torch `nn.Module`s of pushaff (no Lightning here; `training/` wraps them).
 
+Vision nets (paper: "Perception"; see the classes): SegmentationNet (RGB-D frame -> object
+logit) and ShapeNet (top-down mask + coordinates -> outline and normals), both small
+U-Nets with `predict` helpers on numpy arrays for pushaff.perception, saved and loaded as
+plain torch files {format "pushaff.<name>/1", state_dict, hparams, meta} by `save_net` /
+`load_net` (`python -m training model=segmentation|shape` exports them).
+
 AffordanceNet: the learned affordance model of the paper (Kloss et al. 2020, "Affordances
 from a Learned Model"): a 3-layer CNN with max-pooling over the shape encoding gives local
 shape features; these, the 10 representative pushes at every pixel, the centre of mass and
@@ -21,7 +27,9 @@ training and LearnedAffordance use) gives exactly the full map's values there.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -144,3 +152,193 @@ class AffordanceNet(nn.Module):
 
 def count_parameters(net: nn.Module) -> int:
     return sum(p.numel() for p in net.parameters())
+
+
+# ---- vision nets (paper: "Perception") ----------------------------------------------------
+def _block(c_in: int, c_out: int) -> nn.Sequential:
+    """2 x (conv 3x3, BatchNorm, ReLU)."""
+    return nn.Sequential(nn.Conv2d(c_in, c_out, 3, padding=1, bias=False), nn.BatchNorm2d(c_out),
+                         nn.ReLU(inplace=True),
+                         nn.Conv2d(c_out, c_out, 3, padding=1, bias=False),
+                         nn.BatchNorm2d(c_out), nn.ReLU(inplace=True))
+
+
+class UNet(nn.Module):
+    """A small U-Net: per level a double conv block, max-pool 2 down, bilinear upsampling and
+    a double conv block on [upsampled, skip] up; any input size (odd sizes are padded)."""
+
+    def __init__(self, c_in: int, c_out: int, channels=(16, 32, 64)):
+        super().__init__()
+        ch = list(channels)
+        self.down = nn.ModuleList()
+        c = c_in
+        for c_next in ch:
+            self.down.append(_block(c, c_next))
+            c = c_next
+        self.up = nn.ModuleList(_block(ch[i + 1] + ch[i], ch[i]) for i in range(len(ch) - 1))
+        self.out = nn.Conv2d(ch[0], c_out, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        skips = []
+        for i, block in enumerate(self.down):
+            if i > 0:
+                x = F.max_pool2d(x, 2, ceil_mode=True)
+            x = block(x)
+            skips.append(x)
+        for i in range(len(self.up) - 1, -1, -1):
+            skip = skips[i]
+            x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+            x = self.up[i](torch.cat([x, skip], dim=1))
+        return self.out(x)
+
+
+class _PlainNet(nn.Module):
+    NAME = ""
+
+    @classmethod
+    def from_config(cls, cfg):
+        return cls(**{k: (list(v) if k == "channels" else v) for k, v in dict(cfg).items()})
+
+
+class SegmentationNet(_PlainNet):
+    """Object segmentation of a top-down RGB-D frame: U-Net -> 1 logit channel.
+
+    Input channels (`SegmentationNet.inputs`, 5): r, g, b / 255; relative height
+    (median of the valid depth - depth) / depth_scale, i.e. about 0 on the table and
+    (object height) / depth_scale on the object, 0 at holes; and validity (1 where the depth
+    is finite and > 0, 0 at holes), so sensor holes are visible to the net and not read as
+    table. Any image size (the U-Net pads odd sizes).
+    """
+
+    NAME = "segmentation"
+
+    def __init__(self, channels=(16, 32, 64), depth_scale: float = 0.02):
+        super().__init__()
+        self.hparams = dict(channels=list(channels), depth_scale=float(depth_scale))
+        self.depth_scale = float(depth_scale)
+        self.unet = UNet(5, 1, channels)
+
+    @staticmethod
+    def inputs(rgb, depth, depth_scale: float = 0.02) -> torch.Tensor:
+        """(B, H, W, 3) uint8 colour and (B, H, W) metres depth (torch or numpy, the batch
+        axis optional) -> (B, 5, H, W) float32 net input (see the class doc)."""
+        rgb = torch.as_tensor(np.asarray(rgb) if not torch.is_tensor(rgb) else rgb)
+        depth = torch.as_tensor(np.asarray(depth) if not torch.is_tensor(depth) else depth)
+        if rgb.dim() == 3:
+            rgb, depth = rgb[None], depth[None]
+        d = depth.float()
+        valid = torch.isfinite(d) & (d > 0)
+        med = torch.nanmedian(torch.where(valid, d, torch.nan).flatten(1), dim=1).values
+        med = torch.nan_to_num(med, nan=0.0)
+        rel = torch.where(valid, (med[:, None, None] - d) / depth_scale, torch.zeros_like(d))
+        col = rgb.float().permute(0, 3, 1, 2) / 255.0
+        return torch.cat([col, rel[:, None], valid[:, None].float()], dim=1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, 5, H, W) inputs -> (B, 1, H, W) logits."""
+        return self.unet(x)
+
+    @torch.no_grad()
+    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """(H, W, 3) uint8, (H, W) metres -> (H, W) float32 object probability."""
+        was = self.training
+        self.eval()
+        try:
+            x = self.inputs(rgb, depth, self.depth_scale).to(next(self.parameters()).device)
+            return torch.sigmoid(self(x))[0, 0].cpu().numpy().astype(np.float32)
+        finally:
+            self.train(was)
+
+
+class ShapeNet(_PlainNet):
+    """Shape-encoding CNN: top-down mask + coordinates -> outline and its inward normals.
+
+    Input (B, 3, S, S): mask, x / coord_scale, y / coord_scale (`ShapeNet.inputs` of the
+    (S, S, 3) pushaff.perception.encoding_inputs, x, y in metres); output (B, 3, S, S):
+    outline logit, normal x, normal y (not normalised; `predict` normalises).
+    """
+
+    NAME = "shape"
+
+    def __init__(self, channels=(16, 32, 64), coord_scale: float = 0.1):
+        super().__init__()
+        self.hparams = dict(channels=list(channels), coord_scale=float(coord_scale))
+        self.coord_scale = float(coord_scale)
+        self.unet = UNet(3, 3, channels)
+
+    @staticmethod
+    def inputs(enc, coord_scale: float = 0.1) -> torch.Tensor:
+        """(B, S, S, 3) or (S, S, 3) mask, x, y (metres) -> (B, 3, S, S) scaled net input."""
+        x = torch.as_tensor(np.asarray(enc) if not torch.is_tensor(enc) else enc).float()
+        if x.dim() == 3:
+            x = x[None]
+        x = x.permute(0, 3, 1, 2)
+        return torch.cat([x[:, :1], x[:, 1:3] / coord_scale], dim=1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.unet(x)
+
+    @torch.no_grad()
+    def predict(self, enc: np.ndarray) -> np.ndarray:
+        """(S, S, 3) encoding inputs -> (S, S, 3) float32: outline probability, unit normal
+        x, y (the normal is meaningful where the outline probability is high)."""
+        was = self.training
+        self.eval()
+        try:
+            x = self.inputs(enc, self.coord_scale).to(next(self.parameters()).device)
+            y = self(x)[0]
+            n = F.normalize(y[1:3], dim=0, eps=1e-6)
+            out = torch.cat([torch.sigmoid(y[:1]), n], dim=0).permute(1, 2, 0)
+            return out.cpu().numpy().astype(np.float32)
+        finally:
+            self.train(was)
+
+
+VISION_NETS = {cls.NAME: cls for cls in (SegmentationNet, ShapeNet)}
+
+
+def net_format(name: str) -> str:
+    return f"pushaff.{name}/1"
+
+
+def save_net(path, net: nn.Module, **meta) -> None:
+    """Plain torch checkpoint {format, state_dict, hparams, meta} of a vision net."""
+    name = getattr(net, "NAME", "")
+    if name not in VISION_NETS:
+        raise TypeError(f"save_net: {type(net).__name__} is not a vision net "
+                        f"({', '.join(VISION_NETS)})")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(dict(format=net_format(name), state_dict=net.state_dict(), hparams=net.hparams,
+                    meta=meta), path)
+
+
+def load_net(path, expected: str | None = None, map_location="cpu"):
+    """The net (eval mode) of a file written by `save_net`, its checkpoint dict as
+    `net.checkpoint` (format, hparams, meta, ...) and the meta as `net.meta`; `expected`
+    ("segmentation" or "shape") checks which net it is."""
+    path = Path(path)
+    hint = (f"train with `python -m training model={expected or '<segmentation|shape>'} "
+            f"data=<dataset.h5>` (it exports <output_dir>/{expected or '<model>'}.pt)")
+    if not path.is_file():
+        raise FileNotFoundError(f"{expected or 'vision'} net checkpoint not found: {path}; "
+                                f"{hint}")
+    ckpt = torch.load(path, map_location=map_location, weights_only=False)
+    fmt = ckpt.get("format") if isinstance(ckpt, dict) else None
+    names = {net_format(n): n for n in VISION_NETS}
+    if fmt not in names or "state_dict" not in ckpt or "hparams" not in ckpt:
+        what = f"format {fmt!r}" if fmt else "no 'format' key"
+        if isinstance(ckpt, dict) and "pytorch-lightning_version" in ckpt:
+            what = "a Lightning training checkpoint (.ckpt), not an exported net"
+        raise ValueError(f"{path} is not an exported vision net ({what}); expected one of "
+                         f"{', '.join(names)}")
+    name = names[fmt]
+    if expected is not None and name != expected:
+        raise ValueError(f"{path} is a {name} net checkpoint ({fmt}), expected {expected} "
+                         f"({net_format(expected)})")
+    net = VISION_NETS[name](**ckpt["hparams"])
+    net.load_state_dict(ckpt["state_dict"])
+    net.eval()
+    net.checkpoint = {k: v for k, v in ckpt.items() if k != "state_dict"}
+    net.meta = dict(ckpt.get("meta") or {})
+    return net

@@ -166,3 +166,13 @@ def test_perception_needs_a_camera(tmp_path):
                              "trials=1", "only=[hex]"])
     with pytest.raises(ValueError, match="needs estimation=ekf"):
         evaluate(cfg)
+
+
+def test_full_system_with_the_committed_perception_checkpoints(tmp_path):
+    # estimation=ekf on the camera rig: perception=auto puts the CNNs in the loop
+    cfg = cfg_for(tmp_path, ["rig=sim", "estimation=ekf", "trials=2", "only=[tri1]",
+                             "task=rotation", "contacts=3"])
+    evaluate(cfg)
+    t = pd.read_csv(tmp_path / "run/trials.csv")
+    assert (t.perception == "cnn").all() and t.success.all()
+    assert (t.perc_pos_err_mm < 1.5).all() and (t.perc_rot_err_deg < 2.0).all()

@@ -121,3 +121,13 @@ def test_bad_frames_raise_actionable_errors(world, test_shapes):
         per.reset(small)
     with pytest.raises(PerceptionError, match="before reset"):
         Perception().observe(obs)
+
+
+def test_perception_eval_on_a_dataset(tiny_dataset):
+    from evaluation.perception_eval import run, summary
+
+    df = run(tiny_dataset, split="train", progress=False)  # ground-truth masks, no shape net
+    assert len(df) == 8 and (df.iou == 1.0).all()
+    assert df.pos_err_mm.max() < 2.0  # 64x64 frames: ~8 mm pixels, centroid still < 2 mm
+    table = summary(df)
+    assert table.iloc[-1]["object"] == "all" and table.iloc[-1]["samples"] == 8

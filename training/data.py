@@ -75,15 +75,24 @@ class AffordanceDataset(Dataset):
     def _file(self) -> h5py.File:
         if self._f is None:
             self._f = h5py.File(self.path, "r", rdcc_nbytes=self.cache, rdcc_nslots=10007)
+            self._ds = {}
         return self._f
+
+    def _get(self, key: str):
+        """An open dataset handle: HDF5's chunk cache lives as long as the handle does
+        (reopening per item decompressed a whole chunk per sample: 19 ms vs 2 ms)."""
+        if key not in self._ds:
+            self._ds[key] = self._file()["samples"][key]
+        return self._ds[key]
 
     def __getstate__(self):
         d = dict(self.__dict__)
-        d["_f"] = None  # never pickle an open handle into workers
+        d["_f"], d["_ds"] = None, {}  # never pickle open handles into workers
         return d
 
     def __getitem__(self, i: int) -> dict:
-        g = self._file()["samples"]
+        self._file()
+        g = _Handles(self)
         n = int(self.indices[i])
         pose, com = g["pose"][n], g["com"][n]
         centroid = self.centroids[int(g["object_id"][n])]
@@ -100,6 +109,16 @@ class AffordanceDataset(Dataset):
             valid=torch.from_numpy(valid),
             lost=torch.from_numpy(g["contacts/lost"][n].astype(bool)),
             index=n)
+
+
+class _Handles:
+    """g["name"] -> the dataset's cached open handle."""
+
+    def __init__(self, ds: AffordanceDataset):
+        self.ds = ds
+
+    def __getitem__(self, key: str):
+        return self.ds._get(key)
 
 
 class ChunkShuffleSampler(Sampler):

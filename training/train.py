@@ -1,9 +1,15 @@
 """`train(cfg) -> Path`: fit one model of the `model` config group with Lightning.
 
 Trainer from `cfg.trainer`, CSV + TensorBoard loggers in the output dir, ModelCheckpoint on
-the model's monitor (best + last), resume from the last checkpoint (`resume=true`, or
-`ckpt_path=<file>`). For model=affordance the best weights are exported at the end as the
-plain torch file of pushaff.learned_affordance (`cfg.export`).
+the model's monitor (`model.monitor`, `model.monitor_mode` min | max; best + last),
+resume from the last checkpoint (`resume=true`, or `ckpt_path=<file>`). The best weights
+are exported at the end as the model's plain torch file (`cfg.export`): for
+model=affordance the file of pushaff.learned_affordance, for model=segmentation | shape the
+file of pushaff.nets.load_net.
+
+`finetune_from=<file>` (a Lightning .ckpt of the same model, or its exported .pt) loads
+those weights before fitting; unlike resume, the optimiser and the epoch / step counts
+start fresh.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ from pathlib import Path
 
 import lightning as L
 import torch
-from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
@@ -40,7 +46,105 @@ def _affordance(cfg: DictConfig):
     return module, data
 
 
-MODELS = {"affordance": _affordance}  # model.name -> (LightningModule, LightningDataModule)
+def _image_data(cfg: DictConfig, cls):
+    return cls(cfg.data, batch_size=cfg.batch_size, num_workers=cfg.num_workers,
+               seed=cfg.seed, train_indices=cfg.get("train_indices"),
+               val_indices=cfg.get("val_indices"), max_samples=cfg.get("max_samples"),
+               chunk_cache_mb=cfg.get("chunk_cache_mb", 64),
+               augment=bool(cfg.model.get("augment", False)),
+               val_every=int(cfg.model.get("val_every", 5)))
+
+
+def _optim(cfg: DictConfig) -> dict:
+    return dict(lr=float(cfg.optimizer.lr),
+                weight_decay=float(cfg.optimizer.get("weight_decay", 0.0)))
+
+
+def _segmentation(cfg: DictConfig):
+    from training.image_data import SegmentationDataModule
+    from training.segmentation_module import SegmentationModule
+
+    m = cfg.model
+    module = SegmentationModule(net=OmegaConf.to_container(m.net, resolve=True), **_optim(cfg),
+                                pos_weight=float(m.get("pos_weight", 1.0)),
+                                dice_weight=float(m.get("dice_weight", 1.0)))
+    return module, _image_data(cfg, SegmentationDataModule)
+
+
+def _shape(cfg: DictConfig):
+    from training.image_data import ShapeDataModule
+    from training.shape_module import ShapeModule
+
+    m = cfg.model
+    module = ShapeModule(net=OmegaConf.to_container(m.net, resolve=True), **_optim(cfg),
+                         pos_weight=float(m.get("pos_weight", 10.0)),
+                         normal_weight=float(m.get("normal_weight", 1.0)))
+    return module, _image_data(cfg, ShapeDataModule)
+
+
+# model.name -> builder(cfg) -> (LightningModule, LightningDataModule)
+MODELS = {"affordance": _affordance, "segmentation": _segmentation, "shape": _shape}
+MCAP_MODELS = {"segmentation"}  # models that also train on MCAP episode logs
+
+
+def _check_data(cfg: DictConfig) -> None:
+    if cfg.model.name in MCAP_MODELS:
+        from training.image_data import check_source
+        check_source(cfg.get("data"))
+    else:
+        check_dataset(cfg.get("data"))
+
+
+def finetune(module: L.LightningModule, path, name: str) -> None:
+    """Load the weights of a Lightning .ckpt or an exported .pt of model `name` into
+    `module` (strict: the architectures must match)."""
+    p = Path(str(path)).expanduser()
+    if not p.is_file():
+        raise FileNotFoundError(f"finetune_from not found: {p}")
+    ckpt = torch.load(p, map_location="cpu", weights_only=False)
+    if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
+        raise ValueError(f"finetune_from={p}: not a Lightning checkpoint or an exported net")
+    if "pytorch-lightning_version" in ckpt:
+        target, state = module, ckpt["state_dict"]
+        what = "Lightning checkpoint"
+    else:
+        fmt = ckpt.get("format")
+        if name == "affordance":
+            from pushaff.learned_affordance import CHECKPOINT_FORMAT as expected
+        else:
+            from pushaff.nets import net_format
+            expected = net_format(name)
+        if fmt != expected:
+            raise ValueError(f"finetune_from={p}: an exported {fmt!r} checkpoint, but "
+                             f"model={name} needs {expected!r}")
+        target, state, what = module.net, ckpt["state_dict"], f"exported {fmt}"
+    try:
+        target.load_state_dict(state)
+    except RuntimeError as e:
+        first = str(e).strip().splitlines()
+        raise ValueError(f"finetune_from={p} ({what}) does not fit model={name} with this "
+                         f"model.net config (another model or other net hparams?): "
+                         f"{first[0] if first else e}") from e
+    log.info("fine-tuning from %s (%s)", p, what)
+
+
+class SaveLast(Callback):
+    """Writes <dir>/last.ckpt at the end of every training epoch (after its validation)
+    and at the end of fitting (a stop at max_steps may skip the epoch end).
+
+    Lightning >= 2.6 ModelCheckpoint(save_last=True) only refreshes last.ckpt when it also
+    saves a top-k checkpoint, i.e. when the monitor improved, so its last.ckpt can be many
+    epochs old; resume needs the real last state."""
+
+    def __init__(self, dirpath: Path):
+        self.path = Path(dirpath) / "last.ckpt"
+
+    def on_train_epoch_end(self, trainer, pl_module) -> None:
+        if not trainer.sanity_checking:
+            trainer.save_checkpoint(self.path)
+
+    def on_train_end(self, trainer, pl_module) -> None:
+        trainer.save_checkpoint(self.path)
 
 
 def _resume_path(cfg: DictConfig, out: Path) -> str | None:
@@ -64,26 +168,30 @@ def train(cfg: DictConfig) -> Path:
     name = cfg.model.name
     if name not in MODELS:
         raise ValueError(f"model={name}: unknown (known: {', '.join(sorted(MODELS))})")
-    check_dataset(cfg.get("data"))
+    _check_data(cfg)
     out = Path(str(cfg.output_dir))
     out.mkdir(parents=True, exist_ok=True)
     L.seed_everything(int(cfg.seed), workers=True)
     module, data = MODELS[name](cfg)
+    if cfg.get("finetune_from"):
+        if _resume_path(cfg, out) is not None:
+            raise ValueError("finetune_from and resume / ckpt_path exclude each other")
+        finetune(module, cfg.finetune_from, name)
     monitor = cfg.model.get("monitor", "val/loss")
-    ckpt_cb = ModelCheckpoint(dirpath=out / "checkpoints", monitor=monitor, mode="min",
-                              save_top_k=1, save_last=True, filename="best-epoch{epoch:03d}",
+    mode = str(cfg.model.get("monitor_mode", "min"))
+    if mode not in ("min", "max"):
+        raise ValueError(f"model.monitor_mode must be min or max, got {mode!r}")
+    ckpt_cb = ModelCheckpoint(dirpath=out / "checkpoints", monitor=monitor, mode=mode,
+                              save_top_k=1, save_last=False, filename="best-epoch{epoch:03d}",
                               auto_insert_metric_name=False)
     # csv/version_<n>/metrics.csv, tb/version_<n>: a resumed run gets the next version
     loggers = [CSVLogger(str(out), name="csv"), TensorBoardLogger(str(out), name="tb")]
     kwargs = {k: v for k, v in OmegaConf.to_container(cfg.trainer, resolve=True).items()
               if v is not None}
-    trainer = L.Trainer(logger=loggers, callbacks=[ckpt_cb], default_root_dir=str(out),
-                        **kwargs)
+    trainer = L.Trainer(logger=loggers, callbacks=[ckpt_cb, SaveLast(out / "checkpoints")],
+                        default_root_dir=str(out), **kwargs)
     t0 = time.perf_counter()
     trainer.fit(module, datamodule=data, ckpt_path=_resume_path(cfg, out))
-    # ModelCheckpoint writes last.ckpt at validation time only; a run that stops between
-    # validations (max_steps, max_time) must still resume from where it stopped
-    trainer.save_checkpoint(out / "checkpoints" / "last.ckpt")
     log.info("fit: %.1f s, %d epochs, %d steps", time.perf_counter() - t0,
              trainer.current_epoch, trainer.global_step)
     best = Path(ckpt_cb.best_model_path) if ckpt_cb.best_model_path else None
@@ -95,8 +203,12 @@ def train(cfg: DictConfig) -> Path:
                     steps=trainer.global_step, source=str(best) if best else "final weights",
                     best_score=float(ckpt_cb.best_model_score)
                     if ckpt_cb.best_model_score is not None else None,
-                    size=int(data.train_set.size), extent=float(data.train_set.extent),
+                    monitor=monitor, finetune_from=cfg.get("finetune_from"),
                     config=OmegaConf.to_yaml(cfg.model))
+        if hasattr(data, "export_meta"):
+            meta.update(data.export_meta())
+        else:
+            meta.update(size=int(data.train_set.size), extent=float(data.train_set.extent))
         export = Path(str(cfg.export))
         export.parent.mkdir(parents=True, exist_ok=True)
         module.export(export, **meta)

@@ -12,4 +12,5 @@ net:
   rot_scale: 0.2               # rad: rotation targets / rot_scale
 loss: huber                    # huber | mse, on the scaled targets at annotated contacts
 huber_delta: 1.0
-monitor: val/loss              # ModelCheckpoint metric (min)
+monitor: val/loss              # ModelCheckpoint metric
+monitor_mode: min
