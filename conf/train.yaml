@@ -26,6 +26,8 @@ chunk_cache_mb: 64    # h5py chunk cache per open file
 seed: 0               # seed_everything(seed, workers=true)
 train_indices: null   # optional subset of sample indices (default: splits/train)
 val_indices: null     # (default: splits/val)
+train_splits: null    # or the union of these splits, e.g. [train,val] for a final fixed-length fit
+val_splits: null
 max_samples: null     # image models: at most this many samples per split (the first ones)
 resume: false         # true: continue from ${output_dir}/checkpoints/last.ckpt
 ckpt_path: null       # or continue from this Lightning checkpoint

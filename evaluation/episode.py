@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -9,6 +10,7 @@ import numpy as np
 
 from pushaff.affordance import AnalyticalAffordance, State
 from pushaff.estimation import EKFConfig, PushEKF
+from pushaff.perception import PerceptionError
 from pushaff.physics import to_object, to_world
 from pushaff.planning import Planner, PlannerConfig, wrap
 from pushaff.rig.base import ObjectParams, Rig
@@ -29,6 +31,7 @@ class EpisodeResult:
     est_pos_err_mm: float = 0.0  # |estimated - true position| at the end
     perc_pos_err_mm: float = float("nan")  # median over the episode's frames (perception)
     perc_rot_err_deg: float = float("nan")
+    perc_rot_err_deg_max: float = float("nan")  # worst frame (a symmetric jump shows here)
 
 
 class GroundTruth:
@@ -103,12 +106,18 @@ class PerceivedEKF(EKFEstimate):
 
     def __init__(self, perception, cfg, rng: np.random.Generator, radius: float):
         self.perception, self.cfg, self.rng, self.radius = perception, cfg, rng, radius
-        self.ekf_cfg = EKFConfig(**dict(cfg.ekf))
+        pc = perception.cfg  # the EKF's observation noise is perception's accuracy
+        self.ekf_cfg = EKFConfig(**{**dict(cfg.ekf), "r_pos": pc.pos_std,
+                                    "r_rot_deg": pc.rot_std_deg})
         self.frame_errors: list[tuple[float, float]] = []
 
     def start(self, obs) -> None:
         p = self.perception.reset(obs)
         self.shape = self.perception.shape
+        # a symmetric object is followed through frames during each push (its orientation
+        # would otherwise rest on the model's prediction to pick among equivalent ones)
+        pc = self.perception.cfg
+        self.frames_every = pc.track_every if self.perception.symmetries > 1 else 0.0
         self.offset = pose_between(obs.pose, p.pose) if obs.pose is not None else None
         self._record(obs, p.pose)
         self.ekf = PushEKF(self.shape, self.ekf_cfg, p.pose, self.radius)
@@ -130,7 +139,16 @@ class PerceivedEKF(EKFEstimate):
 
     def step(self, result, obs) -> None:
         self.ekf.predict(result.start, result.end - result.start)
-        p = self.perception.observe(obs, prior_theta=float(self.ekf.state.pose[2]))
+        prior = float(self.ekf.state.pose[2])
+        if result.frames:  # follow the rotation through the push, from the last estimate
+            prior = self.perception.last_theta
+            for f in result.frames:
+                try:
+                    q = self.perception.observe(f, prior_theta=prior - f.yaw_offset)
+                except PerceptionError:  # e.g. the pusher hides too much: skip the frame
+                    continue
+                prior = math.remainder(q.theta + f.yaw_offset, 2 * math.pi)
+        p = self.perception.observe(obs, prior_theta=prior)
         self._record(obs, p.pose)
         self.ekf.update(p.pose)
 
@@ -166,6 +184,7 @@ def run_episode(rig: Rig, shape: Shape, start, goal, params: ObjectParams, plann
     estimator = estimator or GroundTruth(shape, params)
     obs = rig.reset(shape, start, params)
     estimator.start(obs)
+    rig.frames_every = getattr(estimator, "frames_every", 0.0)
     if isinstance(estimator, GroundTruth) and rig.limit_surface_ratio() is not None:
         estimator.l = rig.limit_surface_ratio()  # the simulated object's own l
     true_goal, true_com = goal, params.com
@@ -214,6 +233,7 @@ def run_episode(rig: Rig, shape: Shape, start, goal, params: ObjectParams, plann
     errs = np.array(getattr(estimator, "frame_errors", []) or [(np.nan, np.nan)])
     res.perc_pos_err_mm = float(np.median(errs[:, 0]) * 1e3)
     res.perc_rot_err_deg = float(np.median(errs[:, 1]))
+    res.perc_rot_err_deg_max = float(np.max(errs[:, 1]))
     return res
 
 

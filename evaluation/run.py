@@ -133,6 +133,7 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
                              perception=perception_name(cfg, perception),
                              perc_pos_err_mm=res.perc_pos_err_mm,
                              perc_rot_err_deg=res.perc_rot_err_deg,
+                             perc_rot_err_deg_max=res.perc_rot_err_deg_max,
                              rig=cfg.rig.name, com_x=params.com[0], com_y=params.com[1]))
     finally:
         rig.close()

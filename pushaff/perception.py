@@ -51,6 +51,11 @@ class PerceptionConfig:
     fine_steps_deg: tuple[float, ...] = (1.0, 0.25, 0.05)
     symmetry_tol: float = 0.05  # minima within best + tol (area fraction) are symmetric
     simplify_px: float = 0.7  # polygon approximation tolerance of the outline, pixels
+    pos_std: float = 0.0005  # m, rad: the observation noise the EKF assumes for perceived
+    rot_std_deg: float = 0.5  # poses (measured: 0.2 mm, 0.2 deg median; tails larger)
+    track_every: float = 0.01  # m of pusher travel between frames taken during a push of
+    # a symmetric object, so the orientation is followed in steps below the symmetry
+    # angle (0: off; only the frame after each push)
 
     def __post_init__(self):
         self.depth_range = tuple(float(v) for v in self.depth_range)
@@ -259,6 +264,7 @@ class Perception:
         self.segmenter, self.shape_net = segmenter, shape_net
         self.ref: Percept | None = None
         self.encoding = self.shape = None
+        self.symmetries = 1  # equivalent orientations of the first view (hexagon: 6)
 
     def segment(self, obs) -> np.ndarray:
         if obs.rgb is None:
@@ -290,7 +296,8 @@ class Perception:
         """First frame of an episode: defines the perceived frame, computes the shape."""
         p = self._percept(obs)
         p.pose = np.array([*p.centre, 0.0])
-        self.ref = p
+        self.ref, self.last_theta = p, 0.0
+        self.symmetries = match_rotation(p.view, p.view, 0.0, self.cfg)[2]
         inputs = encoding_inputs(p.view, self.cfg.extent)
         if self.shape_net is None:
             self.encoding = None

@@ -179,3 +179,16 @@ def test_short_fit_lowers_training_loss(dataset, tmp_path):
     with open(tmp_path / "csv/version_1/metrics.csv") as f:
         steps = [int(r["step"]) for r in csv.DictReader(f) if r.get("train/loss_step")]
     assert min(steps) >= 30
+
+
+def test_train_splits_fit_on_a_union_of_splits(dataset, tmp_path):
+    from training.train import MODELS
+
+    cfg = train_cfg(tmp_path, f"data={dataset}", "train_splits=[train,val]")
+    _, data = MODELS["affordance"](cfg)
+    data.setup()
+    with h5py.File(dataset, "r") as f:
+        both = np.concatenate([f["splits/train"][:], f["splits/val"][:]])
+    assert sorted(data.train_set.indices.tolist()) == sorted(both.tolist())
+    with pytest.raises(ValueError, match="nope"):
+        MODELS["affordance"](train_cfg(tmp_path, f"data={dataset}", "train_splits=[nope]"))

@@ -131,3 +131,37 @@ def test_perception_eval_on_a_dataset(tiny_dataset):
     assert df.pos_err_mm.max() < 2.0  # 64x64 frames: ~8 mm pixels, centroid still < 2 mm
     table = summary(df)
     assert table.iloc[-1]["object"] == "all" and table.iloc[-1]["samples"] == 8
+
+
+def test_sim_rig_takes_frames_during_a_push(test_shapes):
+    from pushaff.rig.base import ObjectParams
+    from pushaff.rig.sim_rig import SimRig
+
+    hexagon = test_shapes["hex"]
+    with SimRig(camera_fov=20.0, camera_target=(0.08, 0.0), image_width=64,
+                image_height=64) as rig:
+        rig.reset(hexagon, np.array([0.05, 0.0, 0.0]), ObjectParams(hexagon.centroid))
+        pts, nrm = hexagon.points, hexagon.normals
+        contact = pts[0] + np.array([0.05, 0.0])
+        u = 0.03 * nrm[0]
+        assert rig.push(contact, nrm[0], u).frames == []  # off by default
+        rig.frames_every = 0.01
+        res = rig.push(contact + 0.0 * u, nrm[0], u)
+    assert 2 <= len(res.frames) <= 6  # ~3 cm of travel plus settling, one per cm
+    yaw = math.atan2(u[1], u[0])
+    assert all(abs(f.yaw_offset - yaw) < 1e-9 and f.mask.sum() > 10 for f in res.frames)
+
+
+def test_symmetric_object_tracked_through_pushes(tmp_path):
+    from evaluation.run import evaluate
+    from tests.test_evaluation import cfg_for
+
+    # random COMs make the model's predicted rotation poor: without frames during the push
+    # the hexagon's orientation jumped by 60 deg in 45 % of such episodes
+    cfg = cfg_for(tmp_path, ["rig=sim", "estimation=ekf", "perception=oracle", "com=random",
+                             "trials=3", "only=[hex]", "task=translation", "contacts=3"])
+    evaluate(cfg)
+    import pandas as pd
+
+    t = pd.read_csv(tmp_path / "run/trials.csv")
+    assert (t.perc_rot_err_deg_max < 5.0).all()

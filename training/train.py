@@ -29,6 +29,24 @@ from training.data import AffordanceDataModule, check_dataset
 log = logging.getLogger("training")
 
 
+def _indices(cfg: DictConfig, role: str):
+    """`<role>_indices`, or the union of the dataset splits named by `<role>_splits`
+    (e.g. train_splits=[train,val]: fit on both, for a final fit of fixed length)."""
+    if cfg.get(f"{role}_indices") is not None:
+        return cfg.get(f"{role}_indices")
+    splits = cfg.get(f"{role}_splits")
+    if not splits:
+        return None
+    import h5py
+    import numpy as np
+
+    with h5py.File(str(cfg.data), "r") as f:
+        missing = [s for s in splits if f"splits/{s}" not in f]
+        if missing:
+            raise ValueError(f"{role}_splits={list(splits)}: {missing} not in {cfg.data}")
+        return np.concatenate([f[f"splits/{s}"][:] for s in splits]).tolist()
+
+
 def _affordance(cfg: DictConfig):
     from training.affordance_module import AffordanceModule
 
@@ -40,16 +58,16 @@ def _affordance(cfg: DictConfig):
                               huber_delta=float(m.get("huber_delta", 1.0)))
     data = AffordanceDataModule(cfg.data, batch_size=cfg.batch_size,
                                 num_workers=cfg.num_workers, seed=cfg.seed,
-                                train_indices=cfg.get("train_indices"),
-                                val_indices=cfg.get("val_indices"),
+                                train_indices=_indices(cfg, "train"),
+                                val_indices=_indices(cfg, "val"),
                                 chunk_cache_mb=cfg.get("chunk_cache_mb", 64))
     return module, data
 
 
 def _image_data(cfg: DictConfig, cls):
     return cls(cfg.data, batch_size=cfg.batch_size, num_workers=cfg.num_workers,
-               seed=cfg.seed, train_indices=cfg.get("train_indices"),
-               val_indices=cfg.get("val_indices"), max_samples=cfg.get("max_samples"),
+               seed=cfg.seed, train_indices=_indices(cfg, "train"),
+               val_indices=_indices(cfg, "val"), max_samples=cfg.get("max_samples"),
                chunk_cache_mb=cfg.get("chunk_cache_mb", 64),
                augment=bool(cfg.model.get("augment", False)),
                val_every=int(cfg.model.get("val_every", 5)))

@@ -36,6 +36,9 @@ class Observation:
     mask: np.ndarray | None = None  # (H, W) bool, ground-truth segmentation if known
     camera_K: np.ndarray | None = None  # (3, 3) intrinsics
     camera_T_world: np.ndarray | None = None  # (4, 4) pose of the camera in the world
+    # frames taken during a push (PushResult.frames) by a simulator that runs the push in a
+    # rotated frame show the scene turned by -yaw_offset: add it to measured orientations
+    yaw_offset: float = 0.0
 
 
 @dataclass
@@ -47,6 +50,7 @@ class PushResult:
     duration: float  # seconds of rig time the push took
     contact_lost: bool  # the pusher lost contact (slid off or separated) during the push
     path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # pusher centres
+    frames: list = field(default_factory=list)  # Observations during the push (frames_every)
 
 
 class Rig(ABC):
@@ -54,6 +58,8 @@ class Rig(ABC):
 
     pusher_radius: float = 0.0047
     push_speed: float = 0.02  # m/s
+    frames_every: float = 0.0  # m of pusher travel between camera frames during a push
+    # (PushResult.frames; 0: none). Perception sets it to track symmetric objects.
 
     @abstractmethod
     def reset(self, shape: Shape, pose: np.ndarray, params: ObjectParams) -> Observation:

@@ -106,9 +106,12 @@ class SimRig(Rig):
     def push(self, contact: np.ndarray, normal: np.ndarray, u: np.ndarray) -> PushResult:
         start, move = self.plan_start(np.asarray(contact, float), normal, u)
         d = move / max(float(np.linalg.norm(move)), 1e-12)
+        frames: list[Observation] = []
         for _ in range(_RETRIES):
+            frames.clear()
             try:
-                res = self.world.push(start, move, record_at=())
+                res = self.world.push(start, move, record_at=(),
+                                      callback=self._frame_taker(move, frames))
                 break
             except ValueError:
                 # The outline test of plan_start passed but Bullet's collision hull (margin,
@@ -123,7 +126,28 @@ class SimRig(Rig):
         self.time += res.duration
         self.last = res
         return PushResult(start=res.start, end=res.end, duration=res.duration,
-                          contact_lost=res.contact_lost, path=res.path)
+                          contact_lost=res.contact_lost, path=res.path, frames=frames)
+
+    def _frame_taker(self, move: np.ndarray, frames: list):
+        """A step callback rendering a frame every `frames_every` of pusher travel (None
+        when off). The world runs pushes in a frame turned to the push direction
+        (SimConfig.align_pushes): the frames carry that turn as yaw_offset."""
+        c = self.world.cfg
+        if not (self.render and self.frames_every > 0):
+            return None
+        every = max(1, round(self.frames_every / (c.push_speed * c.time_step)))
+        yaw = float(np.arctan2(move[1], move[0])) if c.align_pushes else 0.0
+        steps = [0]
+
+        def take(world) -> None:
+            steps[0] += 1
+            if steps[0] % every == 0:
+                img = world.render()
+                frames.append(Observation(
+                    time=self.time + steps[0] * c.time_step, pose=None, rgb=img["rgb"],
+                    depth=img["depth"], mask=img["mask"], camera_K=img["K"],
+                    camera_T_world=img["camera_T_world"], yaw_offset=yaw))
+        return take
 
     def limit_surface_ratio(self) -> float:
         """l of the simulated support (its feet's loads; uniform pressure if centred)."""
