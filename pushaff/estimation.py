@@ -16,7 +16,7 @@ from filterpy.kalman import ExtendedKalmanFilter
 from pushaff.affordance import State
 from pushaff.physics import rollout
 from pushaff.planning import wrap
-from pushaff.shapes import Shape
+from pushaff.shapes import Shape, simplify_outline
 
 H = np.hstack([np.eye(3), np.zeros((3, 4))])
 
@@ -46,6 +46,8 @@ class EKFConfig:
     mu_range: tuple[float, float] = (0.05, 1.5)
     com_margin: float = 0.002  # keep c at least this far inside the outline
     substep: float = 0.005  # rollout substep of the process model
+    model_tolerance: float = 0.0002  # m: the process model's outline, simplified (butter:
+    # 636 -> 72 vertices, 0.1 mm off; the rollout's cost grows with the vertex count)
     fd_step: tuple[float, ...] = (1e-4, 1e-4, 1e-3, 1e-3, 1e-3, 5e-4, 1e-2)  # per state
 
     def __post_init__(self):
@@ -61,6 +63,9 @@ class PushEKF:
     """Tracks one object through an episode."""
 
     def __init__(self, shape: Shape, cfg: EKFConfig, pose0, pusher_radius: float = 0.0047):
+        if cfg.model_tolerance > 0 and len(shape.outline) > 16:
+            shape = Shape(shape.name, simplify_outline(shape.outline, cfg.model_tolerance),
+                          shape.thickness, shape.source)
         self.shape, self.cfg, self.radius = shape, cfg, pusher_radius
         l0 = cfg.l0 if cfg.l0 is not None else shape.limit_surface_ratio(np.zeros(2))
         self.ekf = ExtendedKalmanFilter(dim_x=7, dim_z=3)

@@ -89,6 +89,37 @@ def validate_outline(outline, name: str = "?", source: str = "inline") -> np.nda
     return pts
 
 
+def simplify_outline(outline: np.ndarray, tol: float) -> np.ndarray:
+    """Douglas-Peucker on a closed outline: a subset of its vertices within `tol` of it.
+
+    A scanned outline (butter: 636 vertices, 288 of them reflex from noise) would need
+    hundreds of convex pieces as collision geometry, and costs every closest-point query
+    in a rollout O(V): pybullet's hulls and the EKF's process model use the simplified one.
+    """
+    pts = np.asarray(outline, float)
+    n = len(pts)
+    if tol <= 0 or n <= 4:
+        return pts
+    far = int(np.argmax(np.linalg.norm(pts - pts[0], axis=1)))
+    keep = np.zeros(n, bool)
+    keep[[0, far]] = True
+    stack = [(0, far), (far, n)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        ids = np.arange(a + 1, b)
+        pa, d = pts[a % n], pts[b % n] - pts[a % n]
+        rel = pts[ids % n] - pa
+        dist = np.abs(d[0] * rel[:, 1] - d[1] * rel[:, 0]) / max(np.hypot(*d), 1e-15)
+        k = int(np.argmax(dist))
+        if dist[k] > tol:
+            m = int(ids[k])
+            keep[m % n] = True
+            stack += [(a, m), (m, b)]
+    return pts[keep]
+
+
 def edge_samples(outline: np.ndarray, normals: np.ndarray, spacing: float):
     """Points at about `spacing` along each edge's interior, with the edge's normal."""
     e = np.roll(outline, -1, axis=0) - outline

@@ -48,7 +48,7 @@ import numpy as np
 import pybullet as p
 
 from pushaff.rig.base import ObjectParams
-from pushaff.shapes import Shape, signed_area
+from pushaff.shapes import Shape, signed_area, simplify_outline
 
 # ==== planar geometry: simplification, triangulation, convex decomposition ==============
 
@@ -57,36 +57,6 @@ def _turn(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """z of (b - a) x (c - b): > 0 for a left (convex, CCW) turn at b."""
     return (b[..., 0] - a[..., 0]) * (c[..., 1] - b[..., 1]) - (
         b[..., 1] - a[..., 1]) * (c[..., 0] - b[..., 0])
-
-
-def simplify_outline(outline: np.ndarray, tol: float) -> np.ndarray:
-    """Douglas-Peucker on a closed outline: a subset of its vertices within `tol` of it.
-
-    Used for collision geometry only: a scanned outline (butter: 636 vertices, 288 of
-    them reflex from noise) would otherwise need hundreds of convex pieces.
-    """
-    pts = np.asarray(outline, float)
-    n = len(pts)
-    if tol <= 0 or n <= 4:
-        return pts
-    far = int(np.argmax(np.linalg.norm(pts - pts[0], axis=1)))
-    keep = np.zeros(n, bool)
-    keep[[0, far]] = True
-    stack = [(0, far), (far, n)]
-    while stack:
-        a, b = stack.pop()
-        if b - a < 2:
-            continue
-        ids = np.arange(a + 1, b)
-        pa, d = pts[a % n], pts[b % n] - pts[a % n]
-        rel = pts[ids % n] - pa
-        dist = np.abs(d[0] * rel[:, 1] - d[1] * rel[:, 0]) / max(np.hypot(*d), 1e-15)
-        k = int(np.argmax(dist))
-        if dist[k] > tol:
-            m = int(ids[k])
-            keep[m % n] = True
-            stack += [(a, m), (m, b)]
-    return pts[keep]
 
 
 def _min_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:

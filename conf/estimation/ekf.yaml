@@ -22,3 +22,4 @@ ekf:                    # pushaff.estimation.EKFConfig fields
   r_pos: 0.002
   r_rot_deg: 1.0
   substep: 0.005
+  model_tolerance: 0.0002  # m: process-model outline simplified to this (butter 636 -> 72 vertices)
