@@ -21,5 +21,5 @@ ekf:                    # pushaff.estimation.EKFConfig fields
   q_mu: 0.01
   r_pos: 0.002
   r_rot_deg: 1.0
-  substep: 0.005
+  substep: 0.01           # m: process-model rollout substep (1 cm: 1.6 ms a step; 5 mm: 2.8 ms)
   model_tolerance: 0.0002  # m: process-model outline simplified to this (butter 636 -> 72 vertices)
