@@ -45,7 +45,7 @@ class EKFConfig:
     l_range: tuple[float, float] = (0.005, 0.1)
     mu_range: tuple[float, float] = (0.05, 1.5)
     com_margin: float = 0.002  # keep c at least this far inside the outline
-    substep: float = 0.01  # rollout substep of the process model (5 mm: 1.7x the time)
+    substep: float = 0.005  # rollout substep of the process model (1 cm: 0.6x the time)
     model_tolerance: float = 0.0002  # m: the process model's outline, simplified (butter:
     # 636 -> 72 vertices, 0.1 mm off; the rollout's cost grows with the vertex count)
     fd_step: tuple[float, ...] = (1e-4, 1e-4, 1e-3, 1e-3, 1e-3, 5e-4, 1e-2)  # per state

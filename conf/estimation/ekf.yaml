@@ -21,5 +21,6 @@ ekf:                    # pushaff.estimation.EKFConfig fields
   q_mu: 0.01
   r_pos: 0.002
   r_rot_deg: 1.0
-  substep: 0.01           # m: process-model rollout substep (1 cm: 1.6 ms a step; 5 mm: 2.8 ms)
+  substep: 0.005          # m: process-model rollout substep (5 mm: 2.8 ms a step; 1 cm: 1.6 ms
+                          # but 98.5 % instead of 99.6 % full-system success, see README)
   model_tolerance: 0.0002  # m: process-model outline simplified to this (butter 636 -> 72 vertices)
