@@ -19,13 +19,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # budgets are per core
 import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
-from pushaff.perception import (  # noqa: E402
-    Perception,
-    mask_centroid,
-    match_rotation,
-    top_height,
-    topdown_view,
-)
+from pushaff.perception import Perception, locate, match_rotation  # noqa: E402
 from pushaff.rig.base import ObjectParams  # noqa: E402
 from pushaff.rig.sim_rig import SimRig  # noqa: E402
 from pushaff.shapes import PROJECT_ROOT, load_object_set  # noqa: E402
@@ -52,9 +46,7 @@ def bench_object(rig, shape, seg, shp, repeats: int) -> str:
     K, T = obs.camera_K, obs.camera_T_world
 
     def pose_view():
-        h = top_height(mask, obs.depth, K, T)
-        c = mask_centroid(mask, h, K, T)
-        return topdown_view(mask.astype(np.float32), h, c, K, T)
+        return locate(mask, obs.depth, K, T)[2]
 
     view = pose_view()
     t_seg, _ = timeit(lambda: per.segment(obs), repeats)

@@ -226,20 +226,26 @@ def _motion(pose0, pose1) -> np.ndarray:
     return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], dth])
 
 
-def simulate_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
-    shape, pose = draw["shape"], draw["pose"]
+def build_object(world: SimWorld, draw: dict, stats: dict) -> np.ndarray:
+    """Load the sample's object with its first COM the world accepts; returns that COM."""
+    shape = draw["shape"]
     for t, com in enumerate(draw["coms"]):
         params = ObjectParams(com=com, mass=draw["mass"], mu_surface=draw["mu_surface"],
                               mu_pusher=draw["mu_pusher"])
         try:  # a safeguard: SimWorld refuses an object whose frame comes out wrong
             world.load_object(shape, params)
-            break
+            return com
         except RuntimeError as e:
             if t == len(draw["coms"]) - 1:
                 raise RuntimeError(f"datagen: cannot build '{shape.name}' for any of "
                                    f"{len(draw['coms'])} COMs: {e}") from e
             stats["com_redraws"] = stats.get("com_redraws", 0) + 1
-    draw["com"] = com
+    raise ValueError(f"datagen: sample of '{shape.name}' has no COM draws")
+
+
+def simulate_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
+    shape, pose = draw["shape"], draw["pose"]
+    draw["com"] = build_object(world, draw, stats)
     l_sim = world.limit_surface_ratio()  # of the feet as simulated (L_METHOD)
     world.set_object_pose(pose)
     img = world.render()
@@ -303,17 +309,7 @@ def image_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
     contact arrays with a 0-size contact axis. Same object build (COM redraws) as
     `simulate_sample`, so its images equal those of a sample with pushes."""
     shape, pose = draw["shape"], draw["pose"]
-    for t, com in enumerate(draw["coms"]):
-        params = ObjectParams(com=com, mass=draw["mass"], mu_surface=draw["mu_surface"],
-                              mu_pusher=draw["mu_pusher"])
-        try:
-            world.load_object(shape, params)
-            break
-        except RuntimeError as e:
-            if t == len(draw["coms"]) - 1:
-                raise RuntimeError(f"datagen: cannot build '{shape.name}' for any of "
-                                   f"{len(draw['coms'])} COMs: {e}") from e
-            stats["com_redraws"] = stats.get("com_redraws", 0) + 1
+    com = build_object(world, draw, stats)
     world.set_object_pose(pose)
     img = world.render()
     return dict(

@@ -34,15 +34,52 @@ class EpisodeResult:
     perc_rot_err_deg_max: float = float("nan")  # worst frame (a symmetric jump shows here)
 
 
-class GroundTruth:
+def pose_mul(a, b) -> np.ndarray:
+    """Pose b (given in the frame of pose a) in the world: a * b."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.array([*to_world(a, b[:2]), a[2] + b[2]])
+
+
+def pose_between(a, b) -> np.ndarray:
+    """Pose b in the frame of pose a: a^-1 * b."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.array([*to_object(a, b[:2]), float(wrap(b[2] - a[2]))])
+
+
+class Estimator:
+    """What run_episode asks of an estimator. It tracks the object in its own object frame
+    (`shape` is the outline it knows there) whose pose in the true outline frame is
+    `offset`: the identity unless perception defined the frame."""
+
+    shape: Shape
+    offset = np.zeros(3)
+    frames_every = 0.0  # m of pusher travel between camera frames it wants during a push
+    frame_errors: tuple = ()  # (position, rotation) error of each perceived frame
+    covariance = None
+
+    def goal_in_frame(self, goal) -> np.ndarray:
+        """The goal (of the true outline frame) for the estimator's frame."""
+        return pose_mul(goal, self.offset)
+
+    def true_in_frame(self, pose) -> np.ndarray:
+        """The true pose of the estimator's frame, given the true outline-frame pose."""
+        return pose_mul(pose, self.offset)
+
+    def com_in_frame(self, com) -> np.ndarray:
+        return to_object(self.offset, np.asarray(com, float))
+
+
+class GroundTruth(Estimator):
     """The planner sees the true state (paper, experiments 2 and 3)."""
 
     def __init__(self, shape: Shape, params: ObjectParams):
-        self.com, self.mu = params.com, params.mu_pusher
+        self.shape, self.com, self.mu = shape, params.com, params.mu_pusher
         self.l = shape.limit_surface_ratio(params.com)
 
-    def start(self, obs) -> None:
+    def start(self, obs, rig) -> None:
         self.pose = obs.pose
+        if rig.limit_surface_ratio() is not None:
+            self.l = rig.limit_surface_ratio()  # the simulated object's own l
 
     def step(self, result, obs) -> None:
         self.pose = obs.pose
@@ -51,10 +88,9 @@ class GroundTruth:
     def state(self) -> State:
         return State(self.pose, self.com, self.l, self.mu)
 
-    covariance = None
 
 
-class EKFEstimate:
+class EKFEstimate(Estimator):
     """The EKF fed by the executed pushes and observed poses. Without perception in the
     loop, the observed pose is the true one plus Gaussian noise (cfg.obs_*)."""
 
@@ -67,7 +103,7 @@ class EKFEstimate:
                                       np.radians(self.cfg.obs_rot_std_deg)])
         return obs.pose + noise
 
-    def start(self, obs) -> None:
+    def start(self, obs, rig) -> None:
         self.ekf = PushEKF(self.shape, self.ekf_cfg, self.observe(obs), self.radius)
 
     def step(self, result, obs) -> None:
@@ -81,18 +117,6 @@ class EKFEstimate:
     @property
     def covariance(self):
         return self.ekf.P
-
-
-def pose_mul(a, b) -> np.ndarray:
-    """Pose b (given in the frame of pose a) in the world: a * b."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return np.array([*to_world(a, b[:2]), a[2] + b[2]])
-
-
-def pose_between(a, b) -> np.ndarray:
-    """Pose b in the frame of pose a: a^-1 * b."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return np.array([*to_object(a, b[:2]), float(wrap(b[2] - a[2]))])
 
 
 class PerceivedEKF(EKFEstimate):
@@ -111,26 +135,16 @@ class PerceivedEKF(EKFEstimate):
                                     "r_rot_deg": pc.rot_std_deg})
         self.frame_errors: list[tuple[float, float]] = []
 
-    def start(self, obs) -> None:
+    def start(self, obs, rig) -> None:
         p = self.perception.reset(obs)
         self.shape = self.perception.shape
         # a symmetric object is followed through frames during each push (its orientation
         # would otherwise rest on the model's prediction to pick among equivalent ones)
         pc = self.perception.cfg
         self.frames_every = pc.track_every if self.perception.symmetries > 1 else 0.0
-        self.offset = pose_between(obs.pose, p.pose) if obs.pose is not None else None
+        self.offset = pose_between(obs.pose, p.pose)
         self._record(obs, p.pose)
         self.ekf = PushEKF(self.shape, self.ekf_cfg, p.pose, self.radius)
-
-    def goal_in_frame(self, goal) -> np.ndarray:
-        return pose_mul(goal, self.offset)
-
-    def true_in_frame(self, pose) -> np.ndarray:
-        """The true pose of the perceived frame, given the true outline-frame pose."""
-        return pose_mul(pose, self.offset)
-
-    def com_in_frame(self, com) -> np.ndarray:
-        return to_object(self.offset, np.asarray(com, float))
 
     def _record(self, obs, pose) -> None:
         if obs.pose is not None:
@@ -183,18 +197,15 @@ def run_episode(rig: Rig, shape: Shape, start, goal, params: ObjectParams, plann
     Planner (needed with perception, whose shape is known only after the first frame)."""
     estimator = estimator or GroundTruth(shape, params)
     obs = rig.reset(shape, start, params)
-    estimator.start(obs)
-    rig.frames_every = getattr(estimator, "frames_every", 0.0)
-    if isinstance(estimator, GroundTruth) and rig.limit_surface_ratio() is not None:
-        estimator.l = rig.limit_surface_ratio()  # the simulated object's own l
-    true_goal, true_com = goal, params.com
-    if isinstance(estimator, PerceivedEKF):  # plan and judge in the perceived frame
-        goal = estimator.goal_in_frame(goal)
-        true_com = estimator.com_in_frame(params.com)
-        if recorder is not None:  # draw the estimate with the outline perception saw
-            recorder.estimate_shape = estimator.shape
+    estimator.start(obs, rig)
+    rig.frames_every = estimator.frames_every
+    # plan and judge in the estimator's frame (the perceived one with perception)
+    true_goal, goal = goal, estimator.goal_in_frame(goal)
+    true_com = estimator.com_in_frame(params.com)
+    if recorder is not None:  # draw the estimate with the outline the estimator knows
+        recorder.estimate_shape = estimator.shape
     if not isinstance(planner, Planner):
-        planner = planner(getattr(estimator, "shape", shape))
+        planner = planner(estimator.shape)
     plan_ms, rig_s, lost, steps = [], 0.0, 0, 0
     while True:
         state = estimator.state
@@ -221,16 +232,14 @@ def run_episode(rig: Rig, shape: Shape, start, goal, params: ObjectParams, plann
             recorder.metrics(obs.time, {"pos_err_mm": pos * 1e3, "rot_err_deg": rot,
                                         "plan_ms": plan.plan_ms})
     pos, rot = pose_error(obs.pose, true_goal)
-    true_pose = obs.pose
-    if isinstance(estimator, PerceivedEKF):
-        true_pose = estimator.true_in_frame(obs.pose)
+    true_pose = estimator.true_in_frame(obs.pose)
     res = EpisodeResult(
         reached(state.pose, goal, region), steps, pos * 1e3, rot,
         float(np.mean(plan_ms)) if plan_ms else 0.0, rig_s, lost,
         true_success=reached(obs.pose, true_goal, region),
         com_err_mm=float(np.linalg.norm(state.com - true_com)) * 1e3,
         est_pos_err_mm=float(np.linalg.norm(state.pose[:2] - true_pose[:2])) * 1e3)
-    errs = np.array(getattr(estimator, "frame_errors", []) or [(np.nan, np.nan)])
+    errs = np.array(estimator.frame_errors or [(np.nan, np.nan)])
     res.perc_pos_err_mm = float(np.median(errs[:, 0]) * 1e3)
     res.perc_rot_err_deg = float(np.median(errs[:, 1]))
     res.perc_rot_err_deg_max = float(np.max(errs[:, 1]))

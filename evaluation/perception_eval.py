@@ -25,13 +25,7 @@ from tqdm import tqdm
 
 from evaluation.report import md_table
 from pushaff.nets import load_net
-from pushaff.perception import (
-    encoding_inputs,
-    largest_component,
-    mask_centroid,
-    top_height,
-    topdown_view,
-)
+from pushaff.perception import encoding_inputs, largest_component, locate
 from pushaff.shapes import PROJECT_ROOT, Shape
 
 CKPT = PROJECT_ROOT / "pushaff/assets/checkpoints"
@@ -61,14 +55,13 @@ def evaluate_sample(g, n: int, K, seg, shp, centroids, names) -> dict:
     if np.count_nonzero(mask) < 20:
         return dict(row, pos_err_mm=math.nan, normal_err_deg=math.nan, outline_f1=math.nan)
     mask = largest_component(mask)
-    h = top_height(mask, depth, K, T)
-    c = mask_centroid(mask, h, K, T)
+    _, c, view = locate(mask, depth, K, T)
     ct, st = math.cos(pose[2]), math.sin(pose[2])
     true_c = pose[:2] + np.array([[ct, -st], [st, ct]]) @ centroids[name]
     row["pos_err_mm"] = float(np.linalg.norm(c - true_c) * 1e3)
     if shp is None:
         return dict(row, normal_err_deg=math.nan, outline_f1=math.nan)
-    enc = shp.predict(encoding_inputs(topdown_view(mask.astype(np.float32), h, c, K, T)))
+    enc = shp.predict(encoding_inputs(view))
     td = g["topdown"][n]
     on = td[..., 3] > 0.5
     cosang = np.clip(np.sum(enc[on][:, 1:3] * td[on][:, 4:6], axis=-1), -1, 1)

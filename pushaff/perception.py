@@ -143,6 +143,14 @@ def topdown_view(prob: np.ndarray, height: float, centre, K, cam_T, size: int = 
                      borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
 
 
+def locate(mask: np.ndarray, depth: np.ndarray, K, cam_T, size: int = 100,
+           extent: float = 0.2) -> tuple[float, np.ndarray, np.ndarray]:
+    """(top-face height, world xy of its centroid, top-down view around it) of a mask."""
+    h = top_height(mask, depth, K, cam_T)
+    centre = mask_centroid(mask, h, K, cam_T)
+    return h, centre, topdown_view(mask.astype(np.float32), h, centre, K, cam_T, size, extent)
+
+
 def encoding_inputs(view: np.ndarray, extent: float = 0.2, threshold: float = 0.5) -> np.ndarray:
     """(size, size, 3) float32 shape-CNN inputs mask, x, y (ENCODING_CHANNELS[:3]) of a
     top-down view, x and y in metres relative to the view centre (as rasterise)."""
@@ -265,6 +273,7 @@ class Perception:
         self.ref: Percept | None = None
         self.encoding = self.shape = None
         self.symmetries = 1  # equivalent orientations of the first view (hexagon: 6)
+        self.last_theta = 0.0  # the last orientation observed
 
     def segment(self, obs) -> np.ndarray:
         if obs.rgb is None:
@@ -286,10 +295,8 @@ class Perception:
     def _percept(self, obs) -> Percept:
         c = self.cfg
         mask = self.segment(obs)
-        K, T = obs.camera_K, obs.camera_T_world
-        h = top_height(mask, obs.depth, K, T)
-        centre = mask_centroid(mask, h, K, T)
-        view = topdown_view(mask.astype(np.float32), h, centre, K, T, c.size, c.extent)
+        h, centre, view = locate(mask, obs.depth, obs.camera_K, obs.camera_T_world, c.size,
+                                 c.extent)
         return Percept(mask, view, centre, h, 0.0)
 
     def reset(self, obs) -> Percept:
@@ -320,8 +327,6 @@ class Perception:
         p.pose = np.array([*p.centre, p.theta])
         self.last_theta = p.theta
         return p
-
-    last_theta: float = 0.0
 
 
 def largest_component(mask: np.ndarray) -> np.ndarray:

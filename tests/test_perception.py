@@ -146,7 +146,7 @@ def test_sim_rig_takes_frames_during_a_push(test_shapes):
         u = 0.03 * nrm[0]
         assert rig.push(contact, nrm[0], u).frames == []  # off by default
         rig.frames_every = 0.01
-        res = rig.push(contact + 0.0 * u, nrm[0], u)
+        res = rig.push(contact, nrm[0], u)
     assert 2 <= len(res.frames) <= 6  # ~3 cm of travel plus settling, one per cm
     yaw = math.atan2(u[1], u[0])
     assert all(abs(f.yaw_offset - yaw) < 1e-9 and f.mask.sum() > 10 for f in res.frames)

@@ -49,6 +49,17 @@ def check_dataset(path) -> Path:
     return p
 
 
+def check_splits(source, train: Dataset, val: Dataset) -> None:
+    if len(train) == 0 or len(val) == 0:
+        raise DataError(f"{source}: empty train or val split ({len(train)} / {len(val)} "
+                        f"samples)")
+
+
+def make_loader(ds: Dataset, batch_size: int, num_workers: int, sampler=None) -> DataLoader:
+    return DataLoader(ds, batch_size=batch_size, sampler=sampler, num_workers=num_workers,
+                      persistent_workers=num_workers > 0)
+
+
 class AffordanceDataset(Dataset):
     def __init__(self, path, split: str = "train", indices=None, chunk_cache_mb: int = 64):
         self.path = check_dataset(path)
@@ -156,14 +167,10 @@ class AffordanceDataModule(L.LightningDataModule):
                                                self.chunk_cache_mb)
             self.val_set = AffordanceDataset(self.path, "val", self.val_indices,
                                              self.chunk_cache_mb)
-            if len(self.train_set) == 0 or len(self.val_set) == 0:
-                raise DataError(f"{self.path}: empty train or val split "
-                                f"({len(self.train_set)} / {len(self.val_set)} samples)")
+            check_splits(self.path, self.train_set, self.val_set)
 
     def _loader(self, ds, sampler=None) -> DataLoader:
-        return DataLoader(ds, batch_size=self.batch_size, sampler=sampler,
-                          num_workers=self.num_workers,
-                          persistent_workers=self.num_workers > 0)
+        return make_loader(ds, self.batch_size, self.num_workers, sampler)
 
     def train_dataloader(self) -> DataLoader:
         return self._loader(self.train_set, ChunkShuffleSampler(self.train_set, self.seed))

@@ -38,8 +38,8 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from pushaff.perception import encoding_inputs, mask_centroid, top_height, topdown_view
-from training.data import ChunkShuffleSampler, DataError
+from pushaff.perception import encoding_inputs, locate
+from training.data import ChunkShuffleSampler, DataError, check_splits, make_loader
 
 SEG_KEYS = ("samples/rgb", "samples/depth", "samples/mask")
 SHAPE_KEYS = (*SEG_KEYS[1:], "samples/camera_K", "samples/camera_T_world", "samples/topdown")
@@ -206,18 +206,19 @@ class ShapeDataset(_H5Images):
         self.K = g["camera_K"][:].astype(float)
         self.size = int(g["topdown"].shape[1])
         self.extent = float(g.attrs.get("topdown_extent", 0.2))
+        self._views: dict[int, np.ndarray] = {}  # sample -> thresholded top-down view
 
     def encoding(self, n: int) -> np.ndarray:
         """(S, S, 3) shape-net inputs of sample n, as pushaff.perception computes them."""
-        mask, depth = self._get("mask", n).astype(bool), self._get("depth", n)
-        cam_T = self._get("camera_T_world", n)
-        if not mask.any():
-            return np.zeros((self.size, self.size, 3), np.float32)
-        h = top_height(mask, depth, self.K, cam_T)
-        centre = mask_centroid(mask, h, self.K, cam_T)
-        view = topdown_view(mask.astype(np.float32), h, centre, self.K, cam_T, self.size,
-                            self.extent)
-        return encoding_inputs(view, self.extent)
+        if n not in self._views:  # the same every epoch: resampled once, kept as a bit mask
+            mask = self._get("mask", n).astype(bool)
+            if not mask.any():
+                self._views[n] = np.zeros((self.size, self.size), bool)
+            else:
+                view = locate(mask, self._get("depth", n), self.K,
+                              self._get("camera_T_world", n), self.size, self.extent)[2]
+                self._views[n] = view >= 0.5
+        return encoding_inputs(self._views[n].astype(np.float32), self.extent)
 
     def __getitem__(self, i: int) -> dict:
         n = int(self.indices[i])
@@ -290,14 +291,10 @@ class _ImageDataModule(L.LightningDataModule):
             else:
                 self.train_set = self._make("train", self.train_indices)
                 self.val_set = self._make("val", self.val_indices)
-            if len(self.train_set) == 0 or len(self.val_set) == 0:
-                raise DataError(f"{self.source}: empty train or val split "
-                                f"({len(self.train_set)} / {len(self.val_set)} samples)")
+            check_splits(self.source, self.train_set, self.val_set)
 
     def _loader(self, ds, sampler=None) -> DataLoader:
-        return DataLoader(ds, batch_size=self.batch_size, sampler=sampler,
-                          num_workers=self.num_workers,
-                          persistent_workers=self.num_workers > 0)
+        return make_loader(ds, self.batch_size, self.num_workers, sampler)
 
     def train_dataloader(self) -> DataLoader:
         ds = self.train_set
