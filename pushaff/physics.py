@@ -25,21 +25,35 @@ def _dot(a, b):
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
 
 
+def _pair(x, y):
+    """Stack two (...) arrays into (..., 2); np.stack's overhead was a sixth of a rollout."""
+    sx, sy = np.shape(x), np.shape(y)
+    out = np.empty((sx if sx == sy else np.broadcast_shapes(sx, sy)) + (2,),
+                   np.result_type(x, y))
+    out[..., 0], out[..., 1] = x, y
+    return out
+
+
 def _rotate(v, angle):
     c, s = np.cos(angle), np.sin(angle)
-    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
+    return _pair(c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1])
 
 
 def _contact_map(r, l, f):
     """A f: contact-point velocity caused by force direction f at r."""
-    rp = np.stack([-r[..., 1], r[..., 0]], axis=-1)
+    rp = _pair(-r[..., 1], r[..., 0])
     return f + rp * (_dot(rp, f) / l**2)[..., None]
 
 
 def _contact_map_inv(r, l, v):
     """A^-1 v, by Sherman-Morrison."""
-    rp = np.stack([-r[..., 1], r[..., 0]], axis=-1)
+    rp = _pair(-r[..., 1], r[..., 0])
     return v - rp * (_dot(rp, v) / (l**2 + _dot(r, r)))[..., None]
+
+
+def _expand(a, shape):
+    """np.broadcast_to, skipped when `a` has the shape already (rollouts call it often)."""
+    return a if a.shape == shape else np.broadcast_to(a, shape)
 
 
 def push_motion(r, n, u, l, mu):
@@ -51,10 +65,11 @@ def push_motion(r, n, u, l, mu):
     frame of the inputs. Zero where the pusher moves away from the surface (u.n <= 0).
     """
     r, n, u = (np.asarray(a, float) for a in (r, n, u))
-    shape = np.broadcast_shapes(r.shape, n.shape, u.shape)
-    r, n, u = (np.broadcast_to(a, shape) for a in (r, n, u))
-    l = np.broadcast_to(np.asarray(l, float), shape[:-1])
-    mu = np.broadcast_to(np.asarray(mu, float), shape[:-1])
+    shape = r.shape if r.shape == n.shape == u.shape else np.broadcast_shapes(
+        r.shape, n.shape, u.shape)
+    r, n, u = (_expand(a, shape) for a in (r, n, u))
+    l = _expand(np.asarray(l, float), shape[:-1])
+    mu = _expand(np.asarray(mu, float), shape[:-1])
 
     alpha = np.arctan(mu)
     edge_l = _rotate(n, alpha)  # friction-cone edges (force directions)

@@ -130,6 +130,26 @@ def edge_samples(outline: np.ndarray, normals: np.ndarray, spacing: float):
     return outline[edge] + t[:, None] * e[edge], normals[edge]
 
 
+def foot_loads(feet: np.ndarray, com: np.ndarray) -> np.ndarray:
+    """Load fractions of feet on equally stiff springs under a rigid body (sum 1).
+
+    A rigid plate on springs sinks along a plane, so loads are affine in position; feet
+    that would pull are dropped (unilateral contact) and the rest re-solved.
+    """
+    active = np.ones(len(feet), bool)
+    for _ in range(len(feet)):
+        a = np.c_[np.ones(active.sum()), feet[active] - com]
+        # minimum-norm loads f = a @ w with sum f = 1 and sum f * (x - com) = 0
+        w = np.linalg.lstsq(a.T @ a, np.array([1.0, 0.0, 0.0]), rcond=None)[0]
+        f = np.zeros(len(feet))
+        f[active] = a @ w
+        if np.all(f[active] >= -1e-12):
+            return np.clip(f, 0, None) / np.clip(f, 0, None).sum()
+        active &= f > 0
+    raise ValueError("foot_loads: the centre of mass is outside the support of the feet")
+
+
+
 @dataclass(frozen=True, eq=False)
 class Shape:
     """A flat extruded object: a simple polygon outline plus its thickness."""
@@ -163,11 +183,24 @@ class Shape:
     def _area_samples(self) -> np.ndarray:
         return self.interior_samples(20000, seed=0)
 
-    def limit_surface_ratio(self, com: np.ndarray | None = None) -> float:
-        """l = m_max / f_max for uniform pressure: the mean distance of the area to the COM
-        (Monte Carlo over 20k fixed interior samples, ~0.2 % error)."""
+    def limit_surface_ratio(self, com: np.ndarray | None = None,
+                            pressure: str = "uniform") -> float:
+        """l = m_max / f_max: the pressure-weighted mean distance of the area to the COM
+        (Monte Carlo over 20k fixed interior samples, ~0.2 % error).
+
+        `pressure="uniform"` is the analytical model's assumption. `"elastic"` is a rigid
+        object on an elastic table, as simulated: linear pressure with its centre at the
+        COM (`foot_loads` over the area; it lifts off where it would pull). It equals the
+        uniform value for the centred COM; for COMs drawn uniformly at least 5 mm inside
+        the training objects it is 0.50 of it (median; 0.12-0.97)."""
         com = self.centroid if com is None else np.asarray(com, float)
-        return float(np.mean(np.linalg.norm(self._area_samples - com, axis=1)))
+        d = np.linalg.norm(self._area_samples - com, axis=1)
+        if pressure == "uniform":
+            return float(np.mean(d))
+        if pressure == "elastic":
+            return float(foot_loads(self._area_samples, com) @ d)
+        raise ValueError(f"Shape.limit_surface_ratio: pressure {pressure!r} is not "
+                         "'uniform' or 'elastic'")
 
     @cached_property
     def is_convex(self) -> bool:
@@ -193,11 +226,23 @@ class Shape:
             flat = pts.reshape(-1, 2)
             return self._path.contains_points(flat).reshape(pts.shape[:-1])
         x, y = pts[..., 0][..., None], pts[..., 1][..., None]
-        a, b = self.outline, np.roll(self.outline, -1, axis=0)
-        straddle = (a[:, 1] > y) != (b[:, 1] > y)
-        dy = np.where(b[:, 1] == a[:, 1], 1e-300, b[:, 1] - a[:, 1])
-        xi = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / dy
+        ax, ay, by, dx, dy = self._crossing_terms
+        straddle = (ay > y) != (by > y)
+        xi = ax + (y - ay) * dx / dy
         return (np.count_nonzero(straddle & (x < xi), axis=-1) % 2) == 1
+
+    @cached_property
+    def _crossing_terms(self):
+        """Per-edge constants of `contains` (the rollouts query a few points many times)."""
+        a, b = self.outline, np.roll(self.outline, -1, axis=0)
+        dy = np.where(b[:, 1] == a[:, 1], 1e-300, b[:, 1] - a[:, 1])
+        return a[:, 0], a[:, 1], b[:, 1], b[:, 0] - a[:, 0], dy
+
+    @cached_property
+    def _edges(self):
+        """(edge vectors, their squared lengths) of `closest_point`."""
+        e = np.roll(self.outline, -1, axis=0) - self.outline
+        return e, np.einsum("ij,ij->i", e, e)
 
     def closest_point(self, pts: np.ndarray):
         """Closest outline point to each of `pts` (..., 2).
@@ -206,17 +251,18 @@ class Shape:
         """
         pts = np.asarray(pts, float)
         a = self.outline
-        e = np.roll(a, -1, axis=0) - a
-        ee = np.einsum("ij,ij->i", e, e)
+        e, ee = self._edges
         d = pts[..., None, :] - a  # (..., V, 2)
         t = np.clip(np.einsum("...vj,vj->...v", d, e) / ee, 0.0, 1.0)
         proj = a + t[..., None] * e
         dist2 = np.sum((pts[..., None, :] - proj) ** 2, axis=-1)
         idx = np.argmin(dist2, axis=-1)
-        take = np.expand_dims(idx, -1)
-        point = np.take_along_axis(proj, take[..., None], axis=-2)[..., 0, :]
-        dist = np.sqrt(np.take_along_axis(dist2, take, axis=-1)[..., 0])
-        return point, dist, idx, np.take_along_axis(t, take, axis=-1)[..., 0]
+        # the entries at idx by flat indexing (take_along_axis cost a tenth of a rollout)
+        lead, v = idx.shape, len(a)
+        flat = np.arange(idx.size) * v + idx.ravel()
+        point = proj.reshape(-1, 2)[flat].reshape(lead + (2,))
+        dist = np.sqrt(dist2.reshape(-1)[flat].reshape(lead))
+        return point, dist, idx, t.reshape(-1)[flat].reshape(lead)
 
     def signed_distance(self, pts: np.ndarray) -> np.ndarray:
         """Distance to the outline, negative inside."""

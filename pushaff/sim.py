@@ -48,7 +48,7 @@ import numpy as np
 import pybullet as p
 
 from pushaff.rig.base import ObjectParams
-from pushaff.shapes import Shape, signed_area, simplify_outline
+from pushaff.shapes import Shape, foot_loads, signed_area, simplify_outline
 
 # ==== planar geometry: simplification, triangulation, convex decomposition ==============
 
@@ -228,25 +228,6 @@ def kmeans(points: np.ndarray, k: int, seed: int = 0, iters: int = 50) -> np.nda
             break
         centres = new
     return centres
-
-
-def foot_loads(feet: np.ndarray, com: np.ndarray) -> np.ndarray:
-    """Load fractions of feet on equally stiff springs under a rigid body (sum 1).
-
-    A rigid plate on springs sinks along a plane, so loads are affine in position; feet
-    that would pull are dropped (unilateral contact) and the rest re-solved.
-    """
-    active = np.ones(len(feet), bool)
-    for _ in range(len(feet)):
-        a = np.c_[np.ones(active.sum()), feet[active] - com]
-        # minimum-norm loads f = a @ w with sum f = 1 and sum f * (x - com) = 0
-        w = np.linalg.lstsq(a.T @ a, np.array([1.0, 0.0, 0.0]), rcond=None)[0]
-        f = np.zeros(len(feet))
-        f[active] = a @ w
-        if np.all(f[active] >= -1e-12):
-            return np.clip(f, 0, None) / np.clip(f, 0, None).sum()
-        active &= f > 0
-    raise ValueError("foot_loads: the centre of mass is outside the support of the feet")
 
 
 def area_samples(outline: np.ndarray, n: int, seed: int = 0,

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from pushaff.shapes import Shape, ShapeError, load_object_set, rasterise
+from pushaff.shapes import Shape, ShapeError, foot_loads, load_object_set, rasterise
 from tests.conftest import ROOT
 
 
@@ -99,3 +99,19 @@ def test_rasterised_encoding(test_shapes):
     # rotating the object by 90 deg rotates the mask
     enc90 = rasterise(hexagon, size=100, extent=0.2, theta=np.pi / 2)
     assert enc90[..., 0].sum() == pytest.approx(enc[..., 0].sum(), rel=0.02)
+
+
+def test_elastic_table_pressure_is_centred_on_the_com(square):
+    """A rigid object on an elastic table: linear, non-negative pressure whose centre is
+    the COM; uniform (the same l) for the centred COM, a smaller l off centre."""
+    assert square.limit_surface_ratio(pressure="elastic") == pytest.approx(
+        square.limit_surface_ratio(), rel=1e-3)
+    pts = square.interior_samples(4000, seed=3)
+    for com in (square.centroid + [0.03, -0.01], square.centroid + [-0.04, 0.04]):
+        w = foot_loads(pts, com)
+        assert np.all(w >= 0) and w.sum() == pytest.approx(1.0)
+        np.testing.assert_allclose(w @ pts, com, atol=1e-9)
+        assert (square.limit_surface_ratio(com, pressure="elastic")
+                < 0.95 * square.limit_surface_ratio(com))
+    with pytest.raises(ValueError, match="pressure"):
+        square.limit_surface_ratio(pressure="rigid")

@@ -16,6 +16,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from pushaff.rig.base import ObjectParams, Observation, PushResult
+from pushaff.rig.analytic import AnalyticRig
 from pushaff.rig.sim_rig import SimRig
 from pushaff.shapes import PROJECT_ROOT, Shape, load_object_set, signed_area
 from pushaff.sim import (
@@ -235,6 +236,18 @@ def test_friction_torque_of_offcentre_com_is_the_feet_value(world, shapes, name,
         world.object_geometry(shape)["samples"], com), rel=1e-3)
     ratios = np.array([friction_torque_ratio(world, th, l=l) for th in (0.0, 1.3)])
     assert np.all(np.abs(ratios - 1) < 0.04), ratios
+
+
+def test_analytic_rig_pushes_with_the_simulated_limit_surface(world, shapes):
+    """Both rigs give an off-centre COM the l of the elastic-table pressure."""
+    shape = shapes["rect3"]
+    com = shape.centroid + np.array([0.04, -0.02])
+    load(world, shape, com=com)
+    rig = AnalyticRig()
+    rig.reset(shape, np.zeros(3), ObjectParams(com=com, mass=0.5, mu_surface=0.3,
+                                                mu_pusher=0.5))
+    assert rig.limit_surface_ratio() == pytest.approx(world.limit_surface_ratio(), rel=0.02)
+    assert rig.limit_surface_ratio() < 0.9 * shape.limit_surface_ratio(com)
 
 
 def test_offcentre_com_rests_level_on_its_feet(shapes):

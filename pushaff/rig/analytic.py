@@ -2,7 +2,8 @@
 
 Fast and deterministic: closed-loop planner runs without a simulator. The world rolls
 out in finer substeps (default 1 mm) than the planner's 5 mm, with the object's true
-centre of mass and limit surface, so the planner still plans with an approximate model.
+centre of mass and limit surface (of a rigid object on an elastic table, as in
+pybullet), so the planner still plans with an approximate model.
 """
 
 from __future__ import annotations
@@ -25,7 +26,9 @@ class AnalyticRig(Rig):
     def reset(self, shape: Shape, pose, params: ObjectParams) -> Observation:
         self.shape, self.params = shape, params
         self.pose = np.asarray(pose, float).copy()
-        self.l = shape.limit_surface_ratio(params.com)
+        # the pressure of a rigid object on an elastic table, as pybullet simulates it, so
+        # both rigs push an off-centre COM alike
+        self.l = shape.limit_surface_ratio(params.com, pressure="elastic")
         self.pusher = None
         self.time = 0.0
         return self.observe()
