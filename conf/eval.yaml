@@ -19,6 +19,7 @@ seed: 0
 record: false        # one MCAP log per episode under <output_dir>/logs
 record_limit: null   # record at most this many episodes per run (null: all)
 only: null           # optional list of object names of the set to run
+trial_ids: null      # optional list of trial indices to run (rerun failures from trials.csv)
 progress: true
 
 # Physical properties of the evaluated objects (the analytical world derives l from the
@@ -36,5 +37,6 @@ planning:
   max_length: 0.05
   min_length: 0.01
   pusher_radius: 0.0047
+  approach: ${oc.select:rig.clearance,0.0}  # rollouts start where the rig starts a push
 
 output_dir: ${hydra:runtime.output_dir}

@@ -64,6 +64,20 @@ def trial_setup(cfg: DictConfig, shape: Shape, trial: int):
     return start, goal, params, rng, seed
 
 
+def trial_ids(cfg: DictConfig) -> list[int]:
+    """`trial_ids` (to rerun single episodes, e.g. failures from trials.csv) or all of
+    0..trials-1; a trial's setup depends only on its index."""
+    ids = cfg.get("trial_ids")
+    if ids is None:
+        return list(range(int(cfg.trials)))
+    ids = [ids] if isinstance(ids, int) else list(ids)
+    bad = [t for t in ids if not isinstance(t, int) or t < 0]
+    if bad or not ids:
+        raise ValueError(f"trial_ids={ids}: give non-negative trial indices (as in "
+                         "trials.csv), e.g. trial_ids=[39,59]")
+    return ids
+
+
 def _recorder(cfg, shape, goal, row):
     from pushaff.logs import EpisodeRecorder
 
@@ -92,7 +106,7 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
     out.mkdir(parents=True, exist_ok=True)
     shapes = select_shapes(cfg)
     rows = []
-    jobs = [(name, t) for name in shapes for t in range(int(cfg.trials))]
+    jobs = [(name, t) for name in shapes for t in trial_ids(cfg)]
     perception = make_perception(perception_config(cfg))
     if perception is not None:
         if "render" not in cfg.rig:

@@ -42,6 +42,13 @@ class PlannerConfig:
     geo_band: float = 0.02  # geo: half-width of the band around m (2 cm)
     geo_min_translation: float = 0.005  # geo: below this, select by torque sign only
     pusher_radius: float = 0.0047
+    # The rig's approach (its `clearance`): a push into the surface starts this far back
+    # along the push line. The rollouts start there too, so they predict the push the rig
+    # executes: at an acute corner, a pusher that approaches along a line close to the
+    # adjacent edge touches that edge first and slides along it, where a rollout started at
+    # the corner (touching, normal = the bisector) predicts a full push. Planning at 0 on
+    # the sim rig (clearance 2 mm) repeated such a push for 30 steps (tri1 translation).
+    approach: float = 0.0
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -50,6 +57,8 @@ class PlannerConfig:
             raise ValueError(f"translation_unit must be one of {list(UNITS)}")
         if self.contacts < 1:
             raise ValueError("contacts (k) must be >= 1")
+        if self.approach < 0:
+            raise ValueError(f"approach={self.approach} must be >= 0 (m)")
 
 
 @dataclass
@@ -148,38 +157,54 @@ class Planner:
         return behind & rot
 
     # ---- push optimisation ------------------------------------------------------------
-    def _rollout_scores(self, state, starts, pushes, scorer):
+    def _rollout_scores(self, state, starts, pushes, scorer, n_steps=None):
         """Score every substep prefix of straight pushes (world frame); (B, S) scores."""
         ro = rollout(self.shape, state.pose, state.com, state.l, state.mu, starts, pushes,
-                     substep=self.cfg.substep, radius=self.cfg.pusher_radius)
+                     substep=self.cfg.substep, radius=self.cfg.pusher_radius,
+                     n_steps=n_steps)
         d = ro.poses[:, 1:] - ro.poses[:, :1]
         return scorer(d[..., :2], d[..., 2]), d
 
     def _truncate(self, scores, n_sub):
-        """Best prefix of each push, no shorter than min_length."""
-        first = max(0, int(np.ceil(self.cfg.min_length / self.cfg.max_length * n_sub - 1e-9)) - 1)
+        """Best prefix of each push, no shorter than min_length (of the push after the
+        approach: prefix j ends (j + 1) / n_sub of the way through approach + max_length)."""
+        cfg = self.cfg
+        travel = cfg.max_length + cfg.approach
+        first = max(0, int(np.ceil((cfg.min_length + cfg.approach) / travel * n_sub - 1e-9))
+                    - 1)
         best = first + np.argmin(scores[:, first:], axis=1)
         return best, scores[np.arange(len(scores)), best]
+
+    def _approach_starts(self, pts_w, nrm_w, dirs):
+        """Pusher starts of pushes along `dirs` (..., 2) at the contacts: touching along
+        the normal, then backed off by the approach along the push as the rig does."""
+        start = pts_w - self.cfg.pusher_radius * nrm_w
+        if self.cfg.approach == 0:
+            return np.broadcast_to(start, dirs.shape)
+        return start - self.cfg.approach * dirs
 
     def optimise(self, state: State, pts_w, nrm_w, scorer: Scorer):
         """The paper's five steps at each candidate (vectorised over candidates)."""
         cfg = self.cfg
         k = len(pts_w)
         nb = len(self.angles)
-        starts = pts_w - cfg.pusher_radius * nrm_w
         dirs = _rotate(np.repeat(nrm_w[:, None], nb, axis=1), self.angles)  # (k, 5, 2)
-        n_sub = int(round(cfg.max_length / cfg.substep))
-        s, _ = self._rollout_scores(state, np.repeat(starts, nb, axis=0),
-                                    dirs.reshape(-1, 2) * cfg.max_length, scorer)
+        starts = self._approach_starts(pts_w[:, None], nrm_w[:, None], dirs)
+        travel = cfg.max_length + cfg.approach
+        n_sub = int(round(cfg.max_length / cfg.substep)) + int(np.ceil(
+            cfg.approach / cfg.substep - 1e-9))
+        s, _ = self._rollout_scores(state, starts.reshape(-1, 2),
+                                    dirs.reshape(-1, 2) * travel, scorer, n_sub)
         _, sbar = self._truncate(s, n_sub)
         sbar = sbar.reshape(k, nb)
         # Step 4: interpolate the direction between the best base push and its neighbours.
         ang = np.array([self._interp_angle(row) for row in sbar])
         u_dir = _rotate(nrm_w, ang)
         # Step 5: optimise the length of that direction like steps 1-3.
-        s2, d2 = self._rollout_scores(state, starts, u_dir * cfg.max_length, scorer)
+        s2, d2 = self._rollout_scores(state, self._approach_starts(pts_w, nrm_w, u_dir),
+                                      u_dir * travel, scorer, n_sub)
         best, s_star = self._truncate(s2, n_sub)
-        length = (best + 1) * cfg.max_length / n_sub
+        length = (best + 1) * travel / n_sub - cfg.approach
         pushes = u_dir * length[:, None]
         predicted = d2[np.arange(k), best]
         return pushes, s_star, predicted

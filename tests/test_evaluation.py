@@ -56,6 +56,17 @@ def test_trial_layout_orientations_times_seeds(tmp_path):
     assert t.seed.tolist() == [10, 10, 10, 11, 11, 11]
 
 
+def test_trial_ids_rerun_single_episodes_identically(tmp_path):
+    evaluate(cfg_for(tmp_path, ["trials=5", "only=[hex]", "planner=geo"], "all"))
+    evaluate(cfg_for(tmp_path, ["trial_ids=[4,1]", "only=[hex]", "planner=geo"], "some"))
+    cols = ["seed", "success", "steps", "end_pos_err_mm", "end_rot_err_deg"]
+    full = pd.read_csv(tmp_path / "all/trials.csv").set_index("trial").loc[[4, 1], cols]
+    some = pd.read_csv(tmp_path / "some/trials.csv").set_index("trial")[cols]
+    pd.testing.assert_frame_equal(full, some)
+    with pytest.raises(ValueError, match="trial_ids"):
+        evaluate(cfg_for(tmp_path, ["trial_ids=[-1]", "only=[hex]"], "bad"))
+
+
 def test_users_own_object_set_without_code_change(tmp_path):
     conf = tmp_path / "myconf" / "objects"
     conf.mkdir(parents=True)
@@ -155,7 +166,8 @@ def test_perception_in_the_loop_plans_in_the_perceived_frame(tmp_path):
     # the perceived frame correctly (a wrong mapping leaves the true pose centimetres off)
     assert t.success.mean() == 1.0 and t.true_success.mean() >= 2 / 3
     assert (t.end_pos_err_mm < 12).all()
-    assert (t.perc_pos_err_mm < 1.5).all() and (t.perc_rot_err_deg < 2.0).all()
+    # the perception spec (issue 5): position within 3 mm, orientation within 2 deg
+    assert (t.perc_pos_err_mm < 3.0).all() and (t.perc_rot_err_deg < 2.0).all()
 
 
 def test_perception_needs_a_camera(tmp_path):
@@ -175,4 +187,5 @@ def test_full_system_with_the_committed_perception_checkpoints(tmp_path):
     evaluate(cfg)
     t = pd.read_csv(tmp_path / "run/trials.csv")
     assert (t.perception == "cnn").all() and t.success.all()
-    assert (t.perc_pos_err_mm < 1.5).all() and (t.perc_rot_err_deg < 2.0).all()
+    # the perception spec (issue 5): position within 3 mm, orientation within 2 deg
+    assert (t.perc_pos_err_mm < 3.0).all() and (t.perc_rot_err_deg < 2.0).all()

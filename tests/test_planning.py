@@ -9,7 +9,7 @@ from pushaff.affordance import (
     origin_motion,
     representative_pushes,
 )
-from pushaff.physics import push_motion
+from pushaff.physics import push_motion, rollout
 from pushaff.planning import Planner, PlannerConfig, Scorer
 
 
@@ -127,3 +127,45 @@ def test_bad_config_is_rejected(square):
         PlannerConfig(method="magic")
     with pytest.raises(ValueError, match="contacts"):
         PlannerConfig(contacts=0)
+    with pytest.raises(ValueError, match="approach"):
+        PlannerConfig(approach=-0.001)
+
+
+def test_planned_motion_is_that_of_the_push_the_rig_executes(test_shapes):
+    """With an approach, the prediction is the rollout from where the rig starts the push
+    (contact - r n - a d) over the push plus the approach."""
+    tri = test_shapes["tri1"]
+    st = state_of(tri, pose=(0.05, 0.02, -0.4))
+    a, r = 0.002, 0.0047
+    planner = Planner(PlannerConfig(method="ana", contacts=3, approach=a), tri,
+                      AnalyticalAffordance(tri), np.random.default_rng(1))
+    plan = planner.plan(st, np.array([0.2, 0.0, -0.4]))
+    length = np.linalg.norm(plan.push)
+    d = plan.push / length
+    assert 0.01 - 1e-9 <= length <= 0.05 + 1e-9
+    step = (0.05 + a) / 11  # 10 substeps of the 5 cm push + 1 for the approach
+    n = int(round((length + a) / step))
+    ro = rollout(tri, st.pose, st.com, st.l, st.mu, plan.contact - r * plan.normal - a * d,
+                 plan.push + a * d, n_steps=n)
+    np.testing.assert_allclose(ro.poses[0, -1] - st.pose, plan.predicted, atol=1e-9)
+
+
+def test_pushing_an_acute_corner_along_its_edge_slides_off(test_shapes):
+    """Why the rollouts start where the rig does: along a line 3 deg off the edge next to
+    tri1's 45 deg corner, a pusher started touching the corner (normal = bisector) drives
+    the object; one that approaches from 2 mm back touches the edge and slides along it."""
+    tri = test_shapes["tri1"]
+    corner, prev, nxt = tri.outline[1], tri.outline[0], tri.outline[2]
+    along = (nxt - corner) / np.linalg.norm(nxt - corner)  # the hypotenuse
+    inward_edge = np.array([-along[1], along[0]])  # counter-clockwise outline: left
+    bis = along + (prev - corner) / np.linalg.norm(prev - corner)
+    n = bis / np.linalg.norm(bis)  # the corner's inward normal
+    t = np.radians(3.0)
+    d = np.cos(t) * along + np.sin(t) * inward_edge
+    com, l, mu, r = tri.centroid, tri.limit_surface_ratio(), 0.5, 0.0047
+    touching = corner - r * n
+    full = rollout(tri, np.zeros(3), com, l, mu, touching, 0.05 * d)
+    slid = rollout(tri, np.zeros(3), com, l, mu, touching - 0.002 * d, 0.052 * d)
+    moved = np.linalg.norm(full.poses[0, -1, :2])
+    assert moved > 0.02
+    assert np.linalg.norm(slid.poses[0, -1, :2]) < 0.25 * moved
