@@ -35,7 +35,11 @@ def _pair(x, y):
 
 
 def _rotate(v, angle):
-    c, s = np.cos(angle), np.sin(angle)
+    return _rotate_cs(v, np.cos(angle), np.sin(angle))
+
+
+def _rotate_cs(v, c, s):
+    """`_rotate` by the angle of cosine c and sine s (reused for several vectors)."""
     return _pair(c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1])
 
 
@@ -108,9 +112,10 @@ def pose_compose(pose, dxy_com, dtheta, com):
     """New outline-frame pose after the COM moved by dxy (world) and rotated by dtheta."""
     pose = np.asarray(pose, float)
     th = pose[..., 2]
-    com_w = pose[..., :2] + _rotate(np.broadcast_to(com, pose[..., :2].shape), th)
+    com = _expand(np.asarray(com, float), pose[..., :2].shape)
+    com_w = pose[..., :2] + _rotate(com, th)
     th_new = th + dtheta
-    origin = com_w + dxy_com - _rotate(np.broadcast_to(com, pose[..., :2].shape), th_new)
+    origin = com_w + dxy_com - _rotate(com, th_new)
     return np.concatenate([origin, th_new[..., None]], axis=-1)
 
 
@@ -168,7 +173,8 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
     gone = np.zeros(b, bool)
     touched = np.zeros(b, bool)
     for k in range(n_steps):
-        q_obj = to_object(pose, q)
+        c, s = np.cos(-pose[:, 2]), np.sin(-pose[:, 2])  # into the object frame
+        q_obj = _rotate_cs(q - pose[:, :2], c, s)  # to_object(pose, q)
         point, dist, _, _ = shape.closest_point(q_obj)
         inside = shape.contains(q_obj)
         gap = np.where(inside, -dist, dist) - radius
@@ -179,7 +185,7 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
         nd = np.linalg.norm(d, axis=1, keepdims=True)
         n_obj = np.where(inside[:, None], -d, d) / np.maximum(nd, 1e-12)
         r_obj = point - com
-        du_obj = _rotate(du, -pose[:, 2])
+        du_obj = _rotate_cs(du, c, s)
         # A pusher still approaching (gap > 0, within tolerance) transmits only the part of
         # the substep after touching; one that penetrated (gap < 0, first-order error of the
         # last substep) pushes the object back out along the normal.
