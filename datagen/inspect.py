@@ -1,4 +1,5 @@
-"""`python -m datagen.inspect FILE.h5 [--png grid.png] [--fidelity N] [--no-fidelity]`
+"""`python -m datagen.inspect FILE.h5 [--png grid.png] [--fidelity N] [--no-fidelity]
+[--partial]`
 
 Prints counts, splits and the range of every physical parameter; validates the file
 (layout, shapes, dtypes, NaNs, unit normals, contact points on the outline, pushes equal
@@ -7,7 +8,8 @@ a list of the problems if it is broken; optionally writes a PNG grid of samples 
 annotated pushes; reports the fidelity of the analytical one-step model (push_motion) and
 the substep rollout against the pybullet outcomes on the same pushes. Images-only
 datasets (`contacts.n=0`: contacts arrays with a 0-size contact axis) validate too; the
-push statistics and the fidelity report are then skipped.
+push statistics and the fidelity report are then skipped. An unfinished file is reported
+as broken unless `--partial` asks to check the samples it has so far.
 """
 
 from __future__ import annotations
@@ -53,13 +55,14 @@ def _blocks(n: int, size: int = 256):
         yield a, min(n, a + size)
 
 
-def validate(f: h5py.File) -> list[str]:
-    """All problems found (empty: the file is valid)."""
+def validate(f: h5py.File, partial: bool = False) -> list[str]:
+    """All problems found (empty: the file is valid). `partial`: an unfinished run is
+    not a problem; the samples it has so far are checked like a finished file's."""
     errs: list[str] = []
     for k in ("format_version", "created", "config", "seed", "git_rev"):
         if k not in f.attrs:
             errs.append(f"root attribute '{k}' missing")
-    if not f.attrs.get("complete", True):
+    if not f.attrs.get("complete", True) and not partial:
         errs.append(f"incomplete: {f.attrs.get('n_done')} of {f.attrs.get('n_shard')} "
                     "samples (rerun the same datagen command to finish it)")
     for g in ("objects/names", "samples/camera_K", *[f"splits/{s}" for s in SPLITS]):
@@ -317,6 +320,9 @@ def main(argv=None) -> int:
     ap.add_argument("--png", type=Path, default=None, help="write a grid of samples here")
     ap.add_argument("--fidelity", type=int, default=200, help="samples in the fidelity report")
     ap.add_argument("--no-fidelity", action="store_true")
+    ap.add_argument("--partial", action="store_true",
+                    help="check a run still in progress (or stopped): its samples so far "
+                         "(open it while no datagen process writes it)")
     args = ap.parse_args(argv)
     try:
         f = h5py.File(args.file, "r")
@@ -324,7 +330,7 @@ def main(argv=None) -> int:
         print(f"datagen.inspect: cannot open {args.file}: {e}", file=sys.stderr)
         return 1
     with f:
-        errs = validate(f)
+        errs = validate(f, partial=args.partial)
         if errs:
             if not f.attrs.get("complete", True):  # a partial run: what it has so far
                 try:
@@ -337,6 +343,9 @@ def main(argv=None) -> int:
                 print(f"  - {e}", file=sys.stderr)
             return 1
         print(summary(f))
+        if not f.attrs.get("complete", True):
+            print(f"partial: {f.attrs.get('n_done')} of {f.attrs.get('n_shard')} samples "
+                  "so far (rerun the same datagen command to finish it)")
         print("validation: OK")
         if not args.no_fidelity:
             print(fidelity(f, args.fidelity))

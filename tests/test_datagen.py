@@ -125,6 +125,7 @@ def test_resume_identical(full, tmp_path):
             np.testing.assert_array_equal(f[f"splits/{name}"][:], np.flatnonzero(split == s))
         assert split.tolist() == [0, 2, 0]
     assert dg_inspect.main([str(path), "--no-fidelity"]) == 1  # incomplete: reported
+    assert dg_inspect.main([str(path), "--no-fidelity", "--partial"]) == 0  # rows so far
     # a kill in the middle of a write: rows appended past n_done, attribute not updated
     with h5py.File(path, "r+") as f:
         for name in f["samples"].attrs["datasets"][:5]:
