@@ -229,7 +229,8 @@ class Shape:
         ax, ay, by, dx, dy = self._crossing_terms
         straddle = (ay > y) != (by > y)
         xi = ax + (y - ay) * dx / dy
-        return (np.count_nonzero(straddle & (x < xi), axis=-1) % 2) == 1
+        # a sum, not count_nonzero(axis=): same count, less Python overhead on the hot path
+        return (np.sum(straddle & (x < xi), axis=-1) % 2) == 1
 
     @cached_property
     def _crossing_terms(self):
