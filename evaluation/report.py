@@ -4,7 +4,8 @@
 trials.csv under <dir>, writes report.md (Markdown table averaged over objects) and a
 figure: success rate and steps versus contact points per task, one bar per method (or
 per `--bars` column), error bars the standard deviation over objects (success) and over
-successful trials (steps).
+successful trials (steps). `--by estimation --name pooled` writes pooled.md/.csv instead:
+one row per estimation over all tasks and objects (no figure).
 """
 
 from __future__ import annotations
@@ -30,11 +31,13 @@ def load_trials(root: Path) -> pd.DataFrame:
     return pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
 
 
-def aggregate(trials: pd.DataFrame, by=("task", "planner", "contacts", "estimation", "com")
-              ) -> pd.DataFrame:
+GROUP_BY = ("task", "planner", "contacts", "estimation", "com")  # one table row each
+
+
+def aggregate(trials: pd.DataFrame, by=GROUP_BY) -> pd.DataFrame:
     """Over objects: success mean/std of per-object rates; steps over successful trials."""
     by = [c for c in by if c in trials.columns]
-    per_obj = trials.groupby([*by, "object"]).success.mean().reset_index()
+    per_obj = trials.groupby(list(dict.fromkeys([*by, "object"]))).success.mean().reset_index()
     succ = per_obj.groupby(by).success.agg(success_rate="mean", success_std="std")
     ok = trials[trials.success == 1]
     steps = ok.groupby(by).steps.agg(steps_mean="mean", steps_std="std")
@@ -46,16 +49,25 @@ def aggregate(trials: pd.DataFrame, by=("task", "planner", "contacts", "estimati
     if "com_err_mm" in trials.columns:
         err = err.join(trials.groupby(by).agg(com_err_mm=("com_err_mm", "mean"),
                                               com_err_mm_std=("com_err_mm", "std")))
+    # the true pose (estimation runs judge success on the estimate) and the median
+    # per-episode perception error, where the trials have them
+    extra = {k: v for k, v in {"true_success_rate": ("true_success", "mean"),
+                               "perc_pos_err_mm": ("perc_pos_err_mm", "median"),
+                               "perc_rot_err_deg": ("perc_rot_err_deg", "median")}.items()
+             if v[0] in trials.columns and trials[v[0]].notna().any()}
     n = trials.groupby(by).size().rename("trials")
-    return pd.concat([n, succ, steps, err], axis=1).reset_index().fillna(
-        {"success_std": 0.0})
+    parts = [n, succ, steps, err] + ([trials.groupby(by).agg(**extra)] if extra else [])
+    return pd.concat(parts, axis=1).reset_index().fillna({"success_std": 0.0})
 
 
 def _ordered(values, order):
     return sorted(values, key=lambda v: (order.index(v) if v in order else len(order), v))
 
 
-def plot(agg: pd.DataFrame, path: Path, x: str = "contacts", bars: str = "planner") -> Path:
+def plot(agg: pd.DataFrame, path: Path, x: str = "contacts", bars: str = "planner"
+         ) -> Path | None:
+    if not {"task", x, bars} <= set(agg.columns):
+        return None  # a table pooled over these columns has nothing to plot against them
     tasks = _ordered(agg.task.unique(), TASK_ORDER)
     methods = _ordered(agg[bars].unique(), METHOD_ORDER)
     xs = sorted(agg[x].unique())
@@ -83,9 +95,10 @@ def plot(agg: pd.DataFrame, path: Path, x: str = "contacts", bars: str = "planne
 
 
 def markdown(agg: pd.DataFrame) -> str:
-    cols = ["task", "planner", "contacts", "estimation", "com", "trials", "success_rate",
-            "steps_mean", "steps_std", "pos_err_mm", "pos_err_mm_std", "rot_err_deg",
-            "rot_err_deg_std", "com_err_mm", "plan_ms"]
+    cols = ["task", "planner", "contacts", "estimation", "com", "object", "trials",
+            "success_rate", "true_success_rate", "steps_mean", "steps_std", "pos_err_mm",
+            "pos_err_mm_std", "rot_err_deg", "rot_err_deg_std", "com_err_mm",
+            "perc_pos_err_mm", "perc_rot_err_deg", "plan_ms"]
     # constant columns say nothing in a table of one sweep
     cols = [c for c in cols if c in agg.columns and (c in ("task", "planner", "contacts")
                                                      or agg[c].nunique() > 1
@@ -94,9 +107,10 @@ def markdown(agg: pd.DataFrame) -> str:
         cols.remove("com_err_mm")  # ground truth only: nothing estimated
     cols = [c for c in cols if c in agg.columns]
     d = agg.copy()
-    d["task"] = pd.Categorical(d.task, _ordered(d.task.unique(), TASK_ORDER))
-    d["planner"] = pd.Categorical(d.planner, _ordered(d.planner.unique(), METHOD_ORDER))
-    d = d.sort_values([c for c in ("task", "contacts", "estimation", "com", "planner")
+    for c, order in (("task", TASK_ORDER), ("planner", METHOD_ORDER)):
+        if c in d.columns:
+            d[c] = pd.Categorical(d[c], _ordered(d[c].unique(), order))
+    d = d.sort_values([c for c in ("task", "contacts", "estimation", "com", "planner", "object")
                        if c in cols])[cols]
     return md_table(d)
 
@@ -113,13 +127,16 @@ def md_table(d: pd.DataFrame, digits: int = 2) -> str:
 
 
 def report(root: Path, out: Path | None = None, x: str = "contacts",
-           bars: str = "planner") -> dict[str, Path]:
+           bars: str = "planner", by: tuple[str, ...] | None = None,
+           name: str = "report") -> dict[str, Path | None]:
+    """report.{md,csv,png} in `out`; `by` groups by these columns only (e.g. pooled over
+    tasks: by=("estimation",)); there is then no figure unless task, x and bars remain."""
     out = Path(out or root)
     out.mkdir(parents=True, exist_ok=True)
-    agg = aggregate(load_trials(root))
-    agg.to_csv(out / "report.csv", index=False)
-    (out / "report.md").write_text(markdown(agg))
-    return {"table": out / "report.md", "figure": plot(agg, out / "report.png", x, bars)}
+    agg = aggregate(load_trials(root), by or GROUP_BY)
+    agg.to_csv(out / f"{name}.csv", index=False)
+    (out / f"{name}.md").write_text(markdown(agg))
+    return {"table": out / f"{name}.md", "figure": plot(agg, out / f"{name}.png", x, bars)}
 
 
 def main(argv=None):
@@ -128,10 +145,15 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=None, help="where to write (default: root)")
     ap.add_argument("--x", default="contacts", help="column on the x axis")
     ap.add_argument("--bars", default="planner", help="column with one bar each")
+    ap.add_argument("--by", default=None,
+                    help="group by these columns only, comma-separated (e.g. estimation: "
+                         "pooled over tasks and objects); writes <name>.md/.csv, no figure")
+    ap.add_argument("--name", default="report", help="file name stem of the outputs")
     args = ap.parse_args(argv)
-    paths = report(args.root, args.out, args.x, args.bars)
+    by = tuple(args.by.split(",")) if args.by else None
+    paths = report(args.root, args.out, args.x, args.bars, by, args.name)
     print((paths["table"]).read_text())
-    print(f"table: {paths['table']}\nfigure: {paths['figure']}")
+    print(f"table: {paths['table']}" + (f"\nfigure: {paths['figure']}" if paths["figure"] else ""))
 
 
 if __name__ == "__main__":

@@ -103,6 +103,15 @@ def test_report_figure_and_table(tmp_path):
     assert paths["figure"].stat().st_size > 10_000
     table = paths["table"].read_text()
     assert "| translation | rdn | 1 |" in table and "| translation | ana | 1 |" in table
+    # pooled over everything but the planner: one row each, rates over all their trials
+    trials = pd.concat([pd.read_csv(tmp_path / f"sweep/{p}/trials.csv") for p in ("ana", "rdn")])
+    pooled = report(tmp_path / "sweep", by=("planner",), name="pooled")
+    assert pooled["figure"] is None
+    agg = pd.read_csv(tmp_path / "sweep/pooled.csv").set_index("planner")
+    ok = trials[trials.success == 1]
+    for p, g in trials.groupby("planner"):
+        assert agg.trials[p] == len(g) and agg.success_rate[p] == pytest.approx(g.success.mean())
+        assert agg.pos_err_mm[p] == pytest.approx(ok[ok.planner == p].end_pos_err_mm.mean())
 
 
 def test_recorded_episode_reads_back(tmp_path):
