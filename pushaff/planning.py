@@ -178,10 +178,7 @@ class Planner:
     def _approach_starts(self, pts_w, nrm_w, dirs):
         """Pusher starts of pushes along `dirs` (..., 2) at the contacts: touching along
         the normal, then backed off by the approach along the push as the rig does."""
-        start = pts_w - self.cfg.pusher_radius * nrm_w
-        if self.cfg.approach == 0:
-            return np.broadcast_to(start, dirs.shape)
-        return start - self.cfg.approach * dirs
+        return pts_w - self.cfg.pusher_radius * nrm_w - self.cfg.approach * dirs
 
     def optimise(self, state: State, pts_w, nrm_w, scorer: Scorer):
         """The paper's five steps at each candidate (vectorised over candidates)."""
