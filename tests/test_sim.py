@@ -15,8 +15,8 @@ import pybullet as p
 import pytest
 from omegaconf import OmegaConf
 
-from pushaff.rig.base import ObjectParams, Observation, PushResult
 from pushaff.rig.analytic import AnalyticRig
+from pushaff.rig.base import ObjectParams, Observation, PushResult
 from pushaff.rig.sim_rig import SimRig
 from pushaff.shapes import PROJECT_ROOT, Shape, load_object_set, signed_area
 from pushaff.sim import (
