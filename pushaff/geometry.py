@@ -1,0 +1,74 @@
+"""Planar geometry shared by every module: angles, 2-D vectors and SE(2) poses.
+
+Conventions (docs/design.md §3): a pose is (x, y, theta) in metres and radians; vectors are
+arrays whose last axis holds (x, y); every function broadcasts over leading axes. The
+helpers avoid np.stack and np.einsum: the rollout calls them per substep, where that
+overhead was a sixth of its time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def wrap(a):
+    """Angles wrapped to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def cross(a, b):
+    """z of the 2-D cross product a x b."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def dot(a, b):
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
+
+
+def pair(x, y):
+    """Stack two (...) arrays into (..., 2) (np.stack's overhead matters in rollouts)."""
+    sx, sy = np.shape(x), np.shape(y)
+    out = np.empty((sx if sx == sy else np.broadcast_shapes(sx, sy)) + (2,),
+                   np.result_type(x, y))
+    out[..., 0], out[..., 1] = x, y
+    return out
+
+
+def rotate(v, angle):
+    """Vectors v (..., 2) turned counter-clockwise by `angle` (broadcast)."""
+    return rotate_cs(v, np.cos(angle), np.sin(angle))
+
+
+def rotate_cs(v, c, s):
+    """`rotate` by the angle of cosine c and sine s (reused for several vectors)."""
+    return pair(c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1])
+
+
+def to_world(pose, pts):
+    """Points given in the frame of `pose` (..., 3), in the world."""
+    pose = np.asarray(pose, float)
+    return rotate(np.asarray(pts, float), pose[..., 2]) + pose[..., :2]
+
+
+def to_object(pose, pts):
+    """World points in the frame of `pose`."""
+    pose = np.asarray(pose, float)
+    return rotate(np.asarray(pts, float) - pose[..., :2], -pose[..., 2])
+
+
+def pose_mul(a, b) -> np.ndarray:
+    """Pose b (given in the frame of pose a) in the world: a * b."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.array([*to_world(a, b[:2]), a[2] + b[2]])
+
+
+def pose_between(a, b) -> np.ndarray:
+    """Pose b in the frame of pose a: a^-1 * b, the angle wrapped."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.array([*to_object(a, b[:2]), float(wrap(b[2] - a[2]))])
+
+
+def pose_error(pose, goal) -> tuple[float, float]:
+    """(position error in m, absolute rotation error in degrees) of `pose` from `goal`."""
+    return (float(np.linalg.norm(np.asarray(goal[:2]) - pose[:2])),
+            float(abs(np.degrees(wrap(goal[2] - pose[2])))))
