@@ -10,9 +10,10 @@ import numpy as np
 
 from pushaff.affordance import AnalyticalAffordance, State
 from pushaff.estimation import EKFConfig, PushEKF
+from pushaff.geometry import wrap
 from pushaff.perception import PerceptionError
 from pushaff.physics import to_object, to_world
-from pushaff.planning import Planner, PlannerConfig, wrap
+from pushaff.planning import Planner, PlannerConfig
 from pushaff.rig.base import ObjectParams, Rig
 from pushaff.shapes import Shape
 

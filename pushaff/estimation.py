@@ -14,8 +14,8 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from pushaff.affordance import State
+from pushaff.geometry import wrap
 from pushaff.physics import rollout
-from pushaff.planning import wrap
 from pushaff.shapes import Shape, simplify_outline
 
 H = np.hstack([np.eye(3), np.zeros((3, 4))])

@@ -12,7 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from pushaff.affordance import ANGLES_DEG, LENGTHS, AffordanceMap, State
-from pushaff.physics import _cross, _rotate, rollout, to_world
+from pushaff.geometry import cross as _cross
+from pushaff.geometry import rotate as _rotate
+from pushaff.geometry import to_world, wrap
+from pushaff.physics import rollout
 from pushaff.shapes import Shape
 
 UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
@@ -74,10 +77,6 @@ class Plan:
 
     def as_dict(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
-
-
-def wrap(a):
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 class Scorer:
