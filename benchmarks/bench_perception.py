@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
 from pushaff.perception import Perception, locate, match_rotation  # noqa: E402
-from pushaff.rig.base import ObjectParams  # noqa: E402
+from pushaff.rig.base import ObjectParams, Placement  # noqa: E402
 from pushaff.rig.sim_rig import SimRig  # noqa: E402
 from pushaff.shapes import PROJECT_ROOT, load_object_set  # noqa: E402
 
@@ -38,8 +38,8 @@ def timeit(fn, repeats):
 
 
 def bench_object(rig, shape, seg, shp, repeats: int) -> str:
-    obs0 = rig.reset(shape, np.array([0.06, 0.01, 0.3]), ObjectParams(shape.centroid))
-    obs = rig.reset(shape, np.array([0.1, -0.02, 1.1]), ObjectParams(shape.centroid))
+    obs0 = rig.reset(Placement(shape, np.array([0.06, 0.01, 0.3]), ObjectParams(shape.centroid)))
+    obs = rig.reset(Placement(shape, np.array([0.1, -0.02, 1.1]), ObjectParams(shape.centroid)))
     per = Perception(segmenter=seg, shape_net=shp)
     t_shape, _ = timeit(lambda: per.reset(obs0), max(3, repeats // 5))
     mask = per.segment(obs)

@@ -56,7 +56,9 @@ SPLITS = ("train", "val", "test")
 N_DIRS = N_PUSHES // 2
 COM_TRIES = 8
 RETRY_BACKOFF = (0.0, 0.001, 0.002, 0.003, -0.001, -0.0015)  # m, added to the clearance
-RIG_ONLY_KEYS = ("name", "render", "retract", "min_gap")  # rig group keys, not SimConfig
+RIG_ONLY_KEYS = ("name", "render", "retract", "min_gap", "hide_truth", "pose_sensor")
+# rig keys that do not reach datagen's samples (left out of the fingerprint)
+RIG_EVAL_KEYS = ("hide_truth", "pose_sensor")
 L_METHOD = ("foot loads: sum_i w_i |f_i - c| over the pybullet object's support feet f_i "
             "with their loads w_i (rigid body on equal springs; pushaff.sim.SimWorld."
             "limit_surface_ratio), the feet spread to the linear pressure of a rigid object "
@@ -126,6 +128,8 @@ def fingerprint(cfg) -> str:
     d = OmegaConf.to_container(cfg, resolve=False)
     for k in (*VOLATILE_KEYS, "shard", "num_shards"):
         d.pop(k, None)
+    for k in RIG_EVAL_KEYS:
+        d.get("sim", {}).pop(k, None)
     d["_algorithm"] = ALGORITHM_VERSION
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 

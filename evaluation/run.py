@@ -15,10 +15,11 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from evaluation.episode import make_estimator, make_planner, run_episode
+from evaluation.trial import RecordingHook, TaskGoal, TrialMetrics
+from pushaff.agent import build_controller, run_episode
 from pushaff.perception import make_perception
 from pushaff.rig import make_rig
-from pushaff.rig.base import ObjectParams
+from pushaff.rig.base import ObjectParams, Placement
 from pushaff.shapes import Shape, load_object_set
 
 log = logging.getLogger(__name__)
@@ -114,30 +115,19 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
                              f"rig={cfg.rig.name} has no camera (use rig=sim)")
         cfg.rig.render = True
     rig = make_rig(cfg.rig)
+    check_truth(cfg, rig, perception)
     try:
         bar = tqdm(jobs, desc=f"{cfg.planner.method} k={cfg.contacts} {cfg.task.name}",
                    disable=not cfg.progress, unit="trial")
         for name, trial in bar:
             shape = shapes[name]
-            start, goal, params, rng, seed = trial_setup(cfg, shape, trial)
             row = {"object": name, "task": cfg.task.name, "planner": cfg.planner.method,
                    "contacts": int(cfg.contacts), "goal": cfg.goal.name,
-                   "estimation": cfg.estimation.name, "trial": trial, "seed": seed}
-            def planner(shp, rng=rng):  # built on the shape the estimator knows
-                return make_planner(cfg, shp, rng)
-
-            estimator = make_estimator(cfg.estimation, shape, params, rng,
-                                       cfg.planning.pusher_radius, perception)
+                   "estimation": cfg.estimation.name, "trial": trial}
             limit = cfg.get("record_limit")
-            want = cfg.record and (limit is None or len(rows) < limit)
-            rec = _recorder(cfg, shape, goal, row) if want else None
-            try:
-                res = run_episode(rig, shape, start, goal, params, planner, cfg.goal,
-                                  int(cfg.task.max_steps), estimator, recorder=rec)
-            finally:
-                if rec is not None:
-                    rec.close()
-            rows.append(dict(row, success=int(res.success), steps=res.steps,
+            record = cfg.record and (limit is None or len(rows) < limit)
+            res, params, seed = run_trial(cfg, rig, shape, trial, perception, record, row)
+            rows.append(dict(row, seed=seed, success=int(res.success), steps=res.steps,
                              end_pos_err_mm=res.end_pos_err_mm,
                              end_rot_err_deg=res.end_rot_err_deg,
                              mean_plan_ms=res.mean_plan_ms, rig_s=res.rig_s,
@@ -157,6 +147,42 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
     summary.to_csv(out / "summary.csv", index=False)
     OmegaConf.save(cfg, out / "eval_config.yaml", resolve=True)
     return summary
+
+
+def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row: dict):
+    """One episode of the library's loop with evaluation's hooks: (result, params, seed)."""
+    start, goal, params, rng, seed = trial_setup(cfg, shape, trial)
+    # the EKF without a camera observes the rig's pose sensor, whose noise is drawn from
+    # the trial's stream (the same one the planner samples from)
+    sensor = cfg.estimation.name != "ground_truth" and perception is None
+    placement = Placement(shape, start, params, sensor_rng=rng if sensor else None)
+    controller = build_controller(cfg, shape, rng, perception, truth=rig.truth,
+                                  hide_truth=rig.hide_truth)
+    task_goal = TaskGoal(goal, rig)
+    metrics = TrialMetrics(rig, task_goal, controller.region)
+    hooks = [metrics]
+    rec = _recorder(cfg, shape, goal, dict(row, seed=seed)) if record else None
+    try:
+        if rec is not None:
+            hooks.append(RecordingHook(rec, rig, task_goal))
+        log = run_episode(rig, controller, task_goal, placement, hooks,
+                          int(cfg.task.max_steps))
+    finally:
+        if rec is not None:
+            rec.close()
+    return metrics.result(controller, log), params, seed
+
+
+def check_truth(cfg, rig, perception) -> None:
+    """What needs the truth a rig with hide_truth withholds is refused up front."""
+    if not rig.hide_truth:
+        return
+    if cfg.estimation.name == "ground_truth":
+        raise ValueError("estimation=ground_truth reads the rig's true state, which "
+                         "rig.hide_truth=true withholds: use estimation=ekf")
+    if perception is not None and perception.segmenter is None:
+        raise ValueError(f"perception={cfg.perception.name} takes the simulator's true "
+                         "mask, which rig.hide_truth=true withholds: use perception=cnn")
 
 
 def perception_name(cfg, perception) -> str:

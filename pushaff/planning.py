@@ -1,7 +1,11 @@
 """Greedy push planning: contact proposal (eq. 1 + softmax, rdn, geo) and push optimisation.
 
-Scores are costs (lower is better): eq. 1 with translation error in `translation_unit`
-and rotation error in degrees weighted by lambda.
+A planner method is a contact proposal composed with a push optimiser (and, outside this
+module, an affordance model): `METHODS` names the paper's, and `PROPOSALS`/`OPTIMISERS`
+hold the parts, so a new method is a new entry or a new part. A planner of another kind
+(a learned baseline) registers itself in `PLANNERS` (docs/design.md §2). Scores are costs
+(lower is better): eq. 1 with translation error in `translation_unit` and rotation error
+in degrees weighted by lambda.
 """
 
 from __future__ import annotations
@@ -16,16 +20,23 @@ from pushaff.geometry import cross as _cross
 from pushaff.geometry import rotate as _rotate
 from pushaff.geometry import to_world, wrap
 from pushaff.physics import rollout
+from pushaff.push import approach_start
 from pushaff.shapes import Shape
 
 UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
-METHODS = ("ana", "ana_direct", "lrn", "lrn_direct", "rdn", "geo")
+# method -> (contact proposal, push optimiser); ana*/rdn/geo on analytical affordances,
+# lrn* on learned ones (pushaff.agent.build)
+METHODS = {"ana": ("eq1", "rollout"), "ana_direct": ("eq1", "direct"),
+           "lrn": ("eq1", "rollout"), "lrn_direct": ("eq1", "direct"),
+           "rdn": ("random", "rollout"), "geo": ("geometric", "rollout")}
 
 
 @dataclass
 class PlannerConfig:
-    method: str = "ana"
+    method: str = "ana"  # the name in tables; sets proposal and optimiser unless given
     contacts: int = 1  # k candidate contact points per step
+    proposal: str | None = None  # eq1 | random | geometric (PROPOSALS)
+    optimiser: str | None = None  # rollout | direct (OPTIMISERS)
     lam: float = 2.0  # eq. 1 weight of the rotation error (degrees)
     # Eq. 1 mixes a length and degrees and the paper leaves the length unit open; with
     # millimetres, lambda = 2 weighs 1 degree as 2 mm, "stronger" than translation as the
@@ -54,8 +65,17 @@ class PlannerConfig:
     approach: float = 0.0
 
     def __post_init__(self):
-        if self.method not in METHODS:
-            raise ValueError(f"planner method '{self.method}' unknown; one of {METHODS}")
+        if self.method in METHODS:
+            p, o = METHODS[self.method]
+            self.proposal, self.optimiser = self.proposal or p, self.optimiser or o
+        elif self.proposal is None or self.optimiser is None:
+            raise ValueError(f"planner method '{self.method}' unknown; one of "
+                             f"{list(METHODS)}, or give planner.proposal and optimiser")
+        if self.proposal not in PROPOSALS:
+            raise ValueError(f"proposal '{self.proposal}' unknown; one of {list(PROPOSALS)}")
+        if self.optimiser not in OPTIMISERS:
+            raise ValueError(f"optimiser '{self.optimiser}' unknown; one of "
+                             f"{list(OPTIMISERS)}")
         if self.translation_unit not in UNITS:
             raise ValueError(f"translation_unit must be one of {list(UNITS)}")
         if self.contacts < 1:
@@ -109,20 +129,29 @@ class Planner:
 
     # ---- contact proposal -------------------------------------------------------------
     def propose(self, amap: AffordanceMap, scorer: Scorer, state: State, goal) -> np.ndarray:
-        """Indices of k candidate outline points."""
-        k, feas = self.cfg.contacts, amap.feasible
-        method = self.cfg.method
-        if method in ("rdn", "geo"):
-            pool = np.flatnonzero(feas)
-            if method == "geo":
-                sel = np.flatnonzero(feas & self.geo_mask(amap, state, goal))
-                pool = sel if len(sel) else pool
-            return self.rng.choice(pool, size=min(k, len(pool)), replace=False)
+        """Indices of k candidate outline points (the configured proposal)."""
+        return PROPOSALS[self.cfg.proposal](self, amap, scorer, state, goal)
+
+    def propose_eq1(self, amap: AffordanceMap, scorer: Scorer, state: State, goal):
+        """Sample k points by the softmax of their eq. 1 scores (the paper's method)."""
         scores = self.contact_scores(amap, scorer)
         p = np.exp(-(scores - scores.min()) / self.cfg.temperature)
-        p = np.where(feas, p, 0.0)
+        p = np.where(amap.feasible, p, 0.0)
         n_ok = np.count_nonzero(p)
-        return self.rng.choice(len(p), size=min(k, n_ok), replace=False, p=p / p.sum())
+        return self.rng.choice(len(p), size=min(self.cfg.contacts, n_ok), replace=False,
+                               p=p / p.sum())
+
+    def propose_random(self, amap: AffordanceMap, scorer, state, goal, pool=None):
+        """rdn: k feasible points uniformly at random (from `pool` if given)."""
+        pool = np.flatnonzero(amap.feasible) if pool is None else pool
+        return self.rng.choice(pool, size=min(self.cfg.contacts, len(pool)), replace=False)
+
+    def propose_geometric(self, amap: AffordanceMap, scorer, state, goal):
+        """geo: k random points among those the geometric heuristic allows."""
+        feas = amap.feasible
+        sel = np.flatnonzero(feas & self.geo_mask(amap, state, goal))
+        return self.propose_random(amap, scorer, state, goal,
+                                   sel if len(sel) else np.flatnonzero(feas))
 
     @staticmethod
     def contact_scores(amap: AffordanceMap, scorer: Scorer) -> np.ndarray:
@@ -177,7 +206,7 @@ class Planner:
     def _approach_starts(self, pts_w, nrm_w, dirs):
         """Pusher starts of pushes along `dirs` (..., 2) at the contacts: touching along
         the normal, then backed off by the approach along the push as the rig does."""
-        return pts_w - self.cfg.pusher_radius * nrm_w - self.cfg.approach * dirs
+        return approach_start(pts_w, nrm_w, dirs, self.cfg.pusher_radius, self.cfg.approach)
 
     def optimise(self, state: State, pts_w, nrm_w, scorer: Scorer):
         """The paper's five steps at each candidate (vectorised over candidates)."""
@@ -238,6 +267,18 @@ class Planner:
             pred.append(alpha[bi] * mi)
         return np.array(pushes), np.array(s_star), np.array(pred)
 
+    def optimise_rollout(self, state, amap, cand, pts_w, nrm_w, obj_scorer, v_d_world, th_d):
+        """The paper's push optimisation, scored in the world frame."""
+        world_scorer = Scorer(v_d_world, th_d, self.cfg.lam, self.cfg.translation_unit)
+        return self.optimise(state, pts_w, nrm_w, world_scorer)
+
+    def optimise_direct(self, state, amap, cand, pts_w, nrm_w, obj_scorer, v_d_world, th_d):
+        """The direct variant, in the object frame, then turned into the world."""
+        pose = np.asarray(state.pose, float)
+        pushes_o, s_star, pred_o = self.direct(amap, cand, obj_scorer)
+        pred = np.concatenate([_rotate(pred_o[:, :2], pose[2]), pred_o[:, 2:]], axis=1)
+        return _rotate(pushes_o, pose[2]), s_star, pred
+
     # ---- one planning step ------------------------------------------------------------
     def plan(self, state: State, goal) -> Plan:
         t0 = time.perf_counter()
@@ -251,13 +292,24 @@ class Planner:
         cand = self.propose(amap, obj_scorer, state, goal)
         pts_w = to_world(pose, amap.points[cand])
         nrm_w = _rotate(amap.normals[cand], pose[2])
-        if self.cfg.method.endswith("_direct"):
-            pushes_o, s_star, pred_o = self.direct(amap, cand, obj_scorer)
-            pushes = _rotate(pushes_o, pose[2])
-            pred = np.concatenate([_rotate(pred_o[:, :2], pose[2]), pred_o[:, 2:]], axis=1)
-        else:
-            world_scorer = Scorer(v_d_world, th_d, self.cfg.lam, self.cfg.translation_unit)
-            pushes, s_star, pred = self.optimise(state, pts_w, nrm_w, world_scorer)
+        pushes, s_star, pred = OPTIMISERS[self.cfg.optimiser](
+            self, state, amap, cand, pts_w, nrm_w, obj_scorer, v_d_world, th_d)
         i = int(np.argmin(s_star))
         return Plan(pts_w[i], nrm_w[i], pushes[i], float(s_star[i]), pred[i], pts_w, s_star,
                     (time.perf_counter() - t0) * 1e3)
+
+
+PROPOSALS = {"eq1": Planner.propose_eq1, "random": Planner.propose_random,
+             "geometric": Planner.propose_geometric}
+OPTIMISERS = {"rollout": Planner.optimise_rollout, "direct": Planner.optimise_direct}
+# planner kinds: a builder (planner config group, PlannerConfig, shape, rng) -> an object
+# with plan(state, goal) -> Plan; "contact_reasoning" is this module's (pushaff.agent.build)
+PLANNERS: dict = {}
+
+
+def register_planner(kind: str):
+    """Decorator: register a planner builder under `kind` (conf/planner/*.yaml `kind:`)."""
+    def add(builder):
+        PLANNERS[kind] = builder
+        return builder
+    return add

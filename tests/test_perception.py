@@ -134,13 +134,13 @@ def test_perception_eval_on_a_dataset(tiny_dataset):
 
 
 def test_sim_rig_takes_frames_during_a_push(test_shapes):
-    from pushaff.rig.base import ObjectParams
+    from pushaff.rig.base import ObjectParams, Placement
     from pushaff.rig.sim_rig import SimRig
 
     hexagon = test_shapes["hex"]
     with SimRig(camera_fov=20.0, camera_target=(0.08, 0.0), image_width=64,
                 image_height=64) as rig:
-        rig.reset(hexagon, np.array([0.05, 0.0, 0.0]), ObjectParams(hexagon.centroid))
+        rig.reset(Placement(hexagon, np.array([0.05, 0.0, 0.0]), ObjectParams(hexagon.centroid)))
         pts, nrm = hexagon.points, hexagon.normals
         contact = pts[0] + np.array([0.05, 0.0])
         u = 0.03 * nrm[0]

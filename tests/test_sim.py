@@ -16,7 +16,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from pushaff.rig.analytic import AnalyticRig
-from pushaff.rig.base import ObjectParams, Observation, PushResult
+from pushaff.rig.base import ObjectParams, Observation, Placement, PushResult
 from pushaff.rig.sim_rig import SimRig
 from pushaff.shapes import PROJECT_ROOT, Shape, load_object_set, signed_area
 from pushaff.sim import (
@@ -244,10 +244,10 @@ def test_analytic_rig_pushes_with_the_simulated_limit_surface(world, shapes):
     com = shape.centroid + np.array([0.04, -0.02])
     load(world, shape, com=com)
     rig = AnalyticRig()
-    rig.reset(shape, np.zeros(3), ObjectParams(com=com, mass=0.5, mu_surface=0.3,
-                                                mu_pusher=0.5))
-    assert rig.limit_surface_ratio() == pytest.approx(world.limit_surface_ratio(), rel=0.02)
-    assert rig.limit_surface_ratio() < 0.9 * shape.limit_surface_ratio(com)
+    rig.reset(Placement(shape, np.zeros(3), ObjectParams(com=com, mass=0.5, mu_surface=0.3,
+                                                         mu_pusher=0.5)))
+    assert rig.truth().l == pytest.approx(world.limit_surface_ratio(), rel=0.02)
+    assert rig.truth().l < 0.9 * shape.limit_surface_ratio(com)
 
 
 def test_offcentre_com_rests_level_on_its_feet(shapes):
@@ -423,7 +423,8 @@ def test_render_depth_mask_and_intrinsics(world, shapes):
 def test_sim_rig_push_and_observe(shapes):
     rect = shapes["rect1"]
     with SimRig(SimConfig(image_width=64, image_height=48)) as rig:
-        obs = rig.reset(rect, np.array([0.02, 0.0, 0.0]), ObjectParams(com=rect.centroid))
+        obs = rig.reset(Placement(rect, np.array([0.02, 0.0, 0.0]),
+                                  ObjectParams(com=rect.centroid)))
         assert isinstance(obs, Observation) and obs.time == 0.0
         assert obs.rgb.shape == (48, 64, 3) and obs.depth.shape == (48, 64)
         assert obs.mask.any() and obs.camera_K.shape == (3, 3)
@@ -476,7 +477,7 @@ def test_rig_push_survives_a_start_inside_the_hull(monkeypatch):
     rig = SimRig(render=False)
     try:
         sq = Shape("sq", [[-0.045, -0.045], [0.045, -0.045], [0.045, 0.045], [-0.045, 0.045]])
-        rig.reset(sq, np.zeros(3), ObjectParams(com=np.zeros(2)))
+        rig.reset(Placement(sq, np.zeros(3), ObjectParams(com=np.zeros(2))))
         calls = []
         real = rig.world.push
 

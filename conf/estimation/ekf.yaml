@@ -1,10 +1,8 @@
 # EKF over (p, theta, c, l, mu) with the rollout as process model (pushaff.estimation).
 # The planner uses the estimate; success is judged on it (as the paper); the true end-pose
-# error is reported too. Observed poses: the true pose plus Gaussian noise until the
-# perception module is in the loop.
+# error is reported too. Observed poses: perception's (perception=cnn), or without a camera
+# the rig's pose sensor (rig.pose_sensor: the true pose plus Gaussian noise).
 name: ekf
-obs_pos_std: 0.002      # m
-obs_rot_std_deg: 1.0
 ekf:                    # pushaff.estimation.EKFConfig fields
   estimate_com: true
   l0: null              # null: the shape's uniform-pressure value about its origin

@@ -1,8 +1,12 @@
-# The pybullet rig (pushaff.rig.sim_rig.SimRig); keys other than name, retract, render and
-# min_gap are SimConfig fields (pushaff/sim.py), all SI units.
+# The pybullet rig (pushaff.rig.sim_rig.SimRig); keys other than name, retract, render,
+# min_gap, hide_truth and pose_sensor are SimConfig fields (pushaff/sim.py), all SI units.
 name: sim
 render: ${record}      # camera frames only when they are logged (perception will need them)
 retract: true          # park the pusher out of view after each push
+hide_truth: false      # true: observations carry no pose, mask or object parameters
+pose_sensor:           # the pose an EKF without a camera observes: the true pose plus noise
+  pos_std: 0.002       # m
+  rot_std_deg: 1.0
 time_step: 0.008333333333333333   # 120 Hz with 20 solver iterations (see pushaff/sim.py)
 solver_iterations: 20
 push_speed: 0.02

@@ -1,6 +1,14 @@
 """Rig backends behind one interface (`pushaff.rig.base.Rig`)."""
 
-from pushaff.rig.base import ObjectParams, Observation, PushResult, Rig
+from pushaff.rig.base import (
+    ObjectParams,
+    Observation,
+    Placement,
+    PoseSensor,
+    PushResult,
+    Rig,
+    Truth,
+)
 
 
 def make_rig(cfg) -> Rig:
@@ -17,4 +25,5 @@ def make_rig(cfg) -> Rig:
     raise ValueError(f"rig '{cfg.name}' unknown; one of analytic, sim")
 
 
-__all__ = ["ObjectParams", "Observation", "PushResult", "Rig", "make_rig"]
+__all__ = ["ObjectParams", "Observation", "Placement", "PoseSensor", "PushResult", "Rig",
+           "Truth", "make_rig"]

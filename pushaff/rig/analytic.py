@@ -3,7 +3,8 @@
 Fast and deterministic: closed-loop planner runs without a simulator. The world rolls
 out in finer substeps (default 1 mm) than the planner's 5 mm, with the object's true
 centre of mass and limit surface (of a rigid object on an elastic table, as in
-pybullet), so the planner still plans with an approximate model.
+pybullet), so the planner still plans with an approximate model. Pushes start as every
+rig starts them (pushaff.push).
 """
 
 from __future__ import annotations
@@ -11,45 +12,56 @@ from __future__ import annotations
 import numpy as np
 
 from pushaff.physics import rollout
-from pushaff.rig.base import ObjectParams, Observation, PushResult, Rig
-from pushaff.shapes import Shape
+from pushaff.push import approach, back_off, gap_clear
+from pushaff.rig.base import Observation, Placement, PoseSensor, PushResult, Rig, Truth
 
 
 class AnalyticRig(Rig):
+    """`min_gap`: the least pusher-object gap a push may start with; the model needs no
+    margin, so only a start that overlaps the object (a wrong pose estimate) backs off."""
+
     def __init__(self, substep: float = 0.001, clearance: float = 0.0,
-                 pusher_radius: float = 0.0047, push_speed: float = 0.02):
-        self.substep, self.clearance = substep, clearance
+                 pusher_radius: float = 0.0047, push_speed: float = 0.02,
+                 min_gap: float = -1e-4, hide_truth: bool = False, pose_sensor=None):
+        self.substep, self.clearance, self.min_gap = substep, clearance, min_gap
         self.pusher_radius, self.push_speed = pusher_radius, push_speed
-        self.shape: Shape | None = None
+        self.hide_truth = bool(hide_truth)
+        self.pose_sensor = PoseSensor(**dict(pose_sensor or {}))
+        self.shape = None
         self.time = 0.0
 
-    def reset(self, shape: Shape, pose, params: ObjectParams) -> Observation:
-        self.shape, self.params = shape, params
-        self.pose = np.asarray(pose, float).copy()
+    def reset(self, placement: Placement | None) -> Observation:
+        if placement is None:
+            raise ValueError("the analytic rig needs a Placement (shape, pose, params)")
+        self.shape, self.params = placement.shape, placement.params
+        self.sensor_rng = placement.sensor_rng
+        self.pose = np.asarray(placement.pose, float).copy()
         # the pressure of a rigid object on an elastic table, as pybullet simulates it, so
         # both rigs push an off-centre COM alike
-        self.l = shape.limit_surface_ratio(params.com, pressure="elastic")
+        self.l = self.shape.limit_surface_ratio(self.params.com, pressure="elastic")
         self.pusher = None
         self.time = 0.0
         return self.observe()
 
-    def limit_surface_ratio(self) -> float:
-        return self.l
+    def truth(self) -> Truth:
+        return Truth(self.pose.copy(), self.params, self.l)
 
     def observe(self) -> Observation:
         if self.shape is None:
             raise RuntimeError("AnalyticRig.observe() before reset()")
-        return Observation(self.time, self.pose.copy(), self.pusher)
+        return self.shown(Observation(self.time, self.pose.copy(), self.pusher))
 
     def push(self, contact, normal, u) -> PushResult:
-        start = np.asarray(contact, float) - (self.pusher_radius + self.clearance) * np.asarray(
-            normal, float)
-        u = np.asarray(u, float)
+        start, move, d = approach(np.asarray(contact, float), normal, u, self.pusher_radius,
+                                  self.clearance)
+        if d.any():
+            clear = gap_clear(self.shape, self.pose, self.pusher_radius, self.min_gap)
+            start, move, _ = back_off(start, move, d, clear)
         ro = rollout(self.shape, self.pose, self.params.com, self.l, self.params.mu_pusher,
-                     start[None], u[None], substep=self.substep, radius=self.pusher_radius)
+                     start[None], move[None], substep=self.substep, radius=self.pusher_radius)
         self.pose = ro.poses[0, -1].copy()
         self.pusher = ro.pusher[0, -1].copy()
-        duration = float(np.linalg.norm(u)) / self.push_speed
+        duration = float(np.linalg.norm(move)) / self.push_speed
         self.time += duration
         return PushResult(start, self.pusher.copy(), duration, bool(ro.lost[0, -1]),
                           ro.pusher[0])

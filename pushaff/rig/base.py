@@ -1,7 +1,11 @@
-"""The rig interface: what the planner loop drives, whether simulated, replayed or real.
+"""The rig interface: what the episode loop drives, whether simulated, replayed or real.
 
 A rig holds one object on a table. The loop resets it, observes, pushes and closes it,
-and never knows which backend it drives.
+and never knows which backend it drives (docs/design.md §2). What the controller sees is
+the `Observation`; what really happened (pose, mask, object parameters) is the rig's
+`truth()`, which evaluation reads for metrics and which a rig with `hide_truth` keeps out
+of the observations. How the scene is set up is the `Placement` a simulator is given; a
+real rig's reset asks an operator instead.
 """
 
 from __future__ import annotations
@@ -25,6 +29,40 @@ class ObjectParams:
 
 
 @dataclass
+class Placement:
+    """The scene a simulated rig sets up at reset: `shape` at `pose` (x, y, theta of the
+    outline frame) with `params`. `sensor_rng` feeds the rig's pose sensor (noise on the
+    true pose, `Observation.measured_pose`); None: the rig reports no measured pose."""
+
+    shape: Shape
+    pose: np.ndarray
+    params: ObjectParams
+    sensor_rng: np.random.Generator | None = None
+
+
+@dataclass
+class Truth:
+    """What really is on the rig, for evaluation only (never given to the controller)."""
+
+    pose: np.ndarray | None  # (3,) outline-frame pose, None where nothing tracks it
+    params: ObjectParams | None = None
+    l: float | None = None  # the object's limit-surface ratio (m), where the rig knows it
+    mask: np.ndarray | None = None  # segmentation of the latest camera frame
+
+
+@dataclass
+class PoseSensor:
+    """A noisy pose sensor (a marker tracker, say): the true pose plus Gaussian noise."""
+
+    pos_std: float = 0.002  # m
+    rot_std_deg: float = 1.0
+
+    def read(self, pose: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        noise = rng.normal(0.0, [self.pos_std, self.pos_std, np.radians(self.rot_std_deg)])
+        return pose + noise
+
+
+@dataclass
 class Observation:
     """One frame from the rig. Image fields are None on rigs without a camera."""
 
@@ -39,6 +77,7 @@ class Observation:
     # frames taken during a push (PushResult.frames) by a simulator that runs the push in a
     # rotated frame show the scene turned by -yaw_offset: add it to measured orientations
     yaw_offset: float = 0.0
+    measured_pose: np.ndarray | None = None  # (3,) the rig's pose sensor, where it has one
 
 
 @dataclass
@@ -54,30 +93,47 @@ class PushResult:
 
 
 class Rig(ABC):
-    """Backends: `analytic` (rollout model), `sim` (pybullet), `replay` (MCAP logs)."""
+    """Backends: `analytic` (rollout model), `sim` (pybullet).
+
+    `hide_truth`: observations carry no pose, mask or object parameters (a real rig never
+    has them); `truth()` still does. `pose_sensor`: the noise model of `measured_pose`.
+    """
 
     pusher_radius: float = 0.0047
     push_speed: float = 0.02  # m/s
     frames_every: float = 0.0  # m of pusher travel between camera frames during a push
     # (PushResult.frames; 0: none). Perception sets it to track symmetric objects.
+    hide_truth: bool = False
+    pose_sensor: PoseSensor = PoseSensor()
+    sensor_rng: np.random.Generator | None = None
 
     @abstractmethod
-    def reset(self, shape: Shape, pose: np.ndarray, params: ObjectParams) -> Observation:
-        """Place `shape` at `pose` (x, y, theta of the outline frame) and observe."""
+    def reset(self, placement: Placement | None) -> Observation:
+        """Set up the episode's scene and observe. A simulator requires the `placement`;
+        a real rig asks its operator to place the object."""
 
     @abstractmethod
     def observe(self) -> Observation:
-        """The current frame."""
+        """The current frame (`shown` of the rig's full frame)."""
+
+    @abstractmethod
+    def truth(self) -> Truth:
+        """The true state now, for evaluation (pose None where nothing tracks it)."""
+
+    def shown(self, obs: Observation) -> Observation:
+        """What the controller may see of a full frame: the pose sensor's reading added,
+        the truth withheld when `hide_truth`."""
+        if self.sensor_rng is not None and obs.pose is not None:
+            obs.measured_pose = self.pose_sensor.read(obs.pose, self.sensor_rng)
+        if self.hide_truth:
+            obs.pose = obs.mask = None
+        return obs
 
     @abstractmethod
     def push(self, contact: np.ndarray, normal: np.ndarray, u: np.ndarray) -> PushResult:
         """Execute a push at world-frame contact point `contact` (on the outline) with inward
         unit normal `normal`: the pusher is placed just outside the contact (its radius along
         the normal, plus a small clearance) and moved by the displacement `u` (metres)."""
-
-    def limit_surface_ratio(self) -> float | None:
-        """The object's true limit-surface ratio l (m), where the rig knows it."""
-        return None
 
     def close(self) -> None:  # noqa: B027 (optional hook, most rigs hold nothing)
         """Release resources; idempotent."""

@@ -1,16 +1,11 @@
 """The simulated rig: a `Rig` backed by the pybullet `SimWorld`.
 
-How a push is executed (`SimRig.push`): for a push into the surface (u . n > 0) the
-pusher starts at `contact - r n - clearance u/|u|`, i.e. touching the contact point's
-tangent line once it has travelled `clearance` along the push, and it is moved by
-`u + clearance u/|u|`. On a flat or convex edge at the true pose it therefore touches
-exactly at `contact` and is then displaced by exactly `u` (minus the soft contact's
-≈0.2 mm compression); backing off along the normal instead would shift the touching point
-sideways by clearance·tan(angle) and shorten the push for slanted pushes. A push that
-does not head into the surface starts at `contact - (r + clearance) n` and moves by `u`.
-If the start would overlap the object at its true pose (a wrong pose estimate, a narrow
-notch), the start is backed off further along the push line and the push lengthened to
-the same end point, as a robot approaching along the push line would.
+Pushes start as every rig starts them (pushaff.push): behind the contact along the push
+line, backed off while the start would overlap the object at its true pose. On a flat or
+convex edge at the true pose the pusher therefore touches exactly at `contact` and is then
+displaced by exactly `u` (minus the soft contact's ≈0.2 mm compression). When Bullet's
+collision hull (margin, simplified outline) still overlaps a start the outline test
+passed, the push is retried from further back.
 """
 
 from __future__ import annotations
@@ -20,8 +15,8 @@ import logging
 
 import numpy as np
 
-from pushaff.rig.base import ObjectParams, Observation, PushResult, Rig
-from pushaff.shapes import Shape
+from pushaff.push import approach, back_off
+from pushaff.rig.base import Observation, Placement, PoseSensor, PushResult, Rig, Truth
 from pushaff.sim import SimConfig, SimPushResult, SimWorld
 
 log = logging.getLogger(__name__)
@@ -31,19 +26,24 @@ _RETRIES = 10  # backing off 2 mm each
 class SimRig(Rig):
     """Simulated rig. `retract`: park the pusher out of view after each push (as a robot
     clears the camera's view before the next image); `render`: observations carry images;
-    `min_gap`: the least pusher-object gap a push may start with. Other keyword arguments
-    are `SimConfig` fields (overriding `cfg`), so `pushaff.rig.make_rig` can pass a `rig`
-    config group straight through: `SimRig(clearance=0.002, push_speed=0.02, ...)`.
+    `min_gap`: the least pusher-object gap a push may start with; `hide_truth`,
+    `pose_sensor`: see `Rig`. Other keyword arguments are `SimConfig` fields (overriding
+    `cfg`), so `pushaff.rig.make_rig` can pass a `rig` config group straight through:
+    `SimRig(clearance=0.002, push_speed=0.02, ...)`.
     """
 
     def __init__(self, cfg: SimConfig | None = None, *, retract: bool = True,
-                 render: bool = True, min_gap: float = 0.0005, **sim):
+                 render: bool = True, min_gap: float = 0.0005, hide_truth: bool = False,
+                 pose_sensor=None, **sim):
         base = {} if cfg is None else dataclasses.asdict(cfg)
         self.cfg = SimConfig.from_config(base, **sim) if (sim or cfg is None) else cfg
         self.world = SimWorld(self.cfg)
         self.pusher_radius = self.cfg.pusher_radius
         self.push_speed = self.cfg.push_speed
         self.retract, self.render, self.min_gap = retract, render, min_gap
+        self.hide_truth = bool(hide_truth)
+        self.pose_sensor = PoseSensor(**dict(pose_sensor or {}))
+        self._mask = None  # the latest frame's segmentation (truth)
         self.time = 0.0
         self.last: SimPushResult | None = None  # the full result of the latest push
         self._loaded: tuple | None = None
@@ -54,7 +54,11 @@ class SimRig(Rig):
         d = {k: v for k, v in dict(cfg or {}).items() if k != "name"}
         return cls(**d)
 
-    def reset(self, shape: Shape, pose: np.ndarray, params: ObjectParams) -> Observation:
+    def reset(self, placement: Placement | None) -> Observation:
+        if placement is None:
+            raise ValueError("the sim rig needs a Placement (shape, pose, params)")
+        shape, pose, params = placement.shape, placement.pose, placement.params
+        self.sensor_rng, self.params = placement.sensor_rng, params
         key = (shape.name, shape.outline.tobytes(), shape.thickness,
                np.asarray(params.com, float).tobytes(), float(params.mass))
         if key != self._loaded:  # rebuilding costs ~50 ms; friction changes do not need it
@@ -73,26 +77,22 @@ class SimRig(Rig):
             img = w.render()
             obs.rgb, obs.depth, obs.mask = img["rgb"], img["depth"], img["mask"]
             obs.camera_K, obs.camera_T_world = img["K"], img["camera_T_world"]
-        return obs
+        self._mask = obs.mask
+        return self.shown(obs)
+
+    def truth(self) -> Truth:
+        """The object's pose, parameters, the l of its simulated support (its feet's loads;
+        uniform pressure if centred) and the latest frame's mask."""
+        return Truth(self.world.object_pose(), self.params, self.world.limit_surface_ratio(),
+                     self._mask)
 
     def plan_start(self, contact: np.ndarray, normal: np.ndarray,
                    u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(pusher start, pusher displacement) for a push as described in the module doc."""
-        r, clr = self.cfg.pusher_radius, self.cfg.clearance
-        n = np.asarray(normal, float) / np.linalg.norm(normal)
-        u = np.asarray(u, float)
-        length = float(np.linalg.norm(u))
-        if length < 1e-12:
-            return contact - (r + clr) * n, np.zeros(2)
-        d = u / length
-        if d @ n > 0:
-            start, move = contact - r * n - clr * d, u + clr * d
-        else:
-            start, move = contact - (r + clr) * n, u
-        for _ in range(40):  # back off along the push line while overlapping the object
-            if self._gap(start) >= self.min_gap:
-                break
-            start, move = start - 0.001 * d, move + 0.001 * d
+        """(pusher start, pusher displacement) of a push (pushaff.push)."""
+        start, move, d = approach(contact, normal, u, self.cfg.pusher_radius,
+                                  self.cfg.clearance)
+        if d.any():
+            start, move, _ = back_off(start, move, d, lambda s: self._gap(s) >= self.min_gap)
         return start, move
 
     def _gap(self, xy: np.ndarray) -> float:
@@ -145,13 +145,10 @@ class SimRig(Rig):
                 img = world.render()
                 frames.append(Observation(
                     time=self.time + steps[0] * c.time_step, pose=None, rgb=img["rgb"],
-                    depth=img["depth"], mask=img["mask"], camera_K=img["K"],
+                    depth=img["depth"], mask=None if self.hide_truth else img["mask"],
+                    camera_K=img["K"],
                     camera_T_world=img["camera_T_world"], yaw_offset=yaw))
         return take
-
-    def limit_surface_ratio(self) -> float:
-        """l of the simulated support (its feet's loads; uniform pressure if centred)."""
-        return self.world.limit_surface_ratio()
 
     def close(self) -> None:
         if getattr(self, "world", None) is not None:

@@ -1,0 +1,116 @@
+"""What evaluation adds to an episode: the task's goal, metrics and the MCAP log, as hooks
+of the library's episode loop that read the truth from the rig (`Rig.truth`), never
+through the controller (docs/design.md §1)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from pushaff.agent.episode import Hook
+from pushaff.geometry import pose_between, pose_error, pose_mul, to_object
+
+
+@dataclass
+class EpisodeResult:
+    success: bool  # the goal region reached by the pose the planner sees (the estimate)
+    steps: int
+    end_pos_err_mm: float  # of the true end pose
+    end_rot_err_deg: float
+    mean_plan_ms: float
+    rig_s: float  # wall time spent in the rig (simulating)
+    contacts_lost: int
+    true_success: bool = False  # the true end pose in the goal region
+    com_err_mm: float = 0.0  # |estimated - true COM| at the end
+    est_pos_err_mm: float = 0.0  # |estimated - true position| at the end
+    perc_pos_err_mm: float = float("nan")  # median over the episode's frames (perception)
+    perc_rot_err_deg: float = float("nan")
+    perc_rot_err_deg_max: float = float("nan")  # worst frame (a symmetric jump shows here)
+
+
+class TaskGoal:
+    """A simulated task's goal: a pose of the object's true outline frame. The controller
+    may track another frame (the perceived one); at the start this goal is stated for that
+    frame through the offset between the two, which only the simulator's truth knows.
+    (A real rig states its goal relative to the first observed pose instead:
+    `pushaff.agent.Goal(..., frame="start")`.)"""
+
+    def __init__(self, pose, rig):
+        self.pose, self.rig = np.asarray(pose, float), rig
+        self.offset = np.zeros(3)  # the controller's frame in the outline frame
+
+    def resolve(self, estimator) -> np.ndarray:
+        if estimator.frame == "perceived":
+            self.offset = pose_between(self.rig.truth().pose, estimator.first_pose)
+        return pose_mul(self.pose, self.offset)
+
+    def true_in_frame(self, pose) -> np.ndarray:
+        """The pose of the controller's frame, given the true outline-frame pose."""
+        return pose_mul(pose, self.offset)
+
+
+class TrialMetrics(Hook):
+    """Perception errors per frame and the end-of-episode errors, from the rig's truth."""
+
+    def __init__(self, rig, goal: TaskGoal, region):
+        self.rig, self.goal, self.region = rig, goal, region
+        self.frame_errors: list[tuple[float, float]] = []
+
+    def _frame_error(self, controller) -> None:
+        est = controller.estimator
+        if est.frame == "perceived":
+            truth = self.goal.true_in_frame(self.rig.truth().pose)
+            self.frame_errors.append(pose_error(est.measurement, truth))
+
+    def on_start(self, controller, obs) -> None:
+        self._frame_error(controller)
+
+    def on_action(self, controller, obs, plan, result) -> None:
+        self._frame_error(controller)
+
+    def result(self, controller, log) -> EpisodeResult:
+        truth = self.rig.truth()
+        state, goal = controller.state, self.goal
+        pos, rot = pose_error(truth.pose, goal.pose)
+        true_pose = goal.true_in_frame(truth.pose)
+        true_com = to_object(goal.offset, np.asarray(truth.params.com, float))
+        res = EpisodeResult(
+            log.at_goal, log.steps, pos * 1e3, rot,
+            float(np.mean(log.plan_ms)) if log.plan_ms else 0.0, log.rig_s, log.contacts_lost,
+            true_success=self.region.reached(truth.pose, goal.pose),
+            com_err_mm=float(np.linalg.norm(state.com - true_com)) * 1e3,
+            est_pos_err_mm=float(np.linalg.norm(state.pose[:2] - true_pose[:2])) * 1e3)
+        errs = np.array(self.frame_errors or [(np.nan, np.nan)])
+        res.perc_pos_err_mm = float(np.median(errs[:, 0]) * 1e3)
+        res.perc_rot_err_deg = float(np.median(errs[:, 1]))
+        res.perc_rot_err_deg_max = float(np.max(errs[:, 1]))
+        return res
+
+
+class RecordingHook(Hook):
+    """Writes the episode to an `EpisodeRecorder` (MCAP), the truth included."""
+
+    def __init__(self, recorder, rig, goal: TaskGoal):
+        self.rec, self.rig, self.goal = recorder, rig, goal
+
+    def on_start(self, controller, obs) -> None:
+        self.rec.estimate_shape = controller.estimator.shape  # the outline it knows
+
+    def on_observation(self, controller, obs) -> None:
+        t = self.rig.truth()
+        self.rec.observation(dataclasses.replace(
+            obs, pose=t.pose, mask=obs.mask if obs.mask is not None else t.mask))
+        cov = controller.estimator.covariance
+        if cov is not None:
+            self.rec.estimate(obs.time, controller.state.vector(), cov)
+
+    def on_plan(self, controller, obs, plan) -> None:
+        self.rec.plan(obs.time, plan.as_dict())
+
+    def on_action(self, controller, obs, plan, result) -> None:
+        self.rec.action(obs.time, result)
+        pos, rot = pose_error(self.rig.truth().pose, self.goal.pose)
+        self.rec.metrics(obs.time, {"pos_err_mm": pos * 1e3, "rot_err_deg": rot,
+                                    "plan_ms": plan.plan_ms})

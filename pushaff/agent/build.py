@@ -1,0 +1,85 @@
+"""Build the controller's parts from the config groups they are named by (conf/planner,
+conf/estimation, conf/perception; docs/design.md §7)."""
+
+from __future__ import annotations
+
+from pushaff.agent.controller import Controller, Region
+from pushaff.agent.estimators import GroundTruth, PerceivedEKF, PoseSensorEKF
+from pushaff.estimation import EKFConfig
+from pushaff.planning import PLANNERS, Planner, PlannerConfig, register_planner
+from pushaff.shapes import Shape
+
+ESTIMATORS = ("ground_truth", "ekf", "fixed_com")
+
+
+def build_affordance(planner_cfg, shape: Shape, radius: float):
+    """`affordance: analytic | learned` (default by method: lrn* learned, else analytic)."""
+    kind = planner_cfg.get("affordance") or (
+        "learned" if str(planner_cfg.method).startswith("lrn") else "analytic")
+    if kind == "learned":
+        from pushaff.learned_affordance import LearnedAffordance  # torch only when needed
+
+        return LearnedAffordance(shape, planner_cfg.get("checkpoint"), pusher_radius=radius)
+    if kind != "analytic":
+        raise ValueError(f"planner.affordance '{kind}' unknown; one of analytic, learned")
+    from pushaff.affordance import AnalyticalAffordance
+
+    return AnalyticalAffordance(shape, radius)
+
+
+@register_planner("contact_reasoning")
+def contact_reasoning(planner_cfg, pcfg: PlannerConfig, shape: Shape, rng) -> Planner:
+    """The paper's planner: a contact proposal and a push optimiser on affordances."""
+    return Planner(pcfg, shape, build_affordance(planner_cfg, shape, pcfg.pusher_radius), rng)
+
+
+def planner_config(cfg) -> PlannerConfig:
+    """PlannerConfig from the `planner` group, `contacts` and `planning`."""
+    p = cfg.planner
+    return PlannerConfig(method=p.method, contacts=int(cfg.contacts),
+                         proposal=p.get("proposal"), optimiser=p.get("optimiser"),
+                         **dict(cfg.planning))
+
+
+def build_planner(cfg, shape: Shape, rng):
+    kind = cfg.planner.get("kind", "contact_reasoning")
+    if kind not in PLANNERS:
+        raise ValueError(f"planner.kind '{kind}' unknown; registered: {sorted(PLANNERS)}")
+    return PLANNERS[kind](cfg.planner, planner_config(cfg), shape, rng)
+
+
+def ekf_config(est_cfg) -> EKFConfig:
+    return EKFConfig(**dict(est_cfg.ekf))
+
+
+def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None,
+                    truth=None, hide_truth: bool = False):
+    """ground_truth: the oracle, handed `truth` (the rig's accessor); ekf / fixed_com: the
+    EKF on perceived poses with perception, else on the rig's pose sensor."""
+    name = est_cfg.name
+    if name not in ESTIMATORS:
+        raise ValueError(f"estimation '{name}' unknown; one of {ESTIMATORS}")
+    if name == "ground_truth":
+        if perception is not None:
+            raise ValueError("perception in the loop needs estimation=ekf or fixed_com (the "
+                             "ground-truth estimator ignores what perception sees)")
+        if hide_truth or truth is None:
+            raise ValueError("estimation=ground_truth reads the rig's true state, which "
+                             "rig.hide_truth=true withholds: use estimation=ekf")
+        return GroundTruth(shape, truth)
+    if perception is not None:
+        return PerceivedEKF(perception, ekf_config(est_cfg), radius)
+    return PoseSensorEKF(shape, ekf_config(est_cfg), radius)
+
+
+def build_controller(cfg, shape: Shape | None, rng, perception=None, truth=None,
+                     hide_truth: bool = False) -> Controller:
+    """The controller of an eval config: estimator, planner (built on the shape the
+    estimator knows) and the goal region."""
+    est = build_estimator(cfg.estimation, shape, float(cfg.planning.pusher_radius),
+                          perception, truth, hide_truth)
+
+    def planner(shp, rng=rng):
+        return build_planner(cfg, shp, rng)
+
+    return Controller(est, planner, Region(float(cfg.goal.pos), float(cfg.goal.rot_deg)))

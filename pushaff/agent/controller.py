@@ -1,0 +1,99 @@
+"""The controller: perception -> estimator -> planner, one library object for every rig.
+
+It sees only Observations (images, pusher, a pose sensor's reading) and the results of the
+pushes it asked for; it never reads the rig's true pose, mask or object parameters, so the
+same object drives pybullet, a hardware rig and a replayed log (docs/design.md §1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pushaff.geometry import pose_error
+
+
+@dataclass
+class Goal:
+    """Where the object should go. `frame="world"`: `pose` is the target pose of the
+    controller's object frame in the world; `frame="start"`: `pose` = (dx, dy, dtheta)
+    relative to the first observed pose, dx, dy along the world axes ("move it 12 cm
+    along x and turn it 46 degrees"), which is how a real rig states a task."""
+
+    pose: np.ndarray
+    frame: str = "world"
+
+    def __post_init__(self):
+        self.pose = np.asarray(self.pose, float)
+        if self.pose.shape != (3,):
+            raise ValueError(f"a goal is (x, y, theta), got shape {self.pose.shape}")
+        if self.frame not in ("world", "start"):
+            raise ValueError(f"goal frame '{self.frame}' unknown; one of world, start")
+
+    def resolve(self, estimator) -> np.ndarray:
+        """The target pose of the estimator's frame."""
+        if self.frame == "start":
+            return np.asarray(estimator.first_pose, float) + self.pose
+        return self.pose
+
+
+@dataclass
+class Region:
+    """The goal region: position (m) and rotation (degrees) tolerances."""
+
+    pos: float
+    rot_deg: float
+
+    def __post_init__(self):
+        if not (self.pos > 0 and self.rot_deg > 0):
+            raise ValueError(f"goal region pos={self.pos} m, rot_deg={self.rot_deg}: both "
+                             "must be > 0")
+
+    def reached(self, pose, goal) -> bool:
+        pos, rot = pose_error(pose, goal)
+        return pos < self.pos and rot < self.rot_deg
+
+
+class Controller:
+    """start(observation, goal); then act(observation) -> Plan, or None at the goal;
+    update(push_result, observation) after each push.
+
+    `planner`: a planner, or a callable shape -> planner (with perception the shape is
+    known only after the first frame).
+    """
+
+    def __init__(self, estimator, planner, region: Region):
+        self.estimator, self._planner, self.region = estimator, planner, region
+        self.planner = None
+        self.goal: np.ndarray | None = None
+
+    def start(self, obs, goal) -> None:
+        self.estimator.start(obs)
+        goal = goal if isinstance(goal, Goal) or hasattr(goal, "resolve") else Goal(goal)
+        self.goal = goal.resolve(self.estimator)
+        p = self._planner
+        self.planner = p if hasattr(p, "plan") else p(self.estimator.shape)
+
+    @property
+    def state(self):
+        return self.estimator.state
+
+    @property
+    def frames_every(self) -> float:
+        """Camera frames the rig should take during a push (m of travel; 0: none)."""
+        return self.estimator.frames_every
+
+    def at_goal(self) -> bool:
+        return self.region.reached(self.state.pose, self.goal)
+
+    def act(self, obs=None):
+        """The next push, or None when the estimate is inside the goal region."""
+        if self.goal is None:
+            raise RuntimeError("Controller.act() before start()")
+        if self.at_goal():
+            return None
+        return self.planner.plan(self.state, self.goal)
+
+    def update(self, result, obs) -> None:
+        self.estimator.step(result, obs)
