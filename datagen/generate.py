@@ -44,6 +44,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pushaff.affordance import N_PUSHES, pusher_fits, representative_pushes
+from pushaff.geometry import wrap
 from pushaff.rig.base import ObjectParams
 from pushaff.shapes import ENCODING_CHANNELS, PROJECT_ROOT, Shape, load_object_set, rasterise
 from pushaff.sim import SimConfig, SimWorld
@@ -222,7 +223,7 @@ def _motion(pose0, pose1) -> np.ndarray:
     """Origin displacement and rotation from pose0 to pose1, in the frame of pose0."""
     c, s = math.cos(pose0[2]), math.sin(pose0[2])
     d = pose1[:2] - pose0[:2]
-    dth = (pose1[2] - pose0[2] + math.pi) % (2 * math.pi) - math.pi
+    dth = wrap(pose1[2] - pose0[2])
     return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], dth])
 
 

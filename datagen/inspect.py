@@ -23,6 +23,7 @@ import h5py
 import numpy as np
 
 from pushaff.affordance import origin_motion, representative_pushes
+from pushaff.geometry import wrap
 from pushaff.physics import push_motion, rollout
 from pushaff.shapes import Shape
 
@@ -250,7 +251,7 @@ def fidelity(f: h5py.File, n: int = 200, seed: int = 0) -> str:
                  f"{'rot deg':>15s}")
     for name, pred in (("one-step", ana), ("rollout", rol)):
         et = np.linalg.norm(pred[..., :2] - sim[..., :2], axis=-1) * 1e3
-        er = np.degrees(np.abs((pred[..., 2] - sim[..., 2] + np.pi) % (2 * np.pi) - np.pi))
+        er = np.degrees(np.abs(wrap(pred[..., 2] - sim[..., 2])))
         for li, length in ((0, "1 cm"), (1, "5 cm")):
             for flag, lab in ((False, "kept"), (True, "lost"), (None, "all")):
                 sel = np.zeros(lost.shape, bool)

@@ -39,6 +39,7 @@ import torch
 
 from datagen.inspect import predictions, shapes_of
 from pushaff.affordance import ANGLES_DEG, LENGTHS, AnalyticalAffordance, State, origin_motion
+from pushaff.geometry import rotate, wrap
 from pushaff.learned_affordance import (
     DEFAULT_CHECKPOINT,
     LearnedAffordance,
@@ -143,7 +144,7 @@ def learned_motion(p: Pushes, net, size: int = 100, extent: float = 0.2,
 def push_errors(pred: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(translation error mm, rotation error deg), each of shape pred.shape[:-1]."""
     et = np.linalg.norm(pred[..., :2] - truth[..., :2], axis=-1) * 1e3
-    er = np.degrees(np.abs((pred[..., 2] - truth[..., 2] + np.pi) % (2 * np.pi) - np.pi))
+    er = np.degrees(np.abs(wrap(pred[..., 2] - truth[..., 2])))
     return et, er
 
 
@@ -222,9 +223,7 @@ def _push_index(angle_deg: float, length_index: int = FIGURE_LENGTH) -> int:
 def com_translation(motion: np.ndarray, com: np.ndarray) -> np.ndarray:
     """|COM displacement| (same units as motion) from (..., 3) origin motion."""
     dth = motion[..., 2]
-    c, s = np.cos(dth), np.sin(dth)
-    rc = np.stack([c * com[0] - s * com[1], s * com[0] + c * com[1]], -1)
-    return np.linalg.norm(motion[..., :2] + rc - com, axis=-1)
+    return np.linalg.norm(motion[..., :2] + rotate(com, dth) - com, axis=-1)
 
 
 def figure_data(shapes: dict[str, Shape], checkpoint: Path | None, mu: float = 0.5) -> dict:

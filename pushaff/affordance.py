@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushaff.physics import _rotate, push_motion
+from pushaff.geometry import rotate
+from pushaff.physics import push_motion
 from pushaff.shapes import Shape
 
 ANGLES_DEG = (-60.0, -30.0, 0.0, 30.0, 60.0)  # push direction relative to the inward normal
@@ -50,13 +51,13 @@ def representative_pushes(normals: np.ndarray) -> np.ndarray:
     """(M, 2) inward normals -> (M, 10, 2) pushes: 5 directions x (1 cm, 5 cm)."""
     ang = np.radians(np.repeat(ANGLES_DEG, len(LENGTHS)))
     length = np.tile(LENGTHS, len(ANGLES_DEG))
-    dirs = _rotate(np.broadcast_to(normals[:, None, :], (len(normals), len(ang), 2)), ang)
+    dirs = rotate(np.broadcast_to(normals[:, None, :], (len(normals), len(ang), 2)), ang)
     return dirs * length[:, None]
 
 
 def origin_motion(dxy_com, dtheta, com):
     """Convert a COM displacement + rotation into the displacement of the frame origin."""
-    return np.concatenate([dxy_com + com - _rotate(np.broadcast_to(com, dxy_com.shape),
+    return np.concatenate([dxy_com + com - rotate(np.broadcast_to(com, dxy_com.shape),
                                                    dtheta), dtheta[..., None]], axis=-1)
 
 

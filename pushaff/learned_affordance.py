@@ -23,18 +23,13 @@ import numpy as np
 import torch
 
 from pushaff.affordance import AffordanceMap, State, pusher_fits, representative_pushes
+from pushaff.geometry import rotate
 from pushaff.nets import AffordanceNet
 from pushaff.shapes import PROJECT_ROOT, Shape, rasterise
 
 DEFAULT_CHECKPOINT = PROJECT_ROOT / "pushaff/assets/checkpoints/affordance.pt"
 CHECKPOINT_FORMAT = "pushaff.affordance_net/1"
 ENCODING_INDEX = (3, 1, 2, 4, 5)  # ENCODING channels in rasterise()'s channel order
-
-
-def _rot(v: np.ndarray, a) -> np.ndarray:
-    a = np.asarray(a, float)
-    c, s = np.cos(a), np.sin(a)
-    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
 
 
 def encoding_channels(topdown: np.ndarray) -> np.ndarray:
@@ -47,7 +42,7 @@ def contact_pixels(points: np.ndarray, theta: float, centroid: np.ndarray, size:
                    extent: float = 0.2):
     """Object-frame points -> (rows, cols, valid) of the raster at theta around centroid."""
     px = extent / size
-    w = _rot(np.asarray(points, float) - centroid, theta)
+    w = rotate(np.asarray(points, float) - centroid, np.asarray(theta, float))
     col = np.floor((w[..., 0] + extent / 2) / px).astype(np.int64)
     row = np.floor((extent / 2 - w[..., 1]) / px).astype(np.int64)
     valid = (row >= 0) & (row < size) & (col >= 0) & (col < size)
@@ -59,8 +54,8 @@ def centroid_motion_from_origin(motion: np.ndarray, theta, centroid: np.ndarray)
     motion = np.asarray(motion, float)
     dth = motion[..., 2]
     c = np.broadcast_to(np.asarray(centroid, float), motion[..., :2].shape)
-    d_obj = motion[..., :2] + _rot(c, dth) - c
-    return np.concatenate([_rot(d_obj, theta), dth[..., None]], axis=-1)
+    d_obj = motion[..., :2] + rotate(c, dth) - c
+    return np.concatenate([rotate(d_obj, np.asarray(theta, float)), dth[..., None]], axis=-1)
 
 
 def origin_motion_from_centroid(motion: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
@@ -68,13 +63,13 @@ def origin_motion_from_centroid(motion: np.ndarray, theta, centroid: np.ndarray)
     motion = np.asarray(motion, float)
     dth = motion[..., 2]
     c = np.broadcast_to(np.asarray(centroid, float), motion[..., :2].shape)
-    d_obj = _rot(motion[..., :2], -np.asarray(theta, float))
-    return np.concatenate([d_obj - _rot(c, dth) + c, dth[..., None]], axis=-1)
+    d_obj = rotate(motion[..., :2], -np.asarray(theta, float))
+    return np.concatenate([d_obj - rotate(c, dth) + c, dth[..., None]], axis=-1)
 
 
 def com_image(com: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
     """Object-frame COM -> image frame, relative to the raster centre (the centroid)."""
-    return _rot(np.asarray(com, float) - centroid, theta)
+    return rotate(np.asarray(com, float) - centroid, np.asarray(theta, float))
 
 
 def load_checkpoint(path: str | Path | None = None, map_location="cpu"):

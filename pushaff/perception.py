@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from pushaff.geometry import wrap
 from pushaff.shapes import Shape, ShapeError
 
 
@@ -178,10 +179,6 @@ def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return np.array([float(np.sum((rotate_view(ref, a) - cur) ** 2)) / area for a in angles])
 
 
-def _wrap(a):
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
-
-
 def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
                    cfg: PerceptionConfig | None = None) -> tuple[float, float, int]:
     """Rotation (rad, in (-pi, pi]) that maps the view `ref` onto `cur`, its score and the
@@ -198,7 +195,7 @@ def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
     if prior is None:
         pick = near[np.argmin(s[near])]
     else:
-        pick = near[np.argmin(np.abs(_wrap(angles[near] - prior)))]
+        pick = near[np.argmin(np.abs(wrap(angles[near] - prior)))]
     a, width = float(angles[pick]), step
     for fine in cfg.fine_steps_deg:
         f = math.radians(fine)
@@ -212,7 +209,7 @@ def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
         else:
             a = float(trial[i])
         width = f
-    return float(_wrap(a)), float(_scores(ref, cur, np.array([a]))[0]), int(len(near))
+    return float(wrap(a)), float(_scores(ref, cur, np.array([a]))[0]), int(len(near))
 
 
 # ---- the outline from a shape encoding -------------------------------------------------

@@ -14,45 +14,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# to_object and to_world stay importable from here (callers: evaluation, tests)
+from pushaff.geometry import cross, dot, pair, rotate, rotate_cs, to_object, to_world  # noqa: F401
 from pushaff.shapes import Shape
-
-
-def _cross(a, b):
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def _dot(a, b):
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
-
-
-def _pair(x, y):
-    """Stack two (...) arrays into (..., 2); np.stack's overhead was a sixth of a rollout."""
-    sx, sy = np.shape(x), np.shape(y)
-    out = np.empty((sx if sx == sy else np.broadcast_shapes(sx, sy)) + (2,),
-                   np.result_type(x, y))
-    out[..., 0], out[..., 1] = x, y
-    return out
-
-
-def _rotate(v, angle):
-    return _rotate_cs(v, np.cos(angle), np.sin(angle))
-
-
-def _rotate_cs(v, c, s):
-    """`_rotate` by the angle of cosine c and sine s (reused for several vectors)."""
-    return _pair(c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1])
 
 
 def _contact_map(r, l, f):
     """A f: contact-point velocity caused by force direction f at r."""
-    rp = _pair(-r[..., 1], r[..., 0])
-    return f + rp * (_dot(rp, f) / l**2)[..., None]
+    rp = pair(-r[..., 1], r[..., 0])
+    return f + rp * (dot(rp, f) / l**2)[..., None]
 
 
 def _contact_map_inv(r, l, v):
     """A^-1 v, by Sherman-Morrison."""
-    rp = _pair(-r[..., 1], r[..., 0])
-    return v - rp * (_dot(rp, v) / (l**2 + _dot(r, r)))[..., None]
+    rp = pair(-r[..., 1], r[..., 0])
+    return v - rp * (dot(rp, v) / (l**2 + dot(r, r)))[..., None]
 
 
 def _expand(a, shape):
@@ -76,35 +52,35 @@ def push_motion(r, n, u, l, mu):
     mu = _expand(np.asarray(mu, float), shape[:-1])
 
     alpha = np.arctan(mu)
-    edge_l = _rotate(n, alpha)  # friction-cone edges (force directions)
-    edge_r = _rotate(n, -alpha)
+    edge_l = rotate(n, alpha)  # friction-cone edges (force directions)
+    edge_r = rotate(n, -alpha)
     vl, vr = _contact_map(r, l, edge_l), _contact_map(r, l, edge_r)  # motion-cone edges
 
     # Sticking when u lies between the motion-cone edges (A is positive definite, so it
     # keeps their orientation: vl is counter-clockwise of vr).
-    inside = (_cross(vr, u) >= 0) & (_cross(u, vl) >= 0)
+    inside = (cross(vr, u) >= 0) & (cross(u, vl) >= 0)
     # Outside: slide along the edge u is angularly closer to (not the side of n it is on,
     # which is wrong when the cone is skewed by a large offset r).
-    ang_l = np.arctan2(np.abs(_cross(vl, u)), _dot(vl, u))
-    ang_r = np.arctan2(np.abs(_cross(vr, u)), _dot(vr, u))
+    ang_l = np.arctan2(np.abs(cross(vl, u)), dot(vl, u))
+    ang_r = np.arctan2(np.abs(cross(vr, u)), dot(vr, u))
     vb = np.where((ang_l <= ang_r)[..., None], vl, vr)
-    vb_n = _dot(vb, n)
-    u_n = _dot(u, n)
+    vb_n = dot(vb, n)
+    u_n = dot(u, n)
     scale = np.where(vb_n > 1e-12, u_n / np.where(vb_n > 1e-12, vb_n, 1.0), 0.0)
     v_contact = np.where(inside[..., None], u, vb * scale[..., None])
     v_contact = np.where((u_n > 0)[..., None], v_contact, 0.0)
 
     f = _contact_map_inv(r, l, v_contact)
-    return f, _cross(r, f) / l**2
+    return f, cross(r, f) / l**2
 
 
 def sticks(r, n, u, l, mu):
     """Whether the push sticks (u inside the motion cone and moving into the surface)."""
     r, n, u = (np.asarray(a, float) for a in (r, n, u))
     alpha = np.arctan(np.asarray(mu, float))
-    vl = _contact_map(r, l, _rotate(n, alpha))
-    vr = _contact_map(r, l, _rotate(n, -alpha))
-    return (_cross(vr, u) >= 0) & (_cross(u, vl) >= 0) & (_dot(u, n) > 0)
+    vl = _contact_map(r, l, rotate(n, alpha))
+    vr = _contact_map(r, l, rotate(n, -alpha))
+    return (cross(vr, u) >= 0) & (cross(u, vl) >= 0) & (dot(u, n) > 0)
 
 
 # ---- substep rollout with contact tracking --------------------------------------------
@@ -113,19 +89,10 @@ def pose_compose(pose, dxy_com, dtheta, com):
     pose = np.asarray(pose, float)
     th = pose[..., 2]
     com = _expand(np.asarray(com, float), pose[..., :2].shape)
-    com_w = pose[..., :2] + _rotate(com, th)
+    com_w = to_world(pose, com)
     th_new = th + dtheta
-    origin = com_w + dxy_com - _rotate(com, th_new)
+    origin = com_w + dxy_com - rotate(com, th_new)
     return np.concatenate([origin, th_new[..., None]], axis=-1)
-
-
-def to_object(pose, pts):
-    """World points (..., 2) into the object frame of `pose` (..., 3)."""
-    return _rotate(np.asarray(pts, float) - pose[..., :2], -pose[..., 2])
-
-
-def to_world(pose, pts):
-    return _rotate(np.asarray(pts, float), pose[..., 2]) + pose[..., :2]
 
 
 @dataclass
@@ -174,7 +141,7 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
     touched = np.zeros(b, bool)
     for k in range(n_steps):
         c, s = np.cos(-pose[:, 2]), np.sin(-pose[:, 2])  # into the object frame
-        q_obj = _rotate_cs(q - pose[:, :2], c, s)  # to_object(pose, q)
+        q_obj = rotate_cs(q - pose[:, :2], c, s)  # to_object(pose, q)
         point, dist, _, _ = shape.closest_point(q_obj)
         inside = shape.contains(q_obj)
         gap = np.where(inside, -dist, dist) - radius
@@ -185,16 +152,16 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
         nd = np.linalg.norm(d, axis=1, keepdims=True)
         n_obj = np.where(inside[:, None], -d, d) / np.maximum(nd, 1e-12)
         r_obj = point - com
-        du_obj = _rotate_cs(du, c, s)
+        du_obj = rotate_cs(du, c, s)
         # A pusher still approaching (gap > 0, within tolerance) transmits only the part of
         # the substep after touching; one that penetrated (gap < 0, first-order error of the
         # last substep) pushes the object back out along the normal.
-        frac = np.clip(1.0 - np.maximum(gap, 0.0) / np.maximum(_dot(du_obj, n_obj), 1e-12),
+        frac = np.clip(1.0 - np.maximum(gap, 0.0) / np.maximum(dot(du_obj, n_obj), 1e-12),
                        0.0, 1.0)
         u_eff = du_obj * frac[:, None] + np.maximum(-gap, 0.0)[:, None] * n_obj
         dxy, dth = push_motion(r_obj, n_obj, u_eff, l, mu)
         move = touched & ~gone
-        new_pose = pose_compose(pose, _rotate(dxy, pose[:, 2]), dth, com)
+        new_pose = pose_compose(pose, rotate(dxy, pose[:, 2]), dth, com)
         pose = np.where(move[:, None], new_pose, pose)
         q = q + du
         poses[:, k + 1], pusher[:, k + 1] = pose, q

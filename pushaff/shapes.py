@@ -13,15 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
+from pushaff.geometry import cross
+
 SAMPLE_SPACING = 0.002  # metres between outline samples (the paper's outline pixels)
 
 
 class ShapeError(ValueError):
     """A degenerate or malformed outline; the message names the object and its source."""
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
 def signed_area(outline: np.ndarray) -> float:
@@ -41,11 +39,11 @@ def _segments_intersect(outline: np.ndarray) -> tuple[int, int] | None:
             continue
         p, r = a[i], b[i] - a[i]
         q, s = a[j], b[j] - a[j]
-        rxs = _cross(r, s)
+        rxs = cross(r, s)
         qp = q - p
         ok = np.abs(rxs) > 1e-15
-        t = np.where(ok, _cross(qp, s) / np.where(ok, rxs, 1), -1)
-        w = np.where(ok, _cross(qp, r) / np.where(ok, rxs, 1), -1)
+        t = np.where(ok, cross(qp, s) / np.where(ok, rxs, 1), -1)
+        w = np.where(ok, cross(qp, r) / np.where(ok, rxs, 1), -1)
         hit = ok & (t > 1e-9) & (t < 1 - 1e-9) & (w > 1e-9) & (w < 1 - 1e-9)
         if hit.any():
             return i, int(j[np.argmax(hit)])
@@ -175,7 +173,7 @@ class Shape:
     def centroid(self) -> np.ndarray:
         """Area centroid (the centre of mass of a uniform object), object frame."""
         p, q = self.outline, np.roll(self.outline, -1, axis=0)
-        c = _cross(p, q)
+        c = cross(p, q)
         return np.array([np.sum((p[:, 0] + q[:, 0]) * c), np.sum((p[:, 1] + q[:, 1]) * c)]) / (
             6.0 * self.area)
 
@@ -205,7 +203,7 @@ class Shape:
     @cached_property
     def is_convex(self) -> bool:
         e = np.roll(self.outline, -1, axis=0) - self.outline
-        return bool(np.all(_cross(e, np.roll(e, -1, axis=0)) >= -1e-12))
+        return bool(np.all(cross(e, np.roll(e, -1, axis=0)) >= -1e-12))
 
     @cached_property
     def radius(self) -> float:

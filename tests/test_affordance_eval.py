@@ -18,9 +18,10 @@ from evaluation.affordance_eval import (
     main,
 )
 from pushaff.affordance import State
+from pushaff.geometry import rotate
 from pushaff.learned_affordance import LearnedAffordance
 from pushaff.nets import AffordanceNet
-from pushaff.physics import _rotate, pose_compose, push_motion, to_world
+from pushaff.physics import pose_compose, push_motion, to_world
 from tests.conftest import train_cfg
 from training.train import train
 
@@ -83,13 +84,13 @@ def world_frame_one_step(f: h5py.File, rows) -> np.ndarray:
         pose, com = g["pose"][r], g["com"][r]
         th = pose[2]
         pts_w = to_world(pose, g["contacts/point"][r])
-        n_w = _rotate(g["contacts/normal"][r], th)
-        u_w = _rotate(g["contacts/push"][r], th)
+        n_w = rotate(g["contacts/normal"][r], th)
+        u_w = rotate(g["contacts/push"][r], th)
         com_w = to_world(pose, com)
         dxy_w, dth = push_motion((pts_w - com_w)[:, None], n_w[:, None], u_w,
                                  float(g["l"][r]), float(g["mu_pusher"][r]))
         end = pose_compose(np.broadcast_to(pose, (*dth.shape, 3)), dxy_w, dth, com)
-        out.append(np.concatenate([_rotate(end[..., :2] - pose[:2], -th),
+        out.append(np.concatenate([rotate(end[..., :2] - pose[:2], -th),
                                    (end[..., 2] - th)[..., None]], -1))
     return np.array(out)
 
