@@ -21,6 +21,12 @@ def cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
+def turn(a, b, c):
+    """z of (b - a) x (c - b): > 0 for a left (convex, counter-clockwise) turn at b."""
+    return (b[..., 0] - a[..., 0]) * (c[..., 1] - b[..., 1]) - (
+        b[..., 1] - a[..., 1]) * (c[..., 0] - b[..., 0])
+
+
 def dot(a, b):
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
 
