@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from pushaff.geometry import rotate_cs, wrap
 from pushaff.rig.base import ObjectParams
 from pushaff.shapes import Shape, area_samples, signed_area, simplify_outline, triangulate
 from pushaff.sim.bodies import (
@@ -434,9 +435,8 @@ class SimWorld:
     def _outline_pose(self, pos, q) -> np.ndarray:
         x, y, z, w = q
         th = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        c, s = math.cos(th), math.sin(th)
-        cx, cy = self._com3[0], self._com3[1]
-        return np.array([pos[0] - (c * cx - s * cy), pos[1] - (s * cx + c * cy), th])
+        x, y = np.asarray(pos[:2]) - rotate_cs(self._com3[:2], math.cos(th), math.sin(th))
+        return np.array([x, y, th])
 
     def object_tilt(self) -> float:
         """Angle (rad) between the object's z axis and the world's: 0 when flat."""
@@ -727,7 +727,10 @@ class SimWorld:
 
 
 class _Frame:
-    """A planar frame (origin, angle) in the world: poses and points in and out of it."""
+    """A planar frame (origin, angle) in the world: poses and points in and out of it.
+
+    Points turn by a matrix product, not `geometry.rotate`: BLAS fuses its multiply-adds,
+    so the two differ in the last bit, and the recorded pushes came from this one."""
 
     def __init__(self, origin: np.ndarray, angle: float):
         self.o, self.a = np.asarray(origin, float), float(angle)
@@ -744,18 +747,14 @@ class _Frame:
         return np.asarray(v, float) @ self.rot
 
     def to_world(self, pose) -> np.ndarray:
-        return np.r_[self.point_to_world(pose[:2]), _wrap(pose[2] + self.a)]
+        return np.r_[self.point_to_world(pose[:2]), wrap(pose[2] + self.a)]
 
     def to_local(self, pose) -> np.ndarray:
-        return np.r_[self.point_to_local(pose[:2]), _wrap(pose[2] - self.a)]
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
+        return np.r_[self.point_to_local(pose[:2]), wrap(pose[2] - self.a)]
 
 
 def _interp_pose(p0: np.ndarray, p1: np.ndarray, t0: float, t1: float, t: float) -> np.ndarray:
     """Pose at travel t between two steps (angles unwrapped)."""
     a = 0.0 if t1 <= t0 else (t - t0) / (t1 - t0)
-    dth = (p1[2] - p0[2] + math.pi) % (2 * math.pi) - math.pi
+    dth = wrap(p1[2] - p0[2])
     return np.array([p0[0] + a * (p1[0] - p0[0]), p0[1] + a * (p1[1] - p0[1]), p0[2] + a * dth])
