@@ -1,9 +1,9 @@
 # The pybullet rig (pushaff.rig.sim_rig.SimRig); keys other than name, retract, render and
-# min_gap are SimConfig fields (pushaff/sim.py), all SI units.
+# min_gap are SimConfig fields (pushaff/sim/world.py), all SI units.
 name: sim
 render: ${record}      # camera frames only when they are logged (perception will need them)
 retract: true          # park the pusher out of view after each push
-time_step: 0.008333333333333333   # 120 Hz with 20 solver iterations (see pushaff/sim.py)
+time_step: 0.008333333333333333   # 120 Hz with 20 solver iterations (see pushaff/sim/world.py)
 solver_iterations: 20
 push_speed: 0.02
 pusher_radius: 0.0047

@@ -1,6 +1,6 @@
 # The sim rig with another look: a domain-shifted camera for testing the fine-tuning of
 # the segmentation CNN (the paper fine-tuned it on real images). Physics are the sim rig's;
-# only rendering changes (SimConfig appearance and sensor-model fields, pushaff/sim.py):
+# only rendering changes (SimConfig appearance and sensor-model fields, pushaff/sim/world.py):
 # a wood-textured table of another colour, a warm light from another direction with
 # shadows, D415-like depth (noise ~3 mm std at the 1.5 m table, ~2 % holes in blobs,
 # holes at object edges, 1 mm steps) and slight rgb noise with a darker exposure.
