@@ -16,6 +16,7 @@ from pushaff.geometry import (
     rotate_cs,
     to_object,
     to_world,
+    turn,
     wrap,
 )
 
@@ -51,6 +52,13 @@ def test_pair_cross_dot(rng):
                                                      np.c_[b, np.zeros(50)])[:, 2])
     np.testing.assert_allclose(dot(a, b), np.sum(a * b, axis=1))
     np.testing.assert_allclose(cross(a, a), 0.0)
+
+
+def test_turn_is_positive_for_a_left_turn(rng):
+    a, b, c = rng.normal(size=(3, 100, 2))
+    np.testing.assert_allclose(turn(a, b, c), cross(b - a, c - b), atol=1e-12)
+    assert turn(np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([1.0, 1.0])) > 0
+    assert turn(np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([1.0, -1.0])) < 0
 
 
 def test_rotate_preserves_length_and_composes(rng):
