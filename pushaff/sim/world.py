@@ -1,7 +1,8 @@
 """The pybullet world: table, one pushable object, a cylindrical pusher and a camera.
 
-This is the only module that imports pybullet. Every `SimWorld` owns its own DIRECT
-physics client, so several worlds per process are fine.
+`SimConfig` (settings), `SimPushResult` (one executed push) and `SimWorld`, which builds
+bodies from `pushaff.sim.bodies`, renders through `pushaff.sim.camera` and pushes. Every
+`SimWorld` owns its own DIRECT physics client, so several worlds per process are fine.
 
 Fidelity choices follow `shared/notes/pybullet-pushing.md`, re-measured here (numbers
 from `tests/test_sim.py` and `benchmarks/bench_sim.py`):
@@ -47,379 +48,23 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from pushaff.geometry import rotate_cs, wrap
 from pushaff.rig.base import ObjectParams
-from pushaff.shapes import Shape, foot_loads, signed_area, simplify_outline
-
-# ==== planar geometry: simplification, triangulation, convex decomposition ==============
-
-
-def _turn(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """z of (b - a) x (c - b): > 0 for a left (convex, CCW) turn at b."""
-    return (b[..., 0] - a[..., 0]) * (c[..., 1] - b[..., 1]) - (
-        b[..., 1] - a[..., 1]) * (c[..., 0] - b[..., 0])
-
-
-def _min_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
-    """Smallest interior angle of triangle abc (radians)."""
-    def ang(p, q, r):
-        u, v = q - p, r - p
-        return math.atan2(abs(u[0] * v[1] - u[1] * v[0]), u @ v)
-    return min(ang(a, b, c), ang(b, c, a), ang(c, a, b))
-
-
-def triangulate(outline: np.ndarray) -> list[tuple[int, int, int]]:
-    """Ear-clipping triangulation of a simple CCW polygon: CCW index triples.
-
-    Clips the fattest ear (largest smallest angle) first: first-found ears fan out into
-    slivers, which the collision margin then erodes away.
-    """
-    pts = np.asarray(outline, float)
-    ring = list(range(len(pts)))
-    ear, quality = {}, {}
-
-    def update(k: int) -> None:
-        m = len(ring)
-        a, b, c = ring[(k - 1) % m], ring[k], ring[(k + 1) % m]
-        ok = _turn(pts[a], pts[b], pts[c]) > 0
-        if ok:
-            others = [i for i in ring if i not in (a, b, c)]
-            q = pts[others]
-            # no other vertex inside or on the candidate triangle
-            ok = len(q) == 0 or not np.any(
-                (_turn(pts[a], pts[b], q) >= 0) & (_turn(pts[b], pts[c], q) >= 0)
-                & (_turn(pts[c], pts[a], q) >= 0))
-        ear[b] = ok
-        quality[b] = _min_angle(pts[a], pts[b], pts[c]) if ok else -1.0
-
-    for k in range(len(ring)):
-        update(k)
-    tris = []
-    while len(ring) > 3:
-        best = max(ring, key=quality.__getitem__)
-        if not ear[best]:
-            raise ValueError("triangulate: no ear found (outline not simple or CCW?)")
-        k, m = ring.index(best), len(ring)
-        tris.append((ring[(k - 1) % m], best, ring[(k + 1) % m]))
-        ring.pop(k)
-        update((k - 1) % len(ring))
-        update(k % len(ring))
-    tris.append(tuple(ring))
-    return tris
-
-
-def _merge_convex(p1: list[int], p2: list[int], a: int, b: int,
-                  pts: np.ndarray) -> list[int] | None:
-    """Union of two pieces sharing the edge a->b (in p1) / b->a (in p2), if convex."""
-    i, j = p1.index(b), p2.index(a)
-    path1 = p1[i:] + p1[:i]  # b ... a
-    path2 = p2[j:] + p2[:j]  # a ... b
-    merged = path1 + path2[1:-1]
-    m = len(merged)
-    for v in (0, len(path1) - 1):  # only the two shared vertices change their angle
-        prev, nxt = merged[(v - 1) % m], merged[(v + 1) % m]
-        if _turn(pts[prev], pts[merged[v]], pts[nxt]) < -1e-15:
-            return None
-    return merged
-
-
-def convex_pieces(outline: np.ndarray) -> list[list[int]]:
-    """Hertel-Mehlhorn: triangulate, then drop diagonals while both sides stay convex.
-
-    Returns CCW vertex-index lists into `outline`; at most 4x the optimal piece count.
-    """
-    pts = np.asarray(outline, float)
-    pieces = {i: list(t) for i, t in enumerate(triangulate(pts))}
-    owner = {}  # directed edge -> piece id
-    for pid, poly in pieces.items():
-        for u, v in zip(poly, poly[1:] + poly[:1]):
-            owner[(u, v)] = pid
-    diagonals = [e for e in owner if (e[1], e[0]) in owner and e[0] < e[1]]
-    for a, b in diagonals:
-        p1, p2 = owner.get((a, b)), owner.get((b, a))
-        if p1 is None or p2 is None or p1 == p2:
-            continue
-        merged = _merge_convex(pieces[p1], pieces[p2], a, b, pts)
-        if merged is None:
-            continue
-        del pieces[p2], owner[(a, b)], owner[(b, a)]
-        pieces[p1] = merged
-        for u, v in zip(merged, merged[1:] + merged[:1]):
-            owner[(u, v)] = p1
-    return list(pieces.values())
-
-
-def convex_decomposition(outline: np.ndarray, tol: float = 0.0) -> list[np.ndarray]:
-    """Convex pieces (each (k, 2), CCW) whose union is the outline (simplified by `tol`).
-
-    With tol = 0 the pieces tile the outline exactly; a convex outline is one piece.
-    """
-    pts = simplify_outline(np.asarray(outline, float), tol)
-    return [pts[idx] for idx in convex_pieces(pts)]
-
-
-def clip_halfplane(poly: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Sutherland-Hodgman: the part of convex `poly` where (x - point) . normal >= 0."""
-    if len(poly) == 0:
-        return poly
-    s = (poly - point) @ normal
-    out = []
-    for i in range(len(poly)):
-        j = (i + 1) % len(poly)
-        if s[i] >= 0:
-            out.append(poly[i])
-        if (s[i] >= 0) != (s[j] >= 0):
-            t = s[i] / (s[i] - s[j])
-            out.append(poly[i] + t * (poly[j] - poly[i]))
-    return np.array(out).reshape(-1, 2)
-
-
-def shrink_piece(outline: np.ndarray, idx: list[int], margin: float) -> np.ndarray:
-    """Piece `outline[idx]` shrunk so that, once Bullet inflates it by `margin`, it
-    reaches the outline but never beyond it.
-
-    Bullet inflates a mesh hull by its collision margin (rounded corners). The piece's
-    outline edges move inward by `margin`; its internal cut edges stay (neighbouring
-    pieces then overlap instead of leaving seams). Where the piece touches an outline
-    vertex, the inflated corner would poke out of the object: at a convex vertex the
-    piece is also clipped by both incident outline edges, at a reflex vertex that none
-    of its own edges meets, by a line `margin` away from the outside wedge.
-    """
-    pts = np.asarray(outline, float)
-    n, k = len(pts), len(idx)
-    own = {idx[i] for i in range(k) if (idx[(i + 1) % k] - idx[i]) % n == 1}
-    cuts = set(own)  # outline edge j runs from vertex j to j + 1
-    extra = []
-    for v in idx:
-        prev, nxt = pts[(v - 1) % n], pts[(v + 1) % n]
-        if _turn(prev, pts[v], nxt) > 0:  # convex outline vertex
-            cuts |= {(v - 1) % n, v}
-        elif (v - 1) % n not in own and v not in own:  # apex at a reflex vertex
-            a = pts[v] - prev
-            b = nxt - pts[v]
-            w = b / np.hypot(*b) - a / np.hypot(*a)  # bisector of the outside wedge
-            s = -w / np.hypot(*w)
-            extra.append((pts[v] + margin * s, s))
-    out = pts[idx]
-    for j in sorted(cuts):
-        e = pts[(j + 1) % n] - pts[j]
-        nrm = np.array([-e[1], e[0]]) / np.hypot(*e)  # inward for CCW
-        out = clip_halfplane(out, pts[j] + margin * nrm, nrm)
-    for point, nrm in extra:
-        out = clip_halfplane(out, point, nrm)
-    return out
-
-
-# ==== support feet ==========================================================================
-
-
-def kmeans(points: np.ndarray, k: int, seed: int = 0, iters: int = 50) -> np.ndarray:
-    """Lloyd's k-means with k-means++ seeding; returns the (k, 2) cluster means."""
-    rng = np.random.default_rng(seed)
-    centres = [points[rng.integers(len(points))]]
-    for _ in range(1, k):
-        d2 = np.min(((points[:, None] - np.array(centres)[None]) ** 2).sum(-1), axis=1)
-        centres.append(points[rng.choice(len(points), p=d2 / d2.sum())])
-    centres = np.array(centres)
-    for _ in range(iters):
-        label = np.argmin(((points[:, None] - centres[None]) ** 2).sum(-1), axis=1)
-        new = np.array([points[label == j].mean(0) if np.any(label == j) else centres[j]
-                        for j in range(k)])
-        if np.allclose(new, centres, atol=1e-9):
-            break
-        centres = new
-    return centres
-
-
-def area_samples(outline: np.ndarray, n: int, seed: int = 0,
-                 tris: list | None = None) -> np.ndarray:
-    """`n` points uniform over the outline's area, drawn per triangle (no point-in-polygon
-    test: 40 times faster than rejection sampling on a 636-vertex outline)."""
-    pts = np.asarray(outline, float)
-    t = pts[np.array(tris if tris is not None else triangulate(pts))]  # (T, 3, 2)
-    area = np.abs(_turn(t[:, 0], t[:, 1], t[:, 2])) / 2
-    rng = np.random.default_rng(seed)
-    which = rng.choice(len(t), size=n, p=area / area.sum())
-    r1, r2 = rng.random(n), rng.random(n)
-    flip = r1 + r2 > 1
-    r1, r2 = np.where(flip, 1 - r1, r1), np.where(flip, 1 - r2, r2)
-    a, b, c = t[which, 0], t[which, 1], t[which, 2]
-    return a + r1[:, None] * (b - a) + r2[:, None] * (c - a)
-
-
-def convex_hull(pts: np.ndarray) -> np.ndarray:
-    """Indices of the convex hull of 2-D points, counter-clockwise (monotone chain)."""
-    pts = np.asarray(pts, float)
-    order = np.lexsort((pts[:, 1], pts[:, 0]))
-
-    def chain(idx):
-        out: list[int] = []
-        for i in idx:
-            while len(out) >= 2 and _turn(pts[out[-2]], pts[out[-1]], pts[i]) <= 1e-15:
-                out.pop()
-            out.append(int(i))
-        return out
-
-    lower, upper = chain(order), chain(order[::-1])
-    return np.array(lower[:-1] + upper[:-1])
-
-
-def hull_foot_sites(shape: Shape, inset: float) -> np.ndarray:
-    """The outline's convex-hull vertices, each moved `inset` inside both of its outline
-    edges (CCW): where feet span the widest support polygon a foot sphere allows."""
-    idx = convex_hull(shape.outline)
-    nrm = shape.edge_normals
-    n1, n2 = nrm[(idx - 1) % len(nrm)], nrm[idx]
-    sites = shape.outline[idx] + inset * (n1 + n2) / (1.0 + np.sum(n1 * n2, 1))[:, None]
-    for _ in range(3):  # tiny edges (butter): the bisector point may leave the outline
-        sites = _pull_inside(shape, sites, inset)
-    return sites[np.r_[True, np.linalg.norm(np.diff(sites, axis=0), axis=1) > 1e-6]]
-
-
-def support_margin(feet: np.ndarray, com: np.ndarray) -> float:
-    """Distance of `com` inside the convex hull of the feet (< 0: outside)."""
-    h = feet[convex_hull(feet)]
-    e = np.roll(h, -1, axis=0) - h
-    e = e / np.linalg.norm(e, axis=1, keepdims=True)
-    return float(np.min((com - h)[:, 1] * e[:, 0] - (com - h)[:, 0] * e[:, 1]))
-
-
-def farthest_points(pts: np.ndarray, k: int, start: np.ndarray) -> np.ndarray:
-    """`k` of `pts` by farthest-point selection, the first farthest from `start`."""
-    pick = [int(np.argmax(np.linalg.norm(pts - start, axis=1)))]
-    d = np.linalg.norm(pts - pts[pick[0]], axis=1)
-    while len(pick) < min(k, len(pts)):
-        pick.append(int(np.argmax(d)))
-        d = np.minimum(d, np.linalg.norm(pts - pts[pick[-1]], axis=1))
-    return pts[np.array(pick)]
-
-
-def centre_feet(shape: Shape, feet: np.ndarray, com: np.ndarray, inset: float,
-                iters: int = 60, tol: float = 1e-6) -> np.ndarray:
-    """`feet` translated until their mean is `com`, feet that would leave the outline
-    held `inset` inside it. Equally stiff feet then carry equal loads: a rigid body rests
-    level (no tilt of the soft contacts) with its COM at the centre of pressure, well
-    inside the support polygon."""
-    com = np.asarray(com, float)
-    f = _pull_inside(shape, np.asarray(feet, float), inset)
-    for _ in range(iters):
-        d = com - f.mean(0)
-        if np.linalg.norm(d) < tol:
-            break
-        f = _pull_inside(shape, f + d * (len(f) / max(1, len(f) - 1)), inset)
-    return f
-
-
-def pressure_limit_surface_ratio(samples: np.ndarray, com: np.ndarray) -> float:
-    """l = m_max / f_max of a rigid object on an elastic table: the linear pressure over
-    its area (`samples`, uniform) whose centre is the COM (`foot_loads` of the samples,
-    lifting off where it would pull). With the COM at the centroid it is uniform."""
-    com = np.asarray(com, float)
-    return float(foot_loads(samples, com) @ np.linalg.norm(samples - com, axis=1))
-
-
-def spread_feet(shape: Shape, pattern: np.ndarray, com: np.ndarray, target: float,
-                inset: float) -> np.ndarray:
-    """`pattern` scaled about its mean and centred on the COM (`centre_feet`), the scale
-    chosen so that the feet's mean distance to the COM (equal loads: the friction torque
-    over mu m g) is `target`."""
-    com = np.asarray(com, float)
-    pattern = np.asarray(pattern, float)
-    mid = pattern.mean(0)
-    s_lo, s_hi, best = 0.0, 2.5, None
-    for _ in range(24):  # bisection on the scale
-        s = 0.5 * (s_lo + s_hi)
-        feet = centre_feet(shape, com + (pattern - mid) * s, com, inset)
-        l = float(np.mean(np.linalg.norm(feet - com, axis=1)))
-        if best is None or abs(l - target) < abs(best[0] - target):
-            best = (l, feet)
-        if abs(l - target) < 1e-4 * target:
-            break
-        s_lo, s_hi = (s, s_hi) if l < target else (s_lo, s)
-    return best[1]
-
-
-def base_feet(shape: Shape, cells: np.ndarray, sites: np.ndarray, n_hull: int) -> np.ndarray:
-    """The COM-independent foot pattern: `n_hull` hull feet (farthest-point picks of the
-    inset hull vertices `sites`) and the interior `cells`; `spread_feet` places it."""
-    hull = farthest_points(sites, n_hull, shape.centroid) if n_hull else np.zeros((0, 2))
-    return np.r_[hull, np.asarray(cells, float)]
-
-
-def support_feet(shape: Shape, pattern: np.ndarray, samples: np.ndarray, com: np.ndarray,
-                 inset: float) -> np.ndarray:
-    """Feet of an object with its COM at `com`: the foot `pattern` centred on the COM
-    with equal loads and spread to the friction torque of a rigid object on an elastic
-    table (`pressure_limit_surface_ratio`; uniform pressure for the centred COM). All feet
-    carry load, the COM is the centre of pressure well inside their support polygon, and
-    the object rests level. (Feet fixed under an off-centre COM left it near or outside
-    their support polygon: it tipped onto its hull edge, up to 14 deg.)"""
-    return spread_feet(shape, pattern, com, pressure_limit_surface_ratio(samples, com), inset)
-
-
-def limit_surface_ratio(feet: np.ndarray, com: np.ndarray) -> float:
-    """l = m_max / f_max of the feet's loads: sum_i w_i |f_i - com| (`foot_loads`, sum 1)."""
-    com = np.asarray(com, float)
-    return float(foot_loads(feet, com) @ np.linalg.norm(feet - com, axis=1))
-def _pull_inside(shape: Shape, pts: np.ndarray, inset: float) -> np.ndarray:
-    """Points closer than `inset` to (or outside) the outline moved to `inset` inside it."""
-    closest, dist, edge, _ = shape.closest_point(pts)
-    bad = (dist < inset) | ~shape.contains(pts)
-    if not bad.any():
-        return pts
-    out = pts.copy()
-    out[bad] = closest[bad] + inset * shape.edge_normals[edge[bad]]
-    return out
-
-
-# ==== generated URDF ========================================================================
-
-
-def prism_obj(poly: np.ndarray, z0: float, z1: float) -> str:
-    """OBJ text of a convex polygon extruded from z0 to z1 (collision: its hull is used)."""
-    k = len(poly)
-    v = [f"v {x:.9g} {y:.9g} {z:.9g}" for z in (z0, z1) for x, y in poly]
-    f = ["f " + " ".join(str(i + 1) for i in reversed(range(k))),
-         "f " + " ".join(str(k + i + 1) for i in range(k))]
-    f += [f"f {i + 1} {(i + 1) % k + 1} {k + (i + 1) % k + 1} {k + i + 1}" for i in range(k)]
-    return "\n".join(v + f) + "\n"
-
-
-def extrusion_obj(outline: np.ndarray, z0: float, z1: float, tris=None) -> str:
-    """OBJ text with normals of a (possibly concave) outline extruded from z0 to z1."""
-    k = len(outline)
-    tris = triangulate(outline) if tris is None else tris
-    v = [f"v {x:.9g} {y:.9g} {z:.9g}" for z in (z0, z1) for x, y in outline]
-    e = np.roll(outline, -1, axis=0) - outline
-    side = np.c_[e[:, 1], -e[:, 0]] / np.linalg.norm(e, axis=1, keepdims=True)
-    vn = ["vn 0 0 -1", "vn 0 0 1"] + [f"vn {nx:.6g} {ny:.6g} 0" for nx, ny in side]
-    f = [f"f {a + 1}//1 {c + 1}//1 {b + 1}//1" for a, b, c in tris]
-    f += [f"f {k + a + 1}//2 {k + b + 1}//2 {k + c + 1}//2" for a, b, c in tris]
-    for i in range(k):
-        j, n = (i + 1) % k, i + 3
-        f += [f"f {i + 1}//{n} {j + 1}//{n} {k + j + 1}//{n}",
-              f"f {i + 1}//{n} {k + j + 1}//{n} {k + i + 1}//{n}"]
-    return "\n".join(v + vn + f) + "\n"
-
-
-def slab_inertia(shape: Shape, samples: np.ndarray, com: np.ndarray,
-                 mass: float) -> dict[str, float]:
-    """Diagonal inertia about `com` of a uniform slab, in the object frame.
-
-    The product of inertia is left out on purpose: pybullet diagonalises the tensor and
-    would silently rotate the base (COM) frame to its principal axes, so that
-    getBasePositionAndOrientation no longer gave the object frame's yaw. Quasi-static
-    pushing does not feel the difference.
-    """
-    d = samples - com
-    h2 = shape.thickness ** 2 / 12.0
-    xx, yy = np.mean(d[:, 0] ** 2), np.mean(d[:, 1] ** 2)
-    return dict(ixx=mass * (yy + h2), iyy=mass * (xx + h2), izz=mass * (xx + yy),
-                ixy=0.0, ixz=0.0, iyz=0.0)
-
-
-def _origin(xyz) -> str:
-    return '<origin xyz="{:.9g} {:.9g} {:.9g}" rpy="0 0 0"/>'.format(*xyz)
-
+from pushaff.shapes import Shape, area_samples, signed_area, simplify_outline, triangulate
+from pushaff.sim.bodies import (
+    _origin,
+    base_feet,
+    convex_pieces,
+    extrusion_obj,
+    hull_foot_sites,
+    kmeans,
+    limit_surface_ratio,
+    prism_obj,
+    shrink_piece,
+    slab_inertia,
+    support_feet,
+)
+from pushaff.sim.camera import depth_sensor_model, rgb_sensor_model, table_texture, write_png
 
 # ==== configuration and results =============================================================
 
@@ -790,9 +435,8 @@ class SimWorld:
     def _outline_pose(self, pos, q) -> np.ndarray:
         x, y, z, w = q
         th = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        c, s = math.cos(th), math.sin(th)
-        cx, cy = self._com3[0], self._com3[1]
-        return np.array([pos[0] - (c * cx - s * cy), pos[1] - (s * cx + c * cy), th])
+        x, y = np.asarray(pos[:2]) - rotate_cs(self._com3[:2], math.cos(th), math.sin(th))
+        return np.array([x, y, th])
 
     def object_tilt(self) -> float:
         """Angle (rad) between the object's z axis and the world's: 0 when flat."""
@@ -1082,159 +726,11 @@ class SimWorld:
         self._render_count = 0
 
 
-# ==== appearance and sensor models (pure numpy) ===============================================
-
-
-def depth_sensor_model(depth: np.ndarray, rng: np.random.Generator, noise_std: float = 0.0,
-                       hole_rate: float = 0.0, hole_radius: float = 1.5,
-                       edge_holes: float = 0.0, edge_step: float = 0.005,
-                       quantisation: float = 0.0) -> np.ndarray:
-    """A D415-like depth image from the exact one: (H, W) float32 metres, 0 = missing.
-
-    - `noise_std`: gaussian axial noise of this std (m) at z = 1 m, growing with z^2 (a
-      stereo camera's constant disparity noise: sigma_z = z^2 sigma_d / (f b));
-    - `quantisation`: depth rounded to multiples of this (m);
-    - `edge_holes`: probability that a pixel at a depth discontinuity (a jump of more than
-      `edge_step` to a 4-neighbour, in the exact depth) is missing, as stereo matching
-      fails at object borders;
-    - `hole_rate`: expected fraction of pixels missing in random discs of `hole_radius`
-      pixels (specular / textureless spots).
-    Exact zeros (missing already) stay missing.
-    """
-    z = np.asarray(depth, np.float64)
-    out = z.copy()
-    if noise_std > 0:
-        out += rng.standard_normal(z.shape) * (noise_std * z ** 2)
-    if quantisation > 0:
-        out = np.round(out / quantisation) * quantisation
-    drop = ~(z > 0)
-    if edge_holes > 0:
-        edge = np.zeros(z.shape, bool)
-        jump_y = np.abs(np.diff(z, axis=0)) > edge_step
-        jump_x = np.abs(np.diff(z, axis=1)) > edge_step
-        edge[1:] |= jump_y
-        edge[:-1] |= jump_y
-        edge[:, 1:] |= jump_x
-        edge[:, :-1] |= jump_x
-        drop |= edge & (rng.random(z.shape) < edge_holes)
-    if hole_rate > 0:
-        r = max(float(hole_radius), 0.5)
-        ri = int(math.floor(r))
-        offs = [(dy, dx) for dy in range(-ri, ri + 1) for dx in range(-ri, ri + 1)
-                if dy * dy + dx * dx <= r * r]
-        # blob centres at a density that leaves `hole_rate` of the pixels covered
-        seed_p = 1.0 - (1.0 - min(hole_rate, 0.999)) ** (1.0 / len(offs))
-        seeds = rng.random(z.shape) < seed_p
-        h, w = z.shape
-        pad = np.zeros((h + 2 * ri, w + 2 * ri), bool)
-        pad[ri:ri + h, ri:ri + w] = seeds
-        for dy, dx in offs:
-            drop |= pad[ri + dy:ri + dy + h, ri + dx:ri + dx + w]
-    out[drop] = 0.0
-    return np.clip(out, 0.0, None).astype(np.float32)
-
-
-def rgb_sensor_model(rgb: np.ndarray, rng: np.random.Generator, noise_std: float = 0.0,
-                     gain: float = 1.0) -> np.ndarray:
-    """Exposure `gain` and additive gaussian noise (std as a fraction of full scale) on an
-    (H, W, 3) uint8 image."""
-    out = np.asarray(rgb, np.float64) * gain
-    if noise_std > 0:
-        out += rng.standard_normal(out.shape) * (255.0 * noise_std)
-    return np.clip(np.round(out), 0, 255).astype(np.uint8)
-
-
-def _smooth_noise(rng: np.random.Generator, size: int, cells: tuple[int, int]) -> np.ndarray:
-    """(size, size) value noise in [0, 1]: a random grid of `cells`, bilinear upsampled."""
-    gy, gx = cells
-    grid = rng.random((gy + 1, gx + 1))
-    y = np.linspace(0, gy, size, endpoint=False)
-    x = np.linspace(0, gx, size, endpoint=False)
-    y0, x0 = y.astype(int), x.astype(int)
-    fy, fx = (y - y0)[:, None], (x - x0)[None, :]
-    fy, fx = fy * fy * (3 - 2 * fy), fx * fx * (3 - 2 * fx)  # smoothstep
-    a, b = grid[y0][:, x0], grid[y0][:, x0 + 1]
-    c, d = grid[y0 + 1][:, x0], grid[y0 + 1][:, x0 + 1]
-    return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy
-
-
-def table_texture(kind: str, rgba, size: int = 1024, seed: int = 0) -> np.ndarray:
-    """(size, size, 3) uint8 table texture of colour `rgba`: "noise" is a seeded wood-like
-    pattern (grain stretched along one axis, wavy rings, speckle) around that colour."""
-    if kind != "noise":
-        raise ValueError(f"table_texture: unknown kind {kind!r}")
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7]))
-    warp = _smooth_noise(rng, size, (4, 4))
-    grain = _smooth_noise(rng, size, (96, 6))  # long streaks along x
-    y = np.linspace(0.0, 1.0, size)[:, None]
-    rings = 0.5 + 0.5 * np.sin(2 * math.pi * (14 * y + 2.5 * warp))
-    speckle = rng.random((size, size))
-    shade = 0.78 + 0.16 * rings + 0.14 * grain + 0.06 * speckle  # ~[0.78, 1.14]
-    base = np.asarray(rgba, float)[:3]
-    img = np.clip(base[None, None] * shade[..., None], 0.0, 1.0)
-    return np.round(img * 255).astype(np.uint8)
-
-
-def write_png(path, rgb: np.ndarray) -> None:
-    """Write an (H, W, 3) uint8 image as an 8-bit RGB PNG (zlib only, no imaging library)."""
-    import struct
-    import zlib
-
-    rgb = np.ascontiguousarray(rgb, np.uint8)
-    h, w = rgb.shape[:2]
-    raw = b"".join(b"\x00" + rgb[r].tobytes() for r in range(h))
-
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return (struct.pack(">I", len(data)) + tag + data
-                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
-
-    Path(path).write_bytes(b"\x89PNG\r\n\x1a\n"
-                           + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-                           + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
-
-
-# ==== fidelity probes (tests, benchmarks) ===================================================
-
-
-def sliding_friction_ratio(world: SimWorld, theta: float, direction: float,
-                           n: int = 30) -> float:
-    """Friction force / (mu m g) while a force of 2 mu m g at the COM slides the object
-    (yaw `theta`) towards `direction`; from the acceleration after it is sliding."""
-    prm, g, dt = world.params, world.cfg.gravity, world.cfg.time_step
-    world.set_object_pose([0, 0, theta])
-    f = 2 * prm.mu_surface * prm.mass * g * np.array([math.cos(direction),
-                                                        math.sin(direction), 0])
-    v = []
-    for _ in range(n):
-        com, _ = world._call(p.getBasePositionAndOrientation, world.obj)
-        world._call(p.applyExternalForce, world.obj, -1, f.tolist(), com, p.WORLD_FRAME)
-        world.step()
-        v.append(world.object_velocity()[0][:2])
-    acc = (v[-1] - v[9]) / (dt * (n - 10))
-    return float(np.linalg.norm(f[:2] - prm.mass * acc) / (prm.mu_surface * prm.mass * g))
-
-
-def friction_torque_ratio(world: SimWorld, theta: float, n: int = 30,
-                          l: float | None = None) -> float:
-    """Friction torque / (mu m g l) while a torque of 2 mu m g l spins the object from yaw
-    `theta`; `l` defaults to shape.limit_surface_ratio(com) (uniform pressure; pass
-    world.limit_surface_ratio() for the feet's own value)."""
-    prm, g, dt = world.params, world.cfg.gravity, world.cfg.time_step
-    l = world.shape.limit_surface_ratio(prm.com) if l is None else float(l)
-    izz = world._call(p.getDynamicsInfo, world.obj, -1)[2][2]
-    world.set_object_pose([0, 0, theta])
-    tau = 2 * prm.mu_surface * prm.mass * g * l
-    w = []
-    for _ in range(n):
-        world._call(p.applyExternalTorque, world.obj, -1, [0, 0, tau], p.WORLD_FRAME)
-        world.step()
-        w.append(world.object_velocity()[1][2])
-    alpha = (w[-1] - w[9]) / (dt * (n - 10))
-    return float((tau - izz * alpha) / (prm.mu_surface * prm.mass * g * l))
-
-
 class _Frame:
-    """A planar frame (origin, angle) in the world: poses and points in and out of it."""
+    """A planar frame (origin, angle) in the world: poses and points in and out of it.
+
+    Points turn by a matrix product, not `geometry.rotate`: BLAS fuses its multiply-adds,
+    so the two differ in the last bit, and the recorded pushes came from this one."""
 
     def __init__(self, origin: np.ndarray, angle: float):
         self.o, self.a = np.asarray(origin, float), float(angle)
@@ -1251,18 +747,14 @@ class _Frame:
         return np.asarray(v, float) @ self.rot
 
     def to_world(self, pose) -> np.ndarray:
-        return np.r_[self.point_to_world(pose[:2]), _wrap(pose[2] + self.a)]
+        return np.r_[self.point_to_world(pose[:2]), wrap(pose[2] + self.a)]
 
     def to_local(self, pose) -> np.ndarray:
-        return np.r_[self.point_to_local(pose[:2]), _wrap(pose[2] - self.a)]
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
+        return np.r_[self.point_to_local(pose[:2]), wrap(pose[2] - self.a)]
 
 
 def _interp_pose(p0: np.ndarray, p1: np.ndarray, t0: float, t1: float, t: float) -> np.ndarray:
     """Pose at travel t between two steps (angles unwrapped)."""
     a = 0.0 if t1 <= t0 else (t - t0) / (t1 - t0)
-    dth = (p1[2] - p0[2] + math.pi) % (2 * math.pi) - math.pi
+    dth = wrap(p1[2] - p0[2])
     return np.array([p0[0] + a * (p1[0] - p0[0]), p0[1] + a * (p1[1] - p0[1]), p0[2] + a * dth])
