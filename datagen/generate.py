@@ -45,6 +45,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from pushaff.affordance import N_PUSHES, pusher_fits, representative_pushes
 from pushaff.geometry import wrap
+from pushaff.push import approach_start, back_off
 from pushaff.rig.base import ObjectParams
 from pushaff.shapes import ENCODING_CHANNELS, PROJECT_ROOT, Shape, load_object_set, rasterise
 from pushaff.sim import SimConfig, SimWorld
@@ -196,25 +197,20 @@ def feasible_contacts(shape: Shape, radius: float, clearance: float, min_gap: fl
         pts, nrm = shape.points, shape.normals
         u = representative_pushes(nrm)[:, 1::2]
         d = u / np.linalg.norm(u, axis=-1, keepdims=True)
-        start = pts[:, None] - radius * nrm[:, None] - clearance * d
+        start = approach_start(pts[:, None], nrm[:, None], d, radius, clearance)
         ok = np.all(shape.signed_distance(start) - radius >= min_gap, axis=1)
         _FEASIBLE[key] = ok & pusher_fits(shape, radius, clearance)
     return _FEASIBLE[key]
 
 
 def push_starts(shape: Shape, point, normal, u, radius, clearance, min_gap):
-    """Sim-rig starts (object frame) of pushes (..., 2): (start, move, backoff)."""
-    length = np.linalg.norm(u, axis=-1, keepdims=True)
-    d = u / length
-    start = point - radius * normal - clearance * d
-    back = np.full(length.shape, clearance)
-    for _ in range(40):  # back off along the push line while overlapping (narrow notches)
-        bad = (shape.signed_distance(start) - radius < min_gap)[..., None]
-        if not bad.any():
-            break
-        start = np.where(bad, start - 0.001 * d, start)
-        back = np.where(bad, back + 0.001, back)
-    return start, u + (back - 0.0) * d, back[..., 0]
+    """Sim-rig starts (object frame) of pushes (..., 2) into the surface, placed as every
+    rig places them (pushaff.push): (start, move, distance behind the contact)."""
+    d = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    start, move = approach_start(point, normal, d, radius, clearance), u + clearance * d
+    start, move, back = back_off(
+        start, move, d, lambda s: shape.signed_distance(s) - radius >= min_gap)
+    return start, move, clearance + back
 
 
 def _to_world(pose, v, point=True):

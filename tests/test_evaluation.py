@@ -198,3 +198,20 @@ def test_full_system_with_the_committed_perception_checkpoints(tmp_path):
     assert (t.perception == "cnn").all() and t.success.all()
     # the perception spec (issue 5): position within 3 mm, orientation within 2 deg
     assert (t.perc_pos_err_mm < 3.0).all() and (t.perc_rot_err_deg < 2.0).all()
+
+
+def test_hidden_truth_gives_the_same_trials(tmp_path):
+    """The full system (perception + EKF) never reads the truth: hiding it from the
+    observations changes no trial; what needs the truth is refused up front."""
+    base = ["rig=sim", "estimation=ekf", "contacts=3", "task=mixed", "trials=2",
+            "only=[tri1]", "orientations=2"]
+    evaluate(cfg_for(tmp_path, base, "shown"))
+    evaluate(cfg_for(tmp_path, [*base, "rig.hide_truth=true"], "hidden"))
+    a, b = (pd.read_csv(tmp_path / n / "trials.csv") for n in ("shown", "hidden"))
+    cols = ["success", "steps", "end_pos_err_mm", "end_rot_err_deg", "com_err_mm",
+            "perc_pos_err_mm", "true_success"]
+    pd.testing.assert_frame_equal(a[cols], b[cols])
+    for bad, msg in [("estimation=ground_truth", "ground_truth"),
+                     ("perception=oracle", "true mask")]:
+        with pytest.raises(ValueError, match=msg):
+            evaluate(cfg_for(tmp_path, [*base, "rig.hide_truth=true", bad], "bad"))

@@ -1,0 +1,148 @@
+"""The library controller and episode loop: no ground truth reaches the controller."""
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+
+from pushaff.agent import Controller, Goal, Hook, Region, build_controller, run_episode
+from pushaff.agent.estimators import PoseSensorEKF
+from pushaff.estimation import EKFConfig
+from pushaff.planning import PLANNERS, Planner, PlannerConfig, register_planner
+from pushaff.rig import ObjectParams, Placement
+from pushaff.rig.analytic import AnalyticRig
+from tests.conftest import ROOT
+
+
+def eval_cfg(*overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose("eval", overrides=list(overrides))
+
+
+class Seen(Hook):
+    """Records every observation the loop hands the controller, and the call order."""
+
+    def __init__(self):
+        self.obs, self.calls = [], []
+
+    def on_start(self, controller, obs):
+        self.calls.append("start")
+
+    def on_observation(self, controller, obs):
+        self.obs.append(obs)
+        self.calls.append("observation")
+
+    def on_plan(self, controller, obs, plan):
+        self.calls.append("plan")
+
+    def on_action(self, controller, obs, plan, result):
+        self.obs.append(obs)
+        self.calls.append("action")
+
+    def on_end(self, controller, log):
+        self.calls.append("end")
+
+
+def blind_controller(shape, rng):
+    from pushaff.affordance import AnalyticalAffordance
+
+    est = PoseSensorEKF(shape, EKFConfig(), 0.0047)
+    planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
+                      AnalyticalAffordance(shape), rng)
+    return Controller(est, planner, Region(0.0075, 5.0))
+
+
+@pytest.mark.parametrize("name", ["tri1", "butter"])
+def test_controller_reaches_a_relative_goal_from_observations_without_truth(test_shapes, name):
+    """Pose and mask None in every observation: the EKF on the rig's pose sensor and a
+    goal relative to the first observed pose still bring the true object there."""
+    shape = test_shapes[name]
+    rng = np.random.default_rng(3)
+    rig = AnalyticRig(hide_truth=True, pose_sensor={"pos_std": 0.001, "rot_std_deg": 0.5})
+    placement = Placement(shape, np.array([0.0, 0.0, 0.4]), ObjectParams(shape.centroid),
+                          sensor_rng=rng)
+    seen = Seen()
+    controller = blind_controller(shape, rng)
+    delta = np.array([0.08, 0.03, 0.3])
+    log = run_episode(rig, controller, Goal(delta, frame="start"), placement, [seen], 30)
+    assert all(o.pose is None and o.mask is None for o in seen.obs)
+    assert all(o.measured_pose is not None for o in seen.obs)
+    assert log.at_goal and 0 < log.steps < 30
+    goal_true = np.array([0.0, 0.0, 0.4]) + delta  # the first measurement is ~ the truth
+    err = rig.truth().pose - goal_true
+    assert np.hypot(*err[:2]) < 0.0075 + 0.004 and abs(np.degrees(err[2])) < 5 + 2
+    assert seen.calls[:2] == ["start", "observation"] and seen.calls[-1] == "end"
+    assert seen.calls.count("plan") == seen.calls.count("action") == log.steps
+
+
+def test_hidden_truth_refuses_the_ground_truth_estimator(test_shapes):
+    cfg = eval_cfg("estimation=ground_truth")
+    rig = AnalyticRig(hide_truth=True)
+    with pytest.raises(ValueError, match="hide_truth"):
+        build_controller(cfg, test_shapes["hex"], np.random.default_rng(0), truth=rig.truth,
+                         hide_truth=True)
+
+
+def test_ekf_without_a_pose_sensor_says_what_is_missing(test_shapes):
+    shape = test_shapes["hex"]
+    rig = AnalyticRig()  # no sensor_rng in the placement: no measured pose
+    obs = rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid)))
+    with pytest.raises(ValueError, match="measured_pose"):
+        blind_controller(shape, np.random.default_rng(0)).start(obs, Goal(np.zeros(3)))
+
+
+def test_goal_and_region_validate():
+    with pytest.raises(ValueError, match="frame"):
+        Goal(np.zeros(3), frame="object")
+    with pytest.raises(ValueError, match=r"\(x, y, theta\)"):
+        Goal(np.zeros(2))
+    with pytest.raises(ValueError, match="> 0"):
+        Region(-0.01, 5.0)
+
+
+def test_a_new_planner_kind_is_one_registration_and_one_config(test_shapes):
+    """A baseline registers a builder; `planner.kind` selects it; the loop drives it."""
+
+    class Straight:  # always pushes the outline point behind the centroid along +x
+        def __init__(self, shape):
+            self.shape = shape
+
+        def plan(self, state, goal):
+            return _plan_along_x(self.shape, state)
+
+    @register_planner("test_straight")
+    def build(planner_cfg, pcfg, shape, rng):
+        return Straight(shape)
+
+    try:
+        cfg = eval_cfg("+planner.kind=test_straight", "estimation=ground_truth")
+        shape = test_shapes["hex"]
+        rig = AnalyticRig()
+        placement = Placement(shape, np.zeros(3), ObjectParams(shape.centroid))
+        controller = build_controller(cfg, shape, np.random.default_rng(0), truth=rig.truth)
+        log = run_episode(rig, controller, Goal(np.array([0.5, 0.0, 0.0])), placement, (), 6)
+        assert log.steps == 6 and rig.truth().pose[0] > 0.09  # 6 pushes of 2 cm along +x
+        bad = eval_cfg("+planner.kind=nope")
+        with pytest.raises(ValueError, match="registered"):
+            build_controller(bad, shape, np.random.default_rng(0), truth=rig.truth).start(
+                rig.reset(placement), Goal(np.zeros(3)))
+    finally:
+        PLANNERS.pop("test_straight", None)
+
+
+def _plan_along_x(shape, state):
+    from pushaff.geometry import to_world
+    from pushaff.planning import Plan
+
+    pts, nrm = shape.points, shape.normals
+    i = int(np.argmax(nrm[:, 0] - 0.01 * np.abs(pts[:, 1])))  # the face whose normal is +x
+    p = to_world(state.pose, pts[i])
+    return Plan(p, nrm[i], np.array([0.02, 0.0]), 0.0, np.zeros(3), p[None], np.zeros(1))
+
+
+def test_unknown_proposal_or_method_is_refused():
+    with pytest.raises(ValueError, match="proposal"):
+        PlannerConfig(method="mine", proposal="psychic", optimiser="rollout")
+    with pytest.raises(ValueError, match="unknown"):
+        PlannerConfig(method="mine")
+    cfg = PlannerConfig(method="mine", proposal="geometric", optimiser="direct")
+    assert (cfg.proposal, cfg.optimiser) == ("geometric", "direct")
