@@ -114,14 +114,14 @@ def test_a_new_planner_kind_is_one_registration_and_one_config(test_shapes):
         return Straight(shape)
 
     try:
-        cfg = eval_cfg("+planner.kind=test_straight", "estimation=ground_truth")
+        cfg = eval_cfg("planner.kind=test_straight", "estimation=ground_truth")
         shape = test_shapes["hex"]
         rig = AnalyticRig()
         placement = Placement(shape, np.zeros(3), ObjectParams(shape.centroid))
         controller = build_controller(cfg, shape, np.random.default_rng(0), truth=rig.truth)
         log = run_episode(rig, controller, Goal(np.array([0.5, 0.0, 0.0])), placement, (), 6)
         assert log.steps == 6 and rig.truth().pose[0] > 0.09  # 6 pushes of 2 cm along +x
-        bad = eval_cfg("+planner.kind=nope")
+        bad = eval_cfg("planner.kind=nope")
         with pytest.raises(ValueError, match="registered"):
             build_controller(bad, shape, np.random.default_rng(0), truth=rig.truth).start(
                 rig.reset(placement), Goal(np.zeros(3)))

@@ -1,3 +1,10 @@
 # Learned affordances (pushaff.learned_affordance); checkpoint null: the committed one
+# kind: the planner builder (pushaff.planning.PLANNERS); a contact-reasoning planner is a
+# contact proposal (eq1 | random | geometric) x a push optimiser (rollout | direct) on an
+# affordance model (analytic | learned)
+kind: contact_reasoning
 method: lrn
+proposal: eq1
+optimiser: rollout
+affordance: learned
 checkpoint: null
