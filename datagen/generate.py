@@ -43,16 +43,16 @@ import h5py
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from pushaff import dataset
 from pushaff.affordance import N_PUSHES, pusher_fits, representative_pushes
+from pushaff.dataset import FORMAT_VERSION, write_splits
 from pushaff.rig.base import ObjectParams
 from pushaff.shapes import ENCODING_CHANNELS, PROJECT_ROOT, Shape, load_object_set, rasterise
 from pushaff.sim import SimConfig, SimWorld
 
 log = logging.getLogger("datagen")
 
-FORMAT_VERSION = 1
 ALGORITHM_VERSION = 3  # bump when the draws or the simulation of a sample change (resume)
-SPLITS = ("train", "val", "test")
 N_DIRS = N_PUSHES // 2
 COM_TRIES = 8
 RETRY_BACKOFF = (0.0, 0.001, 0.002, 0.003, -0.001, -0.0015)  # m, added to the clearance
@@ -323,38 +323,11 @@ def image_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
         motion=np.zeros((0, N_PUSHES, 3)), lost=np.zeros((0, N_PUSHES), bool))
 
 
-# ---- file layout ---------------------------------------------------------------------------
+# ---- file layout (pushaff.dataset) ------------------------------------------------------
 def layout(cfg) -> dict[str, tuple[tuple, str]]:
-    """Per-sample datasets: name -> (shape without the sample axis, dtype)."""
-    k, h, w, t = int(cfg.contacts.n), int(cfg.sim.image_height), int(cfg.sim.image_width), \
-        int(cfg.topdown.size)
-    return {
-        "samples/index": ((), "int64"), "samples/split": ((), "uint8"),
-        "samples/object_id": ((), "int32"), "samples/pose": ((3,), "float64"),
-        "samples/com": ((2,), "float64"), "samples/mass": ((), "float64"),
-        "samples/mu_surface": ((), "float64"), "samples/mu_pusher": ((), "float64"),
-        "samples/l": ((), "float64"), "samples/camera_T_world": ((4, 4), "float64"),
-        "samples/rgb": ((h, w, 3), "uint8"), "samples/depth": ((h, w), "float32"),
-        "samples/mask": ((h, w), "bool"),
-        "samples/topdown": ((t, t, len(ENCODING_CHANNELS)), "float32"),
-        "samples/contacts/point": ((k, 2), "float64"),
-        "samples/contacts/normal": ((k, 2), "float64"),
-        "samples/contacts/push": ((k, N_PUSHES, 2), "float64"),
-        "samples/contacts/motion": ((k, N_PUSHES, 3), "float64"),
-        "samples/contacts/lost": ((k, N_PUSHES), "bool"),
-    }
-
-
-def create_datasets(f: h5py.File, lay: dict, storage) -> None:
-    comp = storage.compression or None
-    opts = storage.compression_opts if comp == "gzip" else None
-    for name, (shp, dt) in lay.items():
-        big = int(np.prod(shp)) > 1000
-        # a 0-size axis (contacts.n=0: images only) cannot be chunked by hand
-        chunk = (int(storage.chunk) if big else 1024, *shp) if all(shp) else True
-        f.create_dataset(name, shape=(0, *shp), maxshape=(None, *shp), dtype=dt,
-                         chunks=chunk, compression=comp, compression_opts=opts,
-                         shuffle=comp is not None)
+    """Per-sample datasets of `cfg`: name -> (shape without the sample axis, dtype)."""
+    return dataset.layout(height=int(cfg.sim.image_height), width=int(cfg.sim.image_width),
+                          topdown=int(cfg.topdown.size), contacts=int(cfg.contacts.n))
 
 
 def write_rows(f: h5py.File, rows: list[dict], n_done: int) -> int:
@@ -371,24 +344,6 @@ def write_rows(f: h5py.File, rows: list[dict], n_done: int) -> int:
     f.attrs["n_done"] = n
     f.flush()
     return n
-
-
-def write_splits(f: h5py.File) -> None:
-    """/splits/{train,val,test}: the rows of each split in `samples/split` (all rows
-    written so far: also on a partial file, rewritten at every flush). Resized in place
-    (deleting and re-creating them at every flush would leave unreclaimed file space)."""
-    split = f["samples/split"][:]
-    g = f.require_group("splits")
-    for s, name in enumerate(SPLITS):
-        rows = np.flatnonzero(split == s).astype(np.int64)
-        ds = g.get(name)
-        if ds is not None and ds.maxshape[0] is None:
-            ds.resize(len(rows), axis=0)
-            ds[:] = rows
-        else:
-            if ds is not None:
-                del g[name]
-            g.create_dataset(name, data=rows, maxshape=(None,), chunks=(4096,))
 
 
 def write_objects(f: h5py.File, names: list[str], shapes: dict, test: list[str]) -> None:
@@ -436,21 +391,14 @@ def _open(cfg, path: Path, names, shapes, test, n_shard: int) -> tuple[h5py.File
                    stats=json.dumps(dict(push_s=0.0, push_cpu_s=0.0, pushes=0, samples=0,
                                          wall_s=0.0)))
     write_objects(f, names, shapes, test)
-    lay = layout(cfg)
-    create_datasets(f, lay, cfg.storage)
+    st = cfg.storage
+    dataset.create_arrays(f, layout(cfg), chunk=int(st.chunk), compression=st.compression,
+                          compression_opts=st.compression_opts)
     g = f["samples"]
-    g.attrs["datasets"] = list(lay)
     g.attrs["topdown_channels"] = list(ENCODING_CHANNELS)
     g.attrs["topdown_extent"] = float(cfg.topdown.extent)
     g.attrs["topdown_centre"] = "area centroid of the outline, rotated by the pose's theta"
     g["l"].attrs["method"] = L_METHOD
-    g["contacts/motion"].attrs["convention"] = (
-        "dx, dy of the object origin and dtheta, in the object frame at the push start "
-        "(pushaff.affordance.origin_motion); push index = direction index * 2 + length index")
-    g["contacts/lost"].attrs["meaning"] = (
-        "the pusher never touched or had no contact for the last lost_distance of travel "
-        "(1 cm pushes: contact lost before 1 cm of travel)")
-    g["depth"].attrs["unit"] = "m along the optical axis"
     f.close()
     tmp.rename(path)
     return _open(cfg, path, names, shapes, test, n_shard)

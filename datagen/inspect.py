@@ -23,31 +23,23 @@ import h5py
 import numpy as np
 
 from pushaff.affordance import origin_motion, representative_pushes
+from pushaff.dataset import (
+    FORMAT_VERSION,
+    PER_SAMPLE,
+    ROOT_ATTRS,
+    SPLITS,
+    layout_errors,
+    object_names,
+)
 from pushaff.physics import push_motion, rollout
 from pushaff.shapes import Shape
 
-PER_SAMPLE = {  # name: (shape after the sample axis, with K contacts / H, W / T; dtype)
-    "samples/index": ((), "int64"), "samples/split": ((), "uint8"),
-    "samples/object_id": ((), "int32"), "samples/pose": ((3,), "float64"),
-    "samples/com": ((2,), "float64"), "samples/mass": ((), "float64"),
-    "samples/mu_surface": ((), "float64"), "samples/mu_pusher": ((), "float64"),
-    "samples/l": ((), "float64"), "samples/camera_T_world": ((4, 4), "float64"),
-    "samples/rgb": (("H", "W", 3), "uint8"), "samples/depth": (("H", "W"), "float32"),
-    "samples/mask": (("H", "W"), "bool"), "samples/topdown": (("T", "T", 6), "float32"),
-    "samples/contacts/point": (("K", 2), "float64"),
-    "samples/contacts/normal": (("K", 2), "float64"),
-    "samples/contacts/push": (("K", 10, 2), "float64"),
-    "samples/contacts/motion": (("K", 10, 3), "float64"),
-    "samples/contacts/lost": (("K", 10), "bool"),
-}
-SPLITS = ("train", "val", "test")
 ON_OUTLINE_TOL = 1e-6  # m
 UNIT_TOL = 1e-6
 
 
 def shapes_of(f: h5py.File) -> list[Shape]:
-    names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["objects/names"][:]]
-    return [Shape(n, f[f"objects/outlines/{n}"][:]) for n in names]
+    return [Shape(n, f[f"objects/outlines/{n}"][:]) for n in object_names(f)]
 
 
 def _blocks(n: int, size: int = 256):
@@ -59,38 +51,25 @@ def validate(f: h5py.File, partial: bool = False) -> list[str]:
     """All problems found (empty: the file is valid). `partial`: an unfinished run is
     not a problem; the samples it has so far are checked like a finished file's."""
     errs: list[str] = []
-    for k in ("format_version", "created", "config", "seed", "git_rev"):
+    for k in ROOT_ATTRS:
         if k not in f.attrs:
             errs.append(f"root attribute '{k}' missing")
+    if "format_version" in f.attrs and f.attrs["format_version"] != FORMAT_VERSION:
+        errs.append(f"format_version {f.attrs['format_version']}, expected {FORMAT_VERSION}")
     if not f.attrs.get("complete", True) and not partial:
         errs.append(f"incomplete: {f.attrs.get('n_done')} of {f.attrs.get('n_shard')} "
                     "samples (rerun the same datagen command to finish it)")
-    for g in ("objects/names", "samples/camera_K", *[f"splits/{s}" for s in SPLITS]):
-        if g not in f:
-            errs.append(f"'{g}' missing")
-    missing = [k for k in PER_SAMPLE if k not in f]
-    errs += [f"dataset '{k}' missing" for k in missing]
+    errs += layout_errors(f)
     if errs:
         return errs
     n = f["samples/index"].shape[0]
-    dims = dict(H=f["samples/rgb"].shape[1], W=f["samples/rgb"].shape[2],
-                T=f["samples/topdown"].shape[1], K=f["samples/contacts/point"].shape[1])
-    for k, (shp, dt) in PER_SAMPLE.items():
-        want = (n, *(dims[s] if isinstance(s, str) else s for s in shp))
-        if f[k].shape != want:
-            errs.append(f"{k}: shape {f[k].shape}, expected {want}")
-        if f[k].dtype != np.dtype(dt):
-            errs.append(f"{k}: dtype {f[k].dtype}, expected {dt}")
-    if f["samples/camera_K"].shape != (3, 3):
-        errs.append(f"samples/camera_K: shape {f['samples/camera_K'].shape}, expected (3, 3)")
-    if errs:
-        return errs
     # NaN / inf
-    for k, (_, dt) in PER_SAMPLE.items():
-        if dt.startswith("float"):
-            bad = sum(int(np.count_nonzero(~np.isfinite(f[k][a:b]))) for a, b in _blocks(n))
+    for arr in PER_SAMPLE:
+        if arr.dtype.startswith("float"):
+            bad = sum(int(np.count_nonzero(~np.isfinite(f[arr.name][a:b])))
+                      for a, b in _blocks(n))
             if bad:
-                errs.append(f"{k}: {bad} NaN/inf values")
+                errs.append(f"{arr.name}: {bad} NaN/inf values")
     shapes = shapes_of(f)
     oid = f["samples/object_id"][:]
     if oid.min(initial=0) < 0 or oid.max(initial=0) >= len(shapes):

@@ -14,7 +14,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from datagen.generate import write_splits
+from pushaff.dataset import copy_array, write_splits
 
 
 class MergeError(ValueError):
@@ -72,14 +72,7 @@ def merge(out: Path, paths: list[Path], block: int = 256) -> Path:
             gs.create_dataset("camera_K", data=src["camera_K"][:])
             for name in names:
                 d = shards[0][name]
-                ds = g.create_dataset(name, shape=(n, *d.shape[1:]), maxshape=(None, *d.shape[1:]),
-                                      dtype=d.dtype,
-                                      # a 0-size axis (images only): h5py's own chunks
-                                      chunks=d.chunks if all(d.shape[1:]) else True,
-                                      compression=d.compression,
-                                      compression_opts=d.compression_opts, shuffle=d.shuffle)
-                for k, v in d.attrs.items():
-                    ds.attrs[k] = v
+                ds = copy_array(d, g, n)
                 for a in range(0, n, block):
                     b = min(n, a + block)
                     buf = np.empty((b - a, *d.shape[1:]), d.dtype)

@@ -1,10 +1,10 @@
 """LightningDataModule over the HDF5 dataset (DESIGN §5) for the learned affordance model.
 
-h5py is opened lazily in each process that reads (first __getitem__ in a DataLoader
-worker), never in the parent, so workers do not share a file handle. The topdown images
-are gzip-chunked along the sample axis; the train sampler shuffles whole chunks and then the
-samples inside them, and the file is opened with a chunk cache that holds a few chunks, so
-each chunk is decompressed about once per epoch instead of once per sample.
+The file is read through pushaff.dataset.DatasetReader: opened lazily in each process that
+reads (first __getitem__ in a DataLoader worker), so workers do not share a file handle. The
+topdown images are gzip-chunked along the sample axis; the train sampler shuffles whole
+chunks and then the samples inside them, and the file is opened with a chunk cache that holds
+a few chunks, so each chunk is decompressed about once per epoch instead of once per sample.
 
 Per sample (all torch tensors):
   encoding (5, H, W)  outline, x, y, normal_x, normal_y  (pushaff.nets.ENCODING)
@@ -19,12 +19,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import h5py
 import lightning as L
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
+from pushaff.dataset import DatasetError, DatasetReader, object_names
 from pushaff.learned_affordance import (
     centroid_motion_from_origin,
     com_image,
@@ -33,9 +33,7 @@ from pushaff.learned_affordance import (
 )
 from pushaff.shapes import Shape
 
-
-class DataError(ValueError):
-    pass
+DataError = DatasetError  # a missing or unusable dataset (the message names it)
 
 
 def check_dataset(path) -> Path:
@@ -63,73 +61,40 @@ def make_loader(ds: Dataset, batch_size: int, num_workers: int, sampler=None) ->
 class AffordanceDataset(Dataset):
     def __init__(self, path, split: str = "train", indices=None, chunk_cache_mb: int = 64):
         self.path = check_dataset(path)
-        self.cache = int(chunk_cache_mb) * 2**20
-        with h5py.File(self.path, "r") as f:
-            for key in ("samples/topdown", "samples/contacts/motion", f"splits/{split}"):
-                if key not in f:
-                    raise DataError(f"{self.path}: no '{key}' (not a pushaff dataset?)")
-            idx = f[f"splits/{split}"][:] if indices is None else np.asarray(indices)
-            self.indices = np.sort(idx.astype(np.int64))
-            names = [n.decode() if isinstance(n, bytes) else str(n)
-                     for n in f["objects/names"][:]]
+        self.reader = DatasetReader(
+            self.path, ("samples/topdown", "samples/contacts/motion", f"splits/{split}"),
+            chunk_cache_mb)
+        idx = self.reader.split_rows(split) if indices is None else np.asarray(indices)
+        self.indices = np.sort(idx.astype(np.int64))
+        with self.reader.peek() as f:
             self.centroids = np.array([Shape(n, f[f"objects/outlines/{n}"][:]).centroid
-                                       for n in names])
+                                       for n in object_names(f)])
             g = f["samples"]
             self.extent = float(g.attrs.get("topdown_extent", 0.2))
             self.size = int(g["topdown"].shape[1])
             self.chunk = int((g["topdown"].chunks or (1,))[0])
-        self._f = None
 
     def __len__(self) -> int:
         return len(self.indices)
 
-    def _file(self) -> h5py.File:
-        if self._f is None:
-            self._f = h5py.File(self.path, "r", rdcc_nbytes=self.cache, rdcc_nslots=10007)
-            self._ds = {}
-        return self._f
-
-    def _get(self, key: str):
-        """An open dataset handle: HDF5's chunk cache lives as long as the handle does
-        (reopening per item decompressed a whole chunk per sample: 19 ms vs 2 ms)."""
-        if key not in self._ds:
-            self._ds[key] = self._file()["samples"][key]
-        return self._ds[key]
-
-    def __getstate__(self):
-        d = dict(self.__dict__)
-        d["_f"], d["_ds"] = None, {}  # never pickle open handles into workers
-        return d
-
     def __getitem__(self, i: int) -> dict:
-        self._file()
-        g = _Handles(self)
+        g = self.reader.array
         n = int(self.indices[i])
-        pose, com = g["pose"][n], g["com"][n]
-        centroid = self.centroids[int(g["object_id"][n])]
+        pose, com = g("pose")[n], g("com")[n]
+        centroid = self.centroids[int(g("object_id")[n])]
         theta = float(pose[2])
-        point = g["contacts/point"][n]
+        point = g("contacts/point")[n]
         rows, cols, valid = contact_pixels(point, theta, centroid, self.size, self.extent)
-        target = centroid_motion_from_origin(g["contacts/motion"][n], theta, centroid)
+        target = centroid_motion_from_origin(g("contacts/motion")[n], theta, centroid)
         return dict(
-            encoding=torch.from_numpy(encoding_channels(g["topdown"][n])),
+            encoding=torch.from_numpy(encoding_channels(g("topdown")[n])),
             com=torch.from_numpy(com_image(com, theta, centroid)).float(),
             rows=torch.from_numpy(np.clip(rows, 0, self.size - 1)),
             cols=torch.from_numpy(np.clip(cols, 0, self.size - 1)),
             target=torch.from_numpy(target).float(),
             valid=torch.from_numpy(valid),
-            lost=torch.from_numpy(g["contacts/lost"][n].astype(bool)),
+            lost=torch.from_numpy(g("contacts/lost")[n].astype(bool)),
             index=n)
-
-
-class _Handles:
-    """g["name"] -> the dataset's cached open handle."""
-
-    def __init__(self, ds: AffordanceDataset):
-        self.ds = ds
-
-    def __getitem__(self, key: str):
-        return self.ds._get(key)
 
 
 class ChunkShuffleSampler(Sampler):

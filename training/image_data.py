@@ -10,9 +10,10 @@ recursively for *.mcap) or a list of those. HDF5 splits come from /splits/{train
 episode i goes to val when i % val_every == val_every - 1 (with fewer than `val_every`
 logs but at least two: the last one), so no episode is in both.
 
-HDF5 access follows training.data: the file is opened lazily in each reading process, the
-train sampler shuffles whole chunks then the samples inside them (ChunkShuffleSampler), and
-the chunk cache holds a few chunks of every image array.
+HDF5 access follows training.data (pushaff.dataset.DatasetReader): the file is opened
+lazily in each reading process, the train sampler shuffles whole chunks then the samples
+inside them (ChunkShuffleSampler), and the chunk cache holds a few chunks of every image
+array.
 
 Segmentation item: rgb (H, W, 3) uint8, depth (H, W) float32 metres, mask (H, W) float32,
 index. The net input (SegmentationNet.inputs) is built on the batch in the LightningModule.
@@ -38,10 +39,11 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
+from pushaff.dataset import IMAGE_ARRAYS, DatasetReader
 from pushaff.perception import encoding_inputs, locate
 from training.data import ChunkShuffleSampler, DataError, check_splits, make_loader
 
-SEG_KEYS = ("samples/rgb", "samples/depth", "samples/mask")
+SEG_KEYS = IMAGE_ARRAYS
 SHAPE_KEYS = (*SEG_KEYS[1:], "samples/camera_K", "samples/camera_T_world", "samples/topdown")
 
 
@@ -107,33 +109,24 @@ def _augment(arrays: list[np.ndarray], k: int) -> list[np.ndarray]:
 
 
 class _H5Images(Dataset):
-    """Lazily opened HDF5 reader over one split (see the module doc)."""
+    """One split of an HDF5 dataset, read through pushaff.dataset.DatasetReader (see the
+    module doc)."""
 
     keys: tuple[str, ...] = SEG_KEYS
 
     def __init__(self, path, split: str = "train", indices=None, max_samples: int | None = None,
                  chunk_cache_mb: int = 64):
         self.path = Path(path)
-        self.cache = int(chunk_cache_mb) * 2**20
-        with h5py.File(self.path, "r") as f:
-            for key in self.keys:
-                if key not in f:
-                    raise DataError(f"{self.path}: no '{key}' (not a pushaff dataset with "
-                                    f"images? make one with `python -m datagen`)")
-            if indices is None:
-                if f"splits/{split}" not in f:
-                    raise DataError(f"{self.path}: no 'splits/{split}' (pass {split}_indices)")
-                idx = f[f"splits/{split}"][:]
-            else:
-                idx = np.asarray(list(indices))
-            self.indices = np.sort(idx.astype(np.int64))
-            if max_samples:
-                self.indices = self.indices[:int(max_samples)]
+        self.reader = DatasetReader(self.path, self.keys, chunk_cache_mb)
+        idx = self.reader.split_rows(split) if indices is None else np.asarray(list(indices))
+        self.indices = np.sort(idx.astype(np.int64))
+        if max_samples:
+            self.indices = self.indices[:int(max_samples)]
+        with self.reader.peek() as f:
             g = f["samples"]
             self.chunk = int((g["mask"].chunks or (1,))[0])
             self.image_size = tuple(int(v) for v in g["mask"].shape[1:3])
             self._init(f)
-        self._f, self._ds = None, {}
 
     def _init(self, f: h5py.File) -> None:
         pass
@@ -141,30 +134,13 @@ class _H5Images(Dataset):
     def __len__(self) -> int:
         return len(self.indices)
 
-    def _file(self) -> h5py.File:
-        if self._f is None:
-            self._f = h5py.File(self.path, "r", rdcc_nbytes=self.cache, rdcc_nslots=10007)
-        return self._f
-
-    def _get(self, key: str, n: int) -> np.ndarray:
-        """samples/<key>[n] through a held dataset handle (the chunk cache lives in the
-        handle: reopening the dataset per item would decompress a whole chunk each time)."""
-        if key not in self._ds:
-            self._ds[key] = self._file()[f"samples/{key}"]
-        return self._ds[key][n]
-
-    def __getstate__(self):
-        d = dict(self.__dict__)
-        d["_f"], d["_ds"] = None, {}  # never pickle open handles into workers
-        return d
-
-
 
 class SegmentationDataset(_H5Images):
     def __getitem__(self, item) -> dict:
         i, k = _item(item)
         n = int(self.indices[i])
-        rgb, depth, mask = _augment([self._get(key, n) for key in ("rgb", "depth", "mask")], k)
+        read = self.reader.read
+        rgb, depth, mask = _augment([read("rgb", n), read("depth", n), read("mask", n)], k)
         return dict(rgb=torch.from_numpy(rgb), depth=torch.from_numpy(depth.astype(np.float32)),
                     mask=torch.from_numpy(mask.astype(np.float32)), index=n)
 
@@ -211,18 +187,18 @@ class ShapeDataset(_H5Images):
     def encoding(self, n: int) -> np.ndarray:
         """(S, S, 3) shape-net inputs of sample n, as pushaff.perception computes them."""
         if n not in self._views:  # the same every epoch: resampled once, kept as a bit mask
-            mask = self._get("mask", n).astype(bool)
+            mask = self.reader.read("mask", n).astype(bool)
             if not mask.any():
                 self._views[n] = np.zeros((self.size, self.size), bool)
             else:
-                view = locate(mask, self._get("depth", n), self.K,
-                              self._get("camera_T_world", n), self.size, self.extent)[2]
+                view = locate(mask, self.reader.read("depth", n), self.K,
+                              self.reader.read("camera_T_world", n), self.size, self.extent)[2]
                 self._views[n] = view >= 0.5
         return encoding_inputs(self._views[n].astype(np.float32), self.extent)
 
     def __getitem__(self, i: int) -> dict:
         n = int(self.indices[i])
-        td = self._get("topdown", n)
+        td = self.reader.read("topdown", n)
         return dict(encoding=torch.from_numpy(self.encoding(n)),
                     target=torch.from_numpy(np.ascontiguousarray(
                         td[..., 3:6].transpose(2, 0, 1))).float(),
