@@ -6,21 +6,16 @@ hydra/launcher=joblib` (or `hydra/launcher=submitit_slurm` on a cluster), then
 `python -m datagen.merge out.h5 multirun/datagen/<scale>-seed<seed>/shard*/dataset.h5`.
 """
 
-import logging
-
-import hydra
-from omegaconf import DictConfig
-
 from datagen.generate import generate
+from pushaff.entry import hydra_entry
 
-log = logging.getLogger("datagen")
 
-
-@hydra.main(version_base="1.3", config_path="../conf", config_name="datagen")
-def main(cfg: DictConfig) -> None:
+def _generate(cfg) -> str:
     path = generate(cfg)
-    print(f"dataset: {path}\ninspect: python -m datagen.inspect {path}")
+    return f"dataset: {path}\ninspect: python -m datagen.inspect {path}"
 
+
+main = hydra_entry("datagen", _generate, "datagen")
 
 if __name__ == "__main__":
     main()

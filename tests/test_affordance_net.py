@@ -182,13 +182,13 @@ def test_short_fit_lowers_training_loss(dataset, tmp_path):
 
 
 def test_train_splits_fit_on_a_union_of_splits(dataset, tmp_path):
-    from training.train import MODELS
+    from training.train import build_data
 
     cfg = train_cfg(tmp_path, f"data={dataset}", "train_splits=[train,val]")
-    _, data = MODELS["affordance"](cfg)
+    data = build_data(cfg)
     data.setup()
     with h5py.File(dataset, "r") as f:
         both = np.concatenate([f["splits/train"][:], f["splits/val"][:]])
     assert sorted(data.train_set.indices.tolist()) == sorted(both.tolist())
     with pytest.raises(ValueError, match="nope"):
-        MODELS["affordance"](train_cfg(tmp_path, f"data={dataset}", "train_splits=[nope]"))
+        build_data(train_cfg(tmp_path, f"data={dataset}", "train_splits=[nope]"))

@@ -10,6 +10,7 @@ from hydra import compose, initialize_config_dir
 from datagen import inspect as dg_inspect
 from datagen.generate import generate, split_table
 from datagen.merge import MergeError, merge
+from pushaff.dataset import SPLITS
 from pushaff.shapes import Shape
 from pushaff.sim import area_samples, pressure_limit_surface_ratio
 
@@ -26,7 +27,7 @@ def make_cfg(out: Path, *overrides):
 def sample_arrays(path: Path) -> dict[str, np.ndarray]:
     with h5py.File(path, "r") as f:
         out = {k: f[k][:] for k in f["samples"].attrs["datasets"]}
-        out.update({f"splits/{s}": f[f"splits/{s}"][:] for s in ("train", "val", "test")})
+        out.update({f"splits/{s}": f[f"splits/{s}"][:] for s in SPLITS})
         out["camera_K"] = f["samples/camera_K"][:]
     return out
 
@@ -83,7 +84,7 @@ def test_layout(full):
             samples = area_samples(shapes[oid[i]].outline, 20000)
             assert s["l"][i] == pytest.approx(
                 pressure_limit_surface_ratio(samples, s["com"][i]), rel=0.01)
-        sp = {x: f[f"splits/{x}"][:] for x in ("train", "val", "test")}
+        sp = {x: f[f"splits/{x}"][:] for x in SPLITS}
         assert (len(sp["train"]), len(sp["val"]), len(sp["test"])) == (3, 1, 2)
         assert len(set(np.concatenate(list(sp.values())))) == n
         test_names = {names[o] for o in oid[sp["test"]]}
@@ -121,7 +122,7 @@ def test_resume_identical(full, tmp_path):
         assert f.attrs["n_done"] == 3 and not f.attrs["complete"]
         # a partial file has the splits of its rows so far (interleaved: test already)
         split = f["samples/split"][:]
-        for s, name in enumerate(("train", "val", "test")):
+        for s, name in enumerate(SPLITS):
             np.testing.assert_array_equal(f[f"splits/{name}"][:], np.flatnonzero(split == s))
         assert split.tolist() == [0, 2, 0]
     assert dg_inspect.main([str(path), "--no-fidelity"]) == 1  # incomplete: reported

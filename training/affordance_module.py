@@ -8,19 +8,19 @@ predicted centroid motion, overall and split by whether the pusher lost contact.
 
 from __future__ import annotations
 
-import lightning as L
 import torch
 from torch.nn import functional as F
 
 from pushaff.nets import AffordanceNet
+from training.module import NetModule
 
 
-class AffordanceModule(L.LightningModule):
-    def __init__(self, net: dict, lr: float = 1e-3, weight_decay: float = 0.0,
-                 loss: str = "huber", huber_delta: float = 1.0):
-        super().__init__()
+class AffordanceModule(NetModule):
+    def __init__(self, net: dict, optimizer: dict | None = None,
+                 loss: str = "huber", huber_delta: float = 1.0,
+                 lr: float | None = None, weight_decay: float | None = None):
+        super().__init__(AffordanceNet(**net))
         self.save_hyperparameters()
-        self.net = AffordanceNet(**net)
         if loss not in ("huber", "mse"):
             raise ValueError(f"model.loss must be huber or mse, got {loss!r}")
         self._val: list[torch.Tensor] = []
@@ -67,10 +67,6 @@ class AffordanceModule(L.LightningModule):
             if sel.any():
                 self.log(f"val/trans_mm_median_{name}", e[sel, 0].median())
                 self.log(f"val/rot_deg_median_{name}", e[sel, 1].median())
-
-    def configure_optimizers(self):
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr,
-                                weight_decay=self.hparams.weight_decay)
 
     def export(self, path, **meta) -> None:
         """The plain torch file that pushaff.learned_affordance.LearnedAffordance loads."""

@@ -8,19 +8,19 @@ the ground truth (an image where both are empty counts as 1).
 
 from __future__ import annotations
 
-import lightning as L
 import torch
 from torch.nn import functional as F
 
-from pushaff.nets import SegmentationNet, save_net
+from pushaff.nets import SegmentationNet
+from training.module import NetModule
 
 
-class SegmentationModule(L.LightningModule):
-    def __init__(self, net: dict, lr: float = 1e-3, weight_decay: float = 0.0,
-                 pos_weight: float = 1.0, dice_weight: float = 1.0):
-        super().__init__()
+class SegmentationModule(NetModule):
+    def __init__(self, net: dict, optimizer: dict | None = None,
+                 pos_weight: float = 1.0, dice_weight: float = 1.0,
+                 lr: float | None = None, weight_decay: float | None = None):
+        super().__init__(SegmentationNet(**net))
         self.save_hyperparameters()
-        self.net = SegmentationNet(**net)
         self._iou: list[torch.Tensor] = []
 
     def forward(self, batch) -> torch.Tensor:
@@ -56,13 +56,6 @@ class SegmentationModule(L.LightningModule):
             self.log("val/iou", torch.cat(self._iou).mean(), prog_bar=True)
             self._iou.clear()
 
-    def configure_optimizers(self):
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr,
-                                weight_decay=self.hparams.weight_decay)
-
-    def export(self, path, **meta) -> None:
-        """The plain torch file pushaff.nets.load_net(path, "segmentation") reads."""
-        save_net(path, self.net, **meta)
 
 
 def mask_iou(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:

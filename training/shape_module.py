@@ -9,19 +9,19 @@ val/outline_iou (outline at probability 0.5, pixels pooled over the validation s
 
 from __future__ import annotations
 
-import lightning as L
 import torch
 from torch.nn import functional as F
 
-from pushaff.nets import ShapeNet, save_net
+from pushaff.nets import ShapeNet
+from training.module import NetModule
 
 
-class ShapeModule(L.LightningModule):
-    def __init__(self, net: dict, lr: float = 1e-3, weight_decay: float = 0.0,
-                 pos_weight: float = 10.0, normal_weight: float = 1.0):
-        super().__init__()
+class ShapeModule(NetModule):
+    def __init__(self, net: dict, optimizer: dict | None = None,
+                 pos_weight: float = 10.0, normal_weight: float = 1.0,
+                 lr: float | None = None, weight_decay: float | None = None):
+        super().__init__(ShapeNet(**net))
         self.save_hyperparameters()
-        self.net = ShapeNet(**net)
         self._val: list[torch.Tensor] = []
         self._counts = torch.zeros(3)  # tp, fp, fn of the outline
 
@@ -63,11 +63,3 @@ class ShapeModule(L.LightningModule):
             self.log("val/outline_iou", tp / max(tp + fp + fn, 1.0))
         self._val.clear()
         self._counts = torch.zeros(3)
-
-    def configure_optimizers(self):
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr,
-                                weight_decay=self.hparams.weight_decay)
-
-    def export(self, path, **meta) -> None:
-        """The plain torch file pushaff.nets.load_net(path, "shape") reads."""
-        save_net(path, self.net, **meta)

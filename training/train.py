@@ -1,5 +1,9 @@
 """`train(cfg) -> Path`: fit one model of the `model` config group with Lightning.
 
+`build_module(cfg)`: the model's LightningModule (MODELS) with the optimizer of the
+`optimizer` group (its config in the hparams, built in configure_optimizers: training.module);
+`build_data(cfg)`: its LightningDataModule.
+
 Trainer from `cfg.trainer`, CSV + TensorBoard loggers in the output dir, ModelCheckpoint on
 the model's monitor (`model.monitor`, `model.monitor_mode` min | max; best + last),
 resume from the last checkpoint (`resume=true`, or `ckpt_path=<file>`). The best weights
@@ -14,8 +18,10 @@ start fresh.
 
 from __future__ import annotations
 
+import importlib
 import logging
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import lightning as L
@@ -24,7 +30,7 @@ from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
-from training.data import AffordanceDataModule, check_dataset
+from training.data import check_dataset
 
 log = logging.getLogger("training")
 
@@ -37,76 +43,86 @@ def _indices(cfg: DictConfig, role: str):
     splits = cfg.get(f"{role}_splits")
     if not splits:
         return None
-    import h5py
     import numpy as np
 
-    with h5py.File(str(cfg.data), "r") as f:
-        missing = [s for s in splits if f"splits/{s}" not in f]
-        if missing:
-            raise ValueError(f"{role}_splits={list(splits)}: {missing} not in {cfg.data}")
-        return np.concatenate([f[f"splits/{s}"][:] for s in splits]).tolist()
+    from pushaff.dataset import DatasetReader
+
+    reader = DatasetReader(str(cfg.data))
+    missing = [s for s in splits if s not in reader.splits()]
+    if missing:
+        raise ValueError(f"{role}_splits={list(splits)}: {missing} not in {cfg.data}")
+    return np.concatenate([reader.split_rows(s) for s in splits]).tolist()
 
 
-def _affordance(cfg: DictConfig):
-    from training.affordance_module import AffordanceModule
+@dataclass(frozen=True)
+class Model:
+    """One option of the `model` group: its LightningModule and LightningDataModule
+    ("package.module:Class"), the loss keys of the model config the module takes (with
+    their defaults)."""
 
-    m = cfg.model
-    module = AffordanceModule(net=OmegaConf.to_container(m.net, resolve=True),
-                              lr=float(cfg.optimizer.lr),
-                              weight_decay=float(cfg.optimizer.get("weight_decay", 0.0)),
-                              loss=m.get("loss", "huber"),
-                              huber_delta=float(m.get("huber_delta", 1.0)))
-    data = AffordanceDataModule(cfg.data, batch_size=cfg.batch_size,
-                                num_workers=cfg.num_workers, seed=cfg.seed,
-                                train_indices=_indices(cfg, "train"),
-                                val_indices=_indices(cfg, "val"),
-                                chunk_cache_mb=cfg.get("chunk_cache_mb", 64))
-    return module, data
+    module: str
+    losses: dict
+    data: str
+    images: bool = False  # an image net: the data also takes max_samples, augment, val_every
+    mcap: bool = False  # also trains on MCAP episode logs
 
 
-def _image_data(cfg: DictConfig, cls):
-    return cls(cfg.data, batch_size=cfg.batch_size, num_workers=cfg.num_workers,
-               seed=cfg.seed, train_indices=_indices(cfg, "train"),
-               val_indices=_indices(cfg, "val"), max_samples=cfg.get("max_samples"),
-               chunk_cache_mb=cfg.get("chunk_cache_mb", 64),
-               augment=bool(cfg.model.get("augment", False)),
-               val_every=int(cfg.model.get("val_every", 5)))
+MODELS = {  # model.name -> Model
+    "affordance": Model("training.affordance_module:AffordanceModule",
+                        dict(loss="huber", huber_delta=1.0),
+                        "training.data:AffordanceDataModule"),
+    "segmentation": Model("training.segmentation_module:SegmentationModule",
+                          dict(pos_weight=1.0, dice_weight=1.0),
+                          "training.image_data:SegmentationDataModule", images=True,
+                          mcap=True),
+    "shape": Model("training.shape_module:ShapeModule",
+                   dict(pos_weight=10.0, normal_weight=1.0),
+                   "training.image_data:ShapeDataModule", images=True),
+}
 
 
-def _optim(cfg: DictConfig) -> dict:
-    return dict(lr=float(cfg.optimizer.lr),
-                weight_decay=float(cfg.optimizer.get("weight_decay", 0.0)))
+def _model(cfg: DictConfig) -> Model:
+    name = cfg.model.name
+    if name not in MODELS:
+        raise ValueError(f"model={name}: unknown (known: {', '.join(sorted(MODELS))})")
+    return MODELS[name]
 
 
-def _segmentation(cfg: DictConfig):
-    from training.image_data import SegmentationDataModule
-    from training.segmentation_module import SegmentationModule
-
-    m = cfg.model
-    module = SegmentationModule(net=OmegaConf.to_container(m.net, resolve=True), **_optim(cfg),
-                                pos_weight=float(m.get("pos_weight", 1.0)),
-                                dice_weight=float(m.get("dice_weight", 1.0)))
-    return module, _image_data(cfg, SegmentationDataModule)
+def _load(path: str):
+    mod, cls = path.split(":")
+    return getattr(importlib.import_module(mod), cls)
 
 
-def _shape(cfg: DictConfig):
-    from training.image_data import ShapeDataModule
-    from training.shape_module import ShapeModule
-
-    m = cfg.model
-    module = ShapeModule(net=OmegaConf.to_container(m.net, resolve=True), **_optim(cfg),
-                         pos_weight=float(m.get("pos_weight", 10.0)),
-                         normal_weight=float(m.get("normal_weight", 1.0)))
-    return module, _image_data(cfg, ShapeDataModule)
+def build_module(cfg: DictConfig) -> L.LightningModule:
+    """The LightningModule of `cfg.model` with the optimizer of `cfg.optimizer`
+    (training.module)."""
+    spec, m = _model(cfg), cfg.model
+    return _load(spec.module)(net=OmegaConf.to_container(m.net, resolve=True),
+                              optimizer=OmegaConf.to_container(cfg.optimizer, resolve=True),
+                              **{k: type(d)(m.get(k, d)) for k, d in spec.losses.items()})
 
 
-# model.name -> builder(cfg) -> (LightningModule, LightningDataModule)
-MODELS = {"affordance": _affordance, "segmentation": _segmentation, "shape": _shape}
-MCAP_MODELS = {"segmentation"}  # models that also train on MCAP episode logs
+def build_data(cfg: DictConfig) -> L.LightningDataModule:
+    """The LightningDataModule of `cfg.model` over `cfg.data`."""
+    spec = _model(cfg)
+    kwargs = dict(batch_size=cfg.batch_size, num_workers=cfg.num_workers, seed=cfg.seed,
+                  train_indices=_indices(cfg, "train"), val_indices=_indices(cfg, "val"),
+                  chunk_cache_mb=cfg.get("chunk_cache_mb", 64))
+    if spec.images:
+        kwargs.update(max_samples=cfg.get("max_samples"),
+                      augment=bool(cfg.model.get("augment", False)),
+                      val_every=int(cfg.model.get("val_every", 5)))
+    return _load(spec.data)(cfg.data, **kwargs)
+
+
+def trainer_kwargs(cfg: DictConfig) -> dict:
+    """lightning.Trainer keyword arguments of `cfg.trainer` (null values left out)."""
+    return {k: v for k, v in OmegaConf.to_container(cfg.trainer, resolve=True).items()
+            if v is not None}
 
 
 def _check_data(cfg: DictConfig) -> None:
-    if cfg.model.name in MCAP_MODELS:
+    if _model(cfg).mcap:
         from training.image_data import check_source
         check_source(cfg.get("data"))
     else:
@@ -184,13 +200,11 @@ def _resume_path(cfg: DictConfig, out: Path) -> str | None:
 
 def train(cfg: DictConfig) -> Path:
     name = cfg.model.name
-    if name not in MODELS:
-        raise ValueError(f"model={name}: unknown (known: {', '.join(sorted(MODELS))})")
-    _check_data(cfg)
+    _check_data(cfg)  # (an unknown model: a ValueError first)
     out = Path(str(cfg.output_dir))
     out.mkdir(parents=True, exist_ok=True)
     L.seed_everything(int(cfg.seed), workers=True)
-    module, data = MODELS[name](cfg)
+    module, data = build_module(cfg), build_data(cfg)
     if cfg.get("finetune_from"):
         if _resume_path(cfg, out) is not None:
             raise ValueError("finetune_from and resume / ckpt_path exclude each other")
@@ -204,10 +218,8 @@ def train(cfg: DictConfig) -> Path:
                               auto_insert_metric_name=False)
     # csv/version_<n>/metrics.csv, tb/version_<n>: a resumed run gets the next version
     loggers = [CSVLogger(str(out), name="csv"), TensorBoardLogger(str(out), name="tb")]
-    kwargs = {k: v for k, v in OmegaConf.to_container(cfg.trainer, resolve=True).items()
-              if v is not None}
     trainer = L.Trainer(logger=loggers, callbacks=[ckpt_cb, SaveLast(out / "checkpoints")],
-                        default_root_dir=str(out), **kwargs)
+                        default_root_dir=str(out), **trainer_kwargs(cfg))
     t0 = time.perf_counter()
     trainer.fit(module, datamodule=data, ckpt_path=_resume_path(cfg, out))
     log.info("fit: %.1f s, %d epochs, %d steps", time.perf_counter() - t0,

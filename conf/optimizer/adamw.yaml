@@ -1,0 +1,5 @@
+# torch.optim.AdamW (decoupled weight decay): python -m training optimizer=adamw ...
+_target_: torch.optim.AdamW
+_partial_: true
+lr: 1.0e-3
+weight_decay: 1.0e-2
