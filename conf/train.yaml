@@ -15,7 +15,7 @@
 defaults:
   - _self_
   - model: affordance
-  - optimizer: adam
+  - optimizer: adam    # adam | adamw | sgd: conf/optimizer, built by training.module
   - trainer: default
 
 data: null            # required: the HDF5 dataset (python -m datagen); segmentation also

@@ -1,0 +1,204 @@
+"""Every option of every config group composes and builds what it names.
+
+The groups of a primary config are read from its defaults list (conf/<primary>.yaml) and
+their options from conf/<group>/*.yaml, so a new option file is covered without an edit
+here. Each primary config has one parametrised test and a class of builders, one
+`build_<group>(cfg, node)` per group (`node`: the group's config where it is mounted, e.g.
+cfg.sim for `rig@sim`); a group without a builder fails the test. To cover another primary
+config (e.g. eval): a class `Eval` with its `build_<group>` functions and
+`test_eval = config_test("eval", Eval)`.
+"""
+
+import tempfile
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+ROOT = Path(__file__).resolve().parent.parent
+CONF = ROOT / "conf"
+
+
+def groups(primary: str) -> list[tuple[str, str]]:
+    """(override key, group) of each config group in conf/<primary>.yaml's defaults,
+    e.g. ("rig@sim", "rig")."""
+    out = []
+    for entry in OmegaConf.load(CONF / f"{primary}.yaml").get("defaults", []):
+        if isinstance(entry, str) or not hasattr(entry, "keys"):
+            continue  # _self_
+        for key in entry:
+            key = str(key).removeprefix("override ")
+            out.append((key, key.split("@")[0]))
+    return out
+
+
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+def is_global(group: str, option: str) -> bool:
+    """The option file is `# @package _global_` (it sets top-level keys)."""
+    head = (CONF / group / f"{option}.yaml").read_text().lstrip().splitlines()[:1]
+    return bool(head) and head[0].replace(" ", "") == "#@package_global_"
+
+
+def cases(primary: str) -> list:
+    return [pytest.param(key, group, opt, id=f"{key}={opt}")
+            for key, group in groups(primary) for opt in options(group)]
+
+
+def compose_cfg(primary: str, *overrides):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(primary, overrides=list(overrides))
+
+
+# options a primary config does not take, with the error building them gives
+NOT_FOR = {
+    ("datagen", "rig@sim", "analytic"): (TypeError, "SimConfig: unknown keys"),  # pybullet only
+}
+
+
+def config_test(primary: str, builders: type):
+    """The parametrised test of `primary`: compose each option, build it."""
+
+    @pytest.mark.parametrize("key, group, option", cases(primary))
+    def test(key, group, option):
+        cfg = compose_cfg(primary, f"{key}={option}", *getattr(builders, "overrides", ()))
+        build = getattr(builders, f"build_{group}", None)
+        assert build is not None, f"{builders.__name__}.build_{group} missing"
+        node = cfg if is_global(group, option) else OmegaConf.select(cfg, key.split("@")[-1])
+        assert node is not None, f"{primary}: {key}={option} composes to nothing"
+        if (primary, key, option) in NOT_FOR:
+            err, match = NOT_FOR[(primary, key, option)]
+            with pytest.raises(err, match=match):
+                build(cfg, node)
+        else:
+            build(cfg, node)
+
+    return test
+
+
+# ---- train.yaml ---------------------------------------------------------------------------
+def tiny_batch(name: str, b: int = 2, s: int = 32) -> dict:
+    g = torch.Generator().manual_seed(0)
+    if name == "affordance":
+        k = 3
+        return dict(encoding=torch.rand(b, 5, s, s, generator=g), com=torch.zeros(b, 2),
+                    rows=torch.randint(0, s, (b, k), generator=g),
+                    cols=torch.randint(0, s, (b, k), generator=g),
+                    target=0.01 * torch.randn(b, k, 10, 3, generator=g),
+                    valid=torch.ones(b, k, dtype=torch.bool))
+    if name == "segmentation":
+        return dict(rgb=torch.randint(0, 256, (b, s, s, 3), dtype=torch.uint8, generator=g),
+                    depth=torch.full((b, s, s), 1.5), mask=(torch.rand(b, s, s, generator=g)
+                                                           > 0.8).float())
+    if name == "shape":
+        return dict(encoding=torch.rand(b, s, s, 3, generator=g),
+                    target=torch.rand(b, 3, s, s, generator=g))
+    raise KeyError(f"no tiny batch for model={name} (tests/test_configs.py tiny_batch)")
+
+
+def fit_step(cfg) -> torch.optim.Optimizer:
+    """The module and optimizer of `cfg` (training.train.build_module), one step on a tiny
+    batch: returns the optimizer."""
+    from training.train import build_module
+
+    module = build_module(cfg)
+    opt = module.configure_optimizers()
+    assert isinstance(opt, torch.optim.Optimizer)
+    before = [p.detach().clone() for p in module.parameters()]
+    loss = module._loss(tiny_batch(cfg.model.name))[0]
+    assert torch.isfinite(loss)
+    loss.backward()
+    opt.step()
+    assert any(not torch.equal(a, p) for a, p in zip(before, module.parameters()))
+    return opt
+
+
+class Train:
+    overrides = ("num_workers=0", "output_dir=unused")
+
+    @staticmethod
+    def build_model(cfg, node):
+        fit_step(cfg)
+
+    @staticmethod
+    def build_optimizer(cfg, node):
+        from hydra.utils import get_class
+
+        opt = fit_step(cfg)
+        assert type(opt) is get_class(node._target_)
+        for k, v in node.items():
+            if not str(k).startswith("_"):
+                assert opt.defaults[k] == v, k
+
+    @staticmethod
+    def build_trainer(cfg, node):
+        from training.train import trainer_kwargs
+
+        with tempfile.TemporaryDirectory() as tmp:
+            trainer = L.Trainer(logger=False, enable_checkpointing=False,
+                                default_root_dir=tmp, **trainer_kwargs(cfg))
+        assert trainer.max_epochs == node.max_epochs
+
+
+test_train = config_test("train", Train)
+
+
+# ---- datagen.yaml -------------------------------------------------------------------------
+def build_samples(cfg):
+    """What generate derives from the sample counts: the shard's indices, the splits and
+    the layout of the file."""
+    from datagen.generate import fingerprint, layout, n_total, shard_indices, split_table
+
+    idx = shard_indices(cfg)
+    assert len(idx) == n_total(cfg) > 0
+    counts = np.bincount(split_table(int(cfg.n_train), int(cfg.n_val), int(cfg.n_test)),
+                         minlength=3)
+    assert counts.tolist() == [int(cfg.n_train), int(cfg.n_val), int(cfg.n_test)]
+    assert layout(cfg)["samples/contacts/point"][0] == (int(cfg.contacts.n), 2)
+    assert len(fingerprint(cfg)) == 16
+
+
+class Datagen:
+    overrides = ("output_dir=unused",)
+
+    @staticmethod
+    def build_objects(cfg, node):
+        from pushaff.shapes import PROJECT_ROOT, load_object_set
+
+        assert load_object_set(node.shapes, PROJECT_ROOT)
+
+    @staticmethod
+    def build_rig(cfg, node):
+        from datagen.generate import sim_config
+        from pushaff.sim import SimWorld
+
+        world = SimWorld(sim_config(cfg))
+        try:
+            img = world.render()
+            assert img["rgb"].shape == (int(node.image_height), int(node.image_width), 3)
+        finally:
+            world.close()
+
+    @staticmethod
+    def build_scale(cfg, node):
+        build_samples(cfg)
+
+    @staticmethod
+    def build_datagen_scale(cfg, node):
+        build_samples(cfg)
+
+
+test_datagen = config_test("datagen", Datagen)
+
+
+def test_every_group_is_covered():
+    """The defaults lists name groups that exist, each with options."""
+    for primary in ("train", "datagen"):
+        for key, group in groups(primary):
+            assert options(group), f"{primary}: {key} has no conf/{group}/*.yaml"
