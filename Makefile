@@ -27,7 +27,7 @@ test-slow: setup  ## the slow tests too
 lint: setup  ## ruff
 	$(VENV)/bin/ruff check pushaff datagen training evaluation tests benchmarks
 
-bench: setup  ## timings of the hot paths against the budgets of DESIGN §8
+bench: setup  ## timings of the hot paths against the budgets of docs/design.md §8
 	$(PYTHON) benchmarks/bench_planning.py
 	$(PYTHON) benchmarks/bench_perception.py
 	$(PYTHON) benchmarks/bench_sim.py

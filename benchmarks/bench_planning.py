@@ -1,4 +1,4 @@
-"""Timings of the analytical hot paths against DESIGN §8 budgets (one core).
+"""Timings of the analytical hot paths against docs/design.md §8 budgets (one core).
 
 python benchmarks/bench_planning.py [--repeats N]
 """

@@ -1,4 +1,4 @@
-# python -m datagen [overrides]: the annotated pybullet dataset (DESIGN §5) -> one HDF5 file.
+# python -m datagen [overrides]: the annotated pybullet dataset (docs/design.md §5) -> one HDF5 file.
 #   python -m datagen scale=demo                      # a few hundred samples, minutes
 #   python -m datagen scale=paper                     # 15k train+val samples + test split
 #   python -m datagen -m scale=paper shard=0,1 num_shards=2 hydra/launcher=joblib

@@ -31,6 +31,7 @@ from pushaff.dataset import (
     layout_errors,
     object_names,
 )
+from pushaff.figures import save_figure
 from pushaff.geometry import wrap
 from pushaff.physics import push_motion, rollout
 from pushaff.shapes import Shape
@@ -287,11 +288,7 @@ def grid_png(f: h5py.File, out: Path, n: int = 8, seed: int = 0) -> Path:
     fig.suptitle("5 cm pushes (drawn at 2 cm): colour |dtheta|, red dashed: contact lost",
                  fontsize=9)
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=100)
 
 
 def main(argv=None) -> int:

@@ -39,6 +39,8 @@ import torch
 
 from datagen.inspect import predictions, shapes_of
 from pushaff.affordance import ANGLES_DEG, LENGTHS, AnalyticalAffordance, State, origin_motion
+from pushaff.dataset import SPLITS
+from pushaff.figures import save_figure
 from pushaff.geometry import rotate, wrap
 from pushaff.learned_affordance import (
     DEFAULT_CHECKPOINT,
@@ -52,7 +54,6 @@ from pushaff.learned_affordance import (
 from pushaff.physics import push_motion
 from pushaff.shapes import PROJECT_ROOT, Shape, load_object_set, rasterise
 
-SPLITS = ("train", "val", "test")
 LENGTH_LABELS = tuple(f"{round(x * 100)} cm" for x in LENGTHS)  # ("1 cm", "5 cm")
 CONTACT_LABELS = ("kept", "lost", "all")
 COLUMNS = ("model", "push", "contact", "n", "trans_median_mm", "trans_p90_mm",
@@ -299,11 +300,7 @@ def affordance_figure(out: Path, checkpoint: Path | None, mu: float = 0.5,
         cb.set_label("predicted COM translation of the 5 cm push [mm]")
     fig.suptitle(f"Predicted translation magnitude (brighter is higher), centred COM, "
                  f"l = limit_surface_ratio(), μ = {mu}", fontsize=10)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=110)
 
 
 # ---- CLI -----------------------------------------------------------------------------------

@@ -37,7 +37,7 @@ def _expand(a, shape):
 
 
 def push_motion(r, n, u, l, mu):
-    """One-step quasi-static prediction (DESIGN §4 contract).
+    """One-step quasi-static prediction (docs/design.md §4 contract).
 
     r: contact point relative to the COM (..., 2); n: unit inward surface normal (..., 2);
     u: pusher displacement (..., 2); l: limit-surface ratio m_max/f_max (m); mu: pusher-object

@@ -31,7 +31,7 @@ def groups(primary: str) -> list[tuple[str, str]]:
         if isinstance(entry, str) or not hasattr(entry, "keys"):
             continue  # _self_
         for key in entry:
-            key = str(key).removeprefix("override ")
+            key = str(key).removeprefix("override ").removeprefix("optional ")
             out.append((key, key.split("@")[0]))
     return out
 
@@ -72,6 +72,7 @@ def config_test(primary: str, builders: type):
         assert build is not None, f"{builders.__name__}.build_{group} missing"
         node = cfg if is_global(group, option) else OmegaConf.select(cfg, key.split("@")[-1])
         assert node is not None, f"{primary}: {key}={option} composes to nothing"
+        builders.option = option  # for builders of global packages (experiments)
         if (primary, key, option) in NOT_FOR:
             err, match = NOT_FOR[(primary, key, option)]
             with pytest.raises(err, match=match):
@@ -197,8 +198,123 @@ class Datagen:
 test_datagen = config_test("datagen", Datagen)
 
 
+# ---- eval.yaml ----------------------------------------------------------------------------
+def eval_shape(cfg):
+    from pushaff.shapes import load_object_set
+
+    shapes = load_object_set(cfg.objects.shapes)
+    return shapes.get("tri1", next(iter(shapes.values())))
+
+
+def placed_rig(cfg, shape):
+    """An analytic rig (cheap) holding `shape`, for builders that need the truth."""
+    from pushaff.rig import ObjectParams, Placement
+    from pushaff.rig.analytic import AnalyticRig
+
+    rig = AnalyticRig()
+    obs = rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid),
+                              sensor_rng=np.random.default_rng(0)))
+    return rig, obs
+
+
+class Eval:
+    overrides = ("output_dir=unused",)
+
+    @staticmethod
+    def build_objects(cfg, node):
+        from pushaff.shapes import load_object_set
+
+        assert load_object_set(node.shapes)
+
+    @staticmethod
+    def build_planner(cfg, node):
+        from pushaff.affordance import State
+        from pushaff.agent import build_planner
+
+        shape = eval_shape(cfg)
+        planner = build_planner(cfg, shape, np.random.default_rng(0))
+        state = State(np.zeros(3), shape.centroid, shape.limit_surface_ratio(), 0.5)
+        plan = planner.plan(state, np.array([0.05, 0.0, 0.2]))
+        assert np.isfinite(plan.push).all() and np.linalg.norm(plan.push) > 0
+
+    @staticmethod
+    def build_task(cfg, node):
+        from evaluation.run import trial_setup
+
+        start, goal, *_ = trial_setup(cfg, eval_shape(cfg), 0)
+        assert np.linalg.norm(goal - start) > 0 and int(node.max_steps) > 0
+
+    @staticmethod
+    def build_goal(cfg, node):
+        from pushaff.agent import Region
+
+        r = Region(float(node.pos), float(node.rot_deg))
+        assert r.reached(np.zeros(3), np.zeros(3))
+
+    @staticmethod
+    def build_estimation(cfg, node):
+        from pushaff.agent import Goal, build_estimator
+
+        shape = eval_shape(cfg)
+        rig, obs = placed_rig(cfg, shape)
+        est = build_estimator(node, shape, float(cfg.planning.pusher_radius), truth=rig.truth)
+        est.start(obs)
+        assert est.state.pose.shape == (3,)
+        assert Goal(np.zeros(3), frame="start").resolve(est).shape == (3,)
+
+    @staticmethod
+    def build_perception(cfg, node):
+        from evaluation.run import perception_config
+        from pushaff.perception import Perception, make_perception
+
+        per = make_perception(perception_config(cfg))
+        # auto resolves to none with the default ground-truth estimation
+        assert (per is None) == (node.name in ("none", "auto"))
+        assert per is None or isinstance(per, Perception)
+
+    @staticmethod
+    def build_com(cfg, node):
+        from evaluation.run import trial_setup
+
+        shape = eval_shape(cfg)
+        params = trial_setup(cfg, shape, 0)[2]
+        assert shape.contains(np.asarray(params.com)[None])[0]
+
+    @staticmethod
+    def build_rig(cfg, node):
+        from pushaff.rig import ObjectParams, Placement, make_rig
+
+        shape = eval_shape(cfg)
+        with make_rig(node) as rig:
+            obs = rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid)))
+            assert obs.time == 0.0 and rig.truth().pose.shape == (3,)
+
+    @staticmethod
+    def build_scale(cfg, node):
+        from evaluation.run import trial_ids
+
+        assert len(trial_ids(cfg)) == int(cfg.trials) > 0
+
+    @staticmethod
+    def build_experiment(cfg, node):
+        """Every value the sweep names is an option of its group; its first point builds."""
+        params = OmegaConf.load(CONF / "experiment" / f"{Eval.option}.yaml").hydra.sweeper.params
+        first = []
+        for key, values in dict(params).items():
+            vals = [v.strip() for v in str(values).split(",")]
+            if (CONF / key).is_dir():
+                missing = [v for v in vals if v not in options(key)]
+                assert not missing, f"experiment sweeps {key}={missing}: no such option"
+            first.append(f"{key}={vals[0]}")
+        sub = compose_cfg("eval", *Eval.overrides, f"experiment={Eval.option}", *first)
+        Eval.build_planner(sub, sub.planner)
+
+
+test_eval = config_test("eval", Eval)
+
+
 def test_every_group_is_covered():
     """The defaults lists name groups that exist, each with options."""
-    for primary in ("train", "datagen"):
+    for primary in ("train", "datagen", "eval"):
         for key, group in groups(primary):
             assert options(group), f"{primary}: {key} has no conf/{group}/*.yaml"

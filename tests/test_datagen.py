@@ -1,4 +1,4 @@
-"""Dataset generation: layout of DESIGN §5, resumability, sharding + merge, inspect."""
+"""Dataset generation: layout of docs/design.md §5, resumability, sharding + merge, inspect."""
 
 from pathlib import Path
 
