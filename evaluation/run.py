@@ -6,7 +6,9 @@ task x planner x contacts x goal x estimation) into cfg.output_dir (docs/design.
 
 from __future__ import annotations
 
+import csv
 import logging
+import os
 import zlib
 from pathlib import Path
 
@@ -15,8 +17,9 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from evaluation.trial import RecordingHook, TaskGoal, TrialMetrics
+from evaluation.trial import EpisodeResult, RecordingHook, TaskGoal, TrialMetrics
 from pushaff.agent import build_controller, run_episode
+from pushaff.errors import ConfigError
 from pushaff.perception import make_perception
 from pushaff.rig import make_rig
 from pushaff.rig.base import ObjectParams, Placement
@@ -31,7 +34,7 @@ def select_shapes(cfg: DictConfig) -> dict[str, Shape]:
     if cfg.get("only"):
         missing = [n for n in cfg.only if n not in shapes]
         if missing:
-            raise ValueError(f"only={list(cfg.only)}: {missing} not in the object set "
+            raise ConfigError(f"only={list(cfg.only)}: {missing} not in the object set "
                              f"(has {list(shapes)})")
         shapes = {n: shapes[n] for n in cfg.only}
     return shapes
@@ -45,7 +48,7 @@ def random_com(shape: Shape, margin: float, seed: int) -> np.ndarray:
         ok = pts[shape.signed_distance(pts) < -margin]
         if len(ok):
             return ok[0]
-    raise ValueError(f"com.margin={margin}: no point of '{shape.name}' that far inside")
+    raise ConfigError(f"com.margin={margin}: no point of '{shape.name}' that far inside")
 
 
 def trial_setup(cfg: DictConfig, shape: Shape, trial: int):
@@ -74,7 +77,7 @@ def trial_ids(cfg: DictConfig) -> list[int]:
     ids = [ids] if isinstance(ids, int) else list(ids)
     bad = [t for t in ids if not isinstance(t, int) or t < 0]
     if bad or not ids:
-        raise ValueError(f"trial_ids={ids}: give non-negative trial indices (as in "
+        raise ConfigError(f"trial_ids={ids}: give non-negative trial indices (as in "
                          "trials.csv), e.g. trial_ids=[39,59]")
     return ids
 
@@ -101,52 +104,123 @@ def perception_config(cfg: DictConfig):
     return pc
 
 
+def check_config(cfg: DictConfig) -> None:
+    """Counts and ranges a run divides or samples by, checked before any trial."""
+    for key in ("trials", "orientations", "contacts", "task.max_steps"):
+        v = OmegaConf.select(cfg, key)
+        if not (isinstance(v, int) and v >= 1):
+            raise ConfigError(f"{key}={v} must be a whole number >= 1")
+    margin = cfg.com.get("margin", 0.0)
+    if margin is not None and float(margin) < 0:
+        raise ConfigError(f"com.margin={margin} must be >= 0 (m)")
+
+
+class TrialsFile:
+    """trials.csv, one row appended (and flushed to disk) per finished trial, so a crash, a
+    kill or Ctrl-C loses no finished trial. `resume`: keep the rows there and skip their
+    trials (a trial that had raised is run again); otherwise an existing file is refused."""
+
+    def __init__(self, path: Path, resume: bool):
+        self.path, self.done = Path(path), set()
+        self.old = pd.DataFrame()
+        if self.path.exists() and self.path.stat().st_size > 0:
+            if not resume:
+                raise ConfigError(f"{self.path} exists: resume=true continues that run, "
+                                  "or give another hydra.run.dir")
+            self.old = pd.read_csv(self.path, keep_default_na=False, na_values=[""])
+            if "error" in self.old:
+                self.old = self.old[self.old.error.isna()]
+            self.done = set(zip(self.old.object.astype(str), self.old.trial.astype(int)))
+        self.rows: list[dict] = []
+        self._file = None
+
+    def append(self, row: dict) -> None:
+        if self._file is None:
+            cols = list(row) if self.old.empty else list(self.old.columns)
+            self._file = open(self.path, "w", newline="")
+            self._writer = csv.DictWriter(self._file, fieldnames=cols, extrasaction="ignore")
+            self._writer.writeheader()
+            for r in self.old.to_dict("records"):
+                self._writer.writerow({k: ("" if _isnan(v) else v) for k, v in r.items()})
+        self._writer.writerow({k: ("" if _isnan(v) else v) for k, v in row.items()})
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self.rows.append(row)
+
+    def table(self) -> pd.DataFrame:
+        return pd.concat([self.old, pd.DataFrame(self.rows)], ignore_index=True)
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+
+
+def _isnan(v) -> bool:
+    return isinstance(v, float) and v != v
+
+
 def evaluate(cfg: DictConfig) -> pd.DataFrame:
     """Run all trials; returns the summary table (also written to disk)."""
+    check_config(cfg)
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     shapes = select_shapes(cfg)
-    rows = []
-    jobs = [(name, t) for name in shapes for t in trial_ids(cfg)]
+    trials = TrialsFile(out / "trials.csv", bool(cfg.get("resume", False)))
+    jobs = [(n, t) for n in shapes for t in trial_ids(cfg) if (n, t) not in trials.done]
     perception = make_perception(perception_config(cfg))
     if perception is not None:
         if "render" not in cfg.rig:
-            raise ValueError(f"perception={cfg.perception.name} needs camera frames: "
-                             f"rig={cfg.rig.name} has no camera (use rig=sim)")
+            raise ConfigError(f"perception={cfg.perception.name} needs camera frames: "
+                              f"rig={cfg.rig.name} has no camera (use rig=sim)")
         cfg.rig.render = True
+    OmegaConf.save(cfg, out / "eval_config.yaml", resolve=True)
     rig = make_rig(cfg.rig)
     check_truth(cfg, rig, perception)
     try:
         bar = tqdm(jobs, desc=f"{cfg.planner.method} k={cfg.contacts} {cfg.task.name}",
                    disable=not cfg.progress, unit="trial")
         for name, trial in bar:
-            shape = shapes[name]
-            row = {"object": name, "task": cfg.task.name, "planner": cfg.planner.method,
-                   "contacts": int(cfg.contacts), "goal": cfg.goal.name,
-                   "estimation": cfg.estimation.name, "trial": trial}
             limit = cfg.get("record_limit")
-            record = cfg.record and (limit is None or len(rows) < limit)
-            res, params, seed = run_trial(cfg, rig, shape, trial, perception, record, row)
-            rows.append(dict(row, seed=seed, success=int(res.success), steps=res.steps,
-                             end_pos_err_mm=res.end_pos_err_mm,
-                             end_rot_err_deg=res.end_rot_err_deg,
-                             mean_plan_ms=res.mean_plan_ms, rig_s=res.rig_s,
-                             contacts_lost=res.contacts_lost, com=cfg.com.name,
-                             true_success=int(res.true_success), com_err_mm=res.com_err_mm,
-                             est_pos_err_mm=res.est_pos_err_mm,
-                             perception=perception_name(cfg, perception),
-                             perc_pos_err_mm=res.perc_pos_err_mm,
-                             perc_rot_err_deg=res.perc_rot_err_deg,
-                             perc_rot_err_deg_max=res.perc_rot_err_deg_max,
-                             rig=cfg.rig.name, com_x=params.com[0], com_y=params.com[1]))
-    finally:
+            record = cfg.record and (limit is None or len(trials.rows) < limit)
+            trials.append(trial_row(cfg, rig, shapes[name], trial, perception, record))
+    finally:  # a crash or Ctrl-C still leaves the summary of what finished
         rig.close()
-    trials = pd.DataFrame(rows)
-    trials.to_csv(out / "trials.csv", index=False)
-    summary = summarise(trials)
-    summary.to_csv(out / "summary.csv", index=False)
-    OmegaConf.save(cfg, out / "eval_config.yaml", resolve=True)
+        trials.close()
+        table = trials.table()
+        summary = summarise(table) if len(table) else pd.DataFrame()
+        summary.to_csv(out / "summary.csv", index=False)
     return summary
+
+
+def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> dict:
+    """The trials.csv row of one trial; a trial that raises (other than a config error,
+    which every trial would repeat) is a failed row with its error, and the run goes on."""
+    row = {"object": shape.name, "task": cfg.task.name, "planner": cfg.planner.method,
+           "contacts": int(cfg.contacts), "goal": cfg.goal.name,
+           "estimation": cfg.estimation.name, "trial": trial}
+    try:
+        res, params, seed = run_trial(cfg, rig, shape, trial, perception, record, row)
+        error = ""
+    except ConfigError:
+        raise
+    except Exception as e:  # noqa: BLE001 (recorded in the row, logged)
+        log.warning("%s trial %d failed: %s: %s", shape.name, trial, type(e).__name__, e)
+        _, _, params, _, seed = trial_setup(cfg, shape, trial)
+        res, error = FAILED, f"{type(e).__name__}: {e}"
+    return dict(row, seed=seed, success=int(res.success), steps=res.steps,
+                end_pos_err_mm=res.end_pos_err_mm, end_rot_err_deg=res.end_rot_err_deg,
+                mean_plan_ms=res.mean_plan_ms, rig_s=res.rig_s,
+                contacts_lost=res.contacts_lost, com=cfg.com.name,
+                true_success=int(res.true_success), com_err_mm=res.com_err_mm,
+                est_pos_err_mm=res.est_pos_err_mm, perception=perception_name(cfg, perception),
+                perc_pos_err_mm=res.perc_pos_err_mm, perc_rot_err_deg=res.perc_rot_err_deg,
+                perc_rot_err_deg_max=res.perc_rot_err_deg_max, rig=cfg.rig.name,
+                com_x=params.com[0], com_y=params.com[1], error=error)
+
+
+NAN = float("nan")
+FAILED = EpisodeResult(False, NAN, NAN, NAN, NAN, NAN, NAN, com_err_mm=NAN,
+                       est_pos_err_mm=NAN)
 
 
 def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row: dict):
@@ -178,10 +252,10 @@ def check_truth(cfg, rig, perception) -> None:
     if not rig.hide_truth:
         return
     if cfg.estimation.name == "ground_truth":
-        raise ValueError("estimation=ground_truth reads the rig's true state, which "
+        raise ConfigError("estimation=ground_truth reads the rig's true state, which "
                          "rig.hide_truth=true withholds: use estimation=ekf")
     if perception is not None and perception.segmenter is None:
-        raise ValueError(f"perception={cfg.perception.name} takes the simulator's true "
+        raise ConfigError(f"perception={cfg.perception.name} takes the simulator's true "
                          "mask, which rig.hide_truth=true withholds: use perception=cnn")
 
 

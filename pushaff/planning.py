@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pushaff.affordance import ANGLES_DEG, LENGTHS, AffordanceMap, State
+from pushaff.errors import ConfigError
 from pushaff.geometry import cross as _cross
 from pushaff.geometry import rotate as _rotate
 from pushaff.geometry import to_world, wrap
@@ -69,19 +70,28 @@ class PlannerConfig:
             p, o = METHODS[self.method]
             self.proposal, self.optimiser = self.proposal or p, self.optimiser or o
         elif self.proposal is None or self.optimiser is None:
-            raise ValueError(f"planner method '{self.method}' unknown; one of "
+            raise ConfigError(f"planner method '{self.method}' unknown; one of "
                              f"{list(METHODS)}, or give planner.proposal and optimiser")
         if self.proposal not in PROPOSALS:
-            raise ValueError(f"proposal '{self.proposal}' unknown; one of {list(PROPOSALS)}")
+            raise ConfigError(f"proposal '{self.proposal}' unknown; one of {list(PROPOSALS)}")
         if self.optimiser not in OPTIMISERS:
-            raise ValueError(f"optimiser '{self.optimiser}' unknown; one of "
+            raise ConfigError(f"optimiser '{self.optimiser}' unknown; one of "
                              f"{list(OPTIMISERS)}")
         if self.translation_unit not in UNITS:
-            raise ValueError(f"translation_unit must be one of {list(UNITS)}")
+            raise ConfigError(f"translation_unit must be one of {list(UNITS)}")
         if self.contacts < 1:
-            raise ValueError("contacts (k) must be >= 1")
+            raise ConfigError("contacts (k) must be >= 1")
         if self.approach < 0:
-            raise ValueError(f"approach={self.approach} must be >= 0 (m)")
+            raise ConfigError(f"approach={self.approach} must be >= 0 (m)")
+        for key in ("substep", "temperature", "min_length", "max_length", "pusher_radius"):
+            if not getattr(self, key) > 0:
+                raise ConfigError(f"planning.{key}={getattr(self, key)} must be > 0")
+        if self.min_length > self.max_length:
+            raise ConfigError(f"planning.min_length={self.min_length} > max_length="
+                              f"{self.max_length}: the shortest push must not be longer "
+                              "than the longest")
+        if self.lam < 0:
+            raise ConfigError(f"planning.lam={self.lam} must be >= 0")
 
 
 @dataclass

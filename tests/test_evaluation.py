@@ -215,3 +215,62 @@ def test_hidden_truth_gives_the_same_trials(tmp_path):
                      ("perception=oracle", "true mask")]:
         with pytest.raises(ValueError, match=msg):
             evaluate(cfg_for(tmp_path, [*base, "rig.hide_truth=true", bad], "bad"))
+
+
+def test_a_trial_that_raises_is_recorded_and_the_run_goes_on(tmp_path, monkeypatch):
+    import evaluation.run as run
+
+    real = run.run_trial
+
+    def flaky(cfg, rig, shape, trial, *a):
+        if trial == 1:
+            raise RuntimeError("simulated crash")
+        return real(cfg, rig, shape, trial, *a)
+
+    monkeypatch.setattr(run, "run_trial", flaky)
+    evaluate(cfg_for(tmp_path, ["trials=3", "only=[hex]", "task=rotation"]))
+    t = pd.read_csv(tmp_path / "run/trials.csv")
+    assert list(t.trial) == [0, 1, 2]
+    assert t.error.isna().tolist() == [True, False, True]
+    assert "RuntimeError: simulated crash" in t.error[1] and t.success[1] == 0
+    s = pd.read_csv(tmp_path / "run/summary.csv")
+    assert s.trials[0] == 3 and s.success_rate[0] == pytest.approx(t.success.mean())
+
+
+def test_an_interrupted_run_keeps_its_trials_and_resumes_to_the_same_table(tmp_path,
+                                                                           monkeypatch):
+    import evaluation.run as run
+
+    over = ["trials=4", "only=[tri1]", "task=mixed", "contacts=3"]
+    evaluate(cfg_for(tmp_path, over, "whole"))
+    real = run.run_trial
+
+    def interrupted(cfg, rig, shape, trial, *a):
+        if trial == 2:
+            raise KeyboardInterrupt
+        return real(cfg, rig, shape, trial, *a)
+
+    monkeypatch.setattr(run, "run_trial", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        evaluate(cfg_for(tmp_path, over, "cut"))
+    cut = pd.read_csv(tmp_path / "cut/trials.csv")
+    assert list(cut.trial) == [0, 1]  # the finished trials, on disk
+    assert pd.read_csv(tmp_path / "cut/summary.csv").trials[0] == 2
+    with pytest.raises(ValueError, match="resume=true"):
+        evaluate(cfg_for(tmp_path, over, "cut"))  # never overwrites finished trials
+    monkeypatch.setattr(run, "run_trial", real)
+    evaluate(cfg_for(tmp_path, [*over, "resume=true"], "cut"))
+    a, b = (pd.read_csv(tmp_path / n / "trials.csv") for n in ("whole", "cut"))
+    cols = ["trial", "seed", "success", "steps", "end_pos_err_mm", "end_rot_err_deg"]
+    pd.testing.assert_frame_equal(a[cols], b[cols])
+
+
+def test_config_values_that_would_divide_by_zero_are_refused(tmp_path):
+    for bad, key in [("trials=0", "trials"), ("orientations=0", "orientations"),
+                     ("planning.substep=0", "substep"), ("planning.temperature=0",
+                                                         "temperature"),
+                     ("planning.min_length=0.06", "min_length"), ("goal.pos=-0.01", "goal"),
+                     ("contacts=0", "contacts")]:
+        with pytest.raises(ValueError, match=key):
+            evaluate(cfg_for(tmp_path, [bad, "trials=1" if key != "trials" else bad,
+                                        "only=[hex]"], f"bad_{key}"))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pushaff.agent.controller import Controller, Region
 from pushaff.agent.estimators import GroundTruth, PerceivedEKF, PoseSensorEKF
+from pushaff.errors import ConfigError
 from pushaff.estimation import EKFConfig
 from pushaff.planning import PLANNERS, Planner, PlannerConfig, register_planner
 from pushaff.shapes import Shape
@@ -21,7 +22,7 @@ def build_affordance(planner_cfg, shape: Shape, radius: float):
 
         return LearnedAffordance(shape, planner_cfg.get("checkpoint"), pusher_radius=radius)
     if kind != "analytic":
-        raise ValueError(f"planner.affordance '{kind}' unknown; one of analytic, learned")
+        raise ConfigError(f"planner.affordance '{kind}' unknown; one of analytic, learned")
     from pushaff.affordance import AnalyticalAffordance
 
     return AnalyticalAffordance(shape, radius)
@@ -44,7 +45,7 @@ def planner_config(cfg) -> PlannerConfig:
 def build_planner(cfg, shape: Shape, rng):
     kind = cfg.planner.get("kind", "contact_reasoning")
     if kind not in PLANNERS:
-        raise ValueError(f"planner.kind '{kind}' unknown; registered: {sorted(PLANNERS)}")
+        raise ConfigError(f"planner.kind '{kind}' unknown; registered: {sorted(PLANNERS)}")
     return PLANNERS[kind](cfg.planner, planner_config(cfg), shape, rng)
 
 
@@ -58,13 +59,13 @@ def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None
     EKF on perceived poses with perception, else on the rig's pose sensor."""
     name = est_cfg.name
     if name not in ESTIMATORS:
-        raise ValueError(f"estimation '{name}' unknown; one of {ESTIMATORS}")
+        raise ConfigError(f"estimation '{name}' unknown; one of {ESTIMATORS}")
     if name == "ground_truth":
         if perception is not None:
-            raise ValueError("perception in the loop needs estimation=ekf or fixed_com (the "
+            raise ConfigError("perception in the loop needs estimation=ekf or fixed_com (the "
                              "ground-truth estimator ignores what perception sees)")
         if hide_truth or truth is None:
-            raise ValueError("estimation=ground_truth reads the rig's true state, which "
+            raise ConfigError("estimation=ground_truth reads the rig's true state, which "
                              "rig.hide_truth=true withholds: use estimation=ekf")
         return GroundTruth(shape, truth)
     if perception is not None:

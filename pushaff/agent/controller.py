@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pushaff.errors import ConfigError
 from pushaff.geometry import pose_error
 
 
@@ -47,7 +48,7 @@ class Region:
 
     def __post_init__(self):
         if not (self.pos > 0 and self.rot_deg > 0):
-            raise ValueError(f"goal region pos={self.pos} m, rot_deg={self.rot_deg}: both "
+            raise ConfigError(f"goal region pos={self.pos} m, rot_deg={self.rot_deg}: both "
                              "must be > 0")
 
     def reached(self, pose, goal) -> bool:

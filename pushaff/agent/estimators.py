@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from pushaff.affordance import State
+from pushaff.errors import ConfigError
 from pushaff.estimation import EKFConfig, PushEKF
 from pushaff.perception import PerceptionError
 from pushaff.shapes import Shape
@@ -71,7 +72,7 @@ class PoseSensorEKF(Estimator):
     @staticmethod
     def _measure(obs) -> np.ndarray:
         if obs.measured_pose is None:
-            raise ValueError("estimation=ekf without perception observes the rig's pose "
+            raise ConfigError("estimation=ekf without perception observes the rig's pose "
                              "sensor, and this observation has no measured_pose (a camera "
                              "rig needs perception=cnn)")
         return obs.measured_pose
