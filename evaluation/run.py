@@ -7,6 +7,7 @@ task x planner x contacts x goal x estimation) into cfg.output_dir (docs/design.
 from __future__ import annotations
 
 import csv
+import io
 import logging
 import os
 import zlib
@@ -127,7 +128,10 @@ class TrialsFile:
             if not resume:
                 raise ConfigError(f"{self.path} exists: resume=true continues that run, "
                                   "or give another hydra.run.dir")
-            self.old = pd.read_csv(self.path, keep_default_na=False, na_values=[""])
+            text = self.path.read_text()
+            if not text.endswith("\n"):  # a row cut by a kill mid-write: that trial reruns
+                text = text[: text.rfind("\n") + 1]
+            self.old = pd.read_csv(io.StringIO(text), keep_default_na=False, na_values=[""])
             if "error" in self.old:
                 self.old = self.old[self.old.error.isna()]
             self.done = set(zip(self.old.object.astype(str), self.old.trial.astype(int)))

@@ -274,3 +274,14 @@ def test_config_values_that_would_divide_by_zero_are_refused(tmp_path):
         with pytest.raises(ValueError, match=key):
             evaluate(cfg_for(tmp_path, [bad, "trials=1" if key != "trials" else bad,
                                         "only=[hex]"], f"bad_{key}"))
+
+
+def test_resume_drops_a_row_cut_mid_write(tmp_path):
+    evaluate(cfg_for(tmp_path, ["trials=3", "only=[hex]", "task=rotation"]))
+    path = tmp_path / "run/trials.csv"
+    whole = pd.read_csv(path)
+    text = path.read_text()
+    path.write_text(text[: text.rstrip("\n").rfind("\n") + 1] + "hex,rota")  # cut row
+    evaluate(cfg_for(tmp_path, ["trials=3", "only=[hex]", "task=rotation", "resume=true"]))
+    again = pd.read_csv(path)
+    pd.testing.assert_frame_equal(whole[["trial", "steps"]], again[["trial", "steps"]])
