@@ -71,7 +71,7 @@ class Controller:
 
     def start(self, obs, goal) -> None:
         self.estimator.start(obs)
-        goal = goal if isinstance(goal, Goal) or hasattr(goal, "resolve") else Goal(goal)
+        goal = goal if hasattr(goal, "resolve") else Goal(goal)  # a Goal, or a world pose
         self.goal = goal.resolve(self.estimator)
         p = self._planner
         self.planner = p if hasattr(p, "plan") else p(self.estimator.shape)
