@@ -16,3 +16,27 @@ class ConfigError(UserError):
 
 class InputFileError(UserError):
     """A file that is missing, truncated, corrupt or of the wrong kind; names the file."""
+
+
+class MissingFileError(InputFileError, FileNotFoundError):
+    """A file the user named that does not exist (also a FileNotFoundError, as before)."""
+
+
+def check_hdf5(path, what: str = "dataset", hint: str = "make one with `python -m datagen`"):
+    """`path` as a Path if h5py can open it; else MissingFileError or InputFileError naming
+    it (h5py's own "file signature not found" does not say which file)."""
+    from pathlib import Path
+
+    import h5py
+
+    p = Path(str(path)).expanduser()
+    if not p.is_file():
+        raise MissingFileError(f"{what} not found: {p} ({hint})")
+    try:
+        with h5py.File(p, "r"):
+            pass
+    except OSError as e:
+        why = str(e).split("(")[-1].rstrip(")") if "(" in str(e) else str(e)
+        raise InputFileError(f"{p}: not a readable HDF5 {what} ({p.stat().st_size} bytes; "
+                             f"{why}): truncated or not a {what}? {hint}") from None
+    return p
