@@ -33,11 +33,12 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from pushaff.errors import ConfigError, UserError
 from pushaff.geometry import wrap
 from pushaff.shapes import Shape, ShapeError
 
 
-class PerceptionError(ValueError):
+class PerceptionError(UserError):
     """A frame perception cannot use (no object, bad depth); the message says why."""
 
 
@@ -99,6 +100,23 @@ def view_grid(centre, size: int, extent: float) -> tuple[np.ndarray, np.ndarray]
     coords = (np.arange(size) + 0.5) * px - extent / 2
     gx, gy = np.meshgrid(coords, coords[::-1])
     return gx + centre[0], gy + centre[1]
+
+
+def check_rgb(rgb) -> np.ndarray:
+    """The colour image as (H, W, 3) uint8 0..255, or PerceptionError naming its dtype and
+    range: a float 0..1 image would read as almost black, and segment as one whole-image
+    mask (a pose about 10 cm off) instead of failing."""
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise PerceptionError(f"colour image of shape {rgb.shape}: perception needs (H, W, 3) "
+                              "uint8 RGB")
+    if rgb.dtype != np.uint8:
+        lo, hi = (float(np.nanmin(rgb)), float(np.nanmax(rgb))) if rgb.size else (0.0, 0.0)
+        hint = ("(rgb * 255).round().astype(np.uint8)" if hi <= 1.0 else
+                "rgb.astype(np.uint8)" if lo >= 0 and hi <= 255 else "uint8 0..255 values")
+        raise PerceptionError(f"colour image is {rgb.dtype} with values {lo:.3g}..{hi:.3g}; "
+                              f"perception needs uint8 0..255 RGB (convert with {hint})")
+    return rgb
 
 
 def check_frame(depth: np.ndarray, shape_hw: tuple[int, int], cfg: PerceptionConfig) -> None:
@@ -276,6 +294,7 @@ class Perception:
         if obs.rgb is None:
             raise PerceptionError("the frame has no colour image: is the rig rendering? "
                                   "(rig.render=true)")
+        check_rgb(obs.rgb)
         check_frame(obs.depth, obs.rgb.shape[:2], self.cfg)
         if self.segmenter is None:
             if obs.mask is None:
@@ -345,7 +364,7 @@ def make_perception(cfg) -> Perception | None:
     names = {f.name for f in PerceptionConfig.__dataclass_fields__.values()}
     unknown = set(d) - names
     if unknown:
-        raise ValueError(f"perception: unknown keys {sorted(unknown)} (known: name, "
+        raise ConfigError(f"perception: unknown keys {sorted(unknown)} (known: name, "
                          f"segmentation, shape, {', '.join(sorted(names))})")
     seg = shape = None
     if cfg.get("segmentation"):

@@ -15,13 +15,34 @@ from pathlib import Path
 
 import numpy as np
 
+from pushaff.errors import ConfigError, UserError
 from pushaff.geometry import cross, turn
 
 SAMPLE_SPACING = 0.002  # metres between outline samples (the paper's outline pixels)
+MAX_ACROSS = 0.5  # m: a loaded outline larger than this is refused (millimetres?)
+MIN_ACROSS = 2 * 0.0047  # m: nor one smaller than the pusher (its diameter)
 
 
-class ShapeError(ValueError):
+class ShapeError(UserError):
     """A degenerate or malformed outline; the message names the object and its source."""
+
+
+def check_size(outline: np.ndarray, name: str = "?", source: str = "inline",
+               max_across: float = MAX_ACROSS, min_across: float = MIN_ACROSS) -> float:
+    """The size across (largest side of the bounding box, m) of a loaded outline, or
+    ShapeError if it is larger than `max_across` (an outline in millimetres is 1000 times
+    too large and would "succeed" as a 100 m object) or smaller than the pusher."""
+    across = float(np.ptp(np.asarray(outline, float), axis=0).max())
+    where = f"object '{name}' ({source})"
+    if across > max_across:
+        hint = (" — millimetres? divide by 1000" if across > 20 * max_across else
+                " — centimetres? divide by 100" if across > 2 * max_across else "")
+        raise ShapeError(f"{where}: outline coordinates are metres; this one is {across:.3g} m "
+                         f"across, larger than {max_across:g} m{hint}")
+    if across < min_across:
+        raise ShapeError(f"{where}: outline coordinates are metres; this one is {across:.3g} m "
+                         f"across, smaller than the pusher ({min_across * 1000:.3g} mm)")
+    return across
 
 
 def signed_area(outline: np.ndarray) -> float:
@@ -265,7 +286,7 @@ class Shape:
             return float(np.mean(d))
         if pressure == "elastic":
             return float(foot_loads(self._area_samples, com) @ d)
-        raise ValueError(f"Shape.limit_surface_ratio: pressure {pressure!r} is not "
+        raise ConfigError(f"Shape.limit_surface_ratio: pressure {pressure!r} is not "
                          "'uniform' or 'elastic'")
 
     @cached_property
@@ -470,14 +491,21 @@ def shape_from_config(name: str, spec, root: Path | None = None) -> Shape:
         raise ShapeError(f"object '{name}': entry needs an 'outline' (list of [x, y] or a CSV "
                          f"path), got {spec!r}")
     outline = spec["outline"]
-    thickness = float(spec.get("thickness", 0.0127))
+    try:
+        thickness = float(spec.get("thickness", 0.0127))
+    except (TypeError, ValueError):
+        raise ShapeError(f"object '{name}': thickness {spec.get('thickness')!r} is not a "
+                         "number (metres)") from None
     if isinstance(outline, (str, Path)):
         path = resolve_path(outline, root)
         if not path.is_file():
             raise ShapeError(f"object '{name}': outline file not found: {path}")
-        return Shape(name, read_outline_csv(path, name), thickness, source=str(path))
-    return Shape(name, np.asarray(list(outline), dtype=object).tolist(), thickness,
-                 source="config")
+        shape = Shape(name, read_outline_csv(path, name), thickness, source=str(path))
+    else:
+        shape = Shape(name, np.asarray(list(outline), dtype=object).tolist(), thickness,
+                      source="config")
+    check_size(shape.outline, name, shape.source)
+    return shape
 
 
 def load_object_set(shapes_cfg, root: Path | None = None) -> dict[str, Shape]:

@@ -48,9 +48,17 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from pushaff.errors import ConfigError
 from pushaff.geometry import rotate_cs, wrap
 from pushaff.rig.base import ObjectParams
-from pushaff.shapes import Shape, area_samples, signed_area, simplify_outline, triangulate
+from pushaff.shapes import (
+    Shape,
+    ShapeError,
+    area_samples,
+    signed_area,
+    simplify_outline,
+    triangulate,
+)
 from pushaff.sim.bodies import (
     _origin,
     base_feet,
@@ -142,7 +150,7 @@ class SimConfig:
             if getattr(self, k) is not None:
                 setattr(self, k, tuple(float(v) for v in getattr(self, k)))
         if self.table_texture not in (None, "noise"):
-            raise ValueError(f"SimConfig: table_texture {self.table_texture!r} is not "
+            raise ConfigError(f"SimConfig: table_texture {self.table_texture!r} is not "
                              "None or 'noise'")
 
     @classmethod
@@ -320,13 +328,34 @@ class SimWorld:
                                              tris=tris, pattern=pattern)
         return self._geometry_cache[key]
 
+    def workspace(self) -> float:
+        """Side (m) of the square of the table the camera sees about its target: the
+        workspace of the rig (a textured table covers about twice it)."""
+        c = self.cfg
+        reach = c.camera_height * math.tan(math.radians(c.camera_fov) / 2)
+        return 2.0 * reach * min(c.image_width / c.image_height, 1.0)
+
+    def check_fits(self, shape: Shape) -> None:
+        """ShapeError if `shape` does not fit the workspace (an outline in millimetres, or
+        a 1 m object: every push of it fails, with a warning each, and no error)."""
+        across = float(np.ptp(shape.outline, axis=0).max())
+        side = self.workspace()
+        if across > side:
+            c = self.cfg
+            raise ShapeError(f"object '{shape.name}' ({shape.source}) is {across:.3g} m across, "
+                             f"larger than the sim rig's workspace, the {side:.3g} m of table "
+                             f"the camera sees (camera_height={c.camera_height:g} m, "
+                             f"camera_fov={c.camera_fov:g} deg); outline coordinates are "
+                             f"metres")
+
     def load_object(self, shape: Shape, params: ObjectParams) -> int:
         """Build `shape` as a generated URDF (replacing any previous object); returns its id.
 
         The link frame is the outline frame with z = 0 at the table; the object rests at
-        the origin until `set_object_pose`.
+        the origin until `set_object_pose`. An object larger than the workspace is refused.
         """
         c = self.cfg
+        self.check_fits(shape)
         self.remove_object()
         com = np.asarray(params.com, float)
         geo = self.object_geometry(shape)
