@@ -23,8 +23,9 @@ import numpy as np
 import torch
 
 from pushaff.affordance import AffordanceMap, State, pusher_fits, representative_pushes
+from pushaff.errors import InputFileError, MissingFileError
 from pushaff.geometry import rotate
-from pushaff.nets import AffordanceNet
+from pushaff.nets import AffordanceNet, checkpoint_kind, first_sentence, torch_load
 from pushaff.shapes import PROJECT_ROOT, Shape, rasterise
 
 DEFAULT_CHECKPOINT = PROJECT_ROOT / "pushaff/assets/checkpoints/affordance.pt"
@@ -75,17 +76,24 @@ def com_image(com: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
 def load_checkpoint(path: str | Path | None = None, map_location="cpu"):
     """(AffordanceNet in eval mode, checkpoint dict) from a plain torch file."""
     path = Path(path) if path is not None else DEFAULT_CHECKPOINT
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"learned affordance checkpoint not found: {path}; train with "
-            f"`python -m training model=affordance data=<dataset.h5>` (it exports "
+    hint = ("train with `python -m training model=affordance data=<dataset.h5>` (it exports "
             f"<output_dir>/affordance.pt; copy it to {DEFAULT_CHECKPOINT} or pass its path)")
-    ckpt = torch.load(path, map_location=map_location, weights_only=False)
-    if not isinstance(ckpt, dict) or "state_dict" not in ckpt or "hparams" not in ckpt:
-        raise ValueError(f"{path} is not an exported affordance checkpoint (expected a dict "
-                         f"with 'state_dict' and 'hparams', format {CHECKPOINT_FORMAT})")
-    net = AffordanceNet(**ckpt["hparams"])
-    net.load_state_dict(ckpt["state_dict"])
+    if not path.is_file():
+        raise MissingFileError(f"learned affordance checkpoint not found: {path}; {hint}")
+    ckpt = torch_load(path, "affordance checkpoint", map_location)
+    # the format tag before any constructor: another net's file fails deep in one otherwise
+    fmt = ckpt.get("format") if isinstance(ckpt, dict) else None
+    if (fmt not in (CHECKPOINT_FORMAT, None) or not isinstance(ckpt, dict)
+            or "state_dict" not in ckpt or "hparams" not in ckpt):
+        raise InputFileError(f"{path} is not an exported affordance checkpoint "
+                             f"({checkpoint_kind(ckpt)}; expected {CHECKPOINT_FORMAT!r}); "
+                             f"{hint}")
+    try:
+        net = AffordanceNet(**ckpt["hparams"])
+        net.load_state_dict(ckpt["state_dict"])
+    except (TypeError, RuntimeError, KeyError) as e:
+        raise InputFileError(f"{path}: its weights do not fit the affordance net (format "
+                             f"{fmt!r}; {first_sentence(e)})") from e
     net.eval()
     return net, ckpt
 

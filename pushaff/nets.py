@@ -27,6 +27,7 @@ training and LearnedAffordance use) gives exactly the full map's values there.
 from __future__ import annotations
 
 import math
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from pushaff.affordance import ANGLES_DEG, LENGTHS, N_PUSHES
+from pushaff.errors import InputFileError, MissingFileError
 
 ENCODING = ("outline", "x", "y", "normal_x", "normal_y")  # net input channel order
 N_OUT = 3 * N_PUSHES
@@ -313,6 +315,37 @@ def save_net(path, net: nn.Module, **meta) -> None:
                     meta=meta), path)
 
 
+def first_sentence(e: BaseException, limit: int = 120) -> str:
+    """The first line of an exception's message, up to its first '. ' (for one-line
+    errors that quote a library's long message)."""
+    first = (str(e).strip().splitlines() or [type(e).__name__])[0].split(". ")[0]
+    return first if len(first) <= limit else first[:limit - 3] + "..."
+
+
+def torch_load(path, what: str = "checkpoint", map_location="cpu"):
+    """`torch.load` of a checkpoint file, or InputFileError naming it when it is not one (a
+    truncated download, another kind of file, random bytes)."""
+    path = Path(path)
+    try:
+        return torch.load(path, map_location=map_location, weights_only=False)
+    except (OSError, EOFError, RuntimeError, ValueError, TypeError, AttributeError,
+            ImportError, IndexError, KeyError, MemoryError, pickle.UnpicklingError) as e:
+        size = path.stat().st_size if path.exists() else 0
+        raise InputFileError(f"{path}: not a readable torch {what} ({size} bytes: truncated, "
+                             f"or another kind of file; {type(e).__name__}: "
+                             f"{first_sentence(e)})") from e
+
+
+def checkpoint_kind(ckpt) -> str:
+    """What a loaded checkpoint is, for messages: its format tag, 'a Lightning training
+    checkpoint' or 'no format tag'."""
+    if isinstance(ckpt, dict) and ckpt.get("format"):
+        return f"format {ckpt['format']!r}"
+    if isinstance(ckpt, dict) and "pytorch-lightning_version" in ckpt:
+        return "a Lightning training checkpoint (.ckpt), not an exported net"
+    return "no 'format' key" if isinstance(ckpt, dict) else f"a {type(ckpt).__name__}"
+
+
 def load_net(path, expected: str | None = None, map_location="cpu"):
     """The net (eval mode) of a file written by `save_net`, its checkpoint dict as
     `net.checkpoint` (format, hparams, meta, ...) and the meta as `net.meta`; `expected`
@@ -321,23 +354,25 @@ def load_net(path, expected: str | None = None, map_location="cpu"):
     hint = (f"train with `python -m training model={expected or '<segmentation|shape>'} "
             f"data=<dataset.h5>` (it exports <output_dir>/{expected or '<model>'}.pt)")
     if not path.is_file():
-        raise FileNotFoundError(f"{expected or 'vision'} net checkpoint not found: {path}; "
-                                f"{hint}")
-    ckpt = torch.load(path, map_location=map_location, weights_only=False)
+        raise MissingFileError(f"{expected or 'vision'} net checkpoint not found: {path}; "
+                               f"{hint}")
+    ckpt = torch_load(path, f"{expected or 'vision'} net checkpoint", map_location)
     fmt = ckpt.get("format") if isinstance(ckpt, dict) else None
     names = {net_format(n): n for n in VISION_NETS}
     if fmt not in names or "state_dict" not in ckpt or "hparams" not in ckpt:
-        what = f"format {fmt!r}" if fmt else "no 'format' key"
-        if isinstance(ckpt, dict) and "pytorch-lightning_version" in ckpt:
-            what = "a Lightning training checkpoint (.ckpt), not an exported net"
-        raise ValueError(f"{path} is not an exported vision net ({what}); expected one of "
-                         f"{', '.join(names)}")
+        raise InputFileError(f"{path} is not an exported vision net ({checkpoint_kind(ckpt)}); "
+                             f"expected {net_format(expected) if expected else ', '.join(names)}"
+                             f"; {hint}")
     name = names[fmt]
     if expected is not None and name != expected:
-        raise ValueError(f"{path} is a {name} net checkpoint ({fmt}), expected {expected} "
-                         f"({net_format(expected)})")
-    net = VISION_NETS[name](**ckpt["hparams"])
-    net.load_state_dict(ckpt["state_dict"])
+        raise InputFileError(f"{path} is a {name} net checkpoint ({fmt}), expected {expected} "
+                             f"({net_format(expected)})")
+    try:
+        net = VISION_NETS[name](**ckpt["hparams"])
+        net.load_state_dict(ckpt["state_dict"])
+    except (TypeError, RuntimeError, KeyError) as e:
+        raise InputFileError(f"{path}: its {fmt} weights do not fit the {name} net "
+                             f"({first_sentence(e)})") from e
     net.eval()
     net.checkpoint = {k: v for k, v in ckpt.items() if k != "state_dict"}
     net.meta = dict(ckpt.get("meta") or {})

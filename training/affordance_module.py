@@ -11,6 +11,7 @@ from __future__ import annotations
 import torch
 from torch.nn import functional as F
 
+from pushaff.errors import ConfigError
 from pushaff.nets import AffordanceNet
 from training.module import NetModule
 
@@ -22,7 +23,7 @@ class AffordanceModule(NetModule):
         super().__init__(AffordanceNet(**net))
         self.save_hyperparameters()
         if loss not in ("huber", "mse"):
-            raise ValueError(f"model.loss must be huber or mse, got {loss!r}")
+            raise ConfigError(f"model.loss must be huber or mse, got {loss!r}")
         self._val: list[torch.Tensor] = []
 
     def forward(self, batch) -> torch.Tensor:

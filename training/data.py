@@ -25,6 +25,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
 from pushaff.dataset import DatasetError, DatasetReader, object_names
+from pushaff.errors import InputFileError, check_hdf5
 from pushaff.learned_affordance import (
     centroid_motion_from_origin,
     com_image,
@@ -33,10 +34,52 @@ from pushaff.learned_affordance import (
 )
 from pushaff.shapes import Shape
 
-DataError = DatasetError  # a missing or unusable dataset (the message names it)
+
+class DataError(DatasetError, InputFileError):
+    """A missing or unusable dataset (the message names it): a pushaff.dataset.DatasetError
+    and a pushaff.errors.InputFileError."""
 
 
-def check_dataset(path) -> Path:
+def probe_hdf5(p: Path) -> None:
+    """DataError naming `p` if h5py cannot open it (truncated, garbage, not HDF5)."""
+    try:
+        check_hdf5(p)
+    except InputFileError as e:
+        raise DataError(str(e)) from None
+
+
+def as_data_errors(fn):
+    """`fn` with pushaff.dataset's DatasetError (a missing array or split, another format
+    version) raised as a DataError (training's data errors, UserErrors)."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapped(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except DatasetError as e:
+            if isinstance(e, DataError):
+                raise
+            raise DataError(str(e)) from e
+
+    return wrapped
+
+
+def open_reader(path, required=(), chunk_cache_mb: int = 64) -> DatasetReader:
+    """pushaff.dataset.DatasetReader, its DatasetError (a missing array, another format
+    version) as a DataError."""
+    try:
+        return DatasetReader(path, required, chunk_cache_mb)
+    except DatasetError as e:
+        if isinstance(e, DataError):
+            raise
+        raise DataError(str(e)) from e
+
+
+def check_dataset(path, contacts: bool = False) -> Path:
+    """The dataset file of `data`, or DataError naming it: none given, missing, not HDF5
+    (truncated, garbage) or, with `contacts` (the affordance model), one without contacts
+    (an images-only set, contacts.n=0)."""
     if path is None or str(path) in ("", "???"):
         raise DataError("no dataset given: pass data=<dataset.h5> (make one with "
                         "`python -m datagen`)")
@@ -44,6 +87,19 @@ def check_dataset(path) -> Path:
     if not p.is_file():
         raise DataError(f"dataset not found: {p} (data=<dataset.h5>; make one with "
                         f"`python -m datagen`)")
+    probe_hdf5(p)
+    if contacts:
+        import h5py
+
+        with h5py.File(p, "r") as f:
+            point = f.get("samples/contacts/point")
+            k = None if point is None or point.ndim < 2 else int(point.shape[1])
+        if not k:
+            what = "no samples/contacts" if k is None else "contacts.n=0: an images-only set"
+            raise DataError(f"{p}: the dataset has no contacts ({what}, for the segmentation "
+                            f"and shape nets); the affordance model trains on pushes: make a "
+                            f"dataset with contacts, `python -m datagen` (contacts.n=20 by "
+                            f"default)")
     return p
 
 
@@ -59,9 +115,10 @@ def make_loader(ds: Dataset, batch_size: int, num_workers: int, sampler=None) ->
 
 
 class AffordanceDataset(Dataset):
+    @as_data_errors
     def __init__(self, path, split: str = "train", indices=None, chunk_cache_mb: int = 64):
         self.path = check_dataset(path)
-        self.reader = DatasetReader(
+        self.reader = open_reader(
             self.path, ("samples/topdown", "samples/contacts/motion", f"splits/{split}"),
             chunk_cache_mb)
         idx = self.reader.split_rows(split) if indices is None else np.asarray(indices)

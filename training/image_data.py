@@ -39,9 +39,17 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from pushaff.dataset import IMAGE_ARRAYS, DatasetReader
+from pushaff.dataset import IMAGE_ARRAYS
 from pushaff.perception import encoding_inputs, locate
-from training.data import ChunkShuffleSampler, DataError, check_splits, make_loader
+from training.data import (
+    ChunkShuffleSampler,
+    DataError,
+    as_data_errors,
+    check_splits,
+    make_loader,
+    open_reader,
+    probe_hdf5,
+)
 
 SEG_KEYS = IMAGE_ARRAYS
 SHAPE_KEYS = (*SEG_KEYS[1:], "samples/camera_K", "samples/camera_T_world", "samples/topdown")
@@ -69,6 +77,7 @@ def check_source(data, mcap_ok: bool = True) -> list[Path] | Path:
             raise DataError(f"dataset not found: {p} (data=<dataset.h5>; make one with "
                             f"`python -m datagen`)")
     if len(paths) == 1 and paths[0].is_file() and paths[0].suffix != ".mcap":
+        probe_hdf5(paths[0])
         return paths[0]
     if not mcap_ok:
         raise DataError(f"data={items}: this model trains on an HDF5 dataset only "
@@ -114,10 +123,11 @@ class _H5Images(Dataset):
 
     keys: tuple[str, ...] = SEG_KEYS
 
+    @as_data_errors
     def __init__(self, path, split: str = "train", indices=None, max_samples: int | None = None,
                  chunk_cache_mb: int = 64):
         self.path = Path(path)
-        self.reader = DatasetReader(self.path, self.keys, chunk_cache_mb)
+        self.reader = open_reader(self.path, self.keys, chunk_cache_mb)
         idx = self.reader.split_rows(split) if indices is None else np.asarray(list(indices))
         self.indices = np.sort(idx.astype(np.int64))
         if max_samples:

@@ -30,6 +30,7 @@ from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
+from pushaff.errors import ConfigError, InputFileError, MissingFileError
 from training.data import check_dataset
 
 log = logging.getLogger("training")
@@ -45,12 +46,12 @@ def _indices(cfg: DictConfig, role: str):
         return None
     import numpy as np
 
-    from pushaff.dataset import DatasetReader
+    from training.data import open_reader
 
-    reader = DatasetReader(str(cfg.data))
+    reader = open_reader(str(cfg.data))
     missing = [s for s in splits if s not in reader.splits()]
     if missing:
-        raise ValueError(f"{role}_splits={list(splits)}: {missing} not in {cfg.data}")
+        raise ConfigError(f"{role}_splits={list(splits)}: {missing} not in {cfg.data}")
     return np.concatenate([reader.split_rows(s) for s in splits]).tolist()
 
 
@@ -84,7 +85,7 @@ MODELS = {  # model.name -> Model
 def _model(cfg: DictConfig) -> Model:
     name = cfg.model.name
     if name not in MODELS:
-        raise ValueError(f"model={name}: unknown (known: {', '.join(sorted(MODELS))})")
+        raise ConfigError(f"model={name}: unknown (known: {', '.join(sorted(MODELS))})")
     return MODELS[name]
 
 
@@ -126,18 +127,24 @@ def _check_data(cfg: DictConfig) -> None:
         from training.image_data import check_source
         check_source(cfg.get("data"))
     else:
-        check_dataset(cfg.get("data"))
+        check_dataset(cfg.get("data"), contacts=cfg.model.name == "affordance")
 
 
 def finetune(module: L.LightningModule, path, name: str) -> None:
     """Load the weights of a Lightning .ckpt or an exported .pt of model `name` into
     `module` (strict: the architectures must match)."""
+    from pushaff.nets import checkpoint_kind, first_sentence, torch_load
+
     p = Path(str(path)).expanduser()
     if not p.is_file():
-        raise FileNotFoundError(f"finetune_from not found: {p}")
-    ckpt = torch.load(p, map_location="cpu", weights_only=False)
+        raise MissingFileError(f"finetune_from not found: {p}")
+    try:
+        ckpt = torch_load(p, "checkpoint")
+    except InputFileError as e:
+        raise InputFileError(f"finetune_from={e}") from e.__cause__
     if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
-        raise ValueError(f"finetune_from={p}: not a Lightning checkpoint or an exported net")
+        raise InputFileError(f"finetune_from={p}: not a Lightning checkpoint or an exported "
+                             f"net ({checkpoint_kind(ckpt)})")
     if "pytorch-lightning_version" in ckpt:
         target, state = module, ckpt["state_dict"]
         what = "Lightning checkpoint"
@@ -149,16 +156,15 @@ def finetune(module: L.LightningModule, path, name: str) -> None:
             from pushaff.nets import net_format
             expected = net_format(name)
         if fmt != expected:
-            raise ValueError(f"finetune_from={p}: an exported {fmt!r} checkpoint, but "
+            raise InputFileError(f"finetune_from={p}: an exported {fmt!r} checkpoint, but "
                              f"model={name} needs {expected!r}")
         target, state, what = module.net, ckpt["state_dict"], f"exported {fmt}"
     try:
         target.load_state_dict(state)
     except RuntimeError as e:
-        first = str(e).strip().splitlines()
-        raise ValueError(f"finetune_from={p} ({what}) does not fit model={name} with this "
-                         f"model.net config (another model or other net hparams?): "
-                         f"{first[0] if first else e}") from e
+        raise InputFileError(f"finetune_from={p} ({what}) does not fit model={name} with this "
+                             f"model.net config (another model or other net hparams?): "
+                             f"{first_sentence(e, 200)}") from e
     log.info("fine-tuning from %s (%s)", p, what)
 
 
@@ -185,7 +191,7 @@ def _resume_path(cfg: DictConfig, out: Path) -> str | None:
     if cfg.get("ckpt_path"):
         p = Path(str(cfg.ckpt_path)).expanduser()
         if not p.is_file():
-            raise FileNotFoundError(f"ckpt_path not found: {p}")
+            raise MissingFileError(f"ckpt_path not found: {p}")
         return str(p)
     resume = cfg.get("resume", False)
     if resume in (False, None, "false"):
@@ -193,26 +199,26 @@ def _resume_path(cfg: DictConfig, out: Path) -> str | None:
     base = out if resume in (True, "true") else Path(str(resume)).expanduser()
     p = base / "checkpoints" / "last.ckpt"
     if not p.is_file():
-        raise FileNotFoundError(f"resume: no {p}; pass hydra.run.dir=<the run's output dir> "
+        raise MissingFileError(f"resume: no {p}; pass hydra.run.dir=<the run's output dir> "
                                 f"resume=true, resume=<run dir> or ckpt_path=<file.ckpt>")
     return str(p)
 
 
 def train(cfg: DictConfig) -> Path:
     name = cfg.model.name
-    _check_data(cfg)  # (an unknown model: a ValueError first)
+    _check_data(cfg)  # (an unknown model: a ConfigError first)
     out = Path(str(cfg.output_dir))
     out.mkdir(parents=True, exist_ok=True)
     L.seed_everything(int(cfg.seed), workers=True)
     module, data = build_module(cfg), build_data(cfg)
     if cfg.get("finetune_from"):
         if _resume_path(cfg, out) is not None:
-            raise ValueError("finetune_from and resume / ckpt_path exclude each other")
+            raise ConfigError("finetune_from and resume / ckpt_path exclude each other")
         finetune(module, cfg.finetune_from, name)
     monitor = cfg.model.get("monitor", "val/loss")
     mode = str(cfg.model.get("monitor_mode", "min"))
     if mode not in ("min", "max"):
-        raise ValueError(f"model.monitor_mode must be min or max, got {mode!r}")
+        raise ConfigError(f"model.monitor_mode must be min or max, got {mode!r}")
     ckpt_cb = ModelCheckpoint(dirpath=out / "checkpoints", monitor=monitor, mode=mode,
                               save_top_k=1, save_last=False, filename="best-epoch{epoch:03d}",
                               auto_insert_metric_name=False)
