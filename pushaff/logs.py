@@ -47,9 +47,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 from mcap.records import Channel, Footer, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap.writer import CompressionType, Writer
 
+from pushaff.errors import InputFileError, MissingFileError
 from pushaff.rig.base import Observation, PushResult
 from pushaff.shapes import Shape
 
@@ -594,11 +595,57 @@ class Record(NamedTuple):
     data: dict
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+class CorruptLogError(InputFileError):
+    """An MCAP file damaged inside (a failed checksum, bytes that are no record, the end of
+    a finished file present): not merely unfinished; the message names the file."""
+
+
+def _ends_with_magic(path) -> bool:
+    """Whether the file ends with MCAP's magic: the writer finished it (a file cut short by
+    a crash, or a copy of one still being written, does not)."""
+    with open(path, "rb") as f:
+        f.seek(0, 2)
+        if f.tell() < 2 * len(MCAP_MAGIC):
+            return False
+        f.seek(-len(MCAP_MAGIC), 2)
+        return f.read() == MCAP_MAGIC
+
+
+def _summary_crc(path, footer: Footer) -> int:
+    """The summary CRC of the file as it is, to compare with the footer's (the reader checks
+    the data section's, not the summary's): CRC32 from the summary's start to the footer's
+    summary_crc field; the footer's own value where it has none."""
+    import zlib
+
+    if not footer.summary_start or not footer.summary_crc:
+        return footer.summary_crc
+    with open(path, "rb") as f:
+        f.seek(0, 2)
+        end = f.tell() - len(MCAP_MAGIC) - 4  # the 4-byte crc itself, then the magic
+        f.seek(footer.summary_start)
+        data = f.read(max(0, end - footer.summary_start))
+    return zlib.crc32(data)
+
+
+def _why(e: BaseException) -> str:
+    first = (str(e).strip().splitlines() or [""])[0]
+    return f"{type(e).__name__}: {first[:120]}" if first else type(e).__name__
+
+
 def read_records(path) -> tuple[list[Record], bool]:
     """All messages in file order, decoded, and whether the file was finished.
 
-    A file cut short by a crash is read sequentially up to the last complete chunk.
+    A file cut short by a crash is read sequentially up to the last complete chunk (with a
+    warning). A file that is not MCAP (nothing readable) is an InputFileError, one damaged
+    inside a CorruptLogError: a failed checksum, or a read error in a file that ends as a
+    finished one does (flipped bytes, not a cut); both name the file.
     """
+    path = Path(path)
+    if not path.is_file():
+        raise MissingFileError(f"no such episode log: {path}")
     records: list[Record] = []
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, str]] = {}
@@ -614,10 +661,21 @@ def read_records(path) -> tuple[list[Record], bool]:
                     topic, schema = channels[rec.channel_id]
                     records.append(Record(topic, schema, rec.log_time, json.loads(rec.data)))
                 elif isinstance(rec, Footer):
+                    crc = _summary_crc(path, rec)
+                    if crc != rec.summary_crc:
+                        raise CRCValidationError(rec.summary_crc, crc, rec)
                     complete = True
-        except Exception as e:  # any error in the tail means the writer stopped there
+        except Exception as e:  # an error in the tail of a file the writer never finished
+            size = path.stat().st_size
+            if isinstance(e, CRCValidationError) or _ends_with_magic(path):
+                raise CorruptLogError(
+                    f"{path}: corrupt MCAP file ({size} bytes, damaged after "
+                    f"{len(records)} readable messages; {_why(e)}): re-copy or re-record "
+                    f"it") from e
             if not records:
-                raise
+                raise InputFileError(f"{path}: not a readable MCAP episode log ({size} bytes; "
+                                     f"{_why(e)}): cut before its first message, or not an "
+                                     f"MCAP file") from e
             warnings.warn(f"{path}: unfinished MCAP file, read up to the cut "
                           f"({type(e).__name__}: {e})", stacklevel=2)
             complete = False
@@ -738,7 +796,8 @@ def read_episode(path) -> Episode:
         elif steps:  # messages before the first observation belong to no step
             _attach(steps[-1], r.topic, r.data)
     if head is None:
-        raise ValueError(f"{path}: no /pushaff/metadata message; not a pushaff episode log")
+        raise InputFileError(f"{path}: no /pushaff/metadata message; not a pushaff episode "
+                             f"log")
     obj = head["object"]
     return Episode(metadata=head["metadata"], summary=summary, object_name=obj["name"],
                    outline=_points(obj["outline"]), thickness=obj["thickness"],
@@ -767,16 +826,62 @@ def describe(path) -> str:
     return "\n".join(lines)
 
 
+def status_line(path) -> tuple[str, bool]:
+    """One line about a log (OK / UNFINISHED / CORRUPT / UNREADABLE, messages, duration,
+    object, summary) and whether it is usable (not corrupt nor unreadable)."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an unfinished file: said in the line
+            records, complete = read_records(path)
+    except CorruptLogError as e:
+        return f"{path}: CORRUPT  {str(e).split(': ', 1)[-1]}", False
+    except InputFileError as e:
+        return f"{path}: UNREADABLE  {str(e).split(': ', 1)[-1]}", False
+    times = [r.log_time for r in records]
+    duration = (max(times) - min(times)) * 1e-9 if times else 0.0
+    parts = [f"{path}: {'OK' if complete else 'UNFINISHED'}", f"{len(records)} messages",
+             f"{duration:.1f} s"]
+    for r in records:
+        if r.topic == "/pushaff/metadata":
+            parts.append(f"object {r.data['object']['name']}")
+        elif r.topic == "/pushaff/summary":
+            parts.append("summary " + json.dumps(r.data["summary"], separators=(",", ":")))
+    return ", ".join(parts), True
+
+
 def main(argv: list[str] | None = None) -> int:
+    """A file: its description (a corrupt or unreadable one is an error). A directory: one
+    line per .mcap log under it (recursively); status 1 if any is corrupt or unreadable."""
     ap = argparse.ArgumentParser(prog="python -m pushaff.logs", description=describe.__doc__)
-    ap.add_argument("file", type=Path, help="episode log (.mcap)")
+    ap.add_argument("paths", type=Path, nargs="+", metavar="file|dir",
+                    help="episode log (.mcap), or a directory of them (one line each)")
     args = ap.parse_args(argv)
-    if not args.file.is_file():
-        print(f"no such file: {args.file}", file=sys.stderr)
-        return 2
-    print(describe(args.file))
-    return 0
+    bad = 0
+    for path in args.paths:
+        if path.is_dir():
+            logs = sorted(path.rglob("*.mcap"))
+            if not logs:
+                raise InputFileError(f"{path}: no .mcap episode logs in this directory")
+            for log in logs:
+                line, ok = status_line(log)
+                print(line)
+                bad += not ok
+            if bad:
+                print(f"{bad} of {len(logs)} logs under {path} are corrupt or unreadable",
+                      file=sys.stderr)
+        elif len(args.paths) > 1:
+            line, ok = status_line(path)
+            print(line)
+            bad += not ok
+        else:
+            if not path.exists():
+                raise MissingFileError(f"no such episode log: {path} (give an .mcap file or a "
+                                       f"directory of them)")
+            print(describe(path))
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from pushaff.entry import cli
+
+    sys.exit(cli(main))

@@ -351,4 +351,5 @@ def test_cli(tmp_path, shape, capsys):
     assert "/camera/rgb" in out and "foxglove.RawImage" in out
     assert "duration:  5.000 s" in out  # metadata at 0 s to the last push ending at 5 s
     assert '"object": "box"' in out and "UNFINISHED" not in out
-    assert logs.main([str(tmp_path / "missing.mcap")]) == 2
+    with pytest.raises(FileNotFoundError, match="missing.mcap"):
+        logs.main([str(tmp_path / "missing.mcap")])
