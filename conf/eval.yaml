@@ -40,3 +40,10 @@ planning:
   approach: ${oc.select:rig.clearance,0.0}  # rollouts start where the rig starts a push
 
 output_dir: ${hydra:runtime.output_dir}
+
+hydra:
+  # microseconds: two runs started in the same second get their own directories
+  run:
+    dir: outputs/eval/${now:%Y-%m-%d_%H-%M-%S.%f}
+  sweep:
+    dir: multirun/eval/${now:%Y-%m-%d_%H-%M-%S.%f}

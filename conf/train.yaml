@@ -37,7 +37,10 @@ export: ${output_dir}/${model.name}.pt
 output_dir: ${hydra:runtime.output_dir}
 
 hydra:
+  # microseconds: two runs started in the same second get their own directories
   run:
-    dir: outputs/train/${model.name}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/train/${model.name}/${now:%Y-%m-%d_%H-%M-%S.%f}
+  sweep:
+    dir: multirun/train/${model.name}/${now:%Y-%m-%d_%H-%M-%S.%f}
   job:
     chdir: false

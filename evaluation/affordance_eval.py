@@ -40,6 +40,7 @@ import torch
 from datagen.inspect import predictions, shapes_of
 from pushaff.affordance import ANGLES_DEG, LENGTHS, AnalyticalAffordance, State, origin_motion
 from pushaff.dataset import SPLITS
+from pushaff.errors import InputFileError, check_hdf5
 from pushaff.figures import save_figure
 from pushaff.geometry import rotate, wrap
 from pushaff.learned_affordance import (
@@ -203,7 +204,7 @@ def evaluate_errors(dataset: Path, net=None, meta: dict | None = None, split: st
     with h5py.File(dataset, "r") as f:
         p = load_pushes(f, split)
         if not len(p.rows):
-            raise ValueError(f"{dataset}: split '{split}' is empty")
+            raise InputFileError(f"{dataset}: split '{split}' is empty")
         preds = {"ana": analytical_motion(p)}
         if net is not None:
             preds["lrn"] = learned_motion(p, net, int(meta.get("size", 100)),
@@ -329,20 +330,18 @@ def main(argv=None) -> int:
               file=sys.stderr)
     else:
         ckpt = ckpt if ckpt is not None else DEFAULT_CHECKPOINT
-        try:
-            net, meta = load_checkpoint(ckpt)
-        except (FileNotFoundError, ValueError) as e:
-            print(f"affordance_eval: {e}", file=sys.stderr)
-            return 1
+        net, meta = load_checkpoint(ckpt)  # a missing or bad file: a UserError naming it
     args.out.mkdir(parents=True, exist_ok=True)
 
     if not args.figure_only:
         t0 = time.time()
+        check_hdf5(args.dataset)
         try:
             rows, title = evaluate_errors(args.dataset, net, meta, args.split, args.rollout)
-        except (OSError, KeyError, ValueError) as e:
-            print(f"affordance_eval: {e}", file=sys.stderr)
-            return 1
+        except (OSError, KeyError) as e:
+            msg = str(e.args[0] if isinstance(e, KeyError) and e.args else e)
+            raise InputFileError(msg if str(args.dataset) in msg else
+                                 f"{args.dataset}: {msg}") from e
         md = markdown_table(rows, title)
         (args.out / "affordance_errors.md").write_text(md)
         write_csv(rows, args.out / "affordance_errors.csv")
@@ -357,4 +356,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from pushaff.entry import cli
+
+    sys.exit(cli(main))

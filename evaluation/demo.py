@@ -10,7 +10,9 @@ is. Extra Hydra overrides pass through (`make demo ARGS="trials=3"`).
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from datetime import datetime
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
@@ -52,7 +54,8 @@ def main(argv=None):
     ap.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. rig=sim contacts=3")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    out = args.out or Path("outputs/demo") / time.strftime("%Y-%m-%d_%H-%M-%S")
+    # microseconds: two demos started in the same second get their own directories
+    out = args.out or Path("outputs/demo") / datetime.now().strftime("%Y-%m-%d_%H-%M-%S.%f")
     t0 = time.time()
     paths = run_demo(out.resolve(), args.overrides)
     print(paths["table"].read_text())
@@ -65,4 +68,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from pushaff.entry import cli
+
+    sys.exit(cli(main))

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 import cv2
@@ -24,6 +25,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from evaluation.report import md_table
+from pushaff.errors import check_hdf5
 from pushaff.nets import load_net
 from pushaff.perception import encoding_inputs, largest_component, locate
 from pushaff.shapes import PROJECT_ROOT, Shape
@@ -111,8 +113,7 @@ def main(argv=None):
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    if not args.data.is_file():
-        raise SystemExit(f"dataset not found: {args.data}")
+    check_hdf5(args.data)
     seg = None if args.segmentation == "none" else args.segmentation
     shp = None if args.shape == "none" else args.shape
     df = run(args.data, args.split, seg, shp, args.limit)
@@ -128,4 +129,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from pushaff.entry import cli
+
+    sys.exit(cli(main))

@@ -11,6 +11,7 @@ one row per estimation over all tasks and objects (no figure).
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -20,6 +21,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from pushaff.errors import MissingFileError  # noqa: E402
+
 METHOD_ORDER = ["rdn", "geo", "ana", "lrn", "ana_direct", "lrn_direct", "pushnet"]
 TASK_ORDER = ["translation", "rotation", "mixed", "real_rig"]
 
@@ -27,7 +30,9 @@ TASK_ORDER = ["translation", "rotation", "mixed", "real_rig"]
 def load_trials(root: Path) -> pd.DataFrame:
     files = sorted(Path(root).rglob("trials.csv"))
     if not files:
-        raise FileNotFoundError(f"no trials.csv under {root}")
+        what = "no such directory" if not Path(root).exists() else "no trials.csv under it"
+        raise MissingFileError(f"{root}: {what}; give an evaluation output or sweep "
+                               f"directory (python -m evaluation writes trials.csv)")
     return pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
 
 
@@ -157,4 +162,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from pushaff.entry import cli
+
+    sys.exit(cli(main))

@@ -15,7 +15,7 @@ hydra:
       contacts: 1,3,5,10
       task: translation,rotation,mixed
   sweep:
-    dir: multirun/contact_points/${now:%Y-%m-%d_%H-%M-%S}
+    dir: multirun/contact_points/${now:%Y-%m-%d_%H-%M-%S.%f}
     subdir: ${planner.method}_k${contacts}_${task.name}
   launcher:
     n_jobs: 2

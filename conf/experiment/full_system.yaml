@@ -14,7 +14,7 @@ hydra:
       estimation: ground_truth,ekf
       task: translation,rotation,mixed
   sweep:
-    dir: multirun/full_system/${now:%Y-%m-%d_%H-%M-%S}
+    dir: multirun/full_system/${now:%Y-%m-%d_%H-%M-%S.%f}
     subdir: ${estimation.name}_${task.name}
   launcher:
     n_jobs: 2

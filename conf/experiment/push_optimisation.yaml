@@ -12,7 +12,7 @@ hydra:
       contacts: 1,3,5,10
       task: translation,rotation,mixed
   sweep:
-    dir: multirun/push_optimisation/${now:%Y-%m-%d_%H-%M-%S}
+    dir: multirun/push_optimisation/${now:%Y-%m-%d_%H-%M-%S.%f}
     subdir: ${planner.method}_k${contacts}_${task.name}
   launcher:
     n_jobs: 2

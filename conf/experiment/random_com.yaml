@@ -15,7 +15,7 @@ hydra:
       estimation: ground_truth,ekf,fixed_com
       task: translation,rotation,mixed
   sweep:
-    dir: multirun/random_com/${now:%Y-%m-%d_%H-%M-%S}
+    dir: multirun/random_com/${now:%Y-%m-%d_%H-%M-%S.%f}
     subdir: ${estimation.name}_${task.name}
   launcher:
     n_jobs: 2
