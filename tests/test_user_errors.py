@@ -200,8 +200,8 @@ def test_outline_in_millimetres_is_refused(bad):
 
 def test_float_rgb_is_refused():
     rgb = np.random.default_rng(0).random((16, 16, 3)).astype(np.float32)
-    with pytest.raises(PerceptionError, match=r"float32 with values 0\.0\d+\.\.1; perception needs uint8 "
-                                              r"0\.\.255"):
+    with pytest.raises(PerceptionError,
+                       match=r"float32 with values 0\.0\d+\.\.1; perception needs uint8 0\.\.255"):
         check_rgb(rgb)
     check_rgb((rgb * 255).astype(np.uint8))
 
