@@ -7,11 +7,15 @@ hydra/launcher=joblib` (or `hydra/launcher=submitit_slurm` on a cluster), then
 """
 
 from datagen.generate import generate
+from datagen.parts import parts_dir
 from pushaff.entry import hydra_entry
 
 
 def _generate(cfg) -> str:
     path = generate(cfg)
+    if not path.exists():  # stopped early (stop_after): the parts so far
+        return (f"unfinished: samples so far in {parts_dir(path)} (rerun the same command "
+                f"to continue)\ninspect: python -m datagen.inspect --partial {path}")
     return f"dataset: {path}\ninspect: python -m datagen.inspect {path}"
 
 

@@ -20,11 +20,17 @@ after `clearance` of travel and then moves exactly `u`. Motions are the displace
 object origin and the rotation, in the object frame at the push start (as
 `pushaff.affordance.origin_motion`).
 
-Resumability: datasets grow along the sample axis; every `flush_every` samples the rows are
-appended and /splits rewritten (a partial file has the splits so far), then the root
-attribute `n_done` is set and the file flushed. A restart truncates
-to `n_done` and continues. A killed process loses at most the buffered samples, which are
-regenerated identically.
+Crash safety and resumability (datagen.parts): HDF5 is not crash-safe, so no file is ever
+modified in place. Every `flush_every` samples the rows go to a new, complete part file
+(`<file stem>.parts/part_<start>-<stop>.h5`, written under a temporary name, fsynced and
+renamed); once the shard's rows are all there the parts are joined into the final file
+(written to `<file>.tmp`, renamed), and the parts removed after that. A kill at any moment
+loses at most the unflushed samples; rerunning the same command removes temporaries,
+continues after the parts it finds (the configuration fingerprint must match) and
+regenerates the lost samples identically, so the final file equals an uninterrupted run's.
+The final file exists only once the shard is complete; `datagen.inspect --partial` reads
+the parts of an unfinished run. One writer per output directory: `pushaff.lock.OutputLock`
+(`<dir>/.lock`) refuses a second one.
 """
 
 from __future__ import annotations
@@ -43,10 +49,13 @@ import h5py
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from datagen import parts
 from pushaff import dataset
 from pushaff.affordance import N_PUSHES, pusher_fits, representative_pushes
-from pushaff.dataset import FORMAT_VERSION, write_splits
+from pushaff.dataset import FORMAT_VERSION
+from pushaff.errors import ConfigError, InputFileError
 from pushaff.geometry import wrap
+from pushaff.lock import OutputLock
 from pushaff.push import approach_start, back_off
 from pushaff.rig.base import ObjectParams
 from pushaff.shapes import ENCODING_CHANNELS, PROJECT_ROOT, Shape, load_object_set, rasterise
@@ -121,7 +130,7 @@ def split_of(cfg, index: int) -> int:
 
 def shard_indices(cfg) -> np.ndarray:
     if not 0 <= cfg.shard < cfg.num_shards:
-        raise ValueError(f"datagen: shard={cfg.shard} not in [0, num_shards={cfg.num_shards})")
+        raise ConfigError(f"datagen: shard={cfg.shard} not in [0, num_shards={cfg.num_shards})")
     return np.arange(int(cfg.shard), n_total(cfg), int(cfg.num_shards))
 
 
@@ -331,22 +340,6 @@ def layout(cfg) -> dict[str, tuple[tuple, str]]:
                           topdown=int(cfg.topdown.size), contacts=int(cfg.contacts.n))
 
 
-def write_rows(f: h5py.File, rows: list[dict], n_done: int) -> int:
-    if not rows:
-        return n_done
-    n = n_done + len(rows)
-    for name in f["samples"].attrs["datasets"]:
-        key = name.split("/")[-1]
-        data = np.stack([r[key] for r in rows])
-        ds = f[name]
-        ds.resize(n, axis=0)
-        ds[n_done:n] = data
-    write_splits(f)
-    f.attrs["n_done"] = n
-    f.flush()
-    return n
-
-
 def write_objects(f: h5py.File, names: list[str], shapes: dict, test: list[str]) -> None:
     g = f.create_group("objects")
     g.create_dataset("names", data=np.array(names, dtype=h5py.string_dtype()))
@@ -357,52 +350,88 @@ def write_objects(f: h5py.File, names: list[str], shapes: dict, test: list[str])
         o[n].attrs["thickness"] = shapes[n].thickness
 
 
-def _open(cfg, path: Path, names, shapes, test, n_shard: int) -> tuple[h5py.File, int]:
-    fp = fingerprint(cfg)
-    if path.exists():
-        f = h5py.File(path, "r+")
-        want = dict(fingerprint=fp, shard=int(cfg.shard), num_shards=int(cfg.num_shards),
-                    n_shard=n_shard)
-        have = {k: f.attrs.get(k) for k in want}
-        if any(have[k] != v for k, v in want.items()):
-            f.close()
-            raise ValueError(f"datagen: {path} was made with another configuration "
-                             f"({have} != {want}); delete it or choose another output_dir")
-        n_done = int(f.attrs["n_done"])
-        for name in f["samples"].attrs["datasets"]:  # rows past n_done: an interrupted write
-            if f[name].shape[0] != n_done:
-                f[name].resize(n_done, axis=0)
-        if "splits" in f:  # may list rows of an interrupted write
-            write_splits(f)
-        if n_done:
-            log.info("resuming %s at %d / %d samples", path, n_done, n_shard)
-        return f, n_done
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".part")
-    f = h5py.File(tmp, "w")
-    f.attrs.update(format_version=FORMAT_VERSION,
-                   created=datetime.datetime.now(datetime.timezone.utc).isoformat(),
-                   config=config_yaml(cfg), seed=int(cfg.seed), git_rev=git_rev(),
-                   fingerprint=fp, shard=int(cfg.shard), num_shards=int(cfg.num_shards),
-                   n_total=n_total(cfg), n_shard=n_shard, n_done=0, complete=False,
-                   n_train=int(cfg.n_train), n_val=int(cfg.n_val), n_test=int(cfg.n_test),
-                   push_lengths=[0.01, 0.05], push_angles_deg=[-60, -30, 0, 30, 60],
-                   pusher_radius=float(cfg.sim.pusher_radius),
-                   clearance=float(cfg.sim.clearance), push_speed=float(cfg.sim.push_speed),
-                   stats=json.dumps(dict(push_s=0.0, push_cpu_s=0.0, pushes=0, samples=0,
-                                         wall_s=0.0)))
-    write_objects(f, names, shapes, test)
-    st = cfg.storage
-    dataset.create_arrays(f, layout(cfg), chunk=int(st.chunk), compression=st.compression,
-                          compression_opts=st.compression_opts)
-    g = f["samples"]
-    g.attrs["topdown_channels"] = list(ENCODING_CHANNELS)
-    g.attrs["topdown_extent"] = float(cfg.topdown.extent)
-    g.attrs["topdown_centre"] = "area centroid of the outline, rotated by the pose's theta"
-    g["l"].attrs["method"] = L_METHOD
-    f.close()
-    tmp.rename(path)
-    return _open(cfg, path, names, shapes, test, n_shard)
+def header_attrs(cfg, n_shard: int) -> dict:
+    """The root attributes of the run's files (the final one adds n_done, complete,
+    stats)."""
+    return dict(format_version=FORMAT_VERSION,
+                created=datetime.datetime.now(datetime.timezone.utc).isoformat(),
+                config=config_yaml(cfg), seed=int(cfg.seed), git_rev=git_rev(),
+                fingerprint=fingerprint(cfg), shard=int(cfg.shard),
+                num_shards=int(cfg.num_shards), n_total=n_total(cfg), n_shard=n_shard,
+                n_done=0, complete=False,
+                n_train=int(cfg.n_train), n_val=int(cfg.n_val), n_test=int(cfg.n_test),
+                push_lengths=[0.01, 0.05], push_angles_deg=[-60, -30, 0, 30, 60],
+                pusher_radius=float(cfg.sim.pusher_radius),
+                clearance=float(cfg.sim.clearance), push_speed=float(cfg.sim.push_speed),
+                stats=json.dumps(new_stats()))
+
+
+def new_stats() -> dict:
+    return dict(push_s=0.0, push_cpu_s=0.0, pushes=0, samples=0, wall_s=0.0)
+
+
+def _fill_header(cfg, names, shapes, test):
+    def fill(f: h5py.File) -> None:
+        write_objects(f, names, shapes, test)
+        # the (empty) arrays: the layout and per-array attributes the final file gets
+        dataset.create_arrays(f, layout(cfg), chunk=int(cfg.storage.chunk))
+        g = f["samples"]
+        g.attrs["topdown_channels"] = list(ENCODING_CHANNELS)
+        g.attrs["topdown_extent"] = float(cfg.topdown.extent)
+        g.attrs["topdown_centre"] = "area centroid of the outline, rotated by the pose's theta"
+        g["l"].attrs["method"] = L_METHOD
+    return fill
+
+
+def _check_same_run(cfg, attrs, where: Path, n_shard: int) -> None:
+    want = dict(fingerprint=fingerprint(cfg), shard=int(cfg.shard),
+                num_shards=int(cfg.num_shards), n_shard=n_shard)
+    have = {k: attrs.get(k) for k in want}
+    if any(have[k] != v for k, v in want.items()):
+        raise ConfigError(f"datagen: {where} was made with another configuration "
+                          f"({have} != {want}); delete it or choose another output_dir")
+
+
+def _final_done(cfg, path: Path, n_shard: int) -> bool:
+    """True if the final file is in place (of this configuration, complete); removes
+    parts left by a kill between its rename and their removal."""
+    if not path.exists():
+        return False
+    try:
+        with h5py.File(path, "r") as f:
+            attrs = dict(f.attrs)
+    except OSError as e:
+        raise InputFileError(f"datagen: cannot read {path} ({e}); delete it and rerun to "
+                             "generate it again") from e
+    _check_same_run(cfg, attrs, path, n_shard)
+    if not attrs.get("complete", False):
+        raise InputFileError(f"datagen: {path} is an unfinished file of an older datagen "
+                             "(written in place, not resumable safely); delete it and rerun")
+    pdir = parts.parts_dir(path)
+    if pdir.exists():
+        log.info("removing %s (the final file is in place)", pdir)
+        parts.remove(pdir)
+    return True
+
+
+def _prepare(cfg, path: Path, names, shapes, test, n_shard: int) -> tuple[list, dict]:
+    """The run's parts so far (the header written if new) and its stats."""
+    pdir = parts.parts_dir(path)
+    header = parts.read_header(pdir)
+    if header is None:
+        if pdir.exists():
+            parts.remove(pdir)  # a header cut short: nothing else was written after it
+        parts.write_header(pdir, header_attrs(cfg, n_shard),
+                           _fill_header(cfg, names, shapes, test))
+        return [], new_stats()
+    with header:
+        _check_same_run(cfg, header.attrs, pdir, n_shard)
+        arrays = list(header["samples"].attrs["datasets"])
+    done = parts.scan(pdir, arrays)
+    stats = parts.last_stats(done) or new_stats()
+    if done:
+        log.info("resuming %s at %d / %d samples", pdir, done[-1].stop, n_shard)
+    return done, stats
 
 
 def output_path(cfg) -> Path:
@@ -412,25 +441,79 @@ def output_path(cfg) -> Path:
     return path
 
 
+def _count(cfg, key: str, least: int, null_ok: bool = False):
+    v = OmegaConf.select(cfg, key)
+    if v is None and null_ok:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int) or v < least:
+        raise ConfigError(f"datagen: {key}={v!r}: must be an integer >= {least}")
+    return v
+
+
+def check_config(cfg) -> None:
+    """ConfigError naming the key for counts out of range."""
+    for key in ("n_train", "n_val", "n_test", "contacts.n"):
+        _count(cfg, key, 0)
+    if n_total(cfg) == 0:
+        raise ConfigError("datagen: n_train + n_val + n_test = 0: nothing to generate "
+                          "(set at least one of them > 0)")
+    _count(cfg, "flush_every", 1)
+    _count(cfg, "storage.chunk", 1)
+    _count(cfg, "stop_after", 0, null_ok=True)
+    num = _count(cfg, "num_shards", 1)
+    shard = _count(cfg, "shard", 0)
+    if shard >= num:
+        raise ConfigError(f"datagen: shard={shard} not in [0, num_shards={num})")
+    if num > n_total(cfg):
+        raise ConfigError(f"datagen: num_shards={num} > n_train + n_val + n_test = "
+                          f"{n_total(cfg)} samples: some shards would be empty")
+
+
 def generate(cfg: DictConfig) -> Path:
-    """Generate (or continue) the dataset shard of `cfg`; returns the HDF5 path."""
+    """Generate (or continue) the dataset shard of `cfg`; returns the HDF5 path (which
+    exists once the shard is complete; before, its samples so far are in
+    `parts.parts_dir(path)`, read by `datagen.inspect --partial`)."""
+    check_config(cfg)
+    path = output_path(cfg)
+    with OutputLock(path.parent, what="datagen"):
+        return _generate(cfg, path)
+
+
+def _generate(cfg: DictConfig, path: Path) -> Path:
     from tqdm import tqdm
 
-    path = output_path(cfg)
     names, shapes, train, test = object_library(cfg)
     ids = {n: i for i, n in enumerate(names)}
     indices = shard_indices(cfg)
-    f, n_done = _open(cfg, path, names, shapes, test, len(indices))
-    stats = json.loads(f.attrs["stats"])
+    if _final_done(cfg, path, len(indices)):
+        log.info("%s: complete (%d samples of shard %d/%d)", path, len(indices), cfg.shard,
+                 cfg.num_shards)
+        return path
+    pdir = parts.parts_dir(path)
+    done, stats = _prepare(cfg, path, names, shapes, test, len(indices))
+    n_done = done[-1].stop if done else 0
+    lay, fp = layout(cfg), fingerprint(cfg)
     wall0 = time.perf_counter()
     todo = indices[n_done:]
     if cfg.stop_after is not None:
         todo = todo[:int(cfg.stop_after)]
     sc = sim_config(cfg)
-    world = SimWorld(sc)
+    world = SimWorld(sc) if len(todo) else None
     bar = tqdm(total=len(indices), initial=n_done, disable=not cfg.progress, unit="sample",
                desc=f"datagen shard {cfg.shard}/{cfg.num_shards}", dynamic_ncols=True)
     rows: list[dict] = []
+
+    def flush() -> None:
+        nonlocal n_done, rows, wall0
+        if not rows:
+            return
+        stats["wall_s"] += time.perf_counter() - wall0
+        wall0 = time.perf_counter()
+        p = parts.write_part(pdir, n_done, lay, rows, rows[0]["K"], stats, fp)
+        done.append(parts.Part(n_done, n_done + len(rows), p))
+        n_done += len(rows)
+        rows = []
+
     try:
         for index in todo:
             draw = draw_params(cfg, int(index), shapes, train, test, sc.camera_target)
@@ -439,30 +522,25 @@ def generate(cfg: DictConfig) -> Path:
             row = sample(world, cfg, draw, stats)
             row.update(index=int(index), split=split_of(cfg, int(index)),
                        object_id=ids[draw["name"]])
-            if "camera_K" not in f["samples"]:
-                f["samples"].create_dataset("camera_K", data=row["K"])
             rows.append(row)
             stats["samples"] += 1
             bar.update(1)
             if stats["pushes"]:
                 bar.set_postfix(pushes_s=f"{stats['pushes'] / stats['push_s']:.0f}")
             if len(rows) >= cfg.flush_every:
-                n_done = write_rows(f, rows, n_done)
-                rows = []
-                stats["wall_s"] += time.perf_counter() - wall0
-                wall0 = time.perf_counter()
-                f.attrs["stats"] = json.dumps(stats)
-        n_done = write_rows(f, rows, n_done)
-        stats["wall_s"] += time.perf_counter() - wall0
-        f.attrs["stats"] = json.dumps(stats)
-        if n_done == len(indices):
-            write_splits(f)
-            f.attrs["complete"] = True
-        f.flush()
+                flush()
+        flush()
     finally:
         bar.close()
-        world.close()
-        f.close()
-    log.info("%s: %d / %d samples of shard %d/%d", path, n_done, len(indices), cfg.shard,
-             cfg.num_shards)
+        if world is not None:
+            world.close()
+    if n_done == len(indices):
+        st = OmegaConf.to_container(cfg.storage, resolve=True)
+        parts.assemble(path, pdir, done, st)
+        parts.remove(pdir)
+        log.info("%s: %d / %d samples of shard %d/%d", path, n_done, len(indices), cfg.shard,
+                 cfg.num_shards)
+    else:
+        log.info("%s: %d / %d samples of shard %d/%d so far (rerun the same command to "
+                 "continue)", pdir, n_done, len(indices), cfg.shard, cfg.num_shards)
     return path

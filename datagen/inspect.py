@@ -8,8 +8,10 @@ a list of the problems if it is broken; optionally writes a PNG grid of samples 
 annotated pushes; reports the fidelity of the analytical one-step model (push_motion) and
 the substep rollout against the pybullet outcomes on the same pushes. Images-only
 datasets (`contacts.n=0`: contacts arrays with a 0-size contact axis) validate too; the
-push statistics and the fidelity report are then skipped. An unfinished file is reported
-as broken unless `--partial` asks to check the samples it has so far.
+push statistics and the fidelity report are then skipped. An unfinished run (no final
+file yet: its samples are in the part files of datagen.parts) is reported as broken unless
+`--partial` asks to check the samples it has so far; give it the dataset path the run will
+write, its output directory, or the `<stem>.parts` directory.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from datagen.parts import HEADER, open_partial, parts_dir
 from pushaff.affordance import origin_motion, representative_pushes
 from pushaff.dataset import (
     FORMAT_VERSION,
@@ -291,6 +294,29 @@ def grid_png(f: h5py.File, out: Path, n: int = 8, seed: int = 0) -> Path:
     return save_figure(fig, out, dpi=100)
 
 
+def open_dataset(path) -> h5py.File:
+    """The dataset at `path` (read-only): a file; the final file or the unfinished run in an
+    output directory; the parts of an unfinished run (its `<stem>.parts` directory, or the
+    final path it will write), as the in-memory view `datagen.parts.open_partial`.
+    OSError / ValueError naming what is missing."""
+    path = Path(path)
+    if path.is_dir():
+        if (path / HEADER).exists():
+            return open_partial(path)
+        if (path / "dataset.h5").is_file():
+            return h5py.File(path / "dataset.h5", "r")
+        runs = sorted(p for p in path.glob("*.parts") if p.is_dir())
+        if len(runs) == 1:
+            return open_partial(runs[0])
+        raise FileNotFoundError(f"no dataset.h5 and {len(runs)} unfinished runs (*.parts) "
+                                "in the directory")
+    if path.is_file():
+        return h5py.File(path, "r")
+    if parts_dir(path).is_dir():
+        return open_partial(parts_dir(path))
+    raise FileNotFoundError(f"no such file, nor an unfinished run {parts_dir(path)}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("file", type=Path)
@@ -302,8 +328,8 @@ def main(argv=None) -> int:
                          "(open it while no datagen process writes it)")
     args = ap.parse_args(argv)
     try:
-        f = h5py.File(args.file, "r")
-    except OSError as e:
+        f = open_dataset(args.file)
+    except (OSError, ValueError) as e:
         print(f"datagen.inspect: cannot open {args.file}: {e}", file=sys.stderr)
         return 1
     with f:

@@ -132,14 +132,17 @@ def create_array(f: h5py.File, name: str, shape: tuple, dtype, chunks, compressi
 
 
 def create_arrays(f: h5py.File, lay: dict, chunk: int, compression: str | None = None,
-                  compression_opts=None) -> None:
-    """The (empty) per-sample arrays of `lay` (`layout`) with their schema attributes and
-    the list of them in samples.attrs["datasets"]. gzip alone takes `compression_opts`."""
+                  compression_opts=None, n: int = 0) -> None:
+    """The per-sample arrays of `lay` (`layout`), `n` rows (empty by default), with their
+    schema attributes and the list of them in samples.attrs["datasets"]. gzip alone takes
+    `compression_opts`."""
     comp = compression or None
     opts = compression_opts if comp == "gzip" else None
     for name, (shp, dt) in lay.items():
         ds = create_array(f, name, shp, dt, chunk_shape(shp, chunk), comp, opts,
                           shuffle=comp is not None)
+        if n:  # created empty, then resized: h5py guesses the same chunks either way
+            ds.resize(n, axis=0)
         for k, v in ARRAYS[name].attrs.items():
             ds.attrs[k] = v
     f["samples"].attrs["datasets"] = list(lay)

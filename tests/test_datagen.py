@@ -10,6 +10,7 @@ from hydra import compose, initialize_config_dir
 from datagen import inspect as dg_inspect
 from datagen.generate import generate, split_table
 from datagen.merge import MergeError, merge
+from datagen.parts import open_partial, part_name, parts_dir, scan
 from pushaff.dataset import SPLITS
 from pushaff.shapes import Shape
 from pushaff.sim import area_samples, pressure_limit_surface_ratio
@@ -118,23 +119,26 @@ def test_splits_interleaved(n):
 def test_resume_identical(full, tmp_path):
     cfg = make_cfg(tmp_path, "stop_after=3")
     path = generate(cfg)
-    with h5py.File(path, "r") as f:
+    pdir = parts_dir(path)
+    assert not path.exists() and pdir.is_dir()  # unfinished: the parts so far
+    assert [p.stop for p in scan(pdir)] == [2, 3]
+    with open_partial(pdir) as f:
         assert f.attrs["n_done"] == 3 and not f.attrs["complete"]
-        # a partial file has the splits of its rows so far (interleaved: test already)
+        # a partial run has the splits of its rows so far (interleaved: test already)
         split = f["samples/split"][:]
         for s, name in enumerate(SPLITS):
             np.testing.assert_array_equal(f[f"splits/{name}"][:], np.flatnonzero(split == s))
         assert split.tolist() == [0, 2, 0]
     assert dg_inspect.main([str(path), "--no-fidelity"]) == 1  # incomplete: reported
-    assert dg_inspect.main([str(path), "--no-fidelity", "--partial"]) == 0  # rows so far
-    # a kill in the middle of a write: rows appended past n_done, attribute not updated
-    with h5py.File(path, "r+") as f:
-        for name in f["samples"].attrs["datasets"][:5]:
-            f[name].resize(4, axis=0)
+    for where in (path, tmp_path, pdir):  # rows so far
+        assert dg_inspect.main([str(where), "--no-fidelity", "--partial"]) == 0
+    # a kill in the middle of writing a part: its temporary is left (never renamed)
+    (pdir / (part_name(3, 5) + ".tmp")).write_bytes(b"\x89HDF\r\n cut short")
     generate(make_cfg(tmp_path, "stop_after=1"))
-    with h5py.File(path, "r") as f:
-        assert f.attrs["n_done"] == 4
+    assert [p.stop for p in scan(pdir)] == [2, 3, 4]
+    assert not list(pdir.glob("*.tmp"))
     generate(make_cfg(tmp_path))
+    assert not pdir.exists()  # removed once the final file is in place
     with h5py.File(path, "r") as f:
         assert f.attrs["complete"] and f.attrs["n_done"] == 6
     assert_same(sample_arrays(full), sample_arrays(path))
