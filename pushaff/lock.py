@@ -153,6 +153,7 @@ class OutputLock:
         for _ in range(5):
             if self._create(info):
                 self.info = info
+                self._clean_tmp()
                 return self
             held = read_lock(self.file)
             if held is None:  # released meanwhile: try again
@@ -164,6 +165,14 @@ class OutputLock:
                 continue
             raise LockedError(self.message(held))
         raise LockedError(self.message(read_lock(self.file) or {}))
+
+    def _clean_tmp(self) -> None:
+        """Temporaries of writers on this host killed while taking the lock."""
+        host = socket.gethostname()
+        for p in self.dir.glob(f"{self.file.name}.{host}.*.tmp"):
+            pid = p.name[len(f"{self.file.name}.{host}."):-len(".tmp")]
+            if pid.isdigit() and not _alive(int(pid)):
+                p.unlink(missing_ok=True)
 
     def message(self, held: dict) -> str:
         if held:
