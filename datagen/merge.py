@@ -14,6 +14,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from datagen.parts import atomic_h5
 from pushaff.dataset import copy_array, write_splits
 
 
@@ -54,8 +55,7 @@ def merge(out: Path, paths: list[Path], block: int = 256) -> Path:
         names = list(shards[0]["samples"].attrs["datasets"])
         out = Path(out)
         out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_suffix(out.suffix + ".part")
-        with h5py.File(tmp, "w") as g:
+        with atomic_h5(out) as g:  # a temporary, fsynced and renamed: never half a file
             for k, v in shards[0].attrs.items():
                 g.attrs[k] = v
             g.attrs.update(shard=0, num_shards=1, n_shard=n, n_done=n, complete=True,
@@ -82,7 +82,6 @@ def merge(out: Path, paths: list[Path], block: int = 256) -> Path:
                             buf[sel] = f[name][where_r[a + sel]]
                     ds[a:b] = buf
             write_splits(g)
-        tmp.rename(out)
     finally:
         for f in shards:
             f.close()
