@@ -31,6 +31,7 @@ import h5py
 import numpy as np
 
 from pushaff.affordance import N_PUSHES
+from pushaff.errors import InputFileError
 from pushaff.shapes import ENCODING_CHANNELS
 
 FORMAT_VERSION = 1
@@ -96,7 +97,7 @@ IMAGE_ARRAYS = ("samples/rgb", "samples/depth", "samples/mask")
 OTHER = ("objects/names", "samples/camera_K", *(f"splits/{s}" for s in SPLITS))
 
 
-class DatasetError(ValueError):
+class DatasetError(InputFileError):
     """A file that is not (or not enough of) a pushaff dataset; the message names it."""
 
 
@@ -132,14 +133,17 @@ def create_array(f: h5py.File, name: str, shape: tuple, dtype, chunks, compressi
 
 
 def create_arrays(f: h5py.File, lay: dict, chunk: int, compression: str | None = None,
-                  compression_opts=None) -> None:
-    """The (empty) per-sample arrays of `lay` (`layout`) with their schema attributes and
-    the list of them in samples.attrs["datasets"]. gzip alone takes `compression_opts`."""
+                  compression_opts=None, n: int = 0) -> None:
+    """The per-sample arrays of `lay` (`layout`), `n` rows (empty by default), with their
+    schema attributes and the list of them in samples.attrs["datasets"]. gzip alone takes
+    `compression_opts`."""
     comp = compression or None
     opts = compression_opts if comp == "gzip" else None
     for name, (shp, dt) in lay.items():
         ds = create_array(f, name, shp, dt, chunk_shape(shp, chunk), comp, opts,
                           shuffle=comp is not None)
+        if n:  # created empty, then resized: h5py guesses the same chunks either way
+            ds.resize(n, axis=0)
         for k, v in ARRAYS[name].attrs.items():
             ds.attrs[k] = v
     f["samples"].attrs["datasets"] = list(lay)
