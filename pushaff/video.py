@@ -17,9 +17,10 @@ the camera image beside it where the rig logged one, and a caption band undernea
 The top-down view maps the world to pixels by one fixed similarity per render
 (`WorldView.fit`: the extent of the goal, every logged outline, the plans and the pusher
 paths, with a margin; +x right, +y up; several logs share one view), so a pixel test can
-find things where the log puts them. The camera image gets the goal, true and estimated
-outlines projected with the logged K and camera pose. Lines are drawn without
-anti-aliasing, so colours are exact.
+find things where the log puts them. The camera panel is the square of the image around
+the top-down view's region (its corners projected with the logged K and camera pose; the
+whole image where it has no calibration), with the goal, true and estimated outlines
+projected onto it. Lines are drawn without anti-aliasing, so colours are exact.
 
 Frames: one per observation (the state the planner saw, with its candidates and chosen
 push), then `push_frames` along each push: the pusher moves along the logged path and the
@@ -376,6 +377,7 @@ class Renderer:
         self.font = max(0.3, 0.4 * self.size / 512)
         self.goal_px = view.to_px(transform(ep.outline, ep.goal))
         self._background = self._draw_background()
+        self._band: np.ndarray | None = None
 
     def _draw_background(self) -> np.ndarray:
         n, v = self.size, self.view
@@ -479,24 +481,42 @@ class Renderer:
                   border=(60, 60, 60))
         return img
 
+    def _camera_step(self, spec: FrameSpec) -> LogStep | None:
+        """The step whose image a frame shows: its own, else the last one before it."""
+        for s in reversed(self.ep.steps[:spec.step + 1]):
+            if s.rgb_msg is not None:
+                return s
+        return None
+
+    def camera_affine(self, s: LogStep) -> np.ndarray:
+        """(2, 3) image pixel -> panel pixel: the square of the image around the top-down
+        view's region (its corners projected with the logged K and camera pose), or the
+        whole image letterboxed where the image has no calibration."""
+        n = self.size
+        h, w = s.rgb().shape[:2]
+        e0, f0, side = 0.0, 0.0, float(max(h, w))  # crop square, pixel-edge coordinates
+        if s.K is not None and s.camera_T_world is not None:
+            v = self.view
+            half = (n - 1) / 2 / v.scale
+            corners = np.array(v.centre) + half * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]])
+            uv = project(corners, self.ep.thickness, s.K, s.camera_T_world)
+            if uv is not None and np.isfinite(uv).all():
+                lo, hi = uv.min(axis=0) + 0.5, uv.max(axis=0) + 0.5
+                side = max(float((hi - lo).max()), 1.0)
+                e0, f0 = (lo + hi) / 2 - side / 2
+        else:  # centred
+            e0, f0 = (w - side) / 2, (h - side) / 2
+        k = n / side
+        return np.array([[k, 0, (0.5 - e0) * k - 0.5], [0, k, (0.5 - f0) * k - 0.5]])
+
     def camera_panel(self, spec: FrameSpec) -> np.ndarray:
         ep, n = self.ep, self.size
-        s = ep.steps[spec.step]
-        out = np.zeros((n, n, 3), np.uint8)
-        rgb = s.rgb()
-        if rgb is None:  # a step without an image: the last one before it
-            for prev in reversed(ep.steps[:spec.step]):
-                if prev.rgb_msg is not None:
-                    s, rgb = prev, prev.rgb()
-                    break
-        if rgb is None:
-            return out
-        h, w = rgb.shape[:2]
-        k = n / max(h, w)
-        nw, nh = max(1, int(round(w * k))), max(1, int(round(h * k)))
-        x0, y0 = (n - nw) // 2, (n - nh) // 2
-        interp = cv2.INTER_NEAREST if k >= 2 else cv2.INTER_AREA
-        out[y0:y0 + nh, x0:x0 + nw] = cv2.resize(rgb, (nw, nh), interpolation=interp)
+        s = self._camera_step(spec)
+        if s is None:
+            return np.zeros((n, n, 3), np.uint8)
+        M = self.camera_affine(s)
+        out = cv2.warpAffine(s.rgb(), M, (n, n), flags=cv2.INTER_LINEAR,
+                             borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
         if s.K is not None and s.camera_T_world is not None:
             lw = 2 if n >= 256 else 1
             outlines = [(transform(ep.outline, ep.goal), GOAL)]
@@ -510,7 +530,7 @@ class Renderer:
             for pts, col in outlines:
                 uv = project(pts, ep.thickness, s.K, s.camera_T_world)
                 if uv is not None:
-                    _poly(out, uv * k + [x0 + (k - 1) / 2, y0 + (k - 1) / 2], col, lw)
+                    _poly(out, uv @ M[:, :2].T + M[:, 2], col, lw)
         return out
 
     def tile(self, spec: FrameSpec) -> np.ndarray:
@@ -519,11 +539,11 @@ class Renderer:
         img[:n, :n] = self.topdown(spec)
         if self.camera:
             img[:n, n:] = self.camera_panel(spec)
-        img[n:] = BAND
+        if self._band is None:
+            self._band = self._draw_band()
+        img[n:] = self._band
         line = band // 2
         base = int(line * 0.7)
-        cv2.putText(img, self.ep.title, (6, n + base), cv2.FONT_HERSHEY_SIMPLEX, self.font,
-                    TEXT, 1, cv2.LINE_AA)
         cv2.putText(img, self.caption(spec), (6, n + line + base), cv2.FONT_HERSHEY_SIMPLEX,
                     self.font, TEXT, 1, cv2.LINE_AA)
         if not self.ep.complete:  # top left of the view, on a dark box
@@ -532,6 +552,30 @@ class Renderer:
             img[:th + 12, :tw + 12] = BAND
             cv2.putText(img, label, (6, th + 6), cv2.FONT_HERSHEY_SIMPLEX, self.font, ALERT, 2,
                         cv2.LINE_AA)
+        return img
+
+
+    LEGEND = ((GOAL, "goal"), (TRUTH, "true"), (ESTIMATE, "estimate"), (PUSH, "push"),
+              (PUSHER_PATH, "pusher path"))
+
+    def _draw_band(self) -> np.ndarray:
+        """The caption band's fixed part: the title, and a legend right of it if it fits."""
+        img = np.full((self.band, self.width, 3), BAND, np.uint8)
+        base = int(self.band // 2 * 0.7)
+        font = cv2.FONT_HERSHEY_SIMPLEX
+        cv2.putText(img, self.ep.title, (6, base), font, self.font, TEXT, 1, cv2.LINE_AA)
+        title_w = cv2.getTextSize(self.ep.title, font, self.font, 1)[0][0]
+        swatch, gap = int(round(14 * self.font / 0.4)), int(round(10 * self.font / 0.4))
+        widths = [swatch + 4 + cv2.getTextSize(t, font, self.font, 1)[0][0] for _, t in
+                  self.LEGEND]
+        x = self.width - 6 - sum(widths) - gap * (len(widths) - 1)
+        if x > title_w + 3 * gap:
+            y = base - int(round(4 * self.font / 0.4))
+            for (col, label), w in zip(self.LEGEND, widths, strict=True):
+                cv2.line(img, (x, y), (x + swatch, y), col, 2)
+                cv2.putText(img, label, (x + swatch + 4, base), font, self.font, TEXT, 1,
+                            cv2.LINE_AA)
+                x += w + gap
         return img
 
 

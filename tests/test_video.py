@@ -161,11 +161,15 @@ def test_camera_image_beside_the_top_down_view(tmp_path):
     cam = img[:128, 128:]
     K, T = top_down_camera()
     uv = video.project(video.transform(SQUARE.outline, GOAL_POSE), SQUARE.thickness, K, T)
-    k = 128 / 64  # 64 x 48 image scaled to the panel, letterboxed vertically
-    for u, v in uv:
-        r, c = int(round(v * k + (k - 1) / 2 + (128 - 96) // 2)), int(round(u * k + (k - 1) / 2))
-        assert near(cam, (r, c), GOAL)
-    assert colour_mask(cam, (90, 90, 90)).sum() > 0.3 * 128 * 96  # the image itself
+    M = comp.renderers[0].camera_affine(ep.steps[0])
+    # the panel shows the image around the top-down view's region: the same square
+    assert np.isclose(M[0, 0], M[1, 1]) and M[0, 0] > 128 / 64
+    for u, v in uv @ M[:, :2].T + M[:, 2]:
+        assert near(cam, (int(round(v)), int(round(u))), GOAL)
+    # the goal where the top-down view has it, relative to the panel (a straight-down camera)
+    gc = (video.project(GOAL_POSE[None, :2], SQUARE.thickness, K, T) @ M[:, :2].T + M[:, 2])[0]
+    assert np.allclose(gc, comp.view.to_px(GOAL_POSE[:2]), atol=3)
+    assert colour_mask(cam, (90, 90, 90)).sum() > 0.3 * 128 * 128  # the image itself
     plain = Composition([ep], size=128, camera=False).frame(0)
     assert plain.shape[1] == 128
 
