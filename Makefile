@@ -32,6 +32,7 @@ bench: setup  ## timings of the hot paths against the budgets of docs/design.md 
 	$(PYTHON) benchmarks/bench_perception.py
 	$(PYTHON) benchmarks/bench_sim.py
 	$(PYTHON) benchmarks/bench_datagen.py
+	$(PYTHON) benchmarks/bench_video.py
 
 demo: setup  ## small closed-loop evaluation; prints the table and where outputs are
 	$(PYTHON) -m evaluation.demo $(ARGS)

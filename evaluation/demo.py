@@ -65,6 +65,14 @@ def main(argv=None):
     print(f"  per-run trials.csv / summary.csv under {out}")
     for log in logs:
         print(f"  MCAP log:  {log} (open in Foxglove, or python -m pushaff.logs <file>)")
+    full = [log for log in logs if "full_system" in str(log)]
+    if full:
+        from pushaff.video import main as render
+
+        video = out / "full_system_episode.mp4"
+        if render([str(full[0]), "--out", str(video), "--no-progress"]) == 0:
+            print(f"  video:     {video} (python -m pushaff.logs render <file.mcap> --out "
+                  "<file.mp4|gif>)")
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ from tqdm import tqdm
 from evaluation.trial import EpisodeResult, RecordingHook, TaskGoal, TrialMetrics
 from pushaff.agent import build_controller, run_episode
 from pushaff.errors import ConfigError
+from pushaff.lock import OutputLock
 from pushaff.perception import make_perception
 from pushaff.rig import make_rig
 from pushaff.rig.base import ObjectParams, Placement
@@ -164,10 +165,16 @@ def _isnan(v) -> bool:
 
 
 def evaluate(cfg: DictConfig) -> pd.DataFrame:
-    """Run all trials; returns the summary table (also written to disk)."""
+    """Run all trials; returns the summary table (also written to disk). One run per
+    output directory at a time (pushaff.lock)."""
     check_config(cfg)
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
+    with OutputLock(out, what="evaluation"):
+        return _evaluate(cfg, out)
+
+
+def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
     shapes = select_shapes(cfg)
     trials = TrialsFile(out / "trials.csv", bool(cfg.get("resume", False)))
     jobs = [(n, t) for n in shapes for t in trial_ids(cfg) if (n, t) not in trials.done]

@@ -851,10 +851,17 @@ def status_line(path) -> tuple[str, bool]:
 
 def main(argv: list[str] | None = None) -> int:
     """A file: its description (a corrupt or unreadable one is an error). A directory: one
-    line per .mcap log under it (recursively); status 1 if any is corrupt or unreadable."""
+    line per .mcap log under it (recursively); status 1 if any is corrupt or unreadable.
+    `render ...`: an episode video (pushaff.video)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["render"]:
+        from pushaff.video import main as render
+
+        return render(argv[1:])
     ap = argparse.ArgumentParser(prog="python -m pushaff.logs", description=describe.__doc__)
     ap.add_argument("paths", type=Path, nargs="+", metavar="file|dir",
-                    help="episode log (.mcap), or a directory of them (one line each)")
+                    help="episode log (.mcap), or a directory of them (one line each); "
+                    "`render <logs> --out <mp4|gif|png>` renders a video")
     args = ap.parse_args(argv)
     bad = 0
     for path in args.paths:

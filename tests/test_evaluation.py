@@ -285,3 +285,15 @@ def test_resume_drops_a_row_cut_mid_write(tmp_path):
     evaluate(cfg_for(tmp_path, ["trials=3", "only=[hex]", "task=rotation", "resume=true"]))
     again = pd.read_csv(path)
     pd.testing.assert_frame_equal(whole[["trial", "steps"]], again[["trial", "steps"]])
+
+
+def test_a_second_evaluation_on_the_same_output_is_refused(tmp_path):
+    from pushaff.lock import OutputLock
+
+    cfg = cfg_for(tmp_path, ["trials=1", "only=[hex]"])
+    with OutputLock(tmp_path / "run", what="evaluation"):  # another run holds it
+        with pytest.raises(ValueError, match="in use by another writer"):
+            evaluate(cfg)
+    assert not (tmp_path / "run/trials.csv").exists()
+    evaluate(cfg)  # released: runs
+    assert len(pd.read_csv(tmp_path / "run/trials.csv")) == 1
