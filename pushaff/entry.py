@@ -33,8 +33,8 @@ def full_trace() -> bool:
 
 
 def user_error_types() -> tuple[type, ...]:
-    """The exceptions printed as one line: UserError, pushaff.dataset.DatasetError and
-    Hydra's / OmegaConf's config errors (composition, missing config or option, override
+    """The exceptions printed as one line: UserError (pushaff.dataset.DatasetError among
+    them) and Hydra's / OmegaConf's config errors (composition, missing config or option, override
     syntax, a missing mandatory value, a failed interpolation, a bad value's type)."""
     from hydra.errors import (
         ConfigCompositionException,
@@ -48,15 +48,9 @@ def user_error_types() -> tuple[type, ...]:
         ValidationError,
     )
 
-    types: list[type] = [UserError, ConfigCompositionException, MissingConfigException,
-                         OverrideParseException, MissingMandatoryValue,
-                         InterpolationResolutionError, ValidationError, ConfigKeyError]
-    try:  # (a UserError once pushaff.dataset subclasses it; listed until then)
-        from pushaff.dataset import DatasetError
-        types.append(DatasetError)
-    except ImportError:  # pragma: no cover
-        pass
-    return tuple(types)
+    return (UserError, ConfigCompositionException, MissingConfigException,
+            OverrideParseException, MissingMandatoryValue, InterpolationResolutionError,
+            ValidationError, ConfigKeyError)
 
 
 def one_line(message: str) -> str:

@@ -86,8 +86,6 @@ def test_project_error_types_are_user_errors():
     assert issubclass(DataError, DatasetError)
 
 
-@pytest.mark.xfail(not issubclass(DatasetError, UserError), strict=False,
-                   reason="pushaff/dataset.py: `class DatasetError(InputFileError)` pending")
 def test_dataset_error_is_a_user_error():
     assert issubclass(DatasetError, InputFileError)
 
