@@ -40,3 +40,15 @@ def check_hdf5(path, what: str = "dataset", hint: str = "make one with `python -
         raise InputFileError(f"{p}: not a readable HDF5 {what} ({p.stat().st_size} bytes; "
                              f"{why}): truncated or not a {what}? {hint}") from None
     return p
+
+
+def require(obj, prefix: str, positive=(), non_negative=()) -> None:
+    """ConfigError naming `<prefix>.<field>` unless each of `positive` is > 0 and each of
+    `non_negative` is >= 0 (a zero that is divided by, or a negative spread, is refused
+    before it can end in a ZeroDivisionError or NaN mid-run)."""
+    for names, ok, what in ((positive, lambda v: v > 0, "> 0"),
+                            (non_negative, lambda v: v >= 0, ">= 0")):
+        for name in names:
+            v = getattr(obj, name)
+            if v is not None and not ok(v):
+                raise ConfigError(f"{prefix}.{name}={v} must be {what}")

@@ -14,6 +14,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from pushaff.affordance import State
+from pushaff.errors import ConfigError, require
 from pushaff.geometry import wrap
 from pushaff.physics import rollout
 from pushaff.shapes import Shape, simplify_outline
@@ -53,6 +54,18 @@ class EKFConfig:
     def __post_init__(self):
         self.l_range, self.mu_range = tuple(self.l_range), tuple(self.mu_range)
         self.fd_step = tuple(self.fd_step)
+        require(self, "estimation.ekf", positive=("substep", "mu0", "r_pos", "r_rot_deg"),
+                non_negative=("model_tolerance", "p0_pos", "p0_rot_deg", "p0_com", "p0_l",
+                              "p0_mu", "q_pos", "q_rot_deg", "q_com", "q_l", "q_mu",
+                              "com_margin"))
+        if self.l0 is not None and not self.l0 > 0:
+            raise ConfigError(f"estimation.ekf.l0={self.l0} must be > 0 (m) or null")
+        for key in ("l_range", "mu_range"):
+            lo, hi = getattr(self, key)
+            if not 0 < lo < hi:
+                raise ConfigError(f"estimation.ekf.{key}={[lo, hi]}: need 0 < low < high")
+        if len(self.fd_step) != 7 or min(self.fd_step) <= 0:
+            raise ConfigError(f"estimation.ekf.fd_step={list(self.fd_step)}: 7 steps > 0")
 
 
 def _diag(*std):

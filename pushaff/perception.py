@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from pushaff.errors import ConfigError, UserError
+from pushaff.errors import ConfigError, UserError, require
 from pushaff.geometry import wrap
 from pushaff.shapes import Shape, ShapeError
 
@@ -62,6 +62,11 @@ class PerceptionConfig:
     def __post_init__(self):
         self.depth_range = tuple(float(v) for v in self.depth_range)
         self.fine_steps_deg = tuple(float(v) for v in self.fine_steps_deg)
+        require(self, "perception", positive=("size", "extent", "min_pixels",
+                                              "coarse_step_deg", "pos_std", "rot_std_deg"),
+                non_negative=("symmetry_tol", "simplify_px", "track_every"))
+        if self.size < 16:
+            raise ConfigError(f"perception.size={self.size}: at least 16 pixels")
 
 
 # ---- camera geometry -------------------------------------------------------------------

@@ -300,3 +300,22 @@ def test_entry_point_prints_one_error_line(entry_runs, entry):
 def test_trace_variable_shows_the_traceback(entry_runs):
     rc, _, stderr = entry_runs["trace"]
     assert rc != 0 and "Traceback" in stderr and "garbage.h5" in stderr
+
+
+@pytest.mark.parametrize("target, kwargs, key", [
+    ("pushaff.estimation:EKFConfig", {"substep": 0}, "estimation.ekf.substep"),
+    ("pushaff.estimation:EKFConfig", {"l_range": (0.1, 0.01)}, "estimation.ekf.l_range"),
+    ("pushaff.perception:PerceptionConfig", {"size": 0}, "perception.size"),
+    ("pushaff.sim:SimConfig", {"time_step": 0}, "rig.time_step"),
+    ("pushaff.sim:SimConfig", {"push_speed": -0.02}, "rig.push_speed"),
+    ("pushaff.rig.analytic:AnalyticRig", {"substep": 0}, "rig.substep"),
+    ("pushaff.rig.base:PoseSensor", {"pos_std": -1}, "rig.pose_sensor.pos_std"),
+])
+def test_config_values_that_divide_or_sample_are_checked_at_load(target, kwargs, key):
+    import importlib
+
+    from pushaff.errors import ConfigError
+
+    module, name = target.split(":")
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        getattr(importlib.import_module(module), name)(**kwargs)

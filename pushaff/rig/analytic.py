@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pushaff.errors import require
 from pushaff.physics import rollout
 from pushaff.push import approach, back_off, gap_clear
 from pushaff.rig.base import Observation, Placement, PoseSensor, PushResult, Rig, Truth
@@ -25,6 +26,8 @@ class AnalyticRig(Rig):
                  min_gap: float = -1e-4, hide_truth: bool = False, pose_sensor=None):
         self.substep, self.clearance, self.min_gap = substep, clearance, min_gap
         self.pusher_radius, self.push_speed = pusher_radius, push_speed
+        require(self, "rig", positive=("substep", "pusher_radius", "push_speed"),
+                non_negative=("clearance",))
         self.hide_truth = bool(hide_truth)
         self.pose_sensor = PoseSensor(**dict(pose_sensor or {}))
         self.shape = None

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pushaff.errors import require
 from pushaff.shapes import Shape
 
 
@@ -56,6 +57,9 @@ class PoseSensor:
 
     pos_std: float = 0.002  # m
     rot_std_deg: float = 1.0
+
+    def __post_init__(self):
+        require(self, "rig.pose_sensor", non_negative=("pos_std", "rot_std_deg"))
 
     def read(self, pose: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         noise = rng.normal(0.0, [self.pos_std, self.pos_std, np.radians(self.rot_std_deg)])

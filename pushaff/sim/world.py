@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-from pushaff.errors import ConfigError
+from pushaff.errors import ConfigError, require
 from pushaff.geometry import rotate_cs, wrap
 from pushaff.rig.base import ObjectParams
 from pushaff.shapes import (
@@ -149,6 +149,12 @@ class SimConfig:
         for k in ("light_direction", "light_color"):
             if getattr(self, k) is not None:
                 setattr(self, k, tuple(float(v) for v in getattr(self, k)))
+        require(self, "rig", positive=(
+            "time_step", "solver_iterations", "push_speed", "pusher_radius", "pusher_length",
+            "image_width", "image_height", "camera_height", "camera_fov", "n_feet",
+            "foot_radius", "settle_time"), non_negative=(
+            "clearance", "foot_inset", "hull_lift", "collision_margin", "depth_noise_std",
+            "depth_hole_rate", "rgb_noise_std", "rgb_gain", "lost_distance", "release"))
         if self.table_texture not in (None, "noise"):
             raise ConfigError(f"SimConfig: table_texture {self.table_texture!r} is not "
                              "None or 'noise'")
