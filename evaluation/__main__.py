@@ -1,6 +1,10 @@
 """`python -m evaluation [overrides]` — thin Hydra entry point around evaluate(cfg)."""
 
 import logging
+import sys
+from pathlib import Path
+
+import pandas as pd
 
 from evaluation.run import evaluate, format_summary
 from pushaff.entry import hydra_entry
@@ -12,6 +16,11 @@ def _evaluate(cfg) -> float:
     summary = evaluate(cfg)
     print(format_summary(summary))
     print(f"\ntrials.csv and summary.csv in {cfg.output_dir}")
+    trials = pd.read_csv(Path(cfg.output_dir) / "trials.csv")
+    failed = int(trials.error.notna().sum()) if "error" in trials else 0
+    if failed:
+        print(f"warning: {failed} of {len(trials)} trials raised (counted as failures); "
+              "their errors are in the error column of trials.csv", file=sys.stderr)
     return float(summary.success_rate.mean())  # objective for sweepers
 
 
