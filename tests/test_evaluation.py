@@ -297,3 +297,17 @@ def test_a_second_evaluation_on_the_same_output_is_refused(tmp_path):
     assert not (tmp_path / "run/trials.csv").exists()
     evaluate(cfg)  # released: runs
     assert len(pd.read_csv(tmp_path / "run/trials.csv")) == 1
+
+
+def test_compare_finds_identical_and_changed_trials(tmp_path):
+    from evaluation.compare import compare
+
+    over = ["trials=2", "only=[hex]", "task=rotation"]
+    evaluate(cfg_for(tmp_path, over, "a/run"))
+    evaluate(cfg_for(tmp_path, over, "b/run"))
+    assert compare(tmp_path / "a", tmp_path / "b") == (2, [])
+    t = pd.read_csv(tmp_path / "b/run/trials.csv")
+    t.loc[1, "steps"] += 1
+    t.to_csv(tmp_path / "b/run/trials.csv", index=False)
+    n, lines = compare(tmp_path / "a", tmp_path / "b")
+    assert n == 2 and lines == ["DIFF run/trials.csv: steps: 1"]
