@@ -174,7 +174,7 @@ def test_kill_resume_many(tmp_path_factory, mode):
 def test_two_writers_one_output(tmp_path_factory):
     """HDF5 file locking off: the second writer is refused by the output lock; the first's
     file is intact and complete."""
-    args = [*IMAGES, "n_train=150"]
+    args = [*IMAGES, "n_train=400"]  # long enough to outlast the second's start-up
     ref = reference(tmp_path_factory, args)
     out = tmp_path_factory.mktemp("two")
     first = start(out, args)
