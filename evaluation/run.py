@@ -259,15 +259,11 @@ def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row:
 
 
 def check_truth(cfg, rig, perception) -> None:
-    """What needs the truth a rig with hide_truth withholds is refused up front."""
-    if not rig.hide_truth:
-        return
-    if cfg.estimation.name == "ground_truth":
-        raise ConfigError("estimation=ground_truth reads the rig's true state, which "
-                         "rig.hide_truth=true withholds: use estimation=ekf")
-    if perception is not None and perception.segmenter is None:
+    """Oracle perception needs the mask a rig with hide_truth withholds (the ground-truth
+    estimator is refused where it is built, pushaff.agent.build)."""
+    if rig.hide_truth and perception is not None and perception.segmenter is None:
         raise ConfigError(f"perception={cfg.perception.name} takes the simulator's true "
-                         "mask, which rig.hide_truth=true withholds: use perception=cnn")
+                          "mask, which rig.hide_truth=true withholds: use perception=cnn")
 
 
 def perception_name(cfg, perception) -> str:

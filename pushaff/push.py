@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pushaff.geometry import to_object
+
 BACK_OFF_STEP = 0.001  # m per back-off step
 BACK_OFF_STEPS = 40
 
@@ -44,29 +46,26 @@ def approach(contact, normal, u, radius: float, clearance: float):
 def back_off(start, move, d, clear, step: float = BACK_OFF_STEP,
              steps: int = BACK_OFF_STEPS):
     """Back starts off along d while `clear(start)` (bool, per start) is false; the push
-    lengthens to the same end point. Works on one push (2-vectors) or a batch (..., 2);
-    returns (start, move, distance backed off (...))."""
+    lengthens to the same end point. One push (2-vectors) or a batch (..., 2); a push
+    without a direction (d = 0) stays. Returns (start, move, distance backed off (...))."""
     start, move = np.asarray(start, float), np.asarray(move, float)
     back = np.zeros(start.shape[:-1])
+    if not np.any(d):
+        return start, move, back
     for _ in range(steps):
         bad = ~np.asarray(clear(start), bool)
         if not bad.any():
             break
-        if start.ndim == 1:
-            start, move, back = start - step * d, move + step * d, back + step
-        else:
-            b = bad[..., None]
-            start = np.where(b, start - step * d, start)
-            move = np.where(b, move + step * d, move)
-            back = np.where(bad, back + step, back)
+        b = bad[..., None]
+        start = np.where(b, start - step * d, start)
+        move = np.where(b, move + step * d, move)
+        back = np.where(bad, back + step, back)
     return start, move, back
 
 
 def gap_clear(shape, pose, radius: float, min_gap: float):
     """`clear` for back_off: the pusher at a world start keeps `min_gap` from `shape` at
     `pose` (the object as the rig knows it)."""
-    from pushaff.geometry import to_object
-
     pose = np.asarray(pose, float)
 
     def clear(start):

@@ -57,9 +57,8 @@ class AnalyticRig(Rig):
     def push(self, contact, normal, u) -> PushResult:
         start, move, d = approach(np.asarray(contact, float), normal, u, self.pusher_radius,
                                   self.clearance)
-        if d.any():
-            clear = gap_clear(self.shape, self.pose, self.pusher_radius, self.min_gap)
-            start, move, _ = back_off(start, move, d, clear)
+        clear = gap_clear(self.shape, self.pose, self.pusher_radius, self.min_gap)
+        start, move, _ = back_off(start, move, d, clear)
         ro = rollout(self.shape, self.pose, self.params.com, self.l, self.params.mu_pusher,
                      start[None], move[None], substep=self.substep, radius=self.pusher_radius)
         self.pose = ro.poses[0, -1].copy()

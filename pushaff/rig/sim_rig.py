@@ -59,6 +59,7 @@ class SimRig(Rig):
             raise ValueError("the sim rig needs a Placement (shape, pose, params)")
         shape, pose, params = placement.shape, placement.pose, placement.params
         self.sensor_rng, self.params = placement.sensor_rng, params
+        self._l = None  # the support's l, computed once per episode (truth())
         key = (shape.name, shape.outline.tobytes(), shape.thickness,
                np.asarray(params.com, float).tobytes(), float(params.mass))
         if key != self._loaded:  # rebuilding costs ~50 ms; friction changes do not need it
@@ -83,16 +84,16 @@ class SimRig(Rig):
     def truth(self) -> Truth:
         """The object's pose, parameters, the l of its simulated support (its feet's loads;
         uniform pressure if centred) and the latest frame's mask."""
-        return Truth(self.world.object_pose(), self.params, self.world.limit_surface_ratio(),
-                     self._mask)
+        if self._l is None:
+            self._l = self.world.limit_surface_ratio()
+        return Truth(self.world.object_pose(), self.params, self._l, self._mask)
 
     def plan_start(self, contact: np.ndarray, normal: np.ndarray,
                    u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(pusher start, pusher displacement) of a push (pushaff.push)."""
         start, move, d = approach(contact, normal, u, self.cfg.pusher_radius,
                                   self.cfg.clearance)
-        if d.any():
-            start, move, _ = back_off(start, move, d, lambda s: self._gap(s) >= self.min_gap)
+        start, move, _ = back_off(start, move, d, lambda s: self._gap(s) >= self.min_gap)
         return start, move
 
     def _gap(self, xy: np.ndarray) -> float:
