@@ -120,33 +120,45 @@ def check_config(cfg: DictConfig) -> None:
 class TrialsFile:
     """trials.csv, one row appended (and flushed to disk) per finished trial, so a crash, a
     kill or Ctrl-C loses no finished trial. `resume`: keep the rows there and skip their
-    trials (a trial that had raised is run again); otherwise an existing file is refused."""
+    trials (a trial that had raised, or a row cut by a kill mid-write, is run again; the
+    kept rows are rewritten atomically first); otherwise an existing file is refused."""
 
     def __init__(self, path: Path, resume: bool):
         self.path, self.done = Path(path), set()
-        self.old = pd.DataFrame()
+        self.old, self.columns = pd.DataFrame(), None
         if self.path.exists() and self.path.stat().st_size > 0:
             if not resume:
                 raise ConfigError(f"{self.path} exists: resume=true continues that run, "
                                   "or give another hydra.run.dir")
-            text = self.path.read_text()
-            if not text.endswith("\n"):  # a row cut by a kill mid-write: that trial reruns
-                text = text[: text.rfind("\n") + 1]
-            self.old = pd.read_csv(io.StringIO(text), keep_default_na=False, na_values=[""])
-            if "error" in self.old:
-                self.old = self.old[self.old.error.isna()]
-            self.done = set(zip(self.old.object.astype(str), self.old.trial.astype(int)))
+            self._keep_finished()
         self.rows: list[dict] = []
         self._file = None
 
+    def _keep_finished(self) -> None:
+        text = self.path.read_text()
+        text = text[: text.rfind("\n") + 1]  # a row cut by a kill mid-write: dropped
+        if not text:  # killed while writing the header: nothing finished
+            self.path.unlink()
+            return
+        old = pd.read_csv(io.StringIO(text), keep_default_na=False, na_values=[""])
+        if "error" in old:
+            old = old[old.error.isna()]
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with open(tmp, "w", newline="") as f:
+            old.to_csv(f, index=False)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path)
+        self.old, self.columns = old, list(old.columns)
+        self.done = set(zip(old.object.astype(str), old.trial.astype(int)))
+
     def append(self, row: dict) -> None:
         if self._file is None:
-            cols = list(row) if self.old.empty else list(self.old.columns)
-            self._file = open(self.path, "w", newline="")
-            self._writer = csv.DictWriter(self._file, fieldnames=cols, extrasaction="ignore")
-            self._writer.writeheader()
-            for r in self.old.to_dict("records"):
-                self._writer.writerow({k: ("" if _isnan(v) else v) for k, v in r.items()})
+            self._file = open(self.path, "a", newline="")
+            self._writer = csv.DictWriter(self._file, fieldnames=self.columns or list(row),
+                                          extrasaction="ignore")
+            if self.columns is None:
+                self._writer.writeheader()
         self._writer.writerow({k: ("" if _isnan(v) else v) for k, v in row.items()})
         self._file.flush()
         os.fsync(self._file.fileno())

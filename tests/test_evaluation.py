@@ -311,3 +311,10 @@ def test_compare_finds_identical_and_changed_trials(tmp_path):
     t.to_csv(tmp_path / "b/run/trials.csv", index=False)
     n, lines = compare(tmp_path / "a", tmp_path / "b")
     assert n == 2 and lines == ["DIFF run/trials.csv: steps: 1"]
+
+
+def test_resume_after_a_kill_while_the_header_was_written(tmp_path):
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run/trials.csv").write_text("object,task,plan")  # cut, no newline
+    evaluate(cfg_for(tmp_path, ["trials=2", "only=[hex]", "task=rotation", "resume=true"]))
+    assert list(pd.read_csv(tmp_path / "run/trials.csv").trial) == [0, 1]
