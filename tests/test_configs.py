@@ -59,6 +59,10 @@ def compose_cfg(primary: str, *overrides):
 # options a primary config does not take, with the error building them gives
 NOT_FOR = {
     ("datagen", "rig@sim", "analytic"): (TypeError, "SimConfig: unknown keys"),  # pybullet only
+    ("datagen", "rig@sim", "hardware"): (TypeError, "SimConfig: unknown keys"),  # a real rig
+    ("datagen", "rig@sim", "hardware_sim"): (TypeError, "SimConfig: unknown keys"),
+    # the real rig needs its calibration file (the rest of it: tests/test_hardware.py)
+    ("eval", "rig", "hardware"): (FileNotFoundError, "calibration file not found"),
 }
 
 

@@ -12,7 +12,8 @@ from pushaff.rig.base import (
 
 
 def make_rig(cfg) -> Rig:
-    """Build the rig named by the `rig` config group (`name` plus backend kwargs)."""
+    """Build the rig named by the `rig` config group (`name` plus backend kwargs; the
+    hardware rigs read their nested groups themselves)."""
     kwargs = {k: v for k, v in dict(cfg).items() if k != "name"}
     if cfg.name == "analytic":
         from pushaff.rig.analytic import AnalyticRig
@@ -22,7 +23,11 @@ def make_rig(cfg) -> Rig:
         from pushaff.rig.sim_rig import SimRig
 
         return SimRig(**kwargs)
-    raise ValueError(f"rig '{cfg.name}' unknown; one of analytic, sim")
+    if cfg.name in ("hardware", "hardware_sim"):
+        from pushaff.rig.hardware import make_hardware_rig
+
+        return make_hardware_rig(cfg)
+    raise ValueError(f"rig '{cfg.name}' unknown; one of analytic, sim, hardware, hardware_sim")
 
 
 __all__ = ["ObjectParams", "Observation", "Placement", "PoseSensor", "PushResult", "Rig",

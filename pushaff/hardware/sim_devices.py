@@ -1,0 +1,162 @@
+"""The pybullet world behind the device interfaces, so `rig=hardware_sim` runs the whole
+hardware code path (streaming camera, arm moves, calibration loading, operator prompts
+answered automatically, safety limits, recording) without hardware.
+
+One `SimBench` (a `SimWorld` and its clock) is shared by the devices: `SimCamera` renders
+the newest frame on request (pybullet's client is not thread-safe, so there is no
+background thread: a request renders now), `SimArm` executes a push line as `SimRig` does,
+`SimOperator` places the object as asked, `SimTracker` reads the true pose (the motion
+capture of a simulated rig). The arm's base frame is the world (table) frame.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from pushaff.hardware.devices import Arm, Camera, DeviceError, Frame, Move, Operator, Tracker
+from pushaff.sim import SimConfig, SimWorld
+
+log = logging.getLogger(__name__)
+_RETRIES = 10  # backing off 2 mm each, as SimRig does
+
+
+class SimBench:
+    """The simulated table: a `SimWorld`, the rig clock and the loaded object."""
+
+    def __init__(self, cfg: SimConfig):
+        self.cfg = cfg
+        self.world = SimWorld(cfg)
+        self.time = 0.0
+        self.yaw_offset = 0.0  # the turn of the frame the world runs the push in, if any
+        self.params = None
+        self._loaded = None
+        self._l = None
+
+    def place(self, shape, placement) -> None:
+        params = placement.params
+        key = (shape.name, shape.outline.tobytes(), shape.thickness,
+               np.asarray(params.com, float).tobytes(), float(params.mass))
+        if key != self._loaded:
+            self.world.load_object(shape, params)
+            self._loaded, self._l = key, None
+        self.world.set_friction(params.mu_surface, params.mu_pusher)
+        self.world.set_object_pose(placement.pose)
+        self.world.park_pusher()
+        self.params, self.time = params, 0.0
+
+    def close(self) -> None:
+        if self.world is not None:
+            self.world.close()
+            self.world = None
+
+
+class SimCamera(Camera):
+    """Renders the world's camera; `depth_format` "float" (float32 metres, scale 1, the
+    sim rig's frames exactly) or "z16" (uint16 millimetres, as a RealSense streams)."""
+
+    def __init__(self, bench: SimBench, depth_format: str = "float"):
+        if depth_format not in ("float", "z16"):
+            raise ValueError(f"depth_format {depth_format!r}: one of float, z16")
+        self.bench, self.depth_format = bench, depth_format
+
+    def frame(self) -> Frame:
+        img = self.bench.world.render()
+        depth, scale = img["depth"], 1.0
+        if self.depth_format == "z16":
+            depth = np.clip(np.round(depth / 0.001), 0, 65535).astype(np.uint16)
+            scale = 0.001
+        return Frame(time=self.bench.time, rgb=img["rgb"], depth=depth, K=img["K"],
+                     depth_scale=scale, yaw_offset=self.bench.yaw_offset)
+
+
+class SimArm(Arm):
+    """The pusher as an arm in the world frame. A line whose start overlaps the object (the
+    estimate was off) is backed off 2 mm at a time, as the pusher's compliance would let a
+    real push start; the move must be at the world's push speed."""
+
+    def __init__(self, bench: SimBench):
+        self.bench = bench
+
+    def move_line(self, start, end, speed, on_progress=None) -> Move:
+        w, c = self.bench.world, self.bench.cfg
+        if not math.isclose(speed, c.push_speed, rel_tol=1e-9):
+            raise DeviceError(f"SimArm: speed {speed} m/s differs from the simulated "
+                              f"pusher's push_speed {c.push_speed} m/s")
+        start3, end3 = np.asarray(start, float), np.asarray(end, float)
+        s, move = start3[:2].copy(), end3[:2] - start3[:2]
+        d = move / max(float(np.linalg.norm(move)), 1e-12)
+        yaw = float(np.arctan2(move[1], move[0])) if c.align_pushes else 0.0
+        step_len = c.push_speed * c.time_step
+        steps = [0]
+
+        def tick(world) -> None:
+            steps[0] += 1
+            if on_progress is not None:
+                on_progress(steps[0] * step_len)
+
+        for _ in range(_RETRIES):
+            steps[0] = 0
+            try:
+                self.bench.yaw_offset = yaw
+                res = w.push(s, move, record_at=(), callback=tick)
+                break
+            except ValueError:
+                s, move = s - 0.002 * d, move + 0.002 * d
+            finally:
+                self.bench.yaw_offset = 0.0
+        else:
+            log.warning("push at %s skipped: no start clear of the object", start3[:2])
+            w.park_pusher()
+            return Move(start3, start3, 0.0, start3[None], contact_lost=True)
+        self.bench.time += res.duration
+        z = start3[2]
+        path = np.column_stack([res.path, np.full(len(res.path), z)])
+        return Move(np.r_[res.start, z], np.r_[res.end, z], res.duration, path,
+                    contact_lost=res.contact_lost)
+
+    def tip(self) -> np.ndarray:
+        return np.r_[self.bench.world.pusher_xy(), 0.0]
+
+    def retract(self) -> None:
+        self.bench.world.park_pusher()
+
+    def is_retracted(self) -> bool:
+        return self.bench.world.pusher_parked()
+
+
+class SimOperator(Operator):
+    """Answers the placement prompt: puts the object where the protocol asks."""
+
+    def __init__(self, bench: SimBench):
+        self.bench = bench
+        self.prompts: list[str] = []
+
+    def place(self, shape_name: str, placement) -> None:
+        if placement is None:
+            raise DeviceError("hardware_sim: the simulated operator needs a Placement")
+        self.prompts.append(f"place '{shape_name}' at {np.round(placement.pose, 4).tolist()}")
+        self.bench.place(placement.shape, placement)
+
+
+class SimTracker(Tracker):
+    """Motion capture of the simulated rig: the true pose (plus optional noise, seeded)."""
+
+    def __init__(self, bench: SimBench, pos_std: float = 0.0, rot_std_deg: float = 0.0,
+                 seed: int = 0):
+        self.bench, self.std = bench, np.array([pos_std, pos_std, np.radians(rot_std_deg)])
+        self.rng = np.random.default_rng(seed)
+
+    def pose(self) -> np.ndarray:
+        p = self.bench.world.object_pose()
+        return p + self.rng.normal(0.0, self.std) if self.std.any() else p
+
+    def params(self):
+        return self.bench.params
+
+    def limit_surface_ratio(self) -> float:
+        if self.bench._l is None:
+            self.bench._l = self.bench.world.limit_surface_ratio()
+        return self.bench._l

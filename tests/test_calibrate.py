@@ -1,0 +1,126 @@
+"""Calibration: the board pose from synthetic ChArUco images with a known camera pose, the
+touch-point fit, the YAML the hardware rig loads and its refusals."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from pushaff.calibrate import (
+    Board,
+    Calibration,
+    board_pose,
+    calibrate,
+    fit_touch_points,
+    load_calibration,
+    main,
+)
+from pushaff.errors import ConfigError, InputFileError, MissingFileError
+
+BOARD = Board()
+K = np.array([[900.0, 0, 640], [0, 900, 360], [0, 0, 1]])
+
+
+def synth(R, t, size=(1280, 720), ss=4, pps=120) -> np.ndarray:
+    """The board seen by a pinhole camera K at board pose (R, t) in the camera frame,
+    rendered at `ss`x resolution and area-averaged down (no aliasing)."""
+    m = pps // 2
+    img = BOARD.cv().generateImage((BOARD.squares[0] * pps + 2 * m,
+                                    BOARD.squares[1] * pps + 2 * m), marginSize=m)
+    s = BOARD.square / pps  # board pixel u covers [u - m, u - m + 1] * s metres
+    S = np.array([[s, 0, (0.5 - m) * s], [0, s, (0.5 - m) * s], [0, 0, 1]])
+    A = np.array([[ss, 0, (ss - 1) / 2], [0, ss, (ss - 1) / 2], [0, 0, 1]])
+    H = A @ K @ np.column_stack([R[:, 0], R[:, 1], t]) @ S
+    big = cv2.warpPerspective(img, H, (size[0] * ss, size[1] * ss), flags=cv2.INTER_LINEAR,
+                              borderValue=128)
+    return cv2.resize(big, size, interpolation=cv2.INTER_AREA)
+
+
+def poses(n, seed=0):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        R, _ = cv2.Rodrigues(rng.normal(0, 0.25, 3))
+        yield R, np.array([-0.15, -0.1, 0.55]) + rng.normal(0, 0.03, 3)
+
+
+def angle_deg(Ra, Rb) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(Ra @ Rb.T) - 1) / 2, -1, 1))))
+
+
+def test_board_pose_recovered_within_1mm_and_0_2deg():
+    for R, t in poses(4):
+        bp = board_pose(synth(R, t), K, BOARD)
+        assert bp.n_corners == (BOARD.squares[0] - 1) * (BOARD.squares[1] - 1)
+        assert np.linalg.norm(bp.board_T_camera[:3, 3] - t) < 1e-3
+        assert angle_deg(bp.board_T_camera[:3, :3], R) < 0.2
+        assert bp.reproj_rms_px < 0.5
+
+
+def test_table_frame_is_the_board_turned_up():
+    R, t = next(poses(1, seed=3))
+    cal = calibrate(synth(R, t), K, BOARD, offset=(0.1, -0.05))
+    T = cal.camera_T_table
+    # the camera looks down on the table: its optical axis points to -z of the table
+    assert T[2, 3] > 0.3 and T[:3, 2] @ [0, 0, 1] < -0.5
+    # a board corner maps to its table point: project the table point, find the corner
+    corners = BOARD.corners()
+    table = BOARD.table_points(range(len(corners)), (0.1, -0.05))
+    cam = (np.linalg.inv(T) @ np.c_[table, np.ones(len(table))].T).T[:, :3]
+    direct = corners @ R.T + t
+    np.testing.assert_allclose(cam, direct, atol=1.5e-3)
+    n, d = cal.table_plane[:3], cal.table_plane[3]
+    np.testing.assert_allclose(direct @ n + d, 0, atol=1e-3)  # the board is on the plane
+
+
+def test_touch_points_fit_and_residuals():
+    rng = np.random.default_rng(1)
+    Rt, _ = cv2.Rodrigues(np.array([0.0, 0.0, 0.7]))
+    truth = np.eye(4)
+    truth[:3, :3], truth[:3, 3] = Rt, [0.4, -0.2, 0.01]
+    table = np.c_[rng.uniform(-0.1, 0.2, (5, 2)), np.zeros(5)]
+    arm = (np.linalg.inv(truth) @ np.c_[table, np.ones(5)].T).T[:, :3]
+    T, err = fit_touch_points(arm + rng.normal(0, 3e-4, arm.shape), table)
+    assert np.linalg.norm(T[:3, 3] - truth[:3, 3]) < 1.5e-3 and angle_deg(T[:3, :3], Rt) < 0.5
+    assert err.shape == (5,) and 0 < err.max() < 2e-3
+    with pytest.raises(ConfigError, match="need >= 3"):
+        fit_touch_points(arm[:2], table[:2])
+    line = np.c_[np.linspace(0, 0.2, 4), np.zeros(4), np.zeros(4)]
+    with pytest.raises(ConfigError, match="collinear"):
+        fit_touch_points(line, line)
+
+
+def test_yaml_roundtrip_and_refusals(tmp_path):
+    R, t = next(poses(1, seed=2))
+    cal = calibrate(synth(R, t), K, BOARD)
+    path = cal.save(tmp_path / "cal.yaml")
+    back = load_calibration(path)
+    np.testing.assert_array_equal(back.camera_T_table, cal.camera_T_table)
+    assert back.residuals["board_reproj_px"] == pytest.approx(cal.residuals["board_reproj_px"])
+    bad = Calibration(np.eye(4), np.eye(4), residuals={"touch_max_mm": 7.5})
+    bad.save(tmp_path / "bad.yaml")
+    with pytest.raises(InputFileError, match=r"bad.yaml: calibration residual touch_max_mm"):
+        load_calibration(tmp_path / "bad.yaml")
+    assert load_calibration(tmp_path / "bad.yaml", max_touch_mm=10).residuals
+    with pytest.raises(MissingFileError, match="nope.yaml"):
+        load_calibration(tmp_path / "nope.yaml")
+    (tmp_path / "other.yaml").write_text("format: something/2\n")
+    with pytest.raises(InputFileError, match="other.yaml: not a pushaff calibration"):
+        load_calibration(tmp_path / "other.yaml")
+
+
+def test_cli_writes_the_yaml_the_rig_loads(tmp_path):
+    R, t = next(poses(1, seed=4))
+    cv2.imwrite(str(tmp_path / "board.png"), synth(R, t))
+    ids = [0, 8, 40, 53]  # four corners spread over the board, touched by the arm
+    table = BOARD.table_points(ids)
+    arm = table + [0.3, 0.1, -0.02]  # the arm base: a pure shift from the table frame
+    (tmp_path / "touch.csv").write_text("corner,arm_x,arm_y,arm_z\n" + "".join(
+        f"{i},{x},{y},{z}\n" for i, (x, y, z) in zip(ids, arm)))
+    out = tmp_path / "calibration.yaml"
+    assert main(["--image", str(tmp_path / "board.png"), "--K", "900,900,640,360",
+                 "--touch", str(tmp_path / "touch.csv"), "--out", str(out)]) == 0
+    cal = load_calibration(out)
+    np.testing.assert_allclose(cal.arm_T_table[:3, 3], [-0.3, -0.1, 0.02], atol=1e-9)
+    assert cal.residuals["touch_points"] == 4 and cal.residuals["touch_max_mm"] < 1e-6
+    np.testing.assert_allclose(cal.to_arm(table[0]), arm[0], atol=1e-9)
