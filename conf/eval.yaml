@@ -9,6 +9,7 @@ defaults:
   - perception: auto     # auto | none | oracle | cnn (cnn/oracle need rig=sim, estimation=ekf)
   - com: centred
   - rig: analytic
+  - viz: none            # none | live (Foxglove's WebSocket server; records too)
   - scale: paper
   - optional experiment: null
 
@@ -18,6 +19,7 @@ orientations: 20     # initial orientations evenly spread over 360 deg
 seed: 0
 record: false        # one MCAP log per episode under <output_dir>/logs
 record_limit: null   # record at most this many episodes per run (null: all)
+record_depth: 32FC1  # depth in the logs: 32FC1 (metres, exact) or 16UC1 (millimetres, smaller)
 only: null           # optional list of object names of the set to run
 trial_ids: null      # optional list of trial indices to run (rerun failures from trials.csv)
 progress: true

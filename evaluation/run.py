@@ -85,14 +85,14 @@ def trial_ids(cfg: DictConfig) -> list[int]:
 
 
 def _recorder(cfg, shape, goal, row):
-    from pushaff.logs import EpisodeRecorder
+    from pushaff.logs import EpisodeRecorder, recorder_options
 
     path = Path(cfg.output_dir) / "logs" / (
         f"{row['object']}_{row['task']}_{row['planner']}_k{row['contacts']}"
         f"_t{row['trial']:03d}.mcap")
     path.parent.mkdir(parents=True, exist_ok=True)
     meta = dict(row, rig=cfg.rig.name, com=cfg.com.name)
-    return EpisodeRecorder(path, meta, shape, goal)
+    return EpisodeRecorder(path, meta, shape, goal, **recorder_options(cfg))
 
 
 def perception_config(cfg: DictConfig):
@@ -258,7 +258,10 @@ def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row:
     task_goal = TaskGoal(goal, rig)
     metrics = TrialMetrics(rig, task_goal, controller.region)
     hooks = [metrics]
-    rec = _recorder(cfg, shape, goal, dict(row, seed=seed)) if record else None
+    # the true object parameters and the trial's layout, for replays (evaluation.replay)
+    truth = dict(true_com=[float(v) for v in params.com], mu_pusher=params.mu_pusher,
+                 orientations=int(cfg.orientations))
+    rec = _recorder(cfg, shape, goal, dict(row, seed=seed, **truth)) if record else None
     try:
         if rec is not None:
             hooks.append(RecordingHook(rec, rig, task_goal))

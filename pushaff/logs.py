@@ -1,26 +1,32 @@
 """MCAP episode logs: record one episode per file, read it back as typed steps.
 
-Files open in Foxglove: images, calibration, transforms and the 3D scene use Foxglove's
-schemas in their JSON-schema form (JSON message encoding, bytes as base64); everything
-else is JSON-schema messages under `/pushaff/...`. Log time is rig time in nanoseconds and
-never decreases. The writer flushes a chunk every `flush_every` messages, and a file left
-by a crash is read as far as it was written (`Episode.complete` is then False).
+Written with Foxglove's SDK (`foxglove-sdk`): images, calibration, transforms and the 3D
+scene are its built-in protobuf messages, everything else JSON-schema messages under
+`/pushaff/...`; read back with the `mcap` package (protobuf decoded from the schema each
+file carries). The same messages can go live to the Foxglove app through the SDK's
+WebSocket server (`LiveView`, `viz=live`). Log time is rig time in nanoseconds and never
+decreases. The writer flushes a chunk every `flush_every` messages, and a file left by a
+crash is read as far as it was written (`Episode.complete` is then False).
 
 Topics (schema):
     /camera/rgb          foxglove.RawImage          rgb8
-    /camera/depth        foxglove.RawImage          32FC1, metres
+    /camera/depth        foxglove.RawImage          32FC1 metres, or 16UC1 millimetres
     /camera/mask         foxglove.RawImage          mono8 (0/255), ground-truth mask
     /camera/calibration  foxglove.CameraCalibration
+    /camera/push/rgb, /camera/push/depth  foxglove.RawImage  frames taken during a push
     /tf                  foxglove.FrameTransforms   world -> object, goal, pusher, camera
     /scene               foxglove.SceneUpdate       object (truth), estimate, goal, pusher
     /scene/plan          foxglove.SceneUpdate       contact candidates + scores, chosen push
     /pushaff/metadata    pushaff.EpisodeMetadata    metadata dict, object outline, goal
-    /pushaff/observation pushaff.Observation        ground-truth pose, pusher, exact K and T
+    /pushaff/observation pushaff.Observation        ground-truth pose, pusher, exact K and T,
+                                                    the pose sensor's reading
+    /pushaff/push_frame  pushaff.PushFrame          time, yaw offset, K, T of a push frame
     /pushaff/estimate    pushaff.StateEstimate      mean (px,py,theta,cx,cy,l,mu), covariance
     /pushaff/plan        pushaff.Plan
     /pushaff/action      pushaff.PushResult
     /pushaff/metrics     pushaff.Metrics
     /pushaff/summary     pushaff.EpisodeSummary
+    /replay/...          the re-estimates, plans and metrics of `evaluation.replay`
 
 The /pushaff messages fit Foxglove's JSON-schema parser, which takes no arrays of arrays:
 matrices are flat row-major lists (like CameraCalibration.K), point lists are [{x, y}],
@@ -45,29 +51,24 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import foxglove
 import numpy as np
+from foxglove import messages as fm
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
-from mcap.writer import CompressionType, Writer
 
 from pushaff.errors import InputFileError, MissingFileError
 from pushaff.rig.base import Observation, PushResult
 from pushaff.shapes import Shape
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 1: Foxglove's schemas as JSON (written by pushaff < #16), still read
+READABLE_VERSIONS = (1, 2)
 WORLD = "world"
 STATE_NAMES = ("px", "py", "theta", "cx", "cy", "l", "mu")
 
-try:  # mcap depends on zstandard; fall back to uncompressed chunks if it is missing
-    import zstandard  # noqa: F401
 
-    _COMPRESSION = CompressionType.ZSTD
-except ImportError:  # pragma: no cover
-    _COMPRESSION = CompressionType.NONE
-
-
-# ---- JSON schemas -----------------------------------------------------------------------
-# Foxglove's schemas with their exact names and field layout (descriptions left out).
+# ---- JSON schemas of the /pushaff messages -----------------------------------------------
 def _obj(title: str | None = None, **props) -> dict:
     s: dict[str, Any] = {"type": "object", "properties": props}
     if title:
@@ -82,62 +83,12 @@ def _arr(items: dict, n: int | None = None) -> dict:
     return s
 
 
-def _enum(title: str, *names: str) -> dict:
-    return {"title": title, "oneOf": [{"title": n, "const": i} for i, n in enumerate(names)]}
-
-
 _NUM, _STR, _BOOL = {"type": "number"}, {"type": "string"}, {"type": "boolean"}
 _UINT = {"type": "integer", "minimum": 0}
-_BYTES = {"type": "string", "contentEncoding": "base64"}
-_NSEC = {"type": "integer", "minimum": 0, "maximum": 999999999}
-_TIME = {"type": "object", "title": "time", "properties": {"sec": _UINT, "nsec": _NSEC}}
-_DURATION = {"type": "object", "title": "duration",
-             "properties": {"sec": {"type": "integer"}, "nsec": _NSEC}}
-_VEC3 = _obj("foxglove.Vector3", x=_NUM, y=_NUM, z=_NUM)
-_POINT3 = _obj("foxglove.Point3", x=_NUM, y=_NUM, z=_NUM)
-_QUAT = _obj("foxglove.Quaternion", x=_NUM, y=_NUM, z=_NUM, w=_NUM)
-_POSE = _obj("foxglove.Pose", position=_VEC3, orientation=_QUAT)
-_COLOR = _obj("foxglove.Color", r=_NUM, g=_NUM, b=_NUM, a=_NUM)
-_INDICES = _arr(_UINT)
 
-_RAW_IMAGE = _obj("foxglove.RawImage", timestamp=_TIME, frame_id=_STR, width=_UINT,
-                  height=_UINT, encoding=_STR, step=_UINT, data=_BYTES)
-_CAMERA_CALIBRATION = _obj(
-    "foxglove.CameraCalibration", timestamp=_TIME, frame_id=_STR, width=_UINT, height=_UINT,
-    distortion_model=_STR, D=_arr(_NUM), K=_arr(_NUM, 9), R=_arr(_NUM, 9), P=_arr(_NUM, 12))
-_FRAME_TRANSFORM = _obj("foxglove.FrameTransform", timestamp=_TIME, parent_frame_id=_STR,
-                        child_frame_id=_STR, translation=_VEC3, rotation=_QUAT)
-_FRAME_TRANSFORMS = _obj("foxglove.FrameTransforms", transforms=_arr(_FRAME_TRANSFORM))
-_SCENE_ENTITY = _obj(
-    "foxglove.SceneEntity", timestamp=_TIME, frame_id=_STR, id=_STR, lifetime=_DURATION,
-    frame_locked=_BOOL, metadata=_arr(_obj("foxglove.KeyValuePair", key=_STR, value=_STR)),
-    arrows=_arr(_obj("foxglove.ArrowPrimitive", pose=_POSE, shaft_length=_NUM,
-                     shaft_diameter=_NUM, head_length=_NUM, head_diameter=_NUM, color=_COLOR)),
-    cubes=_arr(_obj("foxglove.CubePrimitive", pose=_POSE, size=_VEC3, color=_COLOR)),
-    spheres=_arr(_obj("foxglove.SpherePrimitive", pose=_POSE, size=_VEC3, color=_COLOR)),
-    cylinders=_arr(_obj("foxglove.CylinderPrimitive", pose=_POSE, size=_VEC3,
-                        bottom_scale=_NUM, top_scale=_NUM, color=_COLOR)),
-    lines=_arr(_obj("foxglove.LinePrimitive",
-                    type=_enum("foxglove.LineType", "LINE_STRIP", "LINE_LOOP", "LINE_LIST"),
-                    pose=_POSE, thickness=_NUM, scale_invariant=_BOOL, points=_arr(_POINT3),
-                    color=_COLOR, colors=_arr(_COLOR), indices=_INDICES)),
-    triangles=_arr(_obj("foxglove.TriangleListPrimitive", pose=_POSE, points=_arr(_POINT3),
-                        color=_COLOR, colors=_arr(_COLOR), indices=_INDICES)),
-    texts=_arr(_obj("foxglove.TextPrimitive", pose=_POSE, billboard=_BOOL, font_size=_NUM,
-                    scale_invariant=_BOOL, color=_COLOR, text=_STR)),
-    models=_arr(_obj("foxglove.ModelPrimitive", pose=_POSE, scale=_VEC3, color=_COLOR,
-                     override_color=_BOOL, url=_STR, media_type=_STR, data=_BYTES)),
-)
-_SCENE_UPDATE = _obj(
-    "foxglove.SceneUpdate",
-    deletions=_arr(_obj("foxglove.SceneEntityDeletion", timestamp=_TIME,
-                        type=_enum("foxglove.SceneEntityDeletionType", "MATCHING_ID", "ALL"),
-                        id=_STR)),
-    entities=_arr(_SCENE_ENTITY))
-
-# Our own messages, shaped so Foxglove's JSON-schema parser (mcap-support parseJsonSchema)
-# accepts them: one type per field, no arrays of arrays, `properties` on every object.
-# A null value (unknown, or a non-finite float) is fine at run time.
+# Shaped so Foxglove's JSON-schema parser (mcap-support parseJsonSchema) accepts them: one
+# type per field, no arrays of arrays, `properties` on every object. A null value
+# (unknown, or a non-finite float) is fine at run time.
 _XY = _obj("pushaff.Point2", x=_NUM, y=_NUM)
 _VEC = _arr(_NUM)
 _FREE = {**_obj(), "additionalProperties": True}  # a free dict: its keys are not declared
@@ -146,7 +97,10 @@ _PUSHAFF = {
         format_version=_UINT, metadata=_FREE, goal=_arr(_NUM, 3),
         object=_obj(name=_STR, thickness=_NUM, outline=_arr(_XY))),
     "pushaff.Observation": _obj(time=_NUM, pose=_arr(_NUM, 3), pusher=_arr(_NUM, 2),
-                                camera_K=_arr(_NUM, 9), camera_T_world=_arr(_NUM, 16)),
+                                camera_K=_arr(_NUM, 9), camera_T_world=_arr(_NUM, 16),
+                                measured_pose=_arr(_NUM, 3), yaw_offset=_NUM),
+    "pushaff.PushFrame": _obj(time=_NUM, yaw_offset=_NUM, camera_K=_arr(_NUM, 9),
+                              camera_T_world=_arr(_NUM, 16)),
     "pushaff.StateEstimate": _obj(time=_NUM, names=_arr(_STR), mean=_VEC, std=_VEC, cov=_VEC),
     "pushaff.Plan": {**_obj(time=_NUM, contact=_VEC, normal=_VEC, push=_VEC, score=_NUM,
                             predicted=_VEC, candidates=_arr(_XY), candidate_scores=_VEC,
@@ -156,28 +110,46 @@ _PUSHAFF = {
     "pushaff.Metrics": _obj(time=_NUM, values=_FREE),  # values declared from the first call
     "pushaff.EpisodeSummary": _obj(summary=_FREE),
 }
+SCHEMAS: dict[str, dict] = {name: {"title": name, **s} for name, s in _PUSHAFF.items()}
 
-SCHEMAS: dict[str, dict] = {s["title"]: s for s in (
-    _RAW_IMAGE, _CAMERA_CALIBRATION, _FRAME_TRANSFORMS, _SCENE_UPDATE)}
-SCHEMAS.update({name: {"title": name, **s} for name, s in _PUSHAFF.items()})
+# Foxglove's protobuf messages (the SDK's own types and schemas)
+FOXGLOVE = {"foxglove.RawImage": fm.RawImage, "foxglove.CameraCalibration": fm.CameraCalibration,
+            "foxglove.FrameTransforms": fm.FrameTransforms,
+            "foxglove.SceneUpdate": fm.SceneUpdate}
 
 TOPICS: dict[str, str] = {
     "/camera/rgb": "foxglove.RawImage",
     "/camera/depth": "foxglove.RawImage",
     "/camera/mask": "foxglove.RawImage",
     "/camera/calibration": "foxglove.CameraCalibration",
+    "/camera/push/rgb": "foxglove.RawImage",
+    "/camera/push/depth": "foxglove.RawImage",
     "/tf": "foxglove.FrameTransforms",
     "/scene": "foxglove.SceneUpdate",
     "/scene/plan": "foxglove.SceneUpdate",
     "/pushaff/metadata": "pushaff.EpisodeMetadata",
     "/pushaff/observation": "pushaff.Observation",
+    "/pushaff/push_frame": "pushaff.PushFrame",
     "/pushaff/estimate": "pushaff.StateEstimate",
     "/pushaff/plan": "pushaff.Plan",
     "/pushaff/action": "pushaff.PushResult",
     "/pushaff/metrics": "pushaff.Metrics",
     "/pushaff/summary": "pushaff.EpisodeSummary",
+    # written by evaluation.replay beside the originals
+    "/replay/estimate": "pushaff.StateEstimate",
+    "/replay/plan": "pushaff.Plan",
+    "/replay/scene/plan": "foxglove.SceneUpdate",
+    "/replay/metrics": "pushaff.Metrics",
 }
 
+
+def topic_schema(topic: str, json_schema: dict | None = None) -> tuple[foxglove.Schema, str]:
+    """(SDK schema, message encoding) of a topic."""
+    name = TOPICS[topic]
+    if name in FOXGLOVE:
+        return FOXGLOVE[name].get_schema(), "protobuf"
+    data = json.dumps(json_schema or SCHEMAS[name]).encode()
+    return foxglove.Schema(name=name, encoding="jsonschema", data=data), "json"
 
 # ---- JSON conversion ------------------------------------------------------------------
 def _jsonable(v: Any, strict: bool = True) -> Any:
@@ -247,20 +219,24 @@ def _field_schema(v) -> dict | None:
     return _NUM if v is None or isinstance(v, (int, float)) else None
 
 
-# ---- Foxglove helpers -------------------------------------------------------------------
-def _stamp(ns: int) -> dict:
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+# ---- Foxglove messages ------------------------------------------------------------------
+def _stamp(ns: int) -> fm.Timestamp:
+    return fm.Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
 
 
-def _vec3(x=0.0, y=0.0, z=0.0) -> dict:
-    return {"x": float(x), "y": float(y), "z": float(z)}
+def _vec3(x=0.0, y=0.0, z=0.0) -> fm.Vector3:
+    return fm.Vector3(x=float(x), y=float(y), z=float(z))
 
 
-def _yaw_quat(theta: float) -> dict:
-    return {"x": 0.0, "y": 0.0, "z": math.sin(theta / 2), "w": math.cos(theta / 2)}
+def _point3(x=0.0, y=0.0, z=0.0) -> fm.Point3:
+    return fm.Point3(x=float(x), y=float(y), z=float(z))
 
 
-def _matrix_quat(R: np.ndarray) -> dict:
+def _yaw_quat(theta: float) -> fm.Quaternion:
+    return fm.Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2), w=math.cos(theta / 2))
+
+
+def _matrix_quat(R: np.ndarray) -> fm.Quaternion:
     """Unit quaternion of a rotation matrix (Shepperd's method, stable for all angles)."""
     t = np.trace(R)
     i = int(np.argmax([t, R[0, 0], R[1, 1], R[2, 2]]))
@@ -276,56 +252,52 @@ def _matrix_quat(R: np.ndarray) -> dict:
     else:
         s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
         q = [(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, s / 4, (R[1, 0] - R[0, 1]) / s]
-    return dict(zip("xyzw", map(float, q), strict=True))
+    return fm.Quaternion(**dict(zip("xyzw", map(float, q), strict=True)))
 
 
-def _pose(x=0.0, y=0.0, z=0.0, theta=0.0) -> dict:
-    return {"position": _vec3(x, y, z), "orientation": _yaw_quat(theta)}
+def _pose(x=0.0, y=0.0, z=0.0, theta=0.0) -> fm.Pose:
+    return fm.Pose(position=_vec3(x, y, z), orientation=_yaw_quat(theta))
 
 
-def _color(r, g, b, a=1.0) -> dict:
-    return {"r": float(r), "g": float(g), "b": float(b), "a": float(a)}
+def _color(r, g, b, a=1.0) -> fm.Color:
+    return fm.Color(r=float(r), g=float(g), b=float(b), a=float(a))
 
 
-def _transform(ns: int, child: str, translation: dict, rotation: dict) -> dict:
-    return {"timestamp": _stamp(ns), "parent_frame_id": WORLD, "child_frame_id": child,
-            "translation": translation, "rotation": rotation}
+def _transform(ns: int, child: str, translation, rotation) -> fm.FrameTransform:
+    return fm.FrameTransform(timestamp=_stamp(ns), parent_frame_id=WORLD, child_frame_id=child,
+                             translation=translation, rotation=rotation)
 
 
-def _entity(ns: int, id: str, **prims) -> dict:
-    """A world-frame SceneEntity; all primitive lists present so any viewer version parses it."""
-    e = {"timestamp": _stamp(ns), "frame_id": WORLD, "id": id, "lifetime": _stamp(0),
-         "frame_locked": False, "metadata": []}
-    for kind in ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts",
-                 "models"):
-        e[kind] = prims.get(kind, [])
-    return e
+def _entity(ns: int, id: str, **prims) -> fm.SceneEntity:
+    """A world-frame SceneEntity (no primitives: it replaces, so removes, an old one)."""
+    return fm.SceneEntity(timestamp=_stamp(ns), frame_id=WORLD, id=id,
+                          lifetime=fm.Duration(sec=0, nsec=0), frame_locked=False, **prims)
 
 
-def _loop(pts: np.ndarray, z: float, color: dict, thickness: float = 0.002) -> dict:
-    return {"type": 1, "pose": _pose(), "thickness": thickness, "scale_invariant": False,
-            "points": [_vec3(x, y, z) for x, y in pts], "color": color, "colors": [],
-            "indices": []}
+def _loop(pts: np.ndarray, z: float, color, thickness: float = 0.002) -> fm.LinePrimitive:
+    return fm.LinePrimitive(type=fm.LinePrimitiveLineType.LineLoop, pose=_pose(),
+                            thickness=thickness, scale_invariant=False,
+                            points=[_point3(x, y, z) for x, y in pts], color=color)
 
 
-def _sphere(xy, z: float, diameter: float, color: dict) -> dict:
-    return {"pose": _pose(xy[0], xy[1], z), "size": _vec3(diameter, diameter, diameter),
-            "color": color}
+def _sphere(xy, z: float, diameter: float, color) -> fm.SpherePrimitive:
+    return fm.SpherePrimitive(pose=_pose(xy[0], xy[1], z),
+                              size=_vec3(diameter, diameter, diameter), color=color)
 
 
-def _text(xy, z: float, text: str, color: dict) -> dict:
-    return {"pose": _pose(xy[0], xy[1], z), "billboard": True, "font_size": 12.0,
-            "scale_invariant": True, "color": color, "text": text}
+def _text(xy, z: float, text: str, color) -> fm.TextPrimitive:
+    return fm.TextPrimitive(pose=_pose(xy[0], xy[1], z), billboard=True, font_size=12.0,
+                            scale_invariant=True, color=color, text=text)
 
 
-def _arrow(start, vec, z: float, color: dict) -> dict:
+def _arrow(start, vec, z: float, color) -> fm.ArrowPrimitive:
     length = float(np.hypot(*vec))
-    return {"pose": _pose(start[0], start[1], z, math.atan2(vec[1], vec[0])),
-            "shaft_length": 0.75 * length, "shaft_diameter": 0.003,
-            "head_length": 0.25 * length, "head_diameter": 0.008, "color": color}
+    return fm.ArrowPrimitive(pose=_pose(start[0], start[1], z, math.atan2(vec[1], vec[0])),
+                             shaft_length=0.75 * length, shaft_diameter=0.003,
+                             head_length=0.25 * length, head_diameter=0.008, color=color)
 
 
-def _score_color(good: float) -> dict:
+def _score_color(good: float):
     """Red (worst, 0) to green (best, 1); grey for unknown."""
     if not math.isfinite(good):
         return _color(0.6, 0.6, 0.6)
@@ -333,74 +305,145 @@ def _score_color(good: float) -> dict:
     return _color(1.0 - good, good, 0.0)
 
 
-GT_COLOR, EST_COLOR, GOAL_COLOR = _color(0.2, 0.4, 1.0), _color(1.0, 0.6, 0.0), _color(0, 0.8, 0.2)
-PUSHER_COLOR, PUSH_COLOR = _color(0.5, 0.5, 0.5), _color(1.0, 0.0, 0.3)
+GT_COLOR, EST_COLOR, GOAL_COLOR = (0.2, 0.4, 1.0), (1.0, 0.6, 0.0), (0, 0.8, 0.2)
+PUSHER_COLOR, PUSH_COLOR = (0.5, 0.5, 0.5), (1.0, 0.0, 0.3)
+REPLAY_COLOR = (0.8, 0.2, 0.9)
 PUSHER_DIAMETER = 0.0094
 
 
-def _raw_image(ns: int, img: np.ndarray, encoding: str) -> dict:
+def _raw_image(ns: int, img: np.ndarray, encoding: str) -> fm.RawImage:
     img = np.ascontiguousarray(img)
     h, w = img.shape[:2]
-    return {"timestamp": _stamp(ns), "frame_id": "camera", "width": w, "height": h,
-            "encoding": encoding, "step": img.nbytes // h,
-            "data": base64.b64encode(img.tobytes()).decode("ascii")}
+    return fm.RawImage(timestamp=_stamp(ns), frame_id="camera", width=w, height=h,
+                       encoding=encoding, step=img.nbytes // h, data=img.tobytes())
+
+
+def depth_image(ns: int, depth, encoding: str) -> fm.RawImage:
+    """32FC1: metres as they are (NaN holes kept); 16UC1: millimetres, holes 0."""
+    if encoding == "16UC1":
+        mm = np.nan_to_num(np.asarray(depth, float) * 1e3, nan=0.0, posinf=0.0)
+        return _raw_image(ns, np.clip(np.round(mm), 0, 65535).astype("<u2"), "16UC1")
+    return _raw_image(ns, np.asarray(depth, dtype="<f4"), "32FC1")
 
 
 _IMAGE_DTYPES = {"rgb8": (np.uint8, 3), "mono8": (np.uint8, 1), "8UC1": (np.uint8, 1),
                  "32FC1": (np.dtype("<f4"), 1), "16UC1": (np.dtype("<u2"), 1)}
 
 
+def image_bytes(msg: dict) -> bytes:
+    """The pixel bytes of a decoded RawImage (base64 text in a decoded message)."""
+    data = msg["data"]
+    return data if isinstance(data, bytes) else base64.b64decode(data)
+
+
 def _decode_image(msg: dict) -> np.ndarray:
     dtype, channels = _IMAGE_DTYPES[msg["encoding"]]
-    h, w, step = msg["height"], msg["width"], msg["step"]
-    raw = np.frombuffer(base64.b64decode(msg["data"]), np.uint8).reshape(h, step)
+    h, w, step = int(msg["height"]), int(msg["width"]), int(msg["step"])
+    raw = np.frombuffer(image_bytes(msg), np.uint8).reshape(h, step)
     row_bytes = w * channels * np.dtype(dtype).itemsize  # rows may be padded to `step`
     img = raw[:, :row_bytes].copy().view(dtype).reshape(h, w, channels)  # writable, own memory
     return img[..., 0] if channels == 1 else img
 
 
+def _depth_m(msg: dict) -> np.ndarray:
+    depth = _decode_image(msg)
+    # 16UC1 is the millimetre convention of depth sensors (0: no reading)
+    if depth.dtype == np.uint16:
+        return np.where(depth > 0, depth * np.float32(1e-3), np.float32(np.nan)).astype(
+            np.float32)
+    return depth.astype(np.float32)
+
+
+# ---- live view ----------------------------------------------------------------------------
+class LiveView:
+    """Foxglove's WebSocket server (the SDK's): every message a recorder writes also goes to
+    the Foxglove app connected to ws://host:port (`viz=live`). One per run; binds to
+    loopback unless told otherwise; `port=0` picks a free one (`.port`)."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765, name: str = "pushaff"):
+        self.context = foxglove.Context()
+        self.server = foxglove.start_server(name=name, host=host, port=port,
+                                            context=self.context)
+        self.host, self.port = host, self.server.port
+        self._channels: dict[str, foxglove.Channel] = {}
+
+    def log(self, topic: str, schema: foxglove.Schema, encoding: str, data: bytes,
+            ns: int) -> None:
+        ch = self._channels.get(topic)
+        if ch is None:
+            ch = self._channels[topic] = foxglove.Channel(
+                topic, schema=schema, message_encoding=encoding, context=self.context)
+        ch.log(data, log_time=ns)
+
+    def close(self) -> None:
+        self.server.stop()
+
+
+_LIVE: dict[tuple[str, int], LiveView] = {}  # one server per host and port, for the run
+
+
+def recorder_options(cfg) -> dict:
+    """EpisodeRecorder options of an eval config: `record_depth`, and `viz=live`'s server
+    (started on first use, kept for the process)."""
+    viz = cfg.get("viz") or {}
+    live = None
+    if viz.get("name") == "live":
+        key = (str(viz.get("host", "127.0.0.1")), int(viz.get("port", 8765)))
+        if key not in _LIVE:
+            _LIVE[key] = LiveView(*key)
+            print(f"Foxglove live view: open ws://{key[0]}:{_LIVE[key].port} in the Foxglove "
+                  "app", file=sys.stderr)
+        live = _LIVE[key]
+    return {"depth_encoding": str(cfg.get("record_depth", "32FC1")), "live": live}
+
+
 # ---- recorder -------------------------------------------------------------------------
 class EpisodeRecorder:
-    """Writes one episode to an MCAP file; a context manager that always finishes the file.
+    """Writes one episode to an MCAP file through Foxglove's SDK (its own context, so
+    recorders never share a file); a context manager that always finishes the file.
 
     Messages must come in rig-time order; a time earlier than the last one is logged at the
     last log time (with a warning) so the file stays ordered, and keeps its own time in the
-    message body.
+    message body. `live`: a `LiveView` that is sent every message too. `depth_encoding`:
+    32FC1 (metres, exact) or 16UC1 (millimetres, a third of the size compressed).
     """
 
     def __init__(self, path, metadata: dict, shape: Shape, goal: np.ndarray,
-                 flush_every: int = 20):
+                 flush_every: int = 20, live: LiveView | None = None,
+                 depth_encoding: str = "32FC1"):
+        if depth_encoding not in ("32FC1", "16UC1"):
+            raise ValueError(f"depth_encoding {depth_encoding!r}: one of 32FC1, 16UC1")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.shape = shape
         self.estimate_shape: Shape | None = None  # the estimator's own (perceived) outline
         self.goal = np.asarray(goal, dtype=float)
         self.flush_every = max(1, int(flush_every))
+        self.live, self.depth_encoding = live, depth_encoding
         self._z = float(shape.thickness)  # draw on the object's top face
         self._last_ns = 0
         self._unflushed = 0
-        self._schemas: dict[str, int] = {}
-        self._channels: dict[str, int] = {}
+        self._channels: dict[str, tuple[foxglove.Channel, foxglove.Schema, str]] = {}
         self._closed = False
-        self._file = open(self.path, "wb")
+        self._context = foxglove.Context()
+        self._writer = foxglove.open_mcap(
+            self.path, allow_overwrite=True, context=self._context,
+            writer_options=MCAPWriteOptions(compression=MCAPCompression.Zstd,
+                                            compression_threads=0))
         try:
-            self._writer = Writer(self._file, compression=_COMPRESSION)
-            self._writer.start(library="pushaff.logs")
             self._write_metadata(metadata)
         except BaseException:
-            self._file.close()
+            self._writer.close()
             raise
 
     # ---- low level --------------------------------------------------------------------
-    def _channel(self, topic: str, schema: dict | None = None) -> int:
-        """Channel of a topic, registered with its schema (or `schema`) on first use."""
+    def _channel(self, topic: str, json_schema: dict | None = None):
+        """(channel, schema, encoding) of a topic, registered on first use."""
         if topic not in self._channels:
-            name = TOPICS[topic]
-            if name not in self._schemas:
-                self._schemas[name] = self._writer.register_schema(
-                    name, "jsonschema", json.dumps(schema or SCHEMAS[name]).encode())
-            self._channels[topic] = self._writer.register_channel(
-                topic, "json", self._schemas[name])
+            schema, enc = topic_schema(topic, json_schema)
+            ch = foxglove.Channel(topic, schema=schema, message_encoding=enc,
+                                  context=self._context)
+            self._channels[topic] = (ch, schema, enc)
         return self._channels[topic]
 
     def _ns(self, time: float) -> int:
@@ -413,12 +456,16 @@ class EpisodeRecorder:
         self._last_ns = ns
         return ns
 
-    def _write(self, topic: str, ns: int, msg: dict) -> None:
+    def _write(self, topic: str, ns: int, msg) -> None:
+        """A Foxglove message object (protobuf) or a dict (JSON)."""
         if self._closed:
             raise RuntimeError(f"episode log {self.path} is closed")
-        data = json.dumps(msg, allow_nan=False, separators=(",", ":")).encode()
-        self._writer.add_message(self._channel(topic), log_time=ns, data=data,
-                                 publish_time=ns)
+        ch, schema, enc = self._channel(topic)
+        data = (msg.encode() if enc == "protobuf" else
+                json.dumps(msg, allow_nan=False, separators=(",", ":")).encode())
+        ch.log(data, log_time=ns)
+        if self.live is not None:
+            self.live.log(topic, schema, enc, data, ns)
         self._unflushed += 1
         if self._unflushed >= self.flush_every:
             self.flush()
@@ -435,7 +482,8 @@ class EpisodeRecorder:
                           "outline": _xy(self.shape.outline)}}
         self._write("/pushaff/metadata", 0, msg)
         # MCAP metadata record too, for `mcap info` and Foxglove's metadata view
-        self._writer.add_metadata("pushaff.episode", {k: json.dumps(v) for k, v in meta.items()})
+        self._writer.write_metadata("pushaff.episode",
+                                    {k: json.dumps(v) for k, v in meta.items()})
         self.flush()
 
     # ---- public API -------------------------------------------------------------------
@@ -444,30 +492,30 @@ class EpisodeRecorder:
         ns = self._ns(obs.time)
         self._write("/pushaff/observation", ns, {
             "time": float(obs.time), "pose": _flat(obs.pose), "pusher": _flat(obs.pusher),
-            "camera_K": _flat(obs.camera_K), "camera_T_world": _flat(obs.camera_T_world)})
+            "camera_K": _flat(obs.camera_K), "camera_T_world": _flat(obs.camera_T_world),
+            "measured_pose": _flat(obs.measured_pose), "yaw_offset": float(obs.yaw_offset)})
         if obs.rgb is not None:
             self._write("/camera/rgb", ns, _raw_image(ns, np.asarray(obs.rgb, np.uint8), "rgb8"))
         if obs.depth is not None:
-            depth = np.asarray(obs.depth, dtype="<f4")
-            self._write("/camera/depth", ns, _raw_image(ns, depth, "32FC1"))
+            self._write("/camera/depth", ns, depth_image(ns, obs.depth, self.depth_encoding))
         if obs.mask is not None:
             mask = np.where(np.asarray(obs.mask, bool), 255, 0).astype(np.uint8)
             self._write("/camera/mask", ns, _raw_image(ns, mask, "mono8"))
         if obs.camera_K is not None:
             self._write("/camera/calibration", ns, self._calibration(ns, obs))
-        self._write("/tf", ns, {"transforms": self._transforms(ns, obs)})
-        self._write("/scene", ns, {"deletions": [], "entities": self._state_entities(ns, obs)})
+        self._write("/tf", ns, fm.FrameTransforms(transforms=self._transforms(ns, obs)))
+        self._write("/scene", ns, fm.SceneUpdate(entities=self._state_entities(ns, obs)))
 
-    def _calibration(self, ns: int, obs: Observation) -> dict:
+    def _calibration(self, ns: int, obs: Observation) -> fm.CameraCalibration:
         K = np.asarray(obs.camera_K, dtype=float).reshape(3, 3)
         img = obs.rgb if obs.rgb is not None else obs.depth
         h, w = (0, 0) if img is None else np.shape(img)[:2]
         P = np.hstack([K, np.zeros((3, 1))])
-        return {"timestamp": _stamp(ns), "frame_id": "camera", "width": int(w),
-                "height": int(h), "distortion_model": "plumb_bob", "D": [0.0] * 5,
-                "K": _flat(K), "R": _flat(np.eye(3)), "P": _flat(P)}
+        return fm.CameraCalibration(timestamp=_stamp(ns), frame_id="camera", width=int(w),
+                                    height=int(h), distortion_model="plumb_bob", D=[0.0] * 5,
+                                    K=_flat(K), R=_flat(np.eye(3)), P=_flat(P))
 
-    def _transforms(self, ns: int, obs: Observation) -> list[dict]:
+    def _transforms(self, ns: int, obs: Observation) -> list:
         g = self.goal
         tfs = [_transform(ns, "goal", _vec3(g[0], g[1]), _yaw_quat(g[2]))]
         if obs.pose is not None:
@@ -480,36 +528,40 @@ class EpisodeRecorder:
             tfs.append(_transform(ns, "camera", _vec3(*T[:3, 3]), _matrix_quat(T[:3, :3])))
         return tfs
 
-    def _state_entities(self, ns: int, obs: Observation) -> list[dict]:
+    def _state_entities(self, ns: int, obs: Observation) -> list:
         # the goal goes out with every frame so that seeking in Foxglove always shows it
         ents = [_entity(ns, "goal", lines=[
-            _loop(self.shape.transformed(self.goal), self._z, GOAL_COLOR)])]
+            _loop(self.shape.transformed(self.goal), self._z, _color(*GOAL_COLOR))])]
         if obs.pose is not None:
             pts = self.shape.transformed(np.asarray(obs.pose, float))
-            ents.append(_entity(ns, "object", lines=[_loop(pts, self._z, GT_COLOR)]))
+            ents.append(_entity(ns, "object", lines=[_loop(pts, self._z, _color(*GT_COLOR))]))
         if obs.pusher is not None:
             ents.append(_entity(ns, "pusher", spheres=[
-                _sphere(obs.pusher, self._z, PUSHER_DIAMETER, PUSHER_COLOR)]))
+                _sphere(obs.pusher, self._z, PUSHER_DIAMETER, _color(*PUSHER_COLOR))]))
         return ents
 
-    def estimate(self, time: float, mean: np.ndarray, cov: np.ndarray) -> None:
-        """State estimate: mean (px, py, theta, cx, cy, l, mu) and its covariance."""
+    def estimate(self, time: float, mean: np.ndarray, cov: np.ndarray,
+                 replay: bool = False) -> None:
+        """State estimate: mean (px, py, theta, cx, cy, l, mu) and its covariance
+        (`replay`: a replay's re-estimate, /replay/estimate, drawn as `replay_estimate`)."""
         ns = self._ns(time)
         mean = np.asarray(mean, float).ravel()
         cov = np.asarray(cov, float).reshape(len(mean), len(mean))
-        self._write("/pushaff/estimate", ns, {
+        self._write("/replay/estimate" if replay else "/pushaff/estimate", ns, {
             "time": float(time), "names": list(STATE_NAMES[:len(mean)]), "mean": _flat(mean),
             "std": _flat(np.sqrt(np.clip(np.diag(cov), 0, None))), "cov": _flat(cov)})
         if len(mean) >= 5 and np.isfinite(mean[:5]).all():
             shape = self.estimate_shape or self.shape
             pts = shape.transformed(mean[:3])
             com = shape.transformed(mean[:3], mean[3:5][None])[0]
-            self._write("/scene", ns, {"deletions": [], "entities": [_entity(
-                ns, "estimate", lines=[_loop(pts, self._z, EST_COLOR)],
-                spheres=[_sphere(com, self._z, 0.006, EST_COLOR)])]})
+            c = _color(*(REPLAY_COLOR if replay else EST_COLOR))
+            self._write("/scene", ns, fm.SceneUpdate(entities=[_entity(
+                ns, "replay_estimate" if replay else "estimate", lines=[_loop(pts, self._z, c)],
+                spheres=[_sphere(com, self._z, 0.006, c)])]))
 
-    def plan(self, time: float, plan: dict) -> None:
-        """The chosen push and its candidates, world frame (see the module docstring)."""
+    def plan(self, time: float, plan: dict, replay: bool = False) -> None:
+        """The chosen push and its candidates, world frame (see the module docstring);
+        `replay`: a replay's plan (/replay/plan, /replay/scene/plan)."""
         ns = self._ns(time)
         msg = {"time": float(time)}
         for k, v in plan.items():
@@ -517,11 +569,12 @@ class EpisodeRecorder:
                 msg[str(k)] = _plan_value(k, v)
             except TypeError as e:  # extras that JSON cannot hold are dropped, not fatal
                 warnings.warn(f"plan key {k!r} not logged: {e}", stacklevel=2)
-        self._write("/pushaff/plan", ns, msg)
-        self._write("/scene/plan", ns, {"deletions": [], "entities": self._plan_entities(
-            ns, plan)})
+        pre = "/replay" if replay else ""
+        self._write(pre + "/plan" if replay else "/pushaff/plan", ns, msg)
+        self._write(pre + "/scene/plan", ns,
+                    fm.SceneUpdate(entities=self._plan_entities(ns, plan)))
 
-    def _plan_entities(self, ns: int, plan: dict) -> list[dict]:
+    def _plan_entities(self, ns: int, plan: dict) -> list:
         z = self._z + 0.002
         cand = np.asarray(plan.get("candidates", np.zeros((0, 2))), float).reshape(-1, 2)
         scores = np.asarray(plan.get("candidate_scores", []), float).ravel()
@@ -540,27 +593,40 @@ class EpisodeRecorder:
         contact = plan.get("contact")
         if contact is not None and push is not None and np.hypot(*np.ravel(push)[:2]) > 0:
             c, u = np.ravel(contact).astype(float), np.ravel(push).astype(float)
-            ents.append(_entity(ns, "push", arrows=[_arrow(c, u, z, PUSH_COLOR)],
-                                spheres=[_sphere(c, z, 0.008, PUSH_COLOR)]))
+            pc = _color(*PUSH_COLOR)
+            ents.append(_entity(ns, "push", arrows=[_arrow(c, u, z, pc)],
+                                spheres=[_sphere(c, z, 0.008, pc)]))
         else:  # remove a stale arrow from the previous step
             ents.append(_entity(ns, "push"))
         return ents
 
     def action(self, time: float, result: PushResult) -> None:
+        """The executed push and the camera frames taken during it (what an estimator
+        that follows the push saw: a replay feeds them again)."""
         ns = self._ns(time)
+        for f in result.frames:
+            self._write("/pushaff/push_frame", ns, {
+                "time": float(f.time), "yaw_offset": float(f.yaw_offset),
+                "camera_K": _flat(f.camera_K), "camera_T_world": _flat(f.camera_T_world)})
+            if f.rgb is not None:
+                self._write("/camera/push/rgb", ns,
+                            _raw_image(ns, np.asarray(f.rgb, np.uint8), "rgb8"))
+            if f.depth is not None:
+                self._write("/camera/push/depth", ns,
+                            depth_image(ns, f.depth, self.depth_encoding))
         self._write("/pushaff/action", ns, {
             "time": float(time), "start": _flat(result.start), "end": _flat(result.end),
             "duration": float(result.duration), "contact_lost": bool(result.contact_lost),
             "path": _xy(result.path)})
 
-    def metrics(self, time: float, metrics: dict) -> None:
+    def metrics(self, time: float, metrics: dict, topic: str = "/pushaff/metrics") -> None:
         ns = self._ns(time)
         values = {str(k): _jsonable(v, strict=False) for k, v in metrics.items()}
-        if "/pushaff/metrics" not in self._channels:  # declare the first call's keys to plot
+        if topic not in self._channels:  # declare the first call's keys to plot
             fields = {k: f for k, v in values.items() if (f := _field_schema(v)) is not None}
-            self._channel("/pushaff/metrics", {**SCHEMAS["pushaff.Metrics"], "properties": {
+            self._channel(topic, {**SCHEMAS["pushaff.Metrics"], "properties": {
                 "time": _NUM, "values": {**_FREE, "properties": fields}}})
-        self._write("/pushaff/metrics", ns, {"time": float(time), "values": values})
+        self._write(topic, ns, {"time": float(time), "values": values})
 
     def close(self, summary: dict | None = None) -> None:
         """Write the summary (if given) and finish the file; idempotent."""
@@ -570,14 +636,15 @@ class EpisodeRecorder:
             if summary is not None:
                 s = _jsonable(dict(summary), strict=False)
                 self._write("/pushaff/summary", self._last_ns, {"summary": s})
-                self._writer.add_metadata("pushaff.summary",
-                                          {k: json.dumps(v) for k, v in s.items()})
+                self._writer.write_metadata("pushaff.summary",
+                                            {k: json.dumps(v) for k, v in s.items()})
         finally:
             self._closed = True
             try:
-                self._writer.finish()
+                for ch, _, _ in self._channels.values():
+                    ch.close()
             finally:
-                self._file.close()
+                self._writer.close()
 
     def __enter__(self) -> EpisodeRecorder:
         return self
@@ -635,6 +702,32 @@ def _why(e: BaseException) -> str:
     return f"{type(e).__name__}: {first[:120]}" if first else type(e).__name__
 
 
+class _Decoder:
+    """Messages of one schema to plain dicts: JSON as it is; protobuf through the message
+    class built from the schema's own FileDescriptorSet (no generated code), then as a
+    dict with the proto field names, enums as numbers, bytes as base64 text."""
+
+    def __init__(self, schema: Schema):
+        self.name, self.encoding = schema.name, schema.encoding
+        self.cls = None
+        if schema.encoding == "protobuf":
+            from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+            pool = descriptor_pool.DescriptorPool()
+            for f in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+                pool.Add(f)
+            self.cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+
+    def __call__(self, data: bytes) -> dict:
+        if self.cls is None:
+            return json.loads(data)
+        from google.protobuf.json_format import MessageToDict
+
+        return MessageToDict(self.cls.FromString(data), preserving_proto_field_name=True,
+                             use_integers_for_enums=True,
+                             always_print_fields_with_no_presence=True)
+
+
 def read_records(path) -> tuple[list[Record], bool]:
     """All messages in file order, decoded, and whether the file was finished.
 
@@ -647,19 +740,19 @@ def read_records(path) -> tuple[list[Record], bool]:
     if not path.is_file():
         raise MissingFileError(f"no such episode log: {path}")
     records: list[Record] = []
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, str]] = {}
+    schemas: dict[int, _Decoder] = {}
+    channels: dict[int, tuple[str, _Decoder]] = {}
     complete = False
     with open(path, "rb") as f:
         try:
             for rec in StreamReader(f, validate_crcs=True).records:
                 if isinstance(rec, Schema):
-                    schemas[rec.id] = rec.name
+                    schemas[rec.id] = _Decoder(rec)
                 elif isinstance(rec, Channel):
-                    channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
+                    channels[rec.id] = (rec.topic, schemas[rec.schema_id])
                 elif isinstance(rec, Message):
-                    topic, schema = channels[rec.channel_id]
-                    records.append(Record(topic, schema, rec.log_time, json.loads(rec.data)))
+                    topic, dec = channels[rec.channel_id]
+                    records.append(Record(topic, dec.name, rec.log_time, dec(rec.data)))
                 elif isinstance(rec, Footer):
                     crc = _summary_crc(path, rec)
                     if crc != rec.summary_crc:
@@ -728,6 +821,7 @@ class Step:
     plan: Plan | None = None
     action: PushResult | None = None
     metrics: dict = field(default_factory=dict)
+    push_frames: list = field(default_factory=list)  # Observations during the push
 
 
 @dataclass
@@ -750,7 +844,9 @@ def _observation(msg: dict) -> Observation:
     return Observation(time=msg["time"], pose=_array(msg.get("pose")),
                        pusher=_array(msg.get("pusher")),
                        camera_K=_array(msg.get("camera_K"), (3, 3)),
-                       camera_T_world=_array(msg.get("camera_T_world"), (4, 4)))
+                       camera_T_world=_array(msg.get("camera_T_world"), (4, 4)),
+                       measured_pose=_array(msg.get("measured_pose")),
+                       yaw_offset=float(msg.get("yaw_offset") or 0.0))
 
 
 def _push_result(msg: dict) -> PushResult:
@@ -765,10 +861,7 @@ def _attach(step: Step, topic: str, msg: dict) -> None:
     if topic == "/camera/rgb":
         obs.rgb = _decode_image(msg)
     elif topic == "/camera/depth":
-        depth = _decode_image(msg)
-        # 16UC1 is the millimetre convention of depth sensors; ours is 32FC1 metres
-        obs.depth = (depth * np.float32(1e-3) if depth.dtype == np.uint16 else depth).astype(
-            np.float32)
+        obs.depth = _depth_m(msg)
     elif topic == "/camera/mask":
         obs.mask = _decode_image(msg) > 0
     elif topic == "/pushaff/estimate":
@@ -776,8 +869,18 @@ def _attach(step: Step, topic: str, msg: dict) -> None:
         step.estimate = Estimate(msg["time"], mean, _array(msg["cov"], (len(mean), len(mean))))
     elif topic == "/pushaff/plan":
         step.plan = Plan.from_msg(msg)
+    elif topic == "/pushaff/push_frame":
+        step.push_frames.append(Observation(
+            time=msg["time"], pose=None, camera_K=_array(msg.get("camera_K"), (3, 3)),
+            camera_T_world=_array(msg.get("camera_T_world"), (4, 4)),
+            yaw_offset=float(msg.get("yaw_offset") or 0.0)))
+    elif topic == "/camera/push/rgb" and step.push_frames:
+        step.push_frames[-1].rgb = _decode_image(msg)
+    elif topic == "/camera/push/depth" and step.push_frames:
+        step.push_frames[-1].depth = _depth_m(msg)
     elif topic == "/pushaff/action":
         step.action = _push_result(msg)
+        step.action.frames = step.push_frames
     elif topic == "/pushaff/metrics":
         step.metrics.update({k: math.nan if v is None else v for k, v in msg["values"].items()})
 
@@ -798,6 +901,11 @@ def read_episode(path) -> Episode:
     if head is None:
         raise InputFileError(f"{path}: no /pushaff/metadata message; not a pushaff episode "
                              f"log")
+    version = head.get("format_version")
+    if version not in READABLE_VERSIONS:
+        raise InputFileError(f"{path}: log format version {version}; this pushaff reads "
+                             f"versions {list(READABLE_VERSIONS)} (record it again, or use "
+                             "the pushaff that wrote it)")
     obj = head["object"]
     return Episode(metadata=head["metadata"], summary=summary, object_name=obj["name"],
                    outline=_points(obj["outline"]), thickness=obj["thickness"],

@@ -300,6 +300,18 @@ class Eval:
         assert len(trial_ids(cfg)) == int(cfg.trials) > 0
 
     @staticmethod
+    def build_viz(cfg, node):
+        from pushaff import logs
+
+        if cfg.viz.name == "live":  # a free loopback port: the test starts no fixed server
+            cfg.viz.port = 0
+        opts = logs.recorder_options(cfg)
+        assert (opts["live"] is not None) == (cfg.viz.name == "live") and (
+            cfg.record or cfg.viz.name == "none")
+        if opts["live"] is not None:
+            logs._LIVE.pop(("127.0.0.1", 0)).close()
+
+    @staticmethod
     def build_experiment(cfg, node):
         """Every value the sweep names is an option of its group; its first point builds."""
         params = OmegaConf.load(CONF / "experiment" / f"{Eval.option}.yaml").hydra.sweeper.params

@@ -140,55 +140,153 @@ def test_roundtrip_every_topic(tmp_path, shape):
         assert math.isnan(step.metrics["nan_metric"])  # NaN is logged as JSON null
 
 
-def file_schemas(path) -> dict[str, dict]:
-    """Topic -> JSON schema as stored in the file (read with mcap's seeking reader)."""
+def file_schemas(path) -> dict[str, tuple[str, str, bytes]]:
+    """Topic -> (schema name, schema encoding, schema data) as stored in the file (read
+    with mcap's seeking reader, not pushaff's)."""
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
-    return {c.topic: json.loads(summary.schemas[c.schema_id].data)
-            for c in summary.channels.values()}
+    return {c.topic: (summary.schemas[c.schema_id].name, summary.schemas[c.schema_id].encoding,
+                      summary.schemas[c.schema_id].data) for c in summary.channels.values()}
+
+
+def protobuf_class(name: str, data: bytes):
+    """The message class of a protobuf schema, built from the file's FileDescriptorSet."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    pool = descriptor_pool.DescriptorPool()
+    for f in descriptor_pb2.FileDescriptorSet.FromString(data).file:
+        pool.Add(f)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
+
+
+def decode_all(path) -> dict[str, list]:
+    """Every message of a log, decoded by its channel's encoding: protobuf messages parse
+    with the protobuf decoder and re-encode to the same bytes (no unknown or extra
+    fields); JSON ones are JSON. Topic -> decoded messages."""
+    classes, out = {}, {}
+    with open(path, "rb") as f:
+        for schema, channel, msg in make_reader(f).iter_messages():
+            if channel.message_encoding == "protobuf":
+                assert schema.encoding == "protobuf", channel.topic
+                cls = classes.setdefault(schema.id, protobuf_class(schema.name, schema.data))
+                m = cls.FromString(msg.data)
+                assert m.SerializeToString() == msg.data, channel.topic
+            else:
+                assert (channel.message_encoding, schema.encoding) == ("json", "jsonschema")
+                m = json.loads(msg.data)
+            out.setdefault(channel.topic, []).append(m)
+    return out
 
 
 def test_foxglove_schemas_and_messages(tmp_path, shape):
     path = tmp_path / "ep.mcap"
     _, truth = write_episode(path, shape, n=2)
     records, _ = read_records(path)
-    schema_of = {r.topic: r.schema for r in records}
-    assert schema_of["/camera/rgb"] == schema_of["/camera/depth"] == "foxglove.RawImage"
-    assert schema_of["/camera/calibration"] == "foxglove.CameraCalibration"
-    assert schema_of["/tf"] == "foxglove.FrameTransforms"
-    assert schema_of["/scene"] == schema_of["/scene/plan"] == "foxglove.SceneUpdate"
-    assert all(s.startswith("pushaff.") for t, s in schema_of.items()
-               if t.startswith("/pushaff/"))
     schemas = file_schemas(path)
-    for topic, schema in schemas.items():
-        assert schema["title"] == schema_of[topic]
-        foxglove_parse(schema, topic)
-    for r in records:  # every field written is one the schema declares, with its type
-        assert_fits(r.data, schemas[r.topic], r.topic)
-    assert set(schemas["/pushaff/metrics"]["properties"]["values"]["properties"]) == {
-        "pos_err_mm", "rot_err_deg", "nan_metric"}
+    name = {t: s[0] for t, s in schemas.items()}
+    assert name["/camera/rgb"] == name["/camera/depth"] == "foxglove.RawImage"
+    assert name["/camera/calibration"] == "foxglove.CameraCalibration"
+    assert name["/tf"] == "foxglove.FrameTransforms"
+    assert name["/scene"] == name["/scene/plan"] == "foxglove.SceneUpdate"
+    for topic, (n, enc, data) in schemas.items():
+        assert enc == ("protobuf" if n.startswith("foxglove.") else "jsonschema"), topic
+        assert n.startswith("foxglove." if not topic.startswith("/pushaff/") else "pushaff.")
+        if enc == "jsonschema":
+            schema = json.loads(data)
+            assert schema["title"] == n
+            foxglove_parse(schema, topic)
+    for r in records:  # every JSON field written is one the schema declares, with its type
+        if r.topic.startswith("/pushaff/"):
+            assert_fits(r.data, json.loads(schemas[r.topic][2]), r.topic)
+    assert set(json.loads(schemas["/pushaff/metrics"][2])["properties"]["values"][
+        "properties"]) == {"pos_err_mm", "rot_err_deg", "nan_metric"}
 
-    by_topic = {}
-    for r in records:
-        by_topic.setdefault(r.topic, []).append(r.data)
-    rgb, depth = by_topic["/camera/rgb"][0], by_topic["/camera/depth"][0]
-    assert (rgb["encoding"], rgb["width"], rgb["height"], rgb["step"]) == ("rgb8", W, H, 3 * W)
-    assert (depth["encoding"], depth["step"]) == ("32FC1", 4 * W)
-    frames = {t["child_frame_id"]: t for t in by_topic["/tf"][1]["transforms"]}
+    msgs = decode_all(path)
+    assert sum(map(len, msgs.values())) == len(records)  # every message decoded
+    rgb, depth = msgs["/camera/rgb"][0], msgs["/camera/depth"][0]
+    assert (rgb.encoding, rgb.width, rgb.height, rgb.step) == ("rgb8", W, H, 3 * W)
+    assert (depth.encoding, depth.step) == ("32FC1", 4 * W)
+    img = np.frombuffer(rgb.data, np.uint8).reshape(H, W, 3)
+    np.testing.assert_array_equal(img, truth["obs"][0].rgb)
+    assert rgb.timestamp.seconds == 0 and rgb.timestamp.nanos == 500_000_000  # rig time
+    cal = msgs["/camera/calibration"][1]
+    np.testing.assert_array_equal(np.reshape(cal.K, (3, 3)), truth["obs"][1].camera_K)
+    frames = {t.child_frame_id: t for t in msgs["/tf"][1].transforms}
     assert set(frames) == {"object", "goal", "pusher", "camera"}
-    assert all(t["parent_frame_id"] == "world" for t in frames.values())
+    assert all(t.parent_frame_id == "world" for t in frames.values())
     T = truth["obs"][1].camera_T_world
-    np.testing.assert_allclose(quat_matrix(frames["camera"]["rotation"]), T[:3, :3], atol=1e-12)
-    yaw = 2 * math.atan2(frames["object"]["rotation"]["z"], frames["object"]["rotation"]["w"])
-    assert yaw == pytest.approx(truth["obs"][1].pose[2])
-    plan_scene = {e["id"]: e for e in by_topic["/scene/plan"][1]["entities"]}
-    assert len(plan_scene["candidates"]["spheres"]) == len(truth["plan"][1]["candidates"])
-    assert len(plan_scene["candidates"]["texts"]) == len(truth["plan"][1]["candidates"])
-    assert len(plan_scene["push"]["arrows"]) == 1
-    scene = {e["id"]: e for m in by_topic["/scene"] for e in m["entities"]}
+    q = frames["camera"].rotation
+    np.testing.assert_allclose(quat_matrix({"x": q.x, "y": q.y, "z": q.z, "w": q.w}),
+                               T[:3, :3], atol=1e-12)
+    q = frames["object"].rotation
+    assert 2 * math.atan2(q.z, q.w) == pytest.approx(truth["obs"][1].pose[2])
+    plan_scene = {e.id: e for e in msgs["/scene/plan"][1].entities}
+    assert len(plan_scene["candidates"].spheres) == len(truth["plan"][1]["candidates"])
+    assert len(plan_scene["candidates"].texts) == len(truth["plan"][1]["candidates"])
+    assert len(plan_scene["push"].arrows) == 1
+    scene = {e.id: e for m in msgs["/scene"] for e in m.entities}
     assert {"object", "goal", "estimate", "pusher"} <= set(scene)
-    assert scene["object"]["lines"][0]["type"] == 1  # LINE_LOOP
-    assert len(scene["goal"]["lines"][0]["points"]) == len(shape.outline)
+    assert scene["object"].lines[0].type == 1  # LINE_LOOP
+    assert len(scene["goal"].lines[0].points) == len(shape.outline)
+
+
+def test_depth_16uc1_and_push_frames(tmp_path, shape):
+    path = tmp_path / "ep.mcap"
+    rng = np.random.default_rng(3)
+    obs = make_obs(0, rng)
+    frames = [make_obs(1, rng), make_obs(2, rng)]
+    for f in frames:
+        f.yaw_offset = 0.3
+    with EpisodeRecorder(path, {}, shape, GOAL, depth_encoding="16UC1") as rec:
+        rec.observation(obs)
+        rec.action(1.0, PushResult(np.zeros(2), np.ones(2), 1.0, False, np.zeros((2, 2)),
+                                   frames=frames))
+    step = read_episode(path).steps[0]
+    d = step.observation.depth
+    assert np.isnan(d[0, 0])  # a hole stays a hole (0 in 16UC1)
+    np.testing.assert_allclose(d[1:], np.round(obs.depth[1:] * 1e3) * 1e-3, atol=1e-6)
+    got = step.action.frames
+    assert len(got) == 2 and all(f.yaw_offset == 0.3 for f in got)
+    np.testing.assert_array_equal(got[1].rgb, frames[1].rgb)
+    np.testing.assert_array_equal(got[1].camera_T_world, frames[1].camera_T_world)
+    assert decode_all(path)["/camera/depth"][0].encoding == "16UC1"
+
+
+def test_other_format_version_is_refused(tmp_path, shape, monkeypatch):
+    monkeypatch.setattr(logs, "FORMAT_VERSION", 99)
+    with EpisodeRecorder(tmp_path / "v99.mcap", {}, shape, GOAL) as rec:
+        rec.observation(make_obs(0, np.random.default_rng(0)))
+    with pytest.raises(logs.InputFileError, match=r"v99.mcap: log format version 99"):
+        read_episode(tmp_path / "v99.mcap")
+
+
+def test_live_view_serves_on_loopback(tmp_path, shape):
+    """viz=live: the SDK's WebSocket server on 127.0.0.1, a free port; a client sees the
+    advertised channels of a running episode."""
+    import socket
+
+    live = logs.LiveView(port=0)
+    try:
+        assert live.host == "127.0.0.1" and live.port > 0
+        with EpisodeRecorder(tmp_path / "ep.mcap", {}, shape, GOAL, live=live) as rec:
+            rec.observation(make_obs(0, np.random.default_rng(0)))
+        assert {"/camera/rgb", "/scene", "/pushaff/observation"} <= set(live._channels)
+        with socket.create_connection((live.host, live.port), timeout=5) as s:
+            s.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\n"
+                      b"Connection: Upgrade\r\nSec-WebSocket-Version: 13\r\n"
+                      b"Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n"
+                      b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n")
+            data = s.recv(65536)
+            assert data.startswith(b"HTTP/1.1 101"), data[:80]  # the handshake accepted
+            while b'"/camera/rgb"' not in data and len(data) < 1 << 22:
+                chunk = s.recv(65536)  # serverInfo, then the advertised channels
+                if not chunk:
+                    break
+                data += chunk
+            assert b'"op":"serverInfo"' in data and b'"op":"advertise"' in data
+            assert b'"topic":"/camera/rgb"' in data and b'"foxglove.RawImage"' in data
+    finally:
+        live.close()
 
 
 _PRIMITIVES = {"boolean", "string", "number", "integer"}

@@ -43,8 +43,7 @@ class SimBench:
             self.world.load_object(shape, params)
             self._loaded, self._l = key, None
         self.world.set_friction(params.mu_surface, params.mu_pusher)
-        self.world.set_object_pose(placement.pose)
-        self.world.park_pusher()
+        self.world.set_object_pose(placement.pose)  # parks the pusher first
         self.params, self.time = params, 0.0
 
     def close(self) -> None:
@@ -121,7 +120,10 @@ class SimArm(Arm):
         return np.r_[self.bench.world.pusher_xy(), 0.0]
 
     def retract(self) -> None:
-        self.bench.world.park_pusher()
+        # parking re-creates the pusher's collision pairs: only when it is out, so the
+        # world steps exactly as the sim rig's does
+        if not self.is_retracted():
+            self.bench.world.park_pusher()
 
     def is_retracted(self) -> bool:
         return self.bench.world.pusher_parked()
