@@ -5,7 +5,7 @@ PYTHON  := $(VENV)/bin/python
 STAMP   := $(VENV)/.setup-stamp
 ARGS    ?=
 
-.PHONY: help setup test test-slow lint bench demo eval datagen train clean
+.PHONY: help setup test test-slow lint bench demo eval datagen train replay sample-logs clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -50,6 +50,26 @@ train: setup  ## the segmentation, shape and affordance nets on $(DATA) (exports
 	$(PYTHON) -m training model=segmentation data=$(DATA) $(ARGS)
 	$(PYTHON) -m training model=shape data=$(DATA) $(ARGS)
 	$(PYTHON) -m training model=affordance data=$(DATA) $(ARGS)
+
+LOGS ?= pushaff/assets/logs
+replay: setup  ## replay the logged rig set $(LOGS) open loop: replay.csv, report.md (outputs/replay)
+	$(PYTHON) -m evaluation.replay logs=$(LOGS) $(ARGS)
+
+# the logged rig set, recorded through the hardware path (rig=hardware_sim) over each sim
+# rig config of WORLDS (labelled simulated: pushaff/assets/logs/README.md)
+WORLDS ?= sim sim_shifted
+SAMPLE_TRIALS_sim ?= 2
+SAMPLE_TRIALS_sim_shifted ?= 1
+SAMPLE_DEPTH ?= 32FC1   # exact: a replay reproduces the online estimates (16UC1: smaller)
+define record_world
+	rm -rf outputs/sample_logs/$(1) $(LOGS)/hardware_sim-$(1)
+	$(PYTHON) -m evaluation rig=hardware_sim +rig@rig.sim=$(1) estimation=ekf contacts=3 task=real_rig trials=$(or $(SAMPLE_TRIALS_$(1)),2) record=true record_depth=$(SAMPLE_DEPTH) hydra.run.dir=outputs/sample_logs/$(1) $(ARGS)
+	mkdir -p $(LOGS)/hardware_sim-$(1)
+	cp outputs/sample_logs/$(1)/logs/*.mcap outputs/sample_logs/$(1)/trials.csv $(LOGS)/hardware_sim-$(1)/
+
+endef
+sample-logs: setup  ## record the logged rig set on rig=hardware_sim over the sim rigs $(WORLDS)
+	$(foreach w,$(WORLDS),$(call record_world,$(w)))
 
 clean:  ## remove outputs (keeps .venv)
 	rm -rf outputs multirun

@@ -133,6 +133,7 @@ class EpisodeReplay:
 
     def __init__(self, cfg: DictConfig, path: Path, perception, lrn_cache: dict):
         self.cfg, self.path = cfg, path
+        self.name = f"{path.parent.name}/{path.name}"  # logs of two runs may share a name
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             self.ep = read_episode(path)
@@ -186,7 +187,7 @@ class EpisodeReplay:
 
     def _row(self, i, step, est, goal) -> dict:
         obs, meta = step.observation, self.ep.metadata
-        row = {"log": self.path.name, "object": self.ep.object_name,
+        row = {"log": self.name, "object": self.ep.object_name,
                "rig": meta.get("rig", ""), "trial": meta.get("trial", ""), "step": i,
                "time": obs.time, "complete": self.ep.complete}
         state = est.state
@@ -260,7 +261,8 @@ class EpisodeReplay:
     def _recorder(self, est):
         if not self.cfg.write_mcap:
             return None
-        out = Path(self.cfg.output_dir) / "logs" / (self.path.stem + ".replay.mcap")
+        out = (Path(self.cfg.output_dir) / "logs" / self.path.parent.name
+               / (self.path.stem + ".replay.mcap"))
         rec = EpisodeRecorder(out, dict(self.ep.metadata, replay_of=self.path.name),
                               self.ep.shape, self.ep.goal)
         rec.estimate_shape = est.shape
@@ -390,7 +392,7 @@ def _main(cfg: DictConfig) -> str:
     steps, episodes, skipped = replay(cfg)
     lines = []
     if len(episodes):
-        show = [c for c in ["object", "steps", "replay_vs_online", "perc_pos_err_mm",
+        show = [c for c in ["log", "steps", "replay_vs_online", "perc_pos_err_mm",
                             "est_pos_err_mm", "com_err_mm", "one_step_pos_err_mm",
                             "rollout_pos_err_mm", "lrn_pos_err_mm", "plan_contact_dist_mm",
                             "plan_ms"] if c in episodes]
