@@ -187,7 +187,7 @@ class EpisodeReplay:
 
     def _row(self, i, step, est, goal) -> dict:
         obs, meta = step.observation, self.ep.metadata
-        row = {"log": self.name, "object": self.ep.object_name,
+        row = {"log": self.name, "set": self.path.parent.name, "object": self.ep.object_name,
                "rig": meta.get("rig", ""), "trial": meta.get("trial", ""), "step": i,
                "time": obs.time, "complete": self.ep.complete}
         state = est.state
@@ -355,11 +355,13 @@ def write_report(out: Path, steps: pd.DataFrame, episodes: pd.DataFrame, skipped
 
 
 def model_table(steps: pd.DataFrame, models) -> pd.DataFrame:
-    """Median prediction errors of each model over the executed pushes."""
-    return pd.DataFrame([{"model": m, "pushes": int(steps[f"{m}_pos_err_mm"].notna().sum()),
-                          "pos_err_mm_median": steps[f"{m}_pos_err_mm"].median(),
-                          "rot_err_deg_median": steps[f"{m}_rot_err_deg"].median()}
-                         for m in models])
+    """Median prediction errors of each model over the executed pushes, per set of logs
+    (their directory)."""
+    return pd.DataFrame([{"set": name, "model": m,
+                          "pushes": int(g[f"{m}_pos_err_mm"].notna().sum()),
+                          "pos_err_mm_median": g[f"{m}_pos_err_mm"].median(),
+                          "rot_err_deg_median": g[f"{m}_rot_err_deg"].median()}
+                         for name, g in steps.groupby("set", sort=False) for m in models])
 
 
 def _figure(out: Path, steps: pd.DataFrame, models) -> None:
