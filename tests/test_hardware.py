@@ -59,6 +59,7 @@ def test_episode_through_the_hardware_path(butter):
         np.testing.assert_array_equal(truth.pose, rig.camera.bench.world.object_pose())
         assert truth.pose[0] > 0.02  # the object was pushed along +x
         assert rig.arm.is_retracted()
+    assert not rig.cal.path.exists()  # the simulated calibration's temporary file is gone
 
 
 def test_push_frames_and_z16_depth(butter):
@@ -89,6 +90,8 @@ def test_safety_refuses_before_moving(butter):
 
 
 def test_dry_run_plans_without_moving(butter):
+    with pytest.raises(ConfigError, match="none \\(with rig.dry_run=true\\)"):
+        make_rig(rig_cfg("rig.arm.kind=none").rig)
     with make_rig(rig_cfg("rig.dry_run=true").rig) as rig:
         rig.reset(placement(butter))
         before = rig.camera.bench.world.object_pose()

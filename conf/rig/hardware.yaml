@@ -16,7 +16,7 @@ camera:
   fps: 30
   exposure: 8000.0      # fixed exposure (microseconds); null: auto
 arm:
-  kind: ur
+  kind: ur              # none: no arm (only with dry_run: true)
   host: 192.168.1.10
   acceleration: 0.5
   approach_height: 0.05 # m above the push start before lowering to it

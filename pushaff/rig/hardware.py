@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -170,9 +171,11 @@ def _camera(c, bench) -> Camera:
                       "(rig=hardware_sim)")
 
 
-def _arm(c, bench) -> Arm:
+def _arm(c, bench, dry_run: bool) -> Arm | None:
     kind = c.get("kind")
     args = {k: v for k, v in dict(c).items() if k != "kind"}
+    if kind == "none" and dry_run:  # a dry run needs no arm at all
+        return None
     if kind == "ur":
         from pushaff.hardware.ur import URArm
 
@@ -182,7 +185,7 @@ def _arm(c, bench) -> Arm:
 
         return SimArm(bench)
     raise ConfigError(f"rig.arm.kind={kind!r}: one of ur (rig=hardware), sim "
-                      "(rig=hardware_sim)")
+                      "(rig=hardware_sim), none (with rig.dry_run=true)")
 
 
 def _tracker(c, bench) -> Tracker | None:
@@ -207,10 +210,19 @@ def _operator(kind, bench) -> Operator:
                       "(rig=hardware_sim, the simulator places the object)")
 
 
-def sim_calibration(bench, path=None) -> Path:
+class _TempDir:
+    """A temporary directory removed when the rig closes."""
+
+    def __init__(self):
+        self.path = Path(tempfile.mkdtemp(prefix="pushaff_cal_"))
+
+    def close(self) -> None:
+        shutil.rmtree(self.path, ignore_errors=True)
+
+
+def sim_calibration(bench, path) -> Path:
     """The simulated camera's exact pose as a calibration file (arm base = table frame)."""
     _, _, K, cam_T = bench.world.camera()
-    path = Path(path or Path(tempfile.mkdtemp(prefix="pushaff_cal_")) / "calibration.yaml")
     return Calibration(cam_T, np.eye(4), K, {"board_reproj_px": 0.0, "touch_max_mm": 0.0},
                        source="hardware_sim: the simulated camera's exact pose").save(path)
 
@@ -225,7 +237,9 @@ def make_hardware_rig(cfg) -> HardwareRig:
     try:
         path = cfg.get("calibration")
         if path is None and bench is not None:
-            path = sim_calibration(bench)
+            tmp = _TempDir()
+            closers.append(tmp)
+            path = sim_calibration(bench, tmp.path / "calibration.yaml")
         if path is None:
             raise ConfigError("rig.calibration: give the calibration YAML of this rig "
                               "(python -m pushaff.calibrate)")
@@ -233,7 +247,7 @@ def make_hardware_rig(cfg) -> HardwareRig:
         safety = SafetyLimits(**dict(cfg.safety))
         camera = _camera(cfg.camera, bench)
         closers.insert(0, camera)
-        arm = _arm(cfg.arm, bench)
+        arm = _arm(cfg.arm, bench, bool(cfg.get("dry_run")))
         if cfg.get("dry_run"):
             arm = DryRunArm(arm)
         return HardwareRig(camera, arm, cal, safety, _operator(cfg.operator, bench),
