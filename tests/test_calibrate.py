@@ -16,7 +16,7 @@ from pushaff.calibrate import (
     load_calibration,
     main,
 )
-from pushaff.errors import ConfigError, InputFileError, MissingFileError
+from pushaff.errors import ConfigError, InputFileError, MissingFileError, UserError
 
 BOARD = Board()
 K = np.array([[900.0, 0, 640], [0, 900, 360], [0, 0, 1]])
@@ -124,3 +124,14 @@ def test_cli_writes_the_yaml_the_rig_loads(tmp_path):
     np.testing.assert_allclose(cal.arm_T_table[:3, 3], [-0.3, -0.1, 0.02], atol=1e-9)
     assert cal.residuals["touch_points"] == 4 and cal.residuals["touch_max_mm"] < 1e-6
     np.testing.assert_allclose(cal.to_arm(table[0]), arm[0], atol=1e-9)
+
+
+def test_cli_errors_name_the_file(tmp_path):
+    from pushaff.entry import cli
+
+    with pytest.raises(SystemExit) as e:
+        cli(main, ["--image", str(tmp_path / "none.png"), "--K", "900,900,640,360"])
+    assert e.value.code == 2
+    cv2.imwrite(str(tmp_path / "blank.png"), np.full((720, 1280), 128, np.uint8))
+    with pytest.raises(UserError, match="ChArUco board .* not found"):
+        main(["--image", str(tmp_path / "blank.png"), "--K", "900,900,640,360"])

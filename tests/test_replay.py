@@ -90,3 +90,15 @@ def test_bad_logs_are_named_and_skipped(sim_logs, tmp_path, test_shapes, monkeyp
     report = (tmp_path / "out/report.md").read_text()
     assert "## Skipped" in report and "v7.mcap" in report
     assert pd.read_csv(tmp_path / "out/replay.csv").log.nunique() == 2
+
+
+def test_cli_names_a_missing_log_directory(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "evaluation.replay", f"logs={tmp_path}/none",
+                        f"hydra.run.dir={tmp_path}/out"], capture_output=True, text=True,
+                       cwd=ROOT, timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines()[-1] == (
+        f"error: logs={tmp_path}/none: no such file or directory")
