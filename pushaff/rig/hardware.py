@@ -233,12 +233,13 @@ def make_hardware_rig(cfg) -> HardwareRig:
         raise ConfigError("rig.hide_truth=false: a hardware rig has no true pose or mask to "
                           "show the controller (its tracker is for evaluation only)")
     bench = _sim_bench(cfg) if cfg.name == "hardware_sim" else None
-    closers = [bench] if bench is not None else []
+    extra = [bench] if bench is not None else []  # closed after the camera and the arm
+    opened = []  # closed, newest first, if building fails
     try:
         path = cfg.get("calibration")
         if path is None and bench is not None:
             tmp = _TempDir()
-            closers.append(tmp)
+            extra.append(tmp)
             path = sim_calibration(bench, tmp.path / "calibration.yaml")
         if path is None:
             raise ConfigError("rig.calibration: give the calibration YAML of this rig "
@@ -246,15 +247,16 @@ def make_hardware_rig(cfg) -> HardwareRig:
         cal = load_calibration(path, **dict(cfg.get("calibration_limits") or {}))
         safety = SafetyLimits(**dict(cfg.safety))
         camera = _camera(cfg.camera, bench)
-        closers.insert(0, camera)
+        opened.append(camera)
         arm = _arm(cfg.arm, bench, bool(cfg.get("dry_run")))
         if cfg.get("dry_run"):
             arm = DryRunArm(arm)
+        opened.append(arm)
         return HardwareRig(camera, arm, cal, safety, _operator(cfg.operator, bench),
                            _tracker(cfg.get("tracker"), bench), float(cfg.push_speed),
                            float(cfg.pusher_radius), float(cfg.clearance),
-                           bool(cfg.get("retract", True)), closers=closers[1:])
+                           bool(cfg.get("retract", True)), closers=extra)
     except BaseException:
-        for c in closers:
+        for c in [*reversed(opened), *extra]:
             c.close()
         raise
