@@ -58,7 +58,7 @@ from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
 
-from pushaff.errors import InputFileError, MissingFileError
+from pushaff.errors import ConfigError, InputFileError, MissingFileError
 from pushaff.rig.base import Observation, PushResult
 from pushaff.shapes import Shape
 
@@ -362,8 +362,12 @@ class LiveView:
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8765, name: str = "pushaff"):
         self.context = foxglove.Context()
-        self.server = foxglove.start_server(name=name, host=host, port=port,
-                                            context=self.context)
+        try:
+            self.server = foxglove.start_server(name=name, host=host, port=port,
+                                                context=self.context)
+        except RuntimeError as e:  # the port taken, say
+            raise ConfigError(f"viz=live: cannot serve on {host}:{port} ({e}); give another "
+                              "viz.port (0: a free one)") from None
         self.host, self.port = host, self.server.port
         self._channels: dict[str, foxglove.Channel] = {}
 

@@ -285,6 +285,8 @@ def test_live_view_serves_on_loopback(tmp_path, shape):
                 data += chunk
             assert b'"op":"serverInfo"' in data and b'"op":"advertise"' in data
             assert b'"topic":"/camera/rgb"' in data and b'"foxglove.RawImage"' in data
+        with pytest.raises(logs.ConfigError, match=f"cannot serve on 127.0.0.1:{live.port}"):
+            logs.LiveView(port=live.port)  # the port is taken
     finally:
         live.close()
 
