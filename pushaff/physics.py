@@ -104,21 +104,8 @@ class Rollout:
     pusher: np.ndarray  # (B, S+1, 2) pusher centre, world frame
 
 
-def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
-            radius: float = 0.0047, n_steps: int | None = None, contact_tol: float = 0.001,
-            ) -> Rollout:
-    """Roll the one-step model out over substeps of a straight pusher motion.
-
-    A disk pusher of `radius` starts with centre `start` (world, (B, 2)) and moves by `u`
-    ((B, 2)) in `n_steps` equal substeps (default: |u| / substep, at least 1). At each substep
-    the contact is the outline point closest to the pusher centre and the normal points from
-    the pusher centre to it, so the disk rolls around convex corners and finds the next
-    face in concave ones. A pusher that starts off the surface moves freely until it
-    touches; once it has touched, contact is lost when it is more than `contact_tol` from
-    the outline (it slid off or separated), and the object then stays put. A pusher that
-    never touches counts as lost too. `pose` (B, 3) or (3,), `com` (2,) or (B, 2) in the
-    object frame, `l` and `mu` broadcast over B.
-    """
+def _batch(pose, com, l, mu, start, u, substep, n_steps):
+    """Inputs of a rollout broadcast over the B pushes, the substep count and motion."""
     start = np.atleast_2d(np.asarray(start, float))
     u = np.atleast_2d(np.asarray(u, float))
     pose, com = np.atleast_2d(np.asarray(pose, float)), np.atleast_2d(np.asarray(com, float))
@@ -130,8 +117,57 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
     mu = np.broadcast_to(np.asarray(mu, float), (b,))
     if n_steps is None:
         n_steps = max(1, int(np.ceil(np.linalg.norm(u, axis=1).max() / substep - 1e-9)))
-    du = u / n_steps
+    return pose, com, l, mu, start, u / n_steps, n_steps
 
+
+def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
+            radius: float = 0.0047, n_steps: int | None = None, contact_tol: float = 0.001,
+            ) -> Rollout:
+    """Roll the one-step model out over substeps of a straight pusher motion (compiled).
+
+    The same as `rollout_reference`, bit for bit (pushaff.rollout_numba), 5-20x faster.
+    """
+    from pushaff.rollout_numba import rollout_kernel  # numba: only where rollouts run
+
+    pose, com, l, mu, start, du, n_steps = _batch(pose, com, l, mu, start, u, substep,
+                                                  n_steps)
+    b = len(pose)
+    alpha = np.arctan(mu)  # numpy's arctan and cos/sin, as push_motion (see rollout_numba)
+    cone = np.empty((b, 4))
+    cone[:, 0], cone[:, 1], cone[:, 2], cone[:, 3] = (np.cos(alpha), np.sin(alpha),
+                                                      np.cos(-alpha), np.sin(-alpha))
+    a, nxt = shape.outline, np.roll(shape.outline, -1, axis=0)
+    e = nxt - a
+    ee = np.einsum("ij,ij->i", e, e)
+    dy = np.where(nxt[:, 1] == a[:, 1], 1e-300, nxt[:, 1] - a[:, 1])
+    crossing = np.stack([a[:, 0], a[:, 1], nxt[:, 1], nxt[:, 0] - a[:, 0], dy])
+    poses, pusher = np.empty((b, n_steps + 1, 3)), np.empty((b, n_steps + 1, 2))
+    lost = np.empty((b, n_steps), bool)
+    rollout_kernel(np.ascontiguousarray(a), e, ee, crossing, pose, np.ascontiguousarray(com),
+                   np.ascontiguousarray(l), cone, np.ascontiguousarray(start),
+                   np.ascontiguousarray(du), float(radius), float(contact_tol), poses, lost,
+                   pusher)
+    return Rollout(poses, lost, pusher)
+
+
+def rollout_reference(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
+                      radius: float = 0.0047, n_steps: int | None = None,
+                      contact_tol: float = 0.001) -> Rollout:
+    """Roll the one-step model out over substeps of a straight pusher motion.
+
+    A disk pusher of `radius` starts with centre `start` (world, (B, 2)) and moves by `u`
+    ((B, 2)) in `n_steps` equal substeps (default: |u| / substep, at least 1). At each substep
+    the contact is the outline point closest to the pusher centre and the normal points from
+    the pusher centre to it, so the disk rolls around convex corners and finds the next
+    face in concave ones. A pusher that starts off the surface moves freely until it
+    touches; once it has touched, contact is lost when it is more than `contact_tol` from
+    the outline (it slid off or separated), and the object then stays put. A pusher that
+    never touches counts as lost too. `pose` (B, 3) or (3,), `com` (2,) or (B, 2) in the
+    object frame, `l` and `mu` broadcast over B. The readable numpy version of `rollout`.
+    """
+    pose, com, l, mu, start, du, n_steps = _batch(pose, com, l, mu, start, u, substep,
+                                                  n_steps)
+    b = len(pose)
     poses = np.empty((b, n_steps + 1, 3))
     pusher = np.empty((b, n_steps + 1, 2))
     lost = np.zeros((b, n_steps), bool)

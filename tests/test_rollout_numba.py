@@ -1,0 +1,47 @@
+"""The compiled rollout returns the bits of the numpy reference (docs/design.md §8)."""
+
+import numpy as np
+import pytest
+
+from pushaff.geometry import rotate, to_world
+from pushaff.physics import rollout, rollout_reference
+
+
+def random_pushes(shape, rng, b=48):
+    """Pushes at random outline points: touching, approaching from up to 4 mm back, or
+    starting 2 mm inside; directions up to 70 deg off the normal, some pulling away."""
+    i = rng.integers(len(shape.points), size=b)
+    pose = np.array([*rng.uniform(-0.05, 0.05, 2), rng.uniform(-np.pi, np.pi)])
+    n = rotate(shape.normals[i], pose[2])
+    d = rotate(n, rng.uniform(-1.2, 1.2, b))
+    d[: b // 8] *= -1  # away from the surface: the object must stay put
+    back = rng.uniform(-0.002, 0.004, b)[:, None]
+    start = to_world(pose, shape.points[i]) - 0.0047 * n - back * d
+    u = d * rng.uniform(0.005, 0.06, b)[:, None]
+    com = shape.centroid + rng.normal(0.0, 0.005, (b, 2))
+    return pose, com, rng.uniform(0.01, 0.06, b), rng.uniform(0.05, 1.2, b), start, u
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_rollout_is_bit_identical(test_shapes, square, ushape, seed):
+    rng = np.random.default_rng(seed)
+    moved = 0
+    for shape in [*test_shapes.values(), square, ushape]:
+        args = random_pushes(shape, rng)
+        for kw in ({}, {"substep": 0.001}, {"n_steps": 3, "radius": 0.003}):
+            a, b = rollout(shape, *args, **kw), rollout_reference(shape, *args, **kw)
+            assert np.array_equal(a.poses, b.poses)
+            assert np.array_equal(a.lost, b.lost)
+            assert np.array_equal(a.pusher, b.pusher)
+            moved += np.count_nonzero(np.any(a.poses[:, -1] != a.poses[:, 0], axis=1))
+    assert moved > 100  # most pushes move the object: the comparison is not vacuous
+
+
+def test_compiled_rollout_broadcasts_like_the_reference(square):
+    """One pose, com, l and mu for several pushes, as the planner calls it."""
+    start = np.array([[-0.0547, 0.0], [-0.0547, 0.02], [0.0, -0.0547]])
+    u = np.array([[0.05, 0.0], [0.05, 0.01], [0.0, 0.03]])
+    a = rollout(square, [0, 0, 0.1], [0.0, 0.0], 0.035, 0.5, start, u)
+    b = rollout_reference(square, [0, 0, 0.1], [0.0, 0.0], 0.035, 0.5, start, u)
+    assert a.poses.shape == (3, 12, 3)  # 11 substeps of the longest push (5.1 cm)
+    assert np.array_equal(a.poses, b.poses) and np.array_equal(a.lost, b.lost)
