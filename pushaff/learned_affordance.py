@@ -22,7 +22,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pushaff.affordance import AffordanceMap, State, pusher_fits, representative_pushes
+from pushaff.affordance import (
+    N_PUSHES,
+    AffordanceMap,
+    State,
+    pusher_fits,
+    representative_pushes,
+)
 from pushaff.errors import InputFileError, MissingFileError
 from pushaff.geometry import rotate
 from pushaff.nets import AffordanceNet, checkpoint_kind, first_sentence, torch_load
@@ -73,6 +79,61 @@ def com_image(com: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
     return rotate(np.asarray(com, float) - centroid, np.asarray(theta, float))
 
 
+def head_plan(net: AffordanceNet, rows, cols, size: int) -> list[torch.Tensor]:
+    """Where head_at_pixels evaluates the head for pixels (rows, cols) (K,) of a size x size
+    encoding: per conv, the indices of its k x k input windows (kernel row, kernel column,
+    pixel) into its input, a list of pixels: the image's (row-major, then one zero for
+    pixels off the image) for the first conv, the previous conv's pixels after it. Each
+    conv runs at the pixels within the halo still to come of (rows, cols)."""
+    kernels = [m.kernel_size[0] for m in net.head if isinstance(m, torch.nn.Conv2d)]
+    halo, side = net.halo, size + 2 * net.halo  # pixels in coordinates padded by the halo
+    r0 = np.clip(np.asarray(rows), 0, size - 1) + halo
+    c0 = np.clip(np.asarray(cols), 0, size - 1) + halo
+    at, grow = [], 0  # the pixels each conv runs at, from the last conv back
+    for k in reversed(kernels):
+        mask = np.zeros((side, side), bool)
+        for dr in range(-grow, grow + 1):
+            for dc in range(-grow, grow + 1):
+                mask[r0 + dr, c0 + dc] = True
+        at.append((r0, c0) if grow == 0 else np.nonzero(mask))
+        grow += k // 2
+    at.reverse()
+    inside = np.zeros((side, side), bool)
+    inside[halo:halo + size, halo:halo + size] = True
+    index = np.full((side, side), size * size)  # the first conv's input: off the image -> 0
+    index[inside] = np.arange(size * size)
+    plan = []
+    for k, (rr, cc) in zip(kernels, at):
+        off = np.arange(k) - k // 2
+        win = index[rr[None, None] + off[:, None, None], cc[None, None] + off[None, :, None]]
+        plan.append(torch.from_numpy(win.reshape(-1)))
+        index = np.full((side, side), -1)  # the next conv's input: this conv's pixels
+        index[rr, cc] = np.arange(len(rr))
+    return plan
+
+
+def head_at_pixels(net: AffordanceNet, encoding: torch.Tensor, com: torch.Tensor,
+                   plan: list[torch.Tensor]) -> torch.Tensor:
+    """net.forward_at for one image at the pixels of `plan` (head_plan) -> (1, K, 10, 3),
+    each head layer computed once per pixel it is needed at rather than once per patch.
+
+    forward_at evaluates a (2 halo + 1)^2 patch per pixel; neighbouring outline pixels'
+    patches overlap, so the first head layer ran about five times per pixel of the outline
+    band. Here each layer is one matrix product over the pixels within the halo still to
+    come. The same sums in another order: equal to forward_at within float32 rounding
+    (tests/test_affordance_net.py)."""
+    x = net.head_input(encoding, com)[0]
+    x = torch.cat([x.reshape(len(x), -1), x.new_zeros((len(x), 1))], 1)  # + off the image
+    convs = [m for m in net.head if isinstance(m, torch.nn.Conv2d)]
+    for i, (conv, win) in enumerate(zip(convs, plan)):
+        n = len(win) // conv.kernel_size[0] ** 2
+        x = x.index_select(1, win).reshape(-1, n)  # (C k k, n) in the weights' order
+        x = torch.addmm(conv.bias[:, None], conv.weight.reshape(len(conv.weight), -1), x)
+        if i < len(convs) - 1:
+            x = torch.relu(x)
+    return x.T.reshape(1, -1, N_PUSHES, 3)
+
+
 def load_checkpoint(path: str | Path | None = None, map_location="cpu"):
     """(AffordanceNet in eval mode, checkpoint dict) from a plain torch file."""
     path = Path(path) if path is not None else DEFAULT_CHECKPOINT
@@ -116,7 +177,7 @@ class LearnedAffordance:
         self.pushes = representative_pushes(shape.normals)
         self.feasible = pusher_fits(shape, pusher_radius)
         self.centroid = shape.centroid
-        self._cache: dict[float, tuple] = {}  # theta -> (encoding tensor, rows, cols)
+        self._cache: dict[float, tuple] = {}  # theta -> (encoding, head_plan, point -> pixel)
         self._cache_size = cache_size
 
     def _encoding(self, theta: float):
@@ -127,7 +188,11 @@ class LearnedAffordance:
             enc = torch.from_numpy(encoding_channels(topdown))[None]
             rows, cols, _ = contact_pixels(self.shape.points, theta, self.centroid, self.size,
                                            self.extent)
-            hit = (enc, torch.from_numpy(rows)[None], torch.from_numpy(cols)[None])
+            # Outline points 1 mm apart share 2 mm pixels (butter: 636 points, 270 pixels):
+            # the net runs once per pixel, the same patch giving the same bits.
+            pix, inv = np.unique(np.stack([rows, cols], 1), axis=0, return_inverse=True)
+            hit = (enc, head_plan(self.net, pix[:, 0], pix[:, 1], self.size),
+                   torch.from_numpy(inv.reshape(-1)))
             if len(self._cache) >= self._cache_size:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[key] = hit
@@ -136,11 +201,11 @@ class LearnedAffordance:
     def predict_image(self, state: State) -> np.ndarray:
         """(M, 10, 3) centroid motion in the image frame (metres, radians)."""
         theta = float(state.pose[2])
-        enc, rows, cols = self._encoding(theta)
+        enc, plan, inv = self._encoding(theta)
         com = torch.from_numpy(com_image(state.com, theta, self.centroid)).float()[None]
         with torch.no_grad():
-            y = self.net.unscale(self.net.forward_at(enc, com, rows, cols))[0]
-        return y.double().numpy()
+            y = self.net.unscale(head_at_pixels(self.net, enc, com, plan))[0]
+        return y[inv].double().numpy()
 
     def predict(self, state: State) -> AffordanceMap:
         theta = float(state.pose[2])

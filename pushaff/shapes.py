@@ -310,8 +310,13 @@ class Shape:
         """Point-in-polygon by the crossing rule, vectorised over (..., 2)."""
         pts = np.asarray(pts, float)
         if len(self.outline) > 16 and pts.size > 2000:
+            # only points in the outline's bounding box can be inside (rasterise: a fifth)
             flat = pts.reshape(-1, 2)
-            return self._path.contains_points(flat).reshape(pts.shape[:-1])
+            lo, hi = self.outline.min(0), self.outline.max(0)
+            box = np.all((flat >= lo) & (flat <= hi), axis=1)
+            out = np.zeros(len(flat), bool)
+            out[box] = self._path.contains_points(flat[box])
+            return out.reshape(pts.shape[:-1])
         x, y = pts[..., 0][..., None], pts[..., 1][..., None]
         ax, ay, by, dx, dy = self._crossing_terms
         straddle = (ay > y) != (by > y)

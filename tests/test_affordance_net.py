@@ -15,6 +15,8 @@ from pushaff.learned_affordance import (
     com_image,
     contact_pixels,
     encoding_channels,
+    head_at_pixels,
+    head_plan,
     load_checkpoint,
     origin_motion_from_centroid,
 )
@@ -52,6 +54,43 @@ def test_net_output_shapes():
     assert at.shape == (2, 6, N_PUSHES, 3)
     ref = full.permute(0, 2, 3, 1)[torch.arange(2)[:, None], rows, cols].reshape(at.shape)
     torch.testing.assert_close(at, ref, atol=1e-5, rtol=1e-4)  # patches == full map
+
+
+@pytest.mark.parametrize("weights", ["random", "committed"])
+def test_head_at_pixels_equals_patches(weights):
+    """The layer-by-layer head (each layer once per pixel) == forward_at's patches, within
+    float32 rounding, at outline pixels, pixels at and beyond the image border (clamped)
+    and repeated ones."""
+    torch.manual_seed(0)
+    net = AffordanceNet().eval() if weights == "random" else load_checkpoint()[0]
+    enc, com = torch.rand(1, 5, 100, 100), torch.randn(1, 2) * 0.02
+    rows = torch.tensor([[0, 0, 99, 50, 51, 50, -3, 120, 7, 7]])
+    cols = torch.tensor([[0, 99, 99, 50, 50, 52, 10, 40, 98, 98]])
+    with torch.no_grad():
+        ref = net.forward_at(enc, com, rows, cols)
+        got = head_at_pixels(net, enc, com, head_plan(net, rows[0].numpy(), cols[0].numpy(),
+                                                      100))
+    assert got.shape == ref.shape and ref.abs().max() > 0.1
+    torch.testing.assert_close(got, ref, atol=1e-5, rtol=1e-4)
+
+
+def test_learned_affordance_uses_the_net_once_per_pixel(monkeypatch):
+    """Outline points sharing a pixel get that pixel's prediction (the net runs at unique
+    pixels; LearnedAffordance.predict equals forward_at at every point)."""
+    shape = Shape("sq", [[-0.04, -0.04], [0.04, -0.04], [0.04, 0.04], [-0.04, 0.04]])
+    torch.manual_seed(1)
+    lrn = LearnedAffordance(shape, checkpoint=AffordanceNet())
+    theta = 0.3
+    rows, cols, _ = contact_pixels(shape.points, theta, shape.centroid)
+    assert len(set(zip(rows, cols))) < len(rows)  # some points share pixels
+    st = State(np.array([0.0, 0.0, theta]), np.array([0.005, 0.0]), 0.03, 0.5)
+    enc = lrn._encoding(theta)[0]
+    com = torch.from_numpy(com_image(st.com, theta, shape.centroid)).float()[None]
+    with torch.no_grad():
+        ref = lrn.net.unscale(lrn.net.forward_at(enc, com, torch.from_numpy(rows)[None],
+                                                 torch.from_numpy(cols)[None]))[0]
+    np.testing.assert_allclose(lrn.predict_image(st), ref.double().numpy(), atol=1e-7,
+                               rtol=1e-4)
 
 
 def test_targets_are_the_centroid_motion_in_the_image_frame(dataset):
