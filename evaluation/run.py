@@ -26,6 +26,7 @@ from pushaff.perception import make_perception
 from pushaff.rig import make_rig
 from pushaff.rig.base import ObjectParams, Placement
 from pushaff.shapes import Shape, load_object_set
+from pushaff.threads import limit_threads
 
 log = logging.getLogger(__name__)
 GROUP = ["object", "task", "planner", "contacts", "goal", "estimation"]
@@ -180,6 +181,7 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
     """Run all trials; returns the summary table (also written to disk). One run per
     output directory at a time (pushaff.lock)."""
     check_config(cfg)
+    limit_threads(cfg.get("threads", 1))
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     with OutputLock(out, what="evaluation"):

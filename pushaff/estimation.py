@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 
 from pushaff.affordance import State
 from pushaff.errors import ConfigError, require
@@ -79,6 +78,9 @@ class PushEKF:
         if cfg.model_tolerance > 0 and len(shape.outline) > 16:
             shape = Shape(shape.name, simplify_outline(shape.outline, cfg.model_tolerance),
                           shape.thickness, shape.source)
+        # filterpy imports scipy.stats (0.6 s): only in runs that build an EKF
+        from filterpy.kalman import ExtendedKalmanFilter
+
         self.shape, self.cfg, self.radius = shape, cfg, pusher_radius
         l0 = cfg.l0 if cfg.l0 is not None else shape.limit_surface_ratio(np.zeros(2))
         self.ekf = ExtendedKalmanFilter(dim_x=7, dim_z=3)

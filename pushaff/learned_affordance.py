@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from pushaff.affordance import (
     N_PUSHES,
@@ -79,59 +80,73 @@ def com_image(com: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
     return rotate(np.asarray(com, float) - centroid, np.asarray(theta, float))
 
 
-def head_plan(net: AffordanceNet, rows, cols, size: int) -> list[torch.Tensor]:
+def head_plan(net: AffordanceNet, rows, cols, size: int):
     """Where head_at_pixels evaluates the head for pixels (rows, cols) (K,) of a size x size
-    encoding: per conv, the indices of its k x k input windows (kernel row, kernel column,
-    pixel) into its input, a list of pixels: the image's (row-major, then one zero for
-    pixels off the image) for the first conv, the previous conv's pixels after it. Each
-    conv runs at the pixels within the halo still to come of (rows, cols)."""
+    encoding: (input pixels (rows, cols) on the image, and per conv the indices of its
+    k x k input windows (pixel, kernel row, kernel column) into its input's pixels: the
+    input pixels and then one zero for those off the image for the first conv, the previous
+    conv's pixels after it). Each conv runs at the pixels within the halo still to come."""
     kernels = [m.kernel_size[0] for m in net.head if isinstance(m, torch.nn.Conv2d)]
-    halo, side = net.halo, size + 2 * net.halo  # pixels in coordinates padded by the halo
+    halo, side = net.halo, size + 2 * net.halo  # pixel coordinates padded by the halo
     r0 = np.clip(np.asarray(rows), 0, size - 1) + halo
     c0 = np.clip(np.asarray(cols), 0, size - 1) + halo
-    at, grow = [], 0  # the pixels each conv runs at, from the last conv back
-    for k in reversed(kernels):
+
+    def near(grow):  # the pixels within `grow` (chessboard) of (r0, c0), each once
+        if grow == 0:
+            return r0, c0
         mask = np.zeros((side, side), bool)
         for dr in range(-grow, grow + 1):
             for dc in range(-grow, grow + 1):
                 mask[r0 + dr, c0 + dc] = True
-        at.append((r0, c0) if grow == 0 else np.nonzero(mask))
-        grow += k // 2
-    at.reverse()
-    inside = np.zeros((side, side), bool)
-    inside[halo:halo + size, halo:halo + size] = True
-    index = np.full((side, side), size * size)  # the first conv's input: off the image -> 0
-    index[inside] = np.arange(size * size)
-    plan = []
+        return np.nonzero(mask)
+
+    at = [near(sum(k // 2 for k in kernels[i + 1:])) for i in range(len(kernels))]
+    rin, cin = near(halo)
+    on = (rin >= halo) & (rin < halo + size) & (cin >= halo) & (cin < halo + size)
+    rin, cin = rin[on], cin[on]
+    index = np.full((side, side), len(rin))  # the first conv's input; off the image: zero
+    index[rin, cin] = np.arange(len(rin))
+    windows = []
     for k, (rr, cc) in zip(kernels, at):
         off = np.arange(k) - k // 2
-        win = index[rr[None, None] + off[:, None, None], cc[None, None] + off[None, :, None]]
-        plan.append(torch.from_numpy(win.reshape(-1)))
+        win = index[rr[:, None, None] + off[:, None], cc[:, None, None] + off[None, :]]
+        windows.append(torch.from_numpy(win.reshape(-1)))
         index = np.full((side, side), -1)  # the next conv's input: this conv's pixels
         index[rr, cc] = np.arange(len(rr))
-    return plan
+    return torch.from_numpy(rin - halo), torch.from_numpy(cin - halo), windows
 
 
 def head_at_pixels(net: AffordanceNet, encoding: torch.Tensor, com: torch.Tensor,
-                   plan: list[torch.Tensor]) -> torch.Tensor:
+                   plan) -> torch.Tensor:
     """net.forward_at for one image at the pixels of `plan` (head_plan) -> (1, K, 10, 3),
     each head layer computed once per pixel it is needed at rather than once per patch.
 
     forward_at evaluates a (2 halo + 1)^2 patch per pixel; neighbouring outline pixels'
     patches overlap, so the first head layer ran about five times per pixel of the outline
-    band. Here each layer is one matrix product over the pixels within the halo still to
-    come. The same sums in another order: equal to forward_at within float32 rounding
+    band. Here the head's input is assembled as forward_at does, once per input pixel, and
+    each layer is one matrix product over the pixels within the halo still to come. The
+    same sums in another order: equal to forward_at within float32 rounding
     (tests/test_affordance_net.py)."""
-    x = net.head_input(encoding, com)[0]
-    x = torch.cat([x.reshape(len(x), -1), x.new_zeros((len(x), 1))], 1)  # + off the image
+    rows, cols, windows = plan
+    h, w = encoding.shape[-2:]
+    enc = net._scaled(encoding)[0]
+    feat = net.encoder(enc[None])
+    grid = torch.stack([(2 * cols + 1) / w - 1, (2 * rows + 1) / h - 1], -1).to(feat.dtype)
+    feat = F.grid_sample(feat, grid[None, None], mode="bilinear", padding_mode="border",
+                         align_corners=False)[0, :, 0]  # (F, n): as forward_at samples it
+    pushes = net._pushes(encoding[0, 3:5, rows, cols], 0)
+    com_p = (com[0] / net.com_scale)[:, None].expand(2, len(rows))
+    x = torch.cat([feat, pushes, com_p, enc[:, rows, cols]], 0)  # forward_at's channels
+    x = torch.cat([x.T, x.new_zeros((1, len(x)))], 0)  # (n + 1, C): + zero off the image
     convs = [m for m in net.head if isinstance(m, torch.nn.Conv2d)]
-    for i, (conv, win) in enumerate(zip(convs, plan)):
-        n = len(win) // conv.kernel_size[0] ** 2
-        x = x.index_select(1, win).reshape(-1, n)  # (C k k, n) in the weights' order
-        x = torch.addmm(conv.bias[:, None], conv.weight.reshape(len(conv.weight), -1), x)
+    for i, (conv, win) in enumerate(zip(convs, windows)):
+        k = conv.kernel_size[0]
+        x = x.index_select(0, win).reshape(len(win) // k**2, -1)  # (n, k k C) windows
+        weight = conv.weight.permute(0, 2, 3, 1).reshape(len(conv.weight), -1)  # same order
+        x = torch.addmm(conv.bias, x, weight.T)
         if i < len(convs) - 1:
             x = torch.relu(x)
-    return x.T.reshape(1, -1, N_PUSHES, 3)
+    return x.reshape(1, -1, N_PUSHES, 3)
 
 
 def load_checkpoint(path: str | Path | None = None, map_location="cpu"):
