@@ -1,5 +1,8 @@
 """Dataset generation: layout of docs/design.md §5, resumability, sharding + merge, inspect."""
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import h5py
@@ -236,3 +239,20 @@ def test_com_redrawn_when_world_refuses(tmp_path, monkeypatch):
         assert json.loads(f.attrs["stats"])["com_redraws"] == 1
         np.testing.assert_array_equal(f["samples/com"][0], calls[1])
         assert not np.array_equal(calls[0], calls[1])
+
+
+def test_submitit_local_shards_merge_equal_single_run(full, tmp_path):
+    """The scale-out path of the README without a cluster: two shards as jobs of Hydra's
+    submitit launcher (submitit_local: the submitit_slurm code path, run locally), merged,
+    give the single run's dataset."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    sweep = tmp_path / "sweep"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
+    subprocess.run([sys.executable, "-m", "datagen", "-m", "shard=0,1", "num_shards=2",
+                    "hydra/launcher=submitit_local", f"hydra.sweep.dir={sweep}", *TINY],
+                   cwd=ROOT, env=env, check=True, capture_output=True, timeout=300)
+    shards = sorted(sweep.glob("shard*/dataset.h5"))
+    assert [p.parent.name for p in shards] == ["shard0", "shard1"]
+    assert any((sweep / ".submitit").iterdir())  # the jobs went through submitit
+    out = merge(tmp_path / "merged.h5", shards)
+    assert_same(sample_arrays(full), sample_arrays(out))
