@@ -27,8 +27,10 @@ test-slow: setup  ## the slow tests too
 lint: setup  ## ruff
 	$(VENV)/bin/ruff check pushaff datagen training evaluation tests benchmarks
 
-bench: setup  ## timings of the hot paths against the budgets of docs/design.md §8
-	$(PYTHON) benchmarks/bench_planning.py
+BASE ?=
+bench: setup  ## timings against the budgets of docs/design.md §8 (BASE=<checkout>: side by side)
+	$(PYTHON) benchmarks/bench_planning.py $(if $(BASE),--base $(BASE))
+	$(PYTHON) benchmarks/bench_load.py $(if $(BASE),--base $(BASE))
 	$(PYTHON) benchmarks/bench_perception.py
 	$(PYTHON) benchmarks/bench_sim.py
 	$(PYTHON) benchmarks/bench_datagen.py

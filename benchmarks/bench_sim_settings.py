@@ -39,6 +39,11 @@ VARIANTS = {
     "feet9": ["sim.n_feet=9"],
     "feet9_hz100": ["sim.n_feet=9", "sim.time_step=0.01"],
     "iter10": ["sim.solver_iterations=10"],
+    # faster pushes: kinetic energy 1/2 m v^2 against the friction work mu_s m g per mm
+    # (mu_s >= 0.15) is 0.14 mm of coasting at 20 mm/s, 0.31 at 30, 0.54 at 40
+    "speed30": ["sim.push_speed=0.03"],
+    "speed40": ["sim.push_speed=0.04"],
+    "speed40_hz160": ["sim.push_speed=0.04", "sim.time_step=0.00625"],
 }
 REFERENCE = ["sim.time_step=0.0010416666666666667"]  # 960 Hz
 
