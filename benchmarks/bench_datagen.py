@@ -1,6 +1,8 @@
 """Dataset-generation throughput (one process = one core).
 
-python benchmarks/bench_datagen.py [--samples N] [--contacts K] [--cores C]
+python benchmarks/bench_datagen.py [--samples N] [--contacts K] [--cores C] [overrides]
+
+(overrides: datagen config, e.g. sim.push_speed=0.02 for the default before #18)
 
 Generates N full samples (K contacts x 5 pybullet pushes of 5 cm each, render, top-down
 encoding, HDF5 write) with the datagen config into a temporary directory and prints
@@ -26,6 +28,7 @@ from hydra import compose, initialize_config_dir  # noqa: E402
 from datagen.generate import generate, n_total  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
+BUDGET_PPS, BUDGET_H = 120, 2.0  # docs/design.md §8
 
 
 def main() -> None:
@@ -33,12 +36,13 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=6)
     ap.add_argument("--contacts", type=int, default=20)
     ap.add_argument("--cores", type=int, default=2)
+    ap.add_argument("overrides", nargs="*", help="datagen config overrides")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
             cfg = compose("datagen", overrides=[
                 "progress=false", f"output_dir={tmp}", f"n_train={args.samples}", "n_val=0",
-                "n_test=0", f"contacts.n={args.contacts}"])
+                "n_test=0", f"contacts.n={args.contacts}", *args.overrides])
             paper = compose("datagen", overrides=["scale=paper", f"output_dir={tmp}"])
         t0 = time.perf_counter()
         path = generate(cfg)
@@ -52,9 +56,10 @@ def main() -> None:
     print(f"datagen: {args.samples} samples x {args.contacts} contacts x 5 pushes "
           f"({st['pushes']} pybullet pushes of 5 cm at {cfg.sim.push_speed * 1e3:.0f} mm/s, "
           f"{1 / cfg.sim.time_step:.0f} Hz)")
-    print(f"  pushes/s per core (push loop):   {pps:8.1f}   (target >= 90)")
+    cpu = st["pushes"] / st["push_cpu_s"]
+    print(f"  pushes/s per core (push loop):   {pps:8.1f}")
     print(f"  pushes/s per CPU-second (push loop, process_time; contention-free estimate): "
-          f"{st['pushes'] / st['push_cpu_s']:8.1f}")
+          f"{cpu:8.1f}   budget >= {BUDGET_PPS}: {cpu / BUDGET_PPS:.2f} of it")
     print(f"  pushes/s per core (all included): {st['pushes'] / wall:8.1f}")
     print(f"  samples/s per core:              {sps:8.3f}   ({per_sample:.2f} s/sample, "
           f"{(per_sample - st['push_s'] / args.samples) * 1e3:.0f} ms outside pushes)")
@@ -62,7 +67,8 @@ def main() -> None:
     n = n_total(paper)
     hours = n * per_sample / args.cores / 3600
     print(f"  paper scale ({n} samples) on {args.cores} cores: {hours:.2f} h estimated "
-          f"(target <= 2.5 h), {n * size / args.samples / 1e9:.1f} GB")
+          f"(budget <= {BUDGET_H} h for 15k on 2 cores: {hours / BUDGET_H:.2f} of it), "
+          f"{n * size / args.samples / 1e9:.1f} GB")
 
 
 if __name__ == "__main__":

@@ -1,11 +1,12 @@
 """Speed against fidelity of pybullet settings, on the pushes of real dataset samples.
 
-python benchmarks/bench_sim_settings.py [--samples N] [--variants base,hz100,feet9]
+python benchmarks/bench_sim_settings.py [--samples N] [--variants speed20,default,feet9]
 
 Simulates the same N paper-scale samples (20 contacts x 5 pushes of 5 cm, the 1 cm
 outcome read on the way) with each variant of the datagen sim config and with a 960 Hz
-reference (8x the steps, same feet), and prints pushes per CPU-second of the push loop and
-the outcome error against the reference: median / p90 translation (mm) and rotation (deg)
+reference at 20 mm/s (16x the steps of the default, same feet), and prints pushes per
+CPU-second of the push loop and the outcome error against the reference: median / p90
+translation (mm) and rotation (deg)
 of the 1 cm and 5 cm outcomes, the share within 1 mm and 1 deg, and how often the
 contact-lost flag agrees. CPU time rather than wall time, so a busy machine still
 compares the variants fairly (it inflates all of them alike).
@@ -32,20 +33,24 @@ from datagen.generate import (  # noqa: E402
 from pushaff.sim import SimWorld  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-VARIANTS = {
-    "base": [],
+VARIANTS = {  # overrides of the datagen default (40 mm/s, 120 Hz, 12 feet, 20 iterations)
+    "default": [],
+    # push speed: kinetic energy 1/2 m v^2 against the friction work mu_s m g per mm
+    # (mu_s >= 0.15): v^2 / (2 mu_s g) = 0.14 mm of coasting at 20 mm/s, 0.54 at 40, 1.2 at 60
+    "speed20": ["sim.push_speed=0.02"],  # the default before #18 (the sim rig's)
+    "speed30": ["sim.push_speed=0.03"],
+    "speed45": ["sim.push_speed=0.045"],
+    "speed50": ["sim.push_speed=0.05"],
+    "speed60": ["sim.push_speed=0.06"],
     "hz100": ["sim.time_step=0.01"],
+    "hz160": ["sim.time_step=0.00625"],
     "hz240": ["sim.time_step=0.004166666666666667"],
     "feet9": ["sim.n_feet=9"],
     "feet9_hz100": ["sim.n_feet=9", "sim.time_step=0.01"],
     "iter10": ["sim.solver_iterations=10"],
-    # faster pushes: kinetic energy 1/2 m v^2 against the friction work mu_s m g per mm
-    # (mu_s >= 0.15) is 0.14 mm of coasting at 20 mm/s, 0.31 at 30, 0.54 at 40
-    "speed30": ["sim.push_speed=0.03"],
-    "speed40": ["sim.push_speed=0.04"],
-    "speed40_hz160": ["sim.push_speed=0.04", "sim.time_step=0.00625"],
 }
-REFERENCE = ["sim.time_step=0.0010416666666666667"]  # 960 Hz
+# 960 Hz at 20 mm/s: the quasi-static outcome every variant is measured against
+REFERENCE = ["sim.time_step=0.0010416666666666667", "sim.push_speed=0.02"]
 
 
 def simulate(overrides: list[str], indices: list[int]) -> tuple[np.ndarray, np.ndarray, float]:
@@ -82,7 +87,7 @@ def errors(motion, lost, ref_motion, ref_lost) -> list[str]:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--samples", type=int, default=8)
-    ap.add_argument("--variants", default="base,hz100,feet9,feet9_hz100")
+    ap.add_argument("--variants", default="speed20,default,speed50,feet9")
     ap.add_argument("--first", type=int, default=9001, help="index of the first sample")
     args = ap.parse_args(argv)
     names = args.variants.split(",")
@@ -92,7 +97,7 @@ def main(argv=None) -> None:
     indices = list(range(args.first, args.first + 37 * args.samples, 37))
     t0 = time.perf_counter()
     ref_m, ref_l, ref_speed = simulate(REFERENCE, indices)
-    print(f"reference 960 Hz: {ref_speed:.1f} pushes per CPU-second "
+    print(f"reference 960 Hz, 20 mm/s: {ref_speed:.1f} pushes per CPU-second "
           f"({len(indices)} samples, {ref_m.shape[1] * 5 * len(indices)} pushes)")
     print("| variant | pushes/CPU-s | 1 cm: trans mm med / p90 | rot deg med / p90 | "
           "within 1 mm & 1 deg | lost agrees | 5 cm: trans mm | rot deg | within | lost |")

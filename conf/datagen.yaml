@@ -8,12 +8,19 @@
 #       # light and D415-like depth: the segmentation fine-tuning set (conf/rig/sim_shifted)
 # Rerunning the same command resumes an interrupted run (the output dir is deterministic).
 defaults:
-  - _self_  # first, so that scale / datagen_scale files can set top-level values
+  - rig@sim: sim                   # the pybullet world (SimConfig fields, as the sim rig)
+  - _self_  # after the rig (its `sim` keys below win), before scale / datagen_scale files
   - objects@train_objects: train   # train and val samples
   - objects@test_objects: test     # test samples only: test objects never in train/val
-  - rig@sim: sim                   # the pybullet world (SimConfig fields, as the sim rig)
   - scale: demo
   - datagen_scale: ${scale}        # n_train / n_val / n_test of this scale
+
+# Datagen pushes at 40 mm/s, the sim rig at 20: 1.7-1.9x the pushes per CPU-second, and
+# 5 cm outcomes closer to the 960 Hz reference (p90 1.9 mm / 1.5 deg against 3.3 / 2.4;
+# 1 cm: 0.67 / 0.73 against 0.62 / 0.46). Table: README "Benchmarks";
+# sim.push_speed=0.02 for the datasets made before (docs/performance.md).
+sim:
+  push_speed: 0.04
 
 seed: 0
 n_train: 200         # set by datagen_scale
