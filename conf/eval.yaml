@@ -23,6 +23,8 @@ record_depth: 32FC1  # depth in the logs: 32FC1 (metres, exact) or 16UC1 (millim
 only: null           # optional list of object names of the set to run
 trial_ids: null      # optional list of trial indices to run (rerun failures from trials.csv)
 progress: true
+threads: 1           # torch/OpenMP/BLAS threads per process: sweep jobs do not oversubscribe
+                     # the cores (null: the libraries' default, one per core)
 resume: false        # true: keep the trials in <output_dir>/trials.csv and run only the rest
 
 # Physical properties of the evaluated objects (the analytical world derives l from the

@@ -21,8 +21,15 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
-from pushaff.affordance import AffordanceMap, State, pusher_fits, representative_pushes
+from pushaff.affordance import (
+    N_PUSHES,
+    AffordanceMap,
+    State,
+    pusher_fits,
+    representative_pushes,
+)
 from pushaff.errors import InputFileError, MissingFileError
 from pushaff.geometry import rotate
 from pushaff.nets import AffordanceNet, checkpoint_kind, first_sentence, torch_load
@@ -73,6 +80,75 @@ def com_image(com: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
     return rotate(np.asarray(com, float) - centroid, np.asarray(theta, float))
 
 
+def head_plan(net: AffordanceNet, rows, cols, size: int):
+    """Where head_at_pixels evaluates the head for pixels (rows, cols) (K,) of a size x size
+    encoding: (input pixels (rows, cols) on the image, and per conv the indices of its
+    k x k input windows (pixel, kernel row, kernel column) into its input's pixels: the
+    input pixels and then one zero for those off the image for the first conv, the previous
+    conv's pixels after it). Each conv runs at the pixels within the halo still to come."""
+    kernels = [m.kernel_size[0] for m in net.head if isinstance(m, torch.nn.Conv2d)]
+    halo, side = net.halo, size + 2 * net.halo  # pixel coordinates padded by the halo
+    r0 = np.clip(np.asarray(rows), 0, size - 1) + halo
+    c0 = np.clip(np.asarray(cols), 0, size - 1) + halo
+
+    def near(grow):  # the pixels within `grow` (chessboard) of (r0, c0), each once
+        if grow == 0:
+            return r0, c0
+        mask = np.zeros((side, side), bool)
+        for dr in range(-grow, grow + 1):
+            for dc in range(-grow, grow + 1):
+                mask[r0 + dr, c0 + dc] = True
+        return np.nonzero(mask)
+
+    at = [near(sum(k // 2 for k in kernels[i + 1:])) for i in range(len(kernels))]
+    rin, cin = near(halo)
+    on = (rin >= halo) & (rin < halo + size) & (cin >= halo) & (cin < halo + size)
+    rin, cin = rin[on], cin[on]
+    index = np.full((side, side), len(rin))  # the first conv's input; off the image: zero
+    index[rin, cin] = np.arange(len(rin))
+    windows = []
+    for k, (rr, cc) in zip(kernels, at):
+        off = np.arange(k) - k // 2
+        win = index[rr[:, None, None] + off[:, None], cc[:, None, None] + off[None, :]]
+        windows.append(torch.from_numpy(win.reshape(-1)))
+        index = np.full((side, side), -1)  # the next conv's input: this conv's pixels
+        index[rr, cc] = np.arange(len(rr))
+    return torch.from_numpy(rin - halo), torch.from_numpy(cin - halo), windows
+
+
+def head_at_pixels(net: AffordanceNet, encoding: torch.Tensor, com: torch.Tensor,
+                   plan) -> torch.Tensor:
+    """net.forward_at for one image at the pixels of `plan` (head_plan) -> (1, K, 10, 3),
+    each head layer computed once per pixel it is needed at rather than once per patch.
+
+    forward_at evaluates a (2 halo + 1)^2 patch per pixel; neighbouring outline pixels'
+    patches overlap, so the first head layer ran about five times per pixel of the outline
+    band. Here the head's input is assembled as forward_at does, once per input pixel, and
+    each layer is one matrix product over the pixels within the halo still to come. The
+    same sums in another order: equal to forward_at within float32 rounding
+    (tests/test_affordance_net.py)."""
+    rows, cols, windows = plan
+    h, w = encoding.shape[-2:]
+    enc = net._scaled(encoding)[0]
+    feat = net.encoder(enc[None])
+    grid = torch.stack([(2 * cols + 1) / w - 1, (2 * rows + 1) / h - 1], -1).to(feat.dtype)
+    feat = F.grid_sample(feat, grid[None, None], mode="bilinear", padding_mode="border",
+                         align_corners=False)[0, :, 0]  # (F, n): as forward_at samples it
+    pushes = net._pushes(encoding[0, 3:5, rows, cols], 0)
+    com_p = (com[0] / net.com_scale)[:, None].expand(2, len(rows))
+    x = torch.cat([feat, pushes, com_p, enc[:, rows, cols]], 0)  # forward_at's channels
+    x = torch.cat([x.T, x.new_zeros((1, len(x)))], 0)  # (n + 1, C): + zero off the image
+    convs = [m for m in net.head if isinstance(m, torch.nn.Conv2d)]
+    for i, (conv, win) in enumerate(zip(convs, windows)):
+        k = conv.kernel_size[0]
+        x = x.index_select(0, win).reshape(len(win) // k**2, -1)  # (n, k k C) windows
+        weight = conv.weight.permute(0, 2, 3, 1).reshape(len(conv.weight), -1)  # same order
+        x = torch.addmm(conv.bias, x, weight.T)
+        if i < len(convs) - 1:
+            x = torch.relu(x)
+    return x.reshape(1, -1, N_PUSHES, 3)
+
+
 def load_checkpoint(path: str | Path | None = None, map_location="cpu"):
     """(AffordanceNet in eval mode, checkpoint dict) from a plain torch file."""
     path = Path(path) if path is not None else DEFAULT_CHECKPOINT
@@ -116,7 +192,7 @@ class LearnedAffordance:
         self.pushes = representative_pushes(shape.normals)
         self.feasible = pusher_fits(shape, pusher_radius)
         self.centroid = shape.centroid
-        self._cache: dict[float, tuple] = {}  # theta -> (encoding tensor, rows, cols)
+        self._cache: dict[float, tuple] = {}  # theta -> (encoding, head_plan, point -> pixel)
         self._cache_size = cache_size
 
     def _encoding(self, theta: float):
@@ -127,7 +203,11 @@ class LearnedAffordance:
             enc = torch.from_numpy(encoding_channels(topdown))[None]
             rows, cols, _ = contact_pixels(self.shape.points, theta, self.centroid, self.size,
                                            self.extent)
-            hit = (enc, torch.from_numpy(rows)[None], torch.from_numpy(cols)[None])
+            # Outline points 1 mm apart share 2 mm pixels (butter: 636 points, 270 pixels):
+            # the net runs once per pixel, the same patch giving the same bits.
+            pix, inv = np.unique(np.stack([rows, cols], 1), axis=0, return_inverse=True)
+            hit = (enc, head_plan(self.net, pix[:, 0], pix[:, 1], self.size),
+                   torch.from_numpy(inv.reshape(-1)))
             if len(self._cache) >= self._cache_size:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[key] = hit
@@ -136,11 +216,11 @@ class LearnedAffordance:
     def predict_image(self, state: State) -> np.ndarray:
         """(M, 10, 3) centroid motion in the image frame (metres, radians)."""
         theta = float(state.pose[2])
-        enc, rows, cols = self._encoding(theta)
+        enc, plan, inv = self._encoding(theta)
         com = torch.from_numpy(com_image(state.com, theta, self.centroid)).float()[None]
         with torch.no_grad():
-            y = self.net.unscale(self.net.forward_at(enc, com, rows, cols))[0]
-        return y.double().numpy()
+            y = self.net.unscale(head_at_pixels(self.net, enc, com, plan))[0]
+        return y[inv].double().numpy()
 
     def predict(self, state: State) -> AffordanceMap:
         theta = float(state.pose[2])
