@@ -60,6 +60,7 @@ from pushaff.push import approach_start, back_off
 from pushaff.rig.base import ObjectParams
 from pushaff.shapes import ENCODING_CHANNELS, PROJECT_ROOT, Shape, load_object_set, rasterise
 from pushaff.sim import SimConfig, SimWorld
+from pushaff.sim.realism import Realism
 
 log = logging.getLogger("datagen")
 
@@ -85,7 +86,10 @@ VOLATILE_KEYS = ("stop_after", "flush_every", "progress", "output_dir", "file", 
 def sim_config(cfg) -> SimConfig:
     d = {k: v for k, v in OmegaConf.to_container(cfg.sim, resolve=False).items()
          if k not in RIG_ONLY_KEYS}
-    return SimConfig.from_config(d)
+    # rig@sim=sim_real: its world-level knobs (pressure, compliance, camera); the per-push
+    # draws (friction, tracking, speed) are the sim rig's (pushaff.sim.realism)
+    realism = Realism(d.pop("realism", None))
+    return SimConfig.from_config(d, **realism.sim_fields())
 
 
 def object_library(cfg) -> tuple[list[str], dict[str, Shape], list[str], list[str]]:

@@ -19,7 +19,8 @@ def _evaluate(cfg) -> float:
     trials = pd.read_csv(Path(cfg.output_dir) / "trials.csv")
     failed = int(trials.error.notna().sum()) if "error" in trials else 0
     if failed:
-        print(f"warning: {failed} of {len(trials)} trials raised (counted as failures); "
+        print(f"warning: {failed} of {len(trials)} trials failed on an error (raised, or a "
+              "frame perception could not read); "
               "their errors are in the error column of trials.csv", file=sys.stderr)
     return float(summary.success_rate.mean())  # objective for sweepers
 

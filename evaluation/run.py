@@ -61,11 +61,13 @@ def trial_setup(cfg: DictConfig, shape: Shape, trial: int):
     theta0 = 2 * np.pi * orient / cfg.orientations
     start = np.array([0.0, 0.0, theta0])
     goal = start + np.array([*cfg.task.translation, cfg.task.rotation])
-    com = shape.centroid.copy()
+    op = cfg.object_params
+    com, mass = shape.centroid.copy(), float(op.mass)
+    if shape.is_weighted:  # weights and hollows (object set): their mass and COM
+        mass, com = shape.mass_properties(shape.body_mass or mass)
     if cfg.com.name == "random":
         com = random_com(shape, float(cfg.com.get("margin", 0.0)), int(rng.integers(2**31)))
-    op = cfg.object_params
-    params = ObjectParams(com=com, mass=op.mass, mu_surface=op.mu_surface,
+    params = ObjectParams(com=com, mass=mass, mu_surface=op.mu_surface,
                           mu_pusher=op.mu_pusher)
     return start, goal, params, rng, seed
 
@@ -101,7 +103,7 @@ def perception_config(cfg: DictConfig):
     pc = cfg.get("perception")
     if pc is None or pc.name != "auto":
         return pc
-    if cfg.estimation.name == "ground_truth" or "render" not in cfg.rig:
+    if cfg.estimation.name in ("ground_truth", "tracker") or "render" not in cfg.rig:
         return None
     return pc
 
@@ -141,8 +143,8 @@ class TrialsFile:
             self.path.unlink()
             return
         old = pd.read_csv(io.StringIO(text), keep_default_na=False, na_values=[""])
-        if "error" in old:
-            old = old[old.error.isna()]
+        if "error" in old:  # a trial that raised runs again; one perception ended stays
+            old = old[old.error.isna() | old.error.astype(str).str.startswith("perception:")]
         tmp = self.path.with_name(self.path.name + ".tmp")
         with open(tmp, "w", newline="") as f:
             old.to_csv(f, index=False)
@@ -223,7 +225,7 @@ def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> d
            "estimation": cfg.estimation.name, "trial": trial}
     try:
         res, params, seed = run_trial(cfg, rig, shape, trial, perception, record, row)
-        error = ""
+        error = res.error  # "perception: ..." where a frame ended the episode
     except ConfigError:
         raise
     except Exception as e:  # noqa: BLE001 (recorded in the row, logged)
@@ -252,7 +254,8 @@ def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row:
     # the EKF without a camera observes the rig's pose sensor, whose noise is drawn from
     # the trial's stream (the same one the planner samples from)
     sensor = cfg.estimation.name != "ground_truth" and perception is None
-    placement = Placement(shape, start, params, sensor_rng=rng if sensor else None)
+    placement = Placement(shape, start, params, sensor_rng=rng if sensor else None,
+                          seed=int(cfg.seed) * 100_003 + trial)
     controller = build_controller(cfg, shape, rng, perception, truth=rig.truth,
                                   hide_truth=rig.hide_truth)
     task_goal = TaskGoal(goal, rig)
@@ -304,6 +307,7 @@ def summarise(trials: pd.DataFrame, group=GROUP) -> pd.DataFrame:
             "com_err_mm_mean": g.com_err_mm.mean(), "com_err_mm_std": g.com_err_mm.std(ddof=0),
             "perc_pos_err_mm_median": g.perc_pos_err_mm.median(),
             "perc_rot_err_deg_median": g.perc_rot_err_deg.median(),
+            "errors": int((g.error.fillna("").astype(str) != "").sum()) if "error" in g else 0,
         })
 
     return trials.groupby(group, sort=False).apply(one, include_groups=False).reset_index()

@@ -244,12 +244,40 @@ class Shape:
     thickness: float = 0.0127
     source: str = "inline"
     spacing: float = field(default=SAMPLE_SPACING)
+    # mass distribution (object sets' `weights`, `hollows`, `mass`; see `mass_samples`)
+    weights: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3) x, y, kg
+    hollows: tuple = ()  # outlines (object frame, CCW) of regions without material
+    body_mass: float | None = None  # kg of the material (uniform over outline - hollows)
 
     def __post_init__(self):
         object.__setattr__(self, "outline", validate_outline(self.outline, self.name,
                                                              self.source))
         if not self.thickness > 0:
             raise ShapeError(f"object '{self.name}' ({self.source}): thickness must be > 0")
+        _check_mass_data(self)
+
+    # ---- mass distribution -----------------------------------------------------------
+    @property
+    def is_weighted(self) -> bool:
+        """Point masses or hollows: the COM and pressure are not the uniform slab's."""
+        return len(self.weights) > 0 or len(self.hollows) > 0
+
+    def mass_samples(self, body_mass: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(points (N, 2), masses (N,) in kg) of the object's mass: the fixed interior
+        samples outside the hollows, sharing the body mass (`body_mass`, else the object
+        set's `mass`, else 0.5 kg), plus the point masses."""
+        m = float(body_mass if body_mass is not None else (self.body_mass or 0.5))
+        pts = self._area_samples
+        if self.hollows:
+            keep = ~np.any([Shape("hollow", h).contains(pts) for h in self.hollows], axis=0)
+            pts = pts[keep]
+        w = np.full(len(pts), m / len(pts))
+        return np.r_[pts, self.weights[:, :2]], np.r_[w, self.weights[:, 2]]
+
+    def mass_properties(self, body_mass: float | None = None) -> tuple[float, np.ndarray]:
+        """(total mass kg, centre of mass (2,)) of the mass distribution."""
+        pts, w = self.mass_samples(body_mass)
+        return float(w.sum()), (w @ pts) / w.sum()
 
     # ---- integral properties -------------------------------------------------------
     @cached_property
@@ -279,15 +307,21 @@ class Shape:
         object on an elastic table, as simulated: linear pressure with its centre at the
         COM (`foot_loads` over the area; it lifts off where it would pull). It equals the
         uniform value for the centred COM; for COMs drawn uniformly at least 5 mm inside
-        the training objects it is 0.50 of it (median; 0.12-0.97)."""
+        the training objects it is 0.50 of it (median; 0.12-0.97). `"mass"`: each part
+        of the object rests under its own weight (pressure = the mass distribution,
+        `mass_samples`: hollows carry nothing, a point mass presses where it sits), as a
+        weighted modular object (Omnipush) does; uniform for an unweighted object."""
         com = self.centroid if com is None else np.asarray(com, float)
+        if pressure == "mass":
+            pts, w = self.mass_samples()
+            return float(w @ np.linalg.norm(pts - com, axis=1) / w.sum())
         d = np.linalg.norm(self._area_samples - com, axis=1)
         if pressure == "uniform":
             return float(np.mean(d))
         if pressure == "elastic":
             return float(foot_loads(self._area_samples, com) @ d)
         raise ConfigError(f"Shape.limit_surface_ratio: pressure {pressure!r} is not "
-                         "'uniform' or 'elastic'")
+                         "'uniform', 'elastic' or 'mass'")
 
     @cached_property
     def is_convex(self) -> bool:
@@ -416,6 +450,37 @@ class Shape:
         return pts @ np.array([[c, s], [-s, c]]) + pose[:2]
 
 
+def _check_mass_data(shape: Shape) -> None:
+    """Weights (x, y, kg) inside the outline and out of the hollows, masses > 0; hollows
+    valid outlines inside the outline that leave material; else ShapeError naming it."""
+    where = f"object '{shape.name}' ({shape.source})"
+    try:
+        w = np.asarray(shape.weights, float).reshape(-1, 3)
+    except (TypeError, ValueError):
+        raise ShapeError(f"{where}: weights must be [x, y, kg] rows, got "
+                         f"{shape.weights!r}") from None
+    hollows = tuple(validate_outline(h, f"{shape.name} hollow {i}", shape.source)
+                    for i, h in enumerate(shape.hollows))
+    object.__setattr__(shape, "weights", w)
+    object.__setattr__(shape, "hollows", hollows)
+    if shape.body_mass is not None and not (np.isfinite(shape.body_mass)
+                                            and shape.body_mass > 0):
+        raise ShapeError(f"{where}: mass={shape.body_mass} must be > 0 (kg)")
+    for i, (x, y, m) in enumerate(w):
+        if not (np.isfinite(m) and m > 0):
+            raise ShapeError(f"{where}: weight {i} has mass {m} kg; masses must be > 0")
+        if not shape.contains(np.array([x, y])):
+            raise ShapeError(f"{where}: weight {i} at ({x:g}, {y:g}) m is outside the "
+                             "outline")
+        if any(Shape("hollow", h).contains(np.array([x, y])) for h in hollows):
+            raise ShapeError(f"{where}: weight {i} at ({x:g}, {y:g}) m sits in a hollow")
+    for i, h in enumerate(hollows):
+        if not np.all(shape.contains(h)):
+            raise ShapeError(f"{where}: hollow {i} reaches outside the outline")
+    if hollows and sum(signed_area(h) for h in hollows) >= 0.95 * shape.area:
+        raise ShapeError(f"{where}: the hollows leave (almost) no material")
+
+
 # ---- shape encoding -------------------------------------------------------------------
 ENCODING_CHANNELS = ("mask", "x", "y", "outline", "normal_x", "normal_y")
 
@@ -500,12 +565,31 @@ def shape_from_config(name: str, spec, root: Path | None = None) -> Shape:
         path = resolve_path(outline, root)
         if not path.is_file():
             raise ShapeError(f"object '{name}': outline file not found: {path}")
-        shape = Shape(name, read_outline_csv(path, name), thickness, source=str(path))
+        shape = Shape(name, read_outline_csv(path, name), thickness, source=str(path),
+                      **_mass_spec(name, spec))
     else:
         shape = Shape(name, np.asarray(list(outline), dtype=object).tolist(), thickness,
-                      source="config")
+                      source="config", **_mass_spec(name, spec))
     check_size(shape.outline, name, shape.source)
     return shape
+
+
+def _mass_spec(name: str, spec) -> dict:
+    """The optional mass keys of an object entry: `mass` (kg of the body), `weights`
+    ([x, y, kg] point masses) and `hollows` (outlines without material)."""
+    out = {}
+    try:
+        if spec.get("mass") is not None:
+            out["body_mass"] = float(spec["mass"])
+        if spec.get("weights"):
+            out["weights"] = np.array([list(map(float, r)) for r in spec["weights"]])
+        if spec.get("hollows"):
+            out["hollows"] = tuple(np.array([list(map(float, q)) for q in h])
+                                   for h in spec["hollows"])
+    except (TypeError, ValueError):
+        raise ShapeError(f"object '{name}': mass must be a number (kg), weights rows of "
+                         "[x, y, kg], hollows lists of [x, y] (metres)") from None
+    return out
 
 
 def load_object_set(shapes_cfg, root: Path | None = None) -> dict[str, Shape]:

@@ -4,13 +4,13 @@ conf/estimation, conf/perception; docs/design.md §7)."""
 from __future__ import annotations
 
 from pushaff.agent.controller import Controller, Region
-from pushaff.agent.estimators import GroundTruth, PerceivedEKF, PoseSensorEKF
+from pushaff.agent.estimators import GroundTruth, PerceivedEKF, PoseSensorEKF, Tracker
 from pushaff.errors import ConfigError
 from pushaff.estimation import EKFConfig
 from pushaff.planning import PLANNERS, Planner, PlannerConfig, register_planner
 from pushaff.shapes import Shape
 
-ESTIMATORS = ("ground_truth", "ekf", "fixed_com")
+ESTIMATORS = ("ground_truth", "ekf", "fixed_com", "tracker")
 
 
 def build_affordance(planner_cfg, shape: Shape, radius: float):
@@ -55,8 +55,9 @@ def ekf_config(est_cfg) -> EKFConfig:
 
 def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None,
                     truth=None, hide_truth: bool = False):
-    """ground_truth: the oracle, handed `truth` (the rig's accessor); ekf / fixed_com: the
-    EKF on perceived poses with perception, else on the rig's pose sensor."""
+    """ground_truth: the oracle, handed `truth` (the rig's accessor); tracker: the rig's
+    pose sensor with the known object and the model's l and mu; ekf / fixed_com: the EKF
+    on perceived poses with perception, else on the rig's pose sensor."""
     name = est_cfg.name
     if name not in ESTIMATORS:
         raise ConfigError(f"estimation '{name}' unknown; one of {ESTIMATORS}")
@@ -68,6 +69,11 @@ def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None
             raise ConfigError("estimation=ground_truth reads the rig's true state, which "
                              "rig.hide_truth=true withholds: use estimation=ekf")
         return GroundTruth(shape, truth)
+    if name == "tracker":
+        if perception is not None:
+            raise ConfigError("estimation=tracker reads the rig's pose sensor (an external "
+                              "tracker), not perception: use perception=none")
+        return Tracker(shape, float(est_cfg.mu))
     if perception is not None:
         return PerceivedEKF(perception, ekf_config(est_cfg), radius)
     return PoseSensorEKF(shape, ekf_config(est_cfg), radius)

@@ -9,6 +9,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+from pushaff.perception import PerceptionError
+
 
 class Hook:
     """Called by `run_episode`; override what you need. `controller` is the one running."""
@@ -38,13 +40,15 @@ class EpisodeLog:
     rig_s: float = 0.0  # wall time spent in the rig (pushing, observing)
     contacts_lost: int = 0
     at_goal: bool = False  # the controller's estimate inside the goal region at the end
+    error: str = ""  # why the episode ended early (a frame perception could not read)
 
 
 def run_episode(rig, controller, goal, placement=None, hooks=(), max_steps: int = 30
                 ) -> EpisodeLog:
     """Reset the rig (a simulator places `placement`; a real rig asks its operator), start
     the controller on the first observation and push until it says the goal is reached or
-    `max_steps` pushes were made."""
+    `max_steps` pushes were made. A later frame perception cannot read ends the episode
+    as failed (`EpisodeLog.error`), as a real rig's operator would stop it."""
     log = EpisodeLog()
     obs = rig.reset(placement)
     controller.start(obs, goal)
@@ -66,12 +70,16 @@ def run_episode(rig, controller, goal, placement=None, hooks=(), max_steps: int 
         result = rig.push(plan.contact, plan.normal, plan.push)
         obs = rig.observe()
         log.rig_s += time.perf_counter() - t0
-        controller.update(result, obs)
         log.contacts_lost += result.contact_lost
         log.steps += 1
+        try:
+            controller.update(result, obs)
+        except PerceptionError as e:
+            log.error = f"perception: {e}"
+            break
         for h in hooks:
             h.on_action(controller, obs, plan, result)
-    log.at_goal = controller.at_goal()
+    log.at_goal = not log.error and controller.at_goal()
     for h in hooks:
         h.on_end(controller, log)
     return log

@@ -63,6 +63,29 @@ class GroundTruth(Estimator):
         return State(self.pose, self.com, self.l, self.mu)
 
 
+class Tracker(Estimator):
+    """An external tracker's state, as on the paper's real rig: the pose is the rig's pose
+    sensor (`measured_pose`: the true pose plus the tracker's noise, `rig.pose_sensor`),
+    the object is known (COM from its mass data, `Shape.mass_properties`), and l and mu
+    are the model's: uniform pressure about that COM and the nominal `mu`. Nothing is
+    read from the rig's truth, so it runs where the rig hides it."""
+
+    def __init__(self, shape: Shape, mu: float):
+        self.shape, self.mu = shape, float(mu)
+        self.com = shape.mass_properties()[1] if shape.is_weighted else shape.centroid
+        self.l = shape.limit_surface_ratio(self.com)
+
+    def start(self, obs) -> None:
+        self.pose = self.measurement = self.first_pose = PoseSensorEKF._measure(obs)
+
+    def step(self, result, obs) -> None:
+        self.pose = self.measurement = PoseSensorEKF._measure(obs)
+
+    @property
+    def state(self) -> State:
+        return State(self.pose, self.com, self.l, self.mu)
+
+
 class PoseSensorEKF(Estimator):
     """The EKF fed by the executed pushes and the rig's pose sensor (no camera)."""
 

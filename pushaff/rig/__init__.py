@@ -18,11 +18,11 @@ def make_rig(cfg) -> Rig:
         from pushaff.rig.analytic import AnalyticRig
 
         return AnalyticRig(**kwargs)
-    if cfg.name == "sim":
+    if cfg.name in ("sim", "sim_real"):
         from pushaff.rig.sim_rig import SimRig
 
         return SimRig(**kwargs)
-    raise ValueError(f"rig '{cfg.name}' unknown; one of analytic, sim")
+    raise ValueError(f"rig '{cfg.name}' unknown; one of analytic, sim, sim_real")
 
 
 __all__ = ["ObjectParams", "Observation", "Placement", "PoseSensor", "PushResult", "Rig",

@@ -39,6 +39,7 @@ class Placement:
     pose: np.ndarray
     params: ObjectParams
     sensor_rng: np.random.Generator | None = None
+    seed: int | None = None  # of the rig's own per-trial draws (sim_real's realism)
 
 
 @dataclass

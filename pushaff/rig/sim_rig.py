@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 
 import numpy as np
 
 from pushaff.push import approach, back_off
 from pushaff.rig.base import Observation, Placement, PoseSensor, PushResult, Rig, Truth
 from pushaff.sim import SimConfig, SimPushResult, SimWorld
+from pushaff.sim.realism import Realism
 
 log = logging.getLogger(__name__)
 _RETRIES = 10  # backing off 2 mm each
@@ -27,14 +29,17 @@ class SimRig(Rig):
     """Simulated rig. `retract`: park the pusher out of view after each push (as a robot
     clears the camera's view before the next image); `render`: observations carry images;
     `min_gap`: the least pusher-object gap a push may start with; `hide_truth`,
-    `pose_sensor`: see `Rig`. Other keyword arguments are `SimConfig` fields (overriding
-    `cfg`), so `pushaff.rig.make_rig` can pass a `rig` config group straight through:
+    `pose_sensor`: see `Rig`; `realism`: the knobs of rig=sim_real (pushaff.sim.realism;
+    None: none). Other keyword arguments are `SimConfig` fields (overriding `cfg`), so
+    `pushaff.rig.make_rig` can pass a `rig` config group straight through:
     `SimRig(clearance=0.002, push_speed=0.02, ...)`.
     """
 
     def __init__(self, cfg: SimConfig | None = None, *, retract: bool = True,
                  render: bool = True, min_gap: float = 0.0005, hide_truth: bool = False,
-                 pose_sensor=None, **sim):
+                 pose_sensor=None, realism=None, **sim):
+        self.realism = Realism(realism)
+        sim.update(self.realism.sim_fields())
         base = {} if cfg is None else dataclasses.asdict(cfg)
         self.cfg = SimConfig.from_config(base, **sim) if (sim or cfg is None) else cfg
         self.world = SimWorld(self.cfg)
@@ -58,10 +63,16 @@ class SimRig(Rig):
         if placement is None:
             raise ValueError("the sim rig needs a Placement (shape, pose, params)")
         shape, pose, params = placement.shape, placement.pose, placement.params
-        self.sensor_rng, self.params = placement.sensor_rng, params
+        self.draws = self.realism.draw(placement.seed or 0, shape.name)
+        params = dataclasses.replace(  # the drawn pusher friction is the truth
+            params, mu_pusher=params.mu_pusher * self.draws.mu_pusher_scale)
+        self.sensor_rng, self.params, self._mu_table = placement.sensor_rng, params, \
+            params.mu_surface
         self._l = None  # the support's l, computed once per episode (truth())
+        self.world.cfg.pressure_l_scale = self.draws.l_scale
         key = (shape.name, shape.outline.tobytes(), shape.thickness,
-               np.asarray(params.com, float).tobytes(), float(params.mass))
+               np.asarray(params.com, float).tobytes(), float(params.mass),
+               self.draws.l_scale)
         if key != self._loaded:  # rebuilding costs ~50 ms; friction changes do not need it
             self.world.load_object(shape, params)
             self._loaded = key
@@ -105,20 +116,31 @@ class SimRig(Rig):
         return float(w.shape.signed_distance(local)) - self.cfg.pusher_radius
 
     def push(self, contact: np.ndarray, normal: np.ndarray, u: np.ndarray) -> PushResult:
-        start, move = self.plan_start(np.asarray(contact, float), normal, u)
+        start, move = self._as_executed(*self.plan_start(np.asarray(contact, float),
+                                                         normal, u))
         d = move / max(float(np.linalg.norm(move)), 1e-12)
         frames: list[Observation] = []
-        for _ in range(_RETRIES):
-            frames.clear()
-            try:
-                res = self.world.push(start, move, record_at=(),
-                                      callback=self._frame_taker(move, frames))
-                break
-            except ValueError:
-                # The outline test of plan_start passed but Bullet's collision hull (margin,
-                # simplified outline) still overlaps: back off further along the push line.
-                start, move = start - 0.002 * d, move + 0.002 * d
-        else:
+        speed = self.world.cfg.push_speed
+        self.world.cfg.push_speed = speed * (  # a real arm's speed varies per push
+            1.0 + self.realism.get("speed", "spread") * self.draws.rng.uniform(-1, 1))
+        self._set_table_friction(d)
+        try:
+            for _ in range(_RETRIES):
+                frames.clear()
+                try:
+                    res = self.world.push(start, move, record_at=(),
+                                          callback=self._frame_taker(move, frames))
+                    break
+                except ValueError:
+                    # The outline test of plan_start passed but Bullet's collision hull
+                    # (margin, simplified outline) still overlaps: back off further along
+                    # the push line.
+                    start, move = start - 0.002 * d, move + 0.002 * d
+            else:
+                res = None
+        finally:
+            self.world.cfg.push_speed = speed
+        if res is None:
             log.warning("push at %s skipped: no start clear of the object", contact)
             self.world.park_pusher()
             return PushResult(start=start, end=start, duration=0.0, contact_lost=True)
@@ -128,6 +150,32 @@ class SimRig(Rig):
         self.last = res
         return PushResult(start=res.start, end=res.end, duration=res.duration,
                           contact_lost=res.contact_lost, path=res.path, frames=frames)
+
+    def _as_executed(self, start: np.ndarray, move: np.ndarray):
+        """(start, move) as the arm executes them: start and end each off by the tracking
+        error (realism.tracking, gaussian std per axis)."""
+        std = self.realism.get("tracking", "std")
+        if std <= 0:
+            return start, move
+        rng = self.draws.rng
+        end = start + move + rng.normal(0.0, std, 2)
+        start = start + rng.normal(0.0, std, 2)
+        return start, end - start
+
+    def _set_table_friction(self, heading: np.ndarray) -> None:
+        """Table friction under the object for this push (realism: friction patches at its
+        COM, anisotropy along its grain); the nominal one without those knobs."""
+        r = self.realism
+        if not (r.on("table_friction") or r.on("anisotropy")):
+            return
+        w = self.world
+        pose = w.object_pose()
+        com = pose[:2] + np.array([[math.cos(pose[2]), -math.sin(pose[2])],
+                                   [math.sin(pose[2]), math.cos(pose[2])]]) @ \
+            np.asarray(self.params.com, float)
+        mu = r.table_mu(self.draws, self._mu_table, com,
+                        math.atan2(heading[1], heading[0]), float(pose[2]))
+        w.set_friction(mu, self.params.mu_pusher)
 
     def _frame_taker(self, move: np.ndarray, frames: list):
         """A step callback rendering a frame every `frames_every` of pusher travel (None

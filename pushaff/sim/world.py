@@ -67,9 +67,11 @@ from pushaff.sim.bodies import (
     hull_foot_sites,
     kmeans,
     limit_surface_ratio,
+    pressure_limit_surface_ratio,
     prism_obj,
     shrink_piece,
     slab_inertia,
+    spread_feet,
     support_feet,
 )
 from pushaff.sim.camera import depth_sensor_model, rgb_sensor_model, table_texture, write_png
@@ -140,10 +142,23 @@ class SimConfig:
     rgb_noise_std: float = 0.0  # additive gaussian rgb noise, fraction of full scale
     rgb_gain: float = 1.0  # exposure: rgb multiplied by this
     render_seed: int = 0  # of the texture and the sensor noise (with a per-render counter)
+    rgb_gain_spread: float = 0.0  # exposure variation: gain x (1 + U(-s, s)) per frame
+    # ---- realism (pushaff.sim.realism sets these for rig=sim_real; defaults: off) -------
+    pressure: str = "elastic"  # support loads: "elastic" (linear, centred on the COM) or
+    # "mass" (the object's mass distribution: Shape.limit_surface_ratio(pressure="mass"))
+    pressure_l_scale: float = 1.0  # the support's l times this (a base that is not flat)
+    pusher_lateral_force: float | None = None  # N the pusher resists across its path
+    # (None: pusher_max_force, stiff); a small value is a compliant arm that yields sideways
+    pusher_lateral_return: float = 0.01  # x push_speed: how fast the y motor draws it back
+    camera_pos_error: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m: the camera really
+    # is here relative to where its calibration (camera_T_world) says
+    camera_rot_error: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rad, rotation vector
 
     def __post_init__(self):
         self.camera_target = tuple(float(v) for v in self.camera_target)
         self.park_xy = tuple(float(v) for v in self.park_xy)
+        self.camera_pos_error = tuple(float(v) for v in self.camera_pos_error)
+        self.camera_rot_error = tuple(float(v) for v in self.camera_rot_error)
         self.table_rgba = tuple(float(v) for v in self.table_rgba)
         self.object_rgba = tuple(float(v) for v in self.object_rgba)
         for k in ("light_direction", "light_color"):
@@ -154,7 +169,11 @@ class SimConfig:
             "image_width", "image_height", "camera_height", "camera_fov", "n_feet",
             "foot_radius", "settle_time"), non_negative=(
             "clearance", "foot_inset", "hull_lift", "collision_margin", "depth_noise_std",
-            "depth_hole_rate", "rgb_noise_std", "rgb_gain", "lost_distance", "release"))
+            "depth_hole_rate", "rgb_noise_std", "rgb_gain", "lost_distance", "release",
+            "rgb_gain_spread", "pressure_l_scale", "pusher_lateral_force",
+            "pusher_lateral_return"))
+        if self.pressure not in ("elastic", "mass"):
+            raise ConfigError(f"rig.pressure={self.pressure!r} is not 'elastic' or 'mass'")
         if self.table_texture not in (None, "noise"):
             raise ConfigError(f"SimConfig: table_texture {self.table_texture!r} is not "
                              "None or 'noise'")
@@ -365,8 +384,7 @@ class SimWorld:
         self.remove_object()
         com = np.asarray(params.com, float)
         geo = self.object_geometry(shape)
-        feet = support_feet(shape, geo["pattern"], geo["samples"], com, c.foot_inset)
-        self.feet = feet
+        self.feet = feet = self._feet(shape, geo, com)
         tag = uuid.uuid4().hex[:8]  # unique file names: pybullet caches meshes by name
         z0, z1 = c.hull_lift + c.collision_margin, shape.thickness - c.collision_margin
         cols = [f'<collision>{_origin((x, y, c.foot_radius))}<geometry><sphere radius='
@@ -403,6 +421,16 @@ class SimWorld:
         self.set_object_pose(np.zeros(3))
         self._check_inertial_frame(geo["pieces"], feet)
         return self.obj
+
+    def _feet(self, shape: Shape, geo: dict, com: np.ndarray) -> np.ndarray:
+        """Support feet (`support_feet`) with equal loads centred on the COM, spread to the
+        l of `cfg.pressure`, times `cfg.pressure_l_scale`."""
+        c = self.cfg
+        if c.pressure == "elastic" and c.pressure_l_scale == 1.0:
+            return support_feet(shape, geo["pattern"], geo["samples"], com, c.foot_inset)
+        l = (shape.limit_surface_ratio(com, pressure="mass") if c.pressure == "mass"
+             else pressure_limit_surface_ratio(geo["samples"], com))
+        return spread_feet(shape, geo["pattern"], com, l * c.pressure_l_scale, c.foot_inset)
 
     def limit_surface_ratio(self) -> float:
         """l = m_max / f_max of the loaded object as simulated: sum_i w_i |f_i - c| over
@@ -514,11 +542,15 @@ class SimWorld:
         speed = self.cfg.push_speed if speed is None else speed
         # positionGain 1: head for the target at maxVelocity and stop on it; the y motor
         # may correct drift off the line at 1 % of the push speed
-        for j, target, vmax in ((0, travel, speed), (1, 0.0, 0.01 * self.cfg.push_speed)):
+        c = self.cfg
+        lateral = c.pusher_max_force if c.pusher_lateral_force is None else \
+            c.pusher_lateral_force
+        for j, target, vmax, force in ((0, travel, speed, c.pusher_max_force),
+                                       (1, 0.0, c.pusher_lateral_return * c.push_speed,
+                                        lateral)):
             self._call(p.setJointMotorControl2, self.pusher, j, p.POSITION_CONTROL,
                        targetPosition=float(target), targetVelocity=0.0, positionGain=1.0,
-                       velocityGain=1.0, maxVelocity=float(vmax),
-                       force=self.cfg.pusher_max_force)
+                       velocityGain=1.0, maxVelocity=float(vmax), force=float(force))
 
     def _pusher_state(self) -> tuple[float, np.ndarray]:
         """(travel along the push line, world xy) of the pusher centre."""
@@ -721,6 +753,7 @@ class SimWorld:
         (H,W) bool of the object, K (3,3), camera_T_world (4,4)."""
         c = self.cfg
         view, proj, k, cam_T = self.camera()
+        view = self._true_view(view, cam_T)
         light = {kw: v for kw, v in (
             ("lightDirection", c.light_direction), ("lightColor", c.light_color),
             ("lightDistance", c.light_distance), ("shadow", c.shadow),
@@ -738,7 +771,7 @@ class SimWorld:
         mask = (seg == self.obj) if self.obj is not None else np.zeros((h, w), bool)
         noisy_depth = (c.depth_noise_std > 0 or c.depth_hole_rate > 0
                        or c.depth_edge_holes > 0 or c.depth_quantisation > 0)
-        noisy_rgb = c.rgb_noise_std > 0 or c.rgb_gain != 1.0
+        noisy_rgb = c.rgb_noise_std > 0 or c.rgb_gain != 1.0 or c.rgb_gain_spread > 0
         if noisy_depth or noisy_rgb:
             rng = np.random.default_rng(np.random.SeedSequence(
                 [int(c.render_seed), *self._render_key, self._render_count]))
@@ -748,9 +781,24 @@ class SimWorld:
                     hole_radius=c.depth_hole_radius, edge_holes=c.depth_edge_holes,
                     edge_step=c.depth_edge_step, quantisation=c.depth_quantisation)
             if noisy_rgb:
-                rgb = rgb_sensor_model(rgb, rng, noise_std=c.rgb_noise_std, gain=c.rgb_gain)
+                gain = c.rgb_gain * (1.0 + c.rgb_gain_spread * rng.uniform(-1.0, 1.0)) \
+                    if c.rgb_gain_spread > 0 else c.rgb_gain
+                rgb = rgb_sensor_model(rgb, rng, noise_std=c.rgb_noise_std, gain=gain)
         self._render_count += 1
         return dict(rgb=rgb, depth=depth, mask=mask, K=k, camera_T_world=cam_T)
+
+    def _true_view(self, view: list, cam_T: np.ndarray) -> list:
+        """The view matrix of where the camera really is: its calibrated pose `cam_T`
+        turned about its centre by `camera_rot_error` and moved by `camera_pos_error`
+        (extrinsic calibration error; render() still reports the calibrated pose)."""
+        c = self.cfg
+        if not (any(c.camera_pos_error) or any(c.camera_rot_error)):
+            return view
+        true_T = cam_T.copy()
+        true_T[:3, :3] = _rotation(c.camera_rot_error) @ cam_T[:3, :3]
+        true_T[:3, 3] += c.camera_pos_error
+        gl_T_world = np.diag([1.0, -1.0, -1.0, 1.0]) @ np.linalg.inv(true_T)
+        return gl_T_world.T.reshape(-1).tolist()  # column-major, as pybullet's
 
     def seed_render(self, *key: int) -> None:
         """Key the sensor noise of the following renders: render n after this call draws
@@ -786,6 +834,17 @@ class _Frame:
 
     def to_local(self, pose) -> np.ndarray:
         return np.r_[self.point_to_local(pose[:2]), wrap(pose[2] - self.a)]
+
+
+def _rotation(rotvec) -> np.ndarray:
+    """Rotation matrix of a rotation vector (axis x angle, rad; Rodrigues)."""
+    r = np.asarray(rotvec, float)
+    a = float(np.linalg.norm(r))
+    if a < 1e-15:
+        return np.eye(3)
+    k = r / a
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(a) * kx + (1 - math.cos(a)) * kx @ kx
 
 
 def _interp_pose(p0: np.ndarray, p1: np.ndarray, t0: float, t1: float, t: float) -> np.ndarray:

@@ -1,0 +1,340 @@
+"""rig=sim_real: weighted objects (point masses, hollows) and the realism knobs, each
+asserted to do what it says (docs/sim_real.md); all knobs off is the plain sim rig."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+import pytest
+from omegaconf import OmegaConf
+
+from pushaff.errors import ConfigError
+from pushaff.rig.base import ObjectParams, Placement
+from pushaff.rig.sim_rig import SimRig
+from pushaff.shapes import PROJECT_ROOT, Shape, ShapeError, foot_loads, load_object_set
+from pushaff.sim import SimConfig, SimWorld, friction_torque_ratio, sliding_friction_ratio
+from pushaff.sim.realism import KNOBS, Realism
+
+SQUARE = [[-0.04, -0.04], [0.04, -0.04], [0.04, 0.04], [-0.04, 0.04]]
+REAL = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim_real.yaml").realism
+
+
+@pytest.fixture(scope="module")
+def real_rig():
+    return load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/real_rig.yaml").shapes)
+
+
+def only(knob: str, **over) -> dict:
+    """The sim_real realism config with `knob` alone on (as the ablation sweeps it)."""
+    cfg = OmegaConf.to_container(REAL)
+    cfg["only"] = knob
+    for k, v in over.items():
+        cfg[knob][k] = v
+    return cfg
+
+
+# ---- weighted objects -------------------------------------------------------------------
+def test_weights_and_hollows_give_the_com_and_mass():
+    hollow = [[-0.03, -0.03], [0.0, -0.03], [0.0, 0.0], [-0.03, 0.0]]
+    s = Shape("w", SQUARE, weights=[[0.03, 0.0, 0.1]], hollows=[hollow], body_mass=0.2)
+    m, com = s.mass_properties()
+    # 0.2 kg of material: the 64 cm^2 square minus a 9 cm^2 hollow centred at -1.5 cm
+    material = 9 * 0.015 / 55 * np.ones(2)
+    expect = (0.1 * np.array([0.03, 0.0]) + 0.2 * material) / 0.3
+    assert m == pytest.approx(0.3)
+    np.testing.assert_allclose(com, expect, atol=3e-4)
+    plain = Shape("p", SQUARE)
+    assert not plain.is_weighted
+    assert plain.limit_surface_ratio(None, "mass") == pytest.approx(
+        plain.limit_surface_ratio(None, "uniform"), rel=1e-9)
+
+
+def test_the_omnipush_like_object_is_as_documented(real_rig):
+    o = real_rig["omnipush"]
+    m, com = o.mass_properties()
+    assert m == pytest.approx(0.22, rel=0.01)
+    assert 0.017 < np.linalg.norm(com - o.centroid) < 0.022  # "about 2 cm"
+    assert 0.095 < np.ptp(o.outline, axis=0).max() < 0.11  # "about 10 cm across"
+    # its pressure is not the model's: l well below the uniform value about the same COM
+    assert o.limit_surface_ratio(com, "mass") < 0.8 * o.limit_surface_ratio(com)
+
+
+@pytest.mark.parametrize("spec, msg", [
+    ({"weights": [[0.2, 0.0, 0.06]]}, "weight 0 at \\(0.2, 0\\) m is outside the outline"),
+    ({"weights": [[0.0, 0.0, -0.06]]}, "weight 0 has mass -0.06 kg"),
+    ({"mass": -1.0}, "mass=-1.0 must be > 0"),
+    ({"hollows": [[[0.0, 0.0], [0.1, 0.0], [0.1, 0.01]]]}, "hollow 0 reaches outside"),
+    ({"weights": [[0.01, 0.01, 0.05]], "hollows": [[[0.0, 0.0], [0.02, 0.0], [0.02, 0.02],
+                                                     [0.0, 0.02]]]}, "sits in a hollow"),
+    ({"weights": [["a", 0, 1]]}, "weights rows of"),
+])
+def test_bad_mass_data_names_the_object(spec, msg):
+    with pytest.raises(ShapeError, match="object 'bad'.*" + msg):
+        load_object_set({"bad": {"outline": SQUARE, **spec}})
+
+
+def test_weighted_object_friction_torque_and_com_match_the_weights(real_rig):
+    """Under pressure=mass the simulated support has the COM of the weights (a force there
+    slides it without turning) and the friction torque of their mass distribution."""
+    o = real_rig["omnipush"]
+    m, com = o.mass_properties()
+    with SimWorld(SimConfig(pressure="mass")) as w:
+        w.load_object(o, ObjectParams(com=com, mass=m))
+        l_mass = o.limit_surface_ratio(com, "mass")
+        assert w.limit_surface_ratio() == pytest.approx(l_mass, rel=0.02)
+        for theta in (0.0, 1.3):
+            assert friction_torque_ratio(w, theta, l=l_mass) == pytest.approx(1.0, abs=0.06)
+            assert sliding_friction_ratio(w, theta, 0.7) == pytest.approx(1.0, abs=0.06)
+        # the body's COM and the support's centre of pressure are the weights' COM
+        np.testing.assert_allclose(w._com3[:2], com, atol=1e-9)
+        np.testing.assert_allclose(foot_loads(w.feet, com) @ w.feet, com, atol=5e-4)
+        # the model's uniform pressure would predict a 46 % larger torque
+        assert friction_torque_ratio(w, 0.0) < 0.75
+
+
+# ---- knobs ------------------------------------------------------------------------------
+def test_knob_ranges_are_checked_naming_the_key():
+    for bad, key in [(only("tracking", std=0.05), "rig.realism.tracking.std"),
+                     (only("table_friction", spread=-0.1), "rig.realism.table_friction.spread"),
+                     (only("table_friction", patch=0.0), "rig.realism.table_friction.patch"),
+                     ({**only("speed"), "speed": {"enabled": True, "scale": 9}},
+                      "rig.realism.speed.scale"),
+                     ({"only": "lighting"}, "rig.realism.only"),
+                     ({"wind": {}}, "unknown knobs"),
+                     ({"tracking": {"sd": 1}}, "rig.realism.tracking: unknown keys")]:
+        with pytest.raises(ConfigError, match=key.replace(".", "\\.")):
+            Realism(bad)
+    with pytest.raises(ConfigError, match="rig.realism.speed: spread x scale"):
+        Realism({"speed": {"enabled": True, "spread": 0.6, "scale": 2.0}})
+
+
+def test_all_knobs_off_is_the_plain_sim_world():
+    r = Realism(only("none"))
+    assert r.values == {} and r.sim_fields() == {}
+    d = r.draw(5, "butter")
+    assert d.l_scale == 1.0 and d.mu_pusher_scale == 1.0 and d.patches is None
+    with SimRig(realism=only("none"), render=False) as rig:
+        assert rig.cfg == SimConfig(**{**SimConfig().__dict__})
+
+
+def test_only_switches_each_knob_alone_and_scale_scales_it():
+    for knob in KNOBS:
+        r = Realism(only(knob))
+        assert list(r.values) == [knob]
+    assert Realism(only("tracking")).get("tracking", "std") == pytest.approx(0.0007)
+    cfg = only("tracking")
+    cfg["tracking"]["scale"] = 2.0
+    assert Realism(cfg).get("tracking", "std") == pytest.approx(0.0014)
+    cfg = only("compliance")
+    cfg["compliance"]["scale"] = 2.0  # more compliance: half the resisting force
+    assert Realism(cfg).get("compliance", "lateral_force") == pytest.approx(0.35)
+
+
+def _rig_on(knob, shape=None, **over) -> tuple[SimRig, Shape]:
+    shape = shape or Shape("sq", SQUARE)
+    rig = SimRig(realism=only(knob, **over), render=False)
+    return rig, shape
+
+
+def test_tracking_error_push_lands_within_the_set_spread():
+    rig, shape = _rig_on("tracking")
+    with rig:
+        rig.reset(Placement(shape, np.array([0.3, 0.3, 0.0]), ObjectParams(shape.centroid),
+                            seed=1))
+        starts, ends = [], []
+        for i in range(40):  # pushes in free space: where the arm really went
+            contact, normal = np.array([0.0, 0.01 * (i % 5)]), np.array([1.0, 0.0])
+            start, move = rig.plan_start(contact, normal, np.array([0.01, 0.0]))
+            res = rig.push(contact, normal, np.array([0.01, 0.0]))
+            starts.append(res.path[0] - start)
+            ends.append(rig.last.path[-1] - (start + move))
+        err = np.array(starts + ends)
+    std = err.std(axis=0)
+    assert np.all((0.0005 < std) & (std < 0.0009)), std  # 0.7 mm per axis
+    assert np.abs(err).max() < 5 * 0.0007
+
+
+def test_pusher_friction_and_pressure_are_drawn_per_trial_within_their_spread():
+    shape = Shape("sq", SQUARE)
+    rig = SimRig(realism={**only("none"), "only": None,
+                          "pusher_friction": {"enabled": True, "spread": 0.2},
+                          "pressure": {"enabled": True, "l_spread": 0.15}}, render=False)
+    mus, ls = [], []
+    with rig:
+        for seed in range(12):
+            rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid,
+                                                                 mu_pusher=0.5), seed=seed))
+            mus.append(rig.truth().params.mu_pusher)
+            info = rig.world._call(p.getDynamicsInfo, rig.world.pusher, rig.world.tip_link)
+            assert info[1] == pytest.approx(mus[-1])  # the pusher's pybullet friction
+            ls.append(rig.truth().l / shape.limit_surface_ratio())
+    mus, ls = np.array(mus), np.array(ls)
+    assert np.all(np.abs(mus / 0.5 - 1) <= 0.2) and np.ptp(mus) > 0.1
+    assert np.all(np.abs(ls - 1) <= 0.16) and np.ptp(ls) > 0.1
+
+
+def test_table_friction_patches_and_anisotropy():
+    r = Realism(only("table_friction"))
+    d = r.draw(0, "sq")
+    xs = np.linspace(-0.2, 0.2, 41)
+    mus = np.array([[r.table_mu(d, 0.3, np.array([x, y]), 0.0, 0.0) for x in xs] for y in xs])
+    assert np.all(np.abs(mus / 0.3 - 1) <= 0.3) and np.ptp(mus) / 0.3 > 0.3  # +-30 %
+    # patches: constant within a 5 cm cell, different across cells
+    cell = [r.table_mu(d, 0.3, np.array([0.001 + k * 0.012, 0.001]), 0.0, 0.0)
+            for k in range(4)]
+    assert np.ptp(cell) == 0.0
+    a = Realism(only("anisotropy"))
+    d = a.draw(0, "sq")
+    along = a.table_mu(d, 0.3, np.zeros(2), d.grain, 0.0)
+    across = a.table_mu(d, 0.3, np.zeros(2), d.grain + math.pi / 2, 0.0)
+    assert along / across == pytest.approx(1.05 / 0.95)
+    # the rig sets the table's pybullet friction from it before each push
+    rig, shape = _rig_on("table_friction")
+    with rig:
+        rig.reset(Placement(shape, np.array([0.05, -0.03, 0.0]), ObjectParams(shape.centroid),
+                            seed=0))
+        rig.push(np.array([0.01, -0.07]), np.array([0.0, 1.0]), np.array([0.0, 0.01]))
+        table = rig.world._call(p.getDynamicsInfo, rig.world.table, -1)[1]
+        expect = rig.realism.table_mu(rig.draws, 0.3, np.array([0.05, -0.03]), math.pi / 2,
+                                      0.0)
+        assert table == pytest.approx(expect)
+
+
+def test_speed_varies_per_push_within_the_spread():
+    rig, shape = _rig_on("speed")
+    with rig:
+        rig.reset(Placement(shape, np.array([0.3, 0.3, 0.0]), ObjectParams(shape.centroid),
+                            seed=2))
+        speeds = []
+        for _ in range(12):
+            rig.push(np.zeros(2), np.array([1.0, 0.0]), np.array([0.02, 0.0]))
+            path = rig.last.path
+            v = np.diff(path[:, 0]) / rig.cfg.time_step
+            speeds.append(np.median(v[5:-5]))
+        assert rig.world.cfg.push_speed == 0.02  # restored after each push
+    s = np.array(speeds) / 0.02
+    assert np.all(np.abs(s - 1) <= 0.21) and np.ptp(s) > 0.1
+
+
+def test_compliance_lets_the_tip_yield_sideways():
+    """An off-centre push with a sticking pusher loads the tip sideways: a stiff arm
+    (springing back as fast) holds its line, the compliant one yields."""
+    shape = Shape("sq", SQUARE)
+    dev = {}
+    for knob in ("none", "compliance"):
+        with SimRig(realism=only(knob), render=False, pusher_lateral_return=0.1) as rig:
+            rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid,
+                                                                 mu_pusher=0.9), seed=0))
+            rig.push(np.array([-0.04, 0.03]), np.array([1.0, 0.0]), np.array([0.04, 0.0]))
+            dev[knob] = np.abs(rig.last.path[:, 1] - rig.last.path[0, 1]).max()
+    assert dev["none"] < 1e-4 and 0.001 < dev["compliance"] < 0.005
+
+
+def _mask_centroid_on_table(img) -> np.ndarray:
+    """The mask's centroid back-projected onto the table plane through the *reported*
+    calibration (what perception does)."""
+    v, u = np.nonzero(img["mask"])
+    k, T = img["K"], img["camera_T_world"]
+    ray = np.linalg.inv(k) @ np.array([u.mean(), v.mean(), 1.0])
+    d = T[:3, :3] @ ray
+    t = (0.0127 - T[2, 3]) / d[2]
+    return T[:2, 3] + t * d[:2]
+
+
+def test_extrinsic_error_shifts_what_the_calibrated_camera_sees():
+    shape = Shape("sq", SQUARE)
+    seen = {}
+    for err in ((0.0, 0.0, 0.0), (0.005, -0.003, 0.0)):
+        with SimWorld(SimConfig(camera_pos_error=err)) as w:
+            w.load_object(shape, ObjectParams(shape.centroid))
+            w.set_object_pose([0.05, 0.02, 0.3])
+            seen[err] = _mask_centroid_on_table(w.render())
+    shift = seen[(0.005, -0.003, 0.0)] - seen[(0.0, 0.0, 0.0)]
+    np.testing.assert_allclose(shift, [-0.005, 0.003], atol=4e-4)  # scene seen moved back
+    r = Realism(only("extrinsics")).sim_fields()
+    assert np.linalg.norm(r["camera_pos_error"]) == pytest.approx(0.002)
+    assert np.degrees(np.linalg.norm(r["camera_rot_error"])) == pytest.approx(0.5)
+
+
+def test_exposure_varies_per_frame():
+    shape = Shape("sq", SQUARE)
+    means = {}
+    for spread in (0.0, 0.15):
+        with SimWorld(SimConfig(rgb_gain_spread=spread, image_width=64,
+                                image_height=64)) as w:
+            w.load_object(shape, ObjectParams(shape.centroid))
+            means[spread] = [w.render()["rgb"].mean() for _ in range(6)]
+    assert np.ptp(means[0.0]) == 0.0
+    rel = np.array(means[0.15]) / means[0.0][0]
+    assert np.ptp(rel) > 0.05 and np.all(np.abs(rel - 1) < 0.16)
+
+
+# ---- the tracker estimator and perception failures in evaluation ------------------------
+def _cfg(tmp_path, overrides, name="run"):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import open_dict
+
+    with initialize_config_dir(config_dir=str(PROJECT_ROOT / "conf"), version_base="1.3"):
+        cfg = compose("eval", overrides=["progress=false", *overrides])
+    with open_dict(cfg):
+        cfg.output_dir = str(tmp_path / name)
+    return cfg
+
+
+def test_tracker_knows_the_object_not_the_world(real_rig):
+    from pushaff.agent.estimators import Tracker
+    from pushaff.rig.base import Observation
+
+    o = real_rig["omnipush"]
+    t = Tracker(o, 0.5)
+    pose = np.array([0.01, 0.02, 0.3])
+    t.start(Observation(time=0.0, pose=None, measured_pose=pose))
+    np.testing.assert_allclose(t.state.com, o.mass_properties()[1])
+    assert t.state.l == pytest.approx(o.limit_surface_ratio(t.state.com))  # uniform
+    assert t.state.mu == 0.5 and np.all(t.state.pose == pose)
+    with pytest.raises(ConfigError, match="measured_pose"):
+        t.step(None, Observation(time=1.0, pose=pose))
+
+
+def test_affordance_experiment_runs_on_the_hidden_truth_rig(tmp_path):
+    import pandas as pd
+
+    from evaluation.run import evaluate
+
+    evaluate(_cfg(tmp_path, ["rig=sim_real", "objects=real_rig", "only=[butter]",
+                             "estimation=tracker", "task=real_rig", "trials=1"]))
+    t = pd.read_csv(tmp_path / "run/trials.csv")
+    assert t.rig[0] == "sim_real" and t.perception[0] == "none"
+    assert t.true_success[0] == 1 and t.steps[0] <= 20
+
+
+def test_an_unreadable_frame_ends_the_trial_not_the_run(tmp_path, monkeypatch):
+    """After the first push the object leaves the camera's view: perception cannot read
+    the frame, that trial fails with the reason, the next one runs, the summary counts it."""
+    import pandas as pd
+
+    from evaluation.run import evaluate
+
+    real = SimRig.observe
+
+    def observe(self):
+        if self.last is not None and self._trial == 0:
+            self.world.set_object_pose([5.0, 5.0, 0.0])  # out of view
+        return real(self)
+
+    def reset(self, placement, _reset=SimRig.reset):
+        self._trial = getattr(self, "_trial", -1) + 1
+        return _reset(self, placement)
+
+    monkeypatch.setattr(SimRig, "observe", observe)
+    monkeypatch.setattr(SimRig, "reset", reset)
+    evaluate(_cfg(tmp_path, ["rig=sim", "estimation=ekf", "contacts=3", "only=[tri1]",
+                             "task=rotation", "trials=2"]))
+    t = pd.read_csv(tmp_path / "run/trials.csv", keep_default_na=False)
+    assert t.error[0].startswith("perception:") and t.steps[0] == 1
+    assert t.success[0] == 0 and t.true_success[0] == 0
+    assert t.error[1] == "" and t.success[1] == 1
+    s = pd.read_csv(tmp_path / "run/summary.csv")
+    assert s.errors[0] == 1 and s.trials[0] == 2
