@@ -68,7 +68,8 @@ ALGORITHM_VERSION = 3  # bump when the draws or the simulation of a sample chang
 N_DIRS = N_PUSHES // 2
 COM_TRIES = 8
 RETRY_BACKOFF = (0.0, 0.001, 0.002, 0.003, -0.001, -0.0015)  # m, added to the clearance
-RIG_ONLY_KEYS = ("name", "render", "retract", "min_gap", "hide_truth", "pose_sensor")
+RIG_ONLY_KEYS = ("name", "render", "retract", "min_gap", "hide_truth", "pose_sensor",
+                 "segmentation")
 # rig keys that do not reach datagen's samples (left out of the fingerprint)
 RIG_EVAL_KEYS = ("hide_truth", "pose_sensor")
 L_METHOD = ("foot loads: sum_i w_i |f_i - c| over the pybullet object's support feet f_i "

@@ -18,6 +18,13 @@ Affordance model quality (issue 6, "Must show"):
     outline of the three test objects, ana beside lrn (3 rows x 4 columns), centred COM,
     l = shape.limit_surface_ratio(), mu = 0.5, one shared colour bar.
 
+(c) `--world sim|sim_real` (no dataset): the model against a rig's world. Pushes are
+    simulated on the rig itself (`world_pushes`: every push from rest, its own trial seed,
+    so sim_real's per-trial draws differ push to push) on the `--objects` set, and the
+    models get what the controller would assume: the object's COM (from its mass data),
+    the uniform-pressure l and the nominal mu (`ana`, `rollout`, `lrn`), beside `ana_true`,
+    the one-step model with the world's own l (its support) and mu of each push.
+
 Frames: the dataset's contacts/motion and AffordanceMap.motion are both the motion of the
 object-frame origin in the object frame at push start (pushaff.affordance); the net works in
 the image frame rotated by the sample's theta around the centroid, converted back with
@@ -38,7 +45,14 @@ import numpy as np
 import torch
 
 from datagen.inspect import predictions, shapes_of
-from pushaff.affordance import ANGLES_DEG, LENGTHS, AnalyticalAffordance, State, origin_motion
+from pushaff.affordance import (
+    ANGLES_DEG,
+    LENGTHS,
+    AnalyticalAffordance,
+    State,
+    origin_motion,
+    representative_pushes,
+)
 from pushaff.dataset import SPLITS
 from pushaff.errors import InputFileError, check_hdf5
 from pushaff.figures import save_figure
@@ -52,7 +66,7 @@ from pushaff.learned_affordance import (
     load_checkpoint,
     origin_motion_from_centroid,
 )
-from pushaff.physics import push_motion
+from pushaff.physics import push_motion, rollout
 from pushaff.shapes import PROJECT_ROOT, Shape, load_object_set, rasterise
 
 LENGTH_LABELS = tuple(f"{round(x * 100)} cm" for x in LENGTHS)  # ("1 cm", "5 cm")
@@ -140,6 +154,109 @@ def learned_motion(p: Pushes, net, size: int = 100, extent: float = 0.2,
                                                p.pose[a:b, 2][:, None, None],
                                                cents[a:b][:, None, None])
     return out
+
+
+# ---- the model against a rig's world ------------------------------------------------------
+def rig_config(world: str, objects: str = "real_rig"):
+    """The eval config's `rig` and `objects` groups for `rig=<world>` (no rendering)."""
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(PROJECT_ROOT / "conf"), version_base="1.3"):
+        cfg = compose("eval", overrides=[f"rig={world}", f"objects={objects}", "record=false"])
+    return cfg.rig, load_object_set(cfg.objects.shapes)
+
+
+def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: int = 4,
+                 seed: int = 0, mu: float = 0.5, mu_surface: float = 0.3):
+    """(Pushes, world l (R, K, 10), world mu (R, K, 10)): `n_samples` random poses (objects
+    in turn), `n_contacts` feasible contacts each, the 10 representative pushes at each,
+    every push simulated from rest on the rig (its own seed). Pushes.l / .mu are what the
+    controller assumes: uniform-pressure l about the known COM, the nominal `mu`."""
+    from tqdm import tqdm
+
+    from datagen.generate import feasible_contacts
+    from pushaff.rig import make_rig
+    from pushaff.rig.base import ObjectParams, Placement
+
+    rng = np.random.default_rng(seed)
+    names = list(shapes)
+    rig = make_rig(rig_cfg.copy() if hasattr(rig_cfg, "copy") else rig_cfg)
+    rig.render = False
+    radius = float(rig_cfg.pusher_radius)
+    out = {k: [] for k in ("object_id", "pose", "com", "l", "point", "normal", "push",
+                           "motion", "lost", "l_world", "mu_world")}
+    try:
+        for r in tqdm(range(n_samples), desc=f"pushes on {rig_cfg.name}", unit="sample"):
+            oid = r % len(names)
+            shape = shapes[names[oid]]
+            mass, com = shape.mass_properties() if shape.is_weighted else (0.5, shape.centroid)
+            pose = np.r_[rng.uniform(-0.03, 0.03, 2), rng.uniform(-np.pi, np.pi)]
+            ok = np.flatnonzero(feasible_contacts(shape, radius, float(rig_cfg.clearance),
+                                                  0.001))
+            idx = rng.choice(ok, n_contacts, replace=False)
+            pts, nrm = shape.points[idx], shape.normals[idx]
+            push = representative_pushes(nrm)
+            motion, lost = np.zeros((n_contacts, 10, 3)), np.zeros((n_contacts, 10), bool)
+            l_w, mu_w = np.zeros((n_contacts, 10)), np.zeros((n_contacts, 10))
+            c, s_ = np.cos(pose[2]), np.sin(pose[2])
+            rot = np.array([[c, -s_], [s_, c]])
+            for k in range(n_contacts):
+                for j in range(10):
+                    params = ObjectParams(com, mass, mu_surface, mu)
+                    rig.reset(Placement(shape, pose, params,
+                                        seed=seed * 1_000_003 + r * 1000 + k * 10 + j))
+                    rig.push(pose[:2] + rot @ pts[k], rot @ nrm[k], rot @ push[k, j])
+                    end = rig.world.object_pose()
+                    motion[k, j] = np.r_[rot.T @ (end[:2] - pose[:2]), wrap(end[2] - pose[2])]
+                    lost[k, j] = rig.last is None or rig.last.contact_lost
+                    t = rig.truth()
+                    l_w[k, j], mu_w[k, j] = t.l, t.params.mu_pusher
+            for key, v in (("object_id", oid), ("pose", pose), ("com", com),
+                           ("l", shape.limit_surface_ratio(com)), ("point", pts),
+                           ("normal", nrm), ("push", push), ("motion", motion),
+                           ("lost", lost), ("l_world", l_w), ("mu_world", mu_w)):
+                out[key].append(v)
+    finally:
+        rig.close()
+    a = {k: np.array(v) for k, v in out.items()}
+    p = Pushes(np.arange(n_samples), a["object_id"], a["pose"], a["com"], a["l"],
+               np.full(n_samples, mu), a["point"], a["normal"], a["push"], a["motion"],
+               a["lost"], [shapes[n] for n in names])
+    return p, a["l_world"], a["mu_world"]
+
+
+def rollout_motion(p: Pushes, radius: float = 0.0047, substep: float = 0.005) -> np.ndarray:
+    """(R, K, 10, 3) substep rollout (pushaff.physics.rollout) of every push, with the
+    Pushes' COM, l and mu (as datagen.inspect.predictions does for a dataset)."""
+    out = np.empty(p.motion.shape)
+    for i in range(len(p.rows)):
+        shape, k = p.shapes[p.object_id[i]], p.point.shape[1]
+        start = np.repeat(p.point[i] - radius * p.normal[i], 10, axis=0)
+        ro = rollout(shape, np.zeros(3), p.com[i], float(p.l[i]), float(p.mu[i]), start,
+                     p.push[i].reshape(-1, 2), substep=substep, radius=radius)
+        out[i] = ro.poses[:, -1].reshape(k, 10, 3)
+    return out
+
+
+def world_errors(world: str, objects: str, n_samples: int, net=None, meta=None,
+                 seed: int = 0) -> tuple[list[dict], str]:
+    """(table rows, title) of the models against `rig=<world>` (see (c) above)."""
+    rig_cfg, shapes = rig_config(world, objects)
+    p, l_w, mu_w = world_pushes(rig_cfg, shapes, n_samples, seed=seed)
+    r = (p.point - p.com[:, None])[:, :, None]
+    dxy, dth = push_motion(r, p.normal[:, :, None], p.push, l_w, mu_w)
+    preds = {"ana": analytical_motion(p),
+             "ana_true": origin_motion(dxy, dth, p.com[:, None, None]),
+             "rollout": rollout_motion(p, float(rig_cfg.pusher_radius))}
+    if net is not None:
+        preds["lrn"] = learned_motion(p, net, int(meta.get("size", 100)),
+                                      float(meta.get("extent", 0.2)))
+    title = (f"Per-push prediction error against rig={world}: {n_samples} poses x 4 "
+             f"contacts x 10 pushes ({p.lost.mean():.1%} lost contact), objects: "
+             f"{', '.join(p.object_names)}; ana / rollout / lrn with the COM, the "
+             "uniform-pressure l and mu = 0.5 the controller assumes, ana_true with the "
+             "world's l and mu of each push")
+    return error_table(preds, p.motion, p.lost), title
 
 
 # ---- errors --------------------------------------------------------------------------------
@@ -319,9 +436,15 @@ def main(argv=None) -> int:
     ap.add_argument("--rollout", action="store_true",
                     help="also evaluate the substep rollout (slower)")
     ap.add_argument("--mu", type=float, default=0.5, help="pusher friction of the figure")
+    ap.add_argument("--world", default=None, help="no dataset: pushes simulated on this rig "
+                    "(sim, sim_real) against the models the controller would use")
+    ap.add_argument("--objects", default="real_rig", help="object set of --world")
+    ap.add_argument("--samples", type=int, default=30, help="poses of --world (x 40 pushes)")
     args = ap.parse_args(argv)
-    if args.dataset is None and not args.figure_only:
-        ap.error("a dataset is required unless --figure-only")
+    if args.dataset is None and not args.figure_only and args.world is None:
+        ap.error("a dataset is required unless --figure-only or --world")
+    if args.samples < 1:
+        ap.error("--samples must be >= 1")
 
     ckpt = args.checkpoint
     net = meta = None
@@ -333,6 +456,16 @@ def main(argv=None) -> int:
         net, meta = load_checkpoint(ckpt)  # a missing or bad file: a UserError naming it
     args.out.mkdir(parents=True, exist_ok=True)
 
+    if args.world is not None:
+        t0 = time.time()
+        rows, title = world_errors(args.world, args.objects, args.samples, net, meta)
+        md = markdown_table(rows, title)
+        stem = f"world_errors_{args.world}"
+        (args.out / f"{stem}.md").write_text(md)
+        write_csv(rows, args.out / f"{stem}.csv")
+        print(md)
+        print(f"errors: {args.out / (stem + '.md')} ({time.time() - t0:.1f} s)")
+        return 0
     if not args.figure_only:
         t0 = time.time()
         check_hdf5(args.dataset)

@@ -338,3 +338,49 @@ def test_an_unreadable_frame_ends_the_trial_not_the_run(tmp_path, monkeypatch):
     assert t.error[1] == "" and t.success[1] == 1
     s = pd.read_csv(tmp_path / "run/summary.csv")
     assert s.errors[0] == 1 and s.trials[0] == 2
+
+
+# ---- perception on the rig's look and the model against its world -----------------------
+def test_the_fine_tuned_segmentation_reads_the_sim_real_look(real_rig):
+    """The committed sim_real checkpoint segments the rig's frames; the default one, made
+    on the plain look, does not (why it is fine-tuned)."""
+    from pushaff.perception import _load
+
+    rig_cfg = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim_real.yaml")
+    shifted = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim_shifted.yaml")
+    look = {k: v for k, v in OmegaConf.to_container(shifted).items()
+            if k not in ("defaults", "name", "render", "retract", "hide_truth",
+                         "pose_sensor")}
+    look.update(Realism(rig_cfg.realism).sim_fields())
+    seg = {n: _load(f"pushaff/assets/checkpoints/{n}.pt", "segmentation")
+           for n in ("segmentation", "segmentation_sim_real")}
+    iou = {n: [] for n in seg}
+    with SimWorld(SimConfig(camera_target=(0.08, 0.0), camera_fov=20.0, **look)) as w:
+        for i, name in enumerate(["butter", "omnipush", "tri1"]):
+            o = real_rig[name]
+            w.load_object(o, ObjectParams(o.centroid))
+            w.set_object_pose([0.02 * i, -0.01 * i, 0.7 * i])
+            img = w.render()
+            for n, net in seg.items():
+                m = net.predict(img["rgb"], img["depth"]) > 0.5
+                iou[n].append((m & img["mask"]).sum() / (m | img["mask"]).sum())
+    assert min(iou["segmentation_sim_real"]) > 0.95
+    assert max(iou["segmentation"]) < 0.6
+
+
+def test_model_against_the_world_pushes():
+    """On the plain sim rig the world's l and mu are the model's; on sim_real they vary
+    per push, and the recorded motions are those of the rig."""
+    from evaluation.affordance_eval import rig_config, world_pushes
+
+    for world in ("sim", "sim_real"):
+        rig_cfg, shapes = rig_config(world)
+        p, l_w, mu_w = world_pushes(rig_cfg, {"butter": shapes["butter"]}, 1, n_contacts=1)
+        assert p.motion.shape == (1, 1, 10, 3)
+        moved = np.linalg.norm(p.motion[0, 0, :, :2], axis=-1)
+        assert np.all(moved[1::2] > moved[0::2])  # 5 cm pushes move it farther than 1 cm
+        if world == "sim":
+            assert np.all(mu_w == 0.5)
+            np.testing.assert_allclose(l_w, p.l[0], rtol=0.03)
+        else:
+            assert np.ptp(mu_w) > 0 and np.ptp(l_w) > 0

@@ -6,5 +6,6 @@ defaults:
   - oracle
   - _self_
 name: cnn
-segmentation: pushaff/assets/checkpoints/segmentation.pt
+# the rig's own segmentation checkpoint where it names one (rig=sim_real: fine-tuned on its look)
+segmentation: ${oc.select:rig.segmentation,pushaff/assets/checkpoints/segmentation.pt}
 shape: pushaff/assets/checkpoints/shape.pt

@@ -10,6 +10,9 @@ defaults:
   - _self_
 
 name: sim_real
+# perception=cnn|auto on this rig: segmentation fine-tuned on its look (how it was made:
+# pushaff/assets/checkpoints/README.md); ...checkpoints/segmentation.pt: not fine-tuned
+segmentation: pushaff/assets/checkpoints/segmentation_sim_real.pt
 hide_truth: true        # a real rig has no true pose, mask or parameters to show
 pose_sensor:            # estimation=tracker: an external tracker (motion capture / markers)
   pos_std: 0.0005       # m: 0.5 mm

@@ -30,14 +30,15 @@ class SimRig(Rig):
     clears the camera's view before the next image); `render`: observations carry images;
     `min_gap`: the least pusher-object gap a push may start with; `hide_truth`,
     `pose_sensor`: see `Rig`; `realism`: the knobs of rig=sim_real (pushaff.sim.realism;
-    None: none). Other keyword arguments are `SimConfig` fields (overriding `cfg`), so
+    None: none); `segmentation`: the checkpoint perception uses on this rig's look (read
+    by conf/perception/cnn.yaml, not by the rig). Other keyword arguments are `SimConfig` fields (overriding `cfg`), so
     `pushaff.rig.make_rig` can pass a `rig` config group straight through:
     `SimRig(clearance=0.002, push_speed=0.02, ...)`.
     """
 
     def __init__(self, cfg: SimConfig | None = None, *, retract: bool = True,
                  render: bool = True, min_gap: float = 0.0005, hide_truth: bool = False,
-                 pose_sensor=None, realism=None, **sim):
+                 pose_sensor=None, realism=None, segmentation=None, **sim):
         self.realism = Realism(realism)
         sim.update(self.realism.sim_fields())
         base = {} if cfg is None else dataclasses.asdict(cfg)
