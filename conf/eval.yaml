@@ -21,6 +21,8 @@ record_limit: null   # record at most this many episodes per run (null: all)
 only: null           # optional list of object names of the set to run
 trial_ids: null      # optional list of trial indices to run (rerun failures from trials.csv)
 progress: true
+goal_frame: outline  # start: the task as a real rig states it, relative to the first
+                     # perceived pose along the world axes (evaluation.trial.TaskGoal)
 resume: false        # true: keep the trials in <output_dir>/trials.csv and run only the rest
 
 # Physical properties of the evaluated objects (the analytical world derives l from the

@@ -114,6 +114,8 @@ def check_config(cfg: DictConfig) -> None:
         v = OmegaConf.select(cfg, key)
         if not (isinstance(v, int) and v >= 1):
             raise ConfigError(f"{key}={v} must be a whole number >= 1")
+    if cfg.get("goal_frame", "outline") not in ("outline", "start"):
+        raise ConfigError(f"goal_frame={cfg.goal_frame} is not outline or start")
     margin = cfg.com.get("margin", 0.0)
     if margin is not None and float(margin) < 0:
         raise ConfigError(f"com.margin={margin} must be >= 0 (m)")
@@ -258,7 +260,10 @@ def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row:
                           seed=int(cfg.seed) * 100_003 + trial)
     controller = build_controller(cfg, shape, rng, perception, truth=rig.truth,
                                   hide_truth=rig.hide_truth)
-    task_goal = TaskGoal(goal, rig)
+    start_goal = None
+    if cfg.get("goal_frame", "outline") == "start":
+        start_goal = (np.array([*cfg.task.translation, cfg.task.rotation]), shape)
+    task_goal = TaskGoal(goal, rig, start_goal)
     metrics = TrialMetrics(rig, task_goal, controller.region)
     hooks = [metrics]
     rec = _recorder(cfg, shape, goal, dict(row, seed=seed)) if record else None

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pushaff.agent.episode import Hook
-from pushaff.geometry import pose_between, pose_error, pose_mul, to_object
+from pushaff.geometry import pose_between, pose_error, pose_mul, rotate, to_object
 
 
 @dataclass
@@ -36,15 +36,30 @@ class TaskGoal:
     may track another frame (the perceived one); at the start this goal is stated for that
     frame through the offset between the two, which only the simulator's truth knows.
     (A real rig states its goal relative to the first observed pose instead:
-    `pushaff.agent.Goal(..., frame="start")`.)"""
+    `pushaff.agent.Goal(..., frame="start")`.)
 
-    def __init__(self, pose, rig):
+    `start=(delta, shape)` (goal_frame=start) states it as a real rig does: the perceived
+    frame's target is its first pose + delta along the world axes, and the true goal is
+    the object turned by delta's angle with its top face's centroid (the perceived origin)
+    moved by delta's translation. A perceived pose off by a bias fixed in the world (a
+    camera calibration error) then cancels as on a real rig, where carrying the offset
+    with the object would turn the bias with it."""
+
+    def __init__(self, pose, rig, start=None):
         self.pose, self.rig = np.asarray(pose, float), rig
+        self.start = start
         self.offset = np.zeros(3)  # the controller's frame in the outline frame
 
     def resolve(self, estimator) -> np.ndarray:
         if estimator.frame == "perceived":
-            self.offset = pose_between(self.rig.truth().pose, estimator.first_pose)
+            t0 = self.rig.truth().pose
+            self.offset = pose_between(t0, estimator.first_pose)
+            if self.start is not None:
+                delta, shape = self.start
+                th = t0[2] + delta[2]
+                centroid = t0[:2] + rotate(shape.centroid, t0[2]) + delta[:2]
+                self.pose = np.r_[centroid - rotate(shape.centroid, th), th]
+                return np.asarray(estimator.first_pose, float) + delta
         return pose_mul(self.pose, self.offset)
 
     def true_in_frame(self, pose) -> np.ndarray:

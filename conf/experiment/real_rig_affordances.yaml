@@ -14,6 +14,7 @@ defaults:
 only: [butter]
 trials: 15
 contacts: 3
+goal_frame: start    # the task relative to the first observed pose, as the real rig states it
 rig:
   pose_sensor: {pos_std: 0.0005, rot_std_deg: 0.3}   # the tracker's noise on either rig
 hydra:

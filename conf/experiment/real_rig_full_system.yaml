@@ -17,6 +17,7 @@ defaults:
 
 trials: 15
 contacts: 3
+goal_frame: start    # the task relative to the first observed pose, as the real rig states it
 record: true
 hydra:
   run:

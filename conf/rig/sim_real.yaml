@@ -50,8 +50,8 @@ realism:
     scale: 1.0
     spread: 0.2
   extrinsics:           # extrinsic calibration error: the camera really sits 2 mm away and
-    enabled: true       # turned 0.5 deg from where camera_T_world says (a hand-eye
-    scale: 1.0          # calibration's typical error)
+    enabled: true       # turned 0.5 deg (about the table point below it, as a calibration
+    scale: 1.0          # fit to table points errs) from where camera_T_world says
     pos: 0.002
     rot_deg: 0.5
   exposure:             # auto-exposure: rgb gain x (1 + U(-0.15, 0.15)) per frame

@@ -31,8 +31,9 @@ class SimRig(Rig):
     `min_gap`: the least pusher-object gap a push may start with; `hide_truth`,
     `pose_sensor`: see `Rig`; `realism`: the knobs of rig=sim_real (pushaff.sim.realism;
     None: none); `segmentation`: the checkpoint perception uses on this rig's look (read
-    by conf/perception/cnn.yaml, not by the rig). Other keyword arguments are `SimConfig` fields (overriding `cfg`), so
-    `pushaff.rig.make_rig` can pass a `rig` config group straight through:
+    by conf/perception/cnn.yaml, not by the rig). Other keyword arguments are `SimConfig`
+    fields (overriding `cfg`), so `pushaff.rig.make_rig` can pass a `rig` config group
+    straight through:
     `SimRig(clearance=0.002, push_speed=0.02, ...)`.
     """
 

@@ -789,14 +789,18 @@ class SimWorld:
 
     def _true_view(self, view: list, cam_T: np.ndarray) -> list:
         """The view matrix of where the camera really is: its calibrated pose `cam_T`
-        turned about its centre by `camera_rot_error` and moved by `camera_pos_error`
-        (extrinsic calibration error; render() still reports the calibrated pose)."""
+        turned by `camera_rot_error` about the table point below it (camera_target) and
+        moved by `camera_pos_error` (extrinsic calibration error; render() still reports
+        the calibrated pose). The pivot is on the table because a calibration is fit to
+        points there: turned about its own centre, 0.5 deg would move the table 13 mm at
+        1.5 m, an error any calibration sees."""
         c = self.cfg
         if not (any(c.camera_pos_error) or any(c.camera_rot_error)):
             return view
+        rot, pivot = _rotation(c.camera_rot_error), np.array([*c.camera_target, 0.0])
         true_T = cam_T.copy()
-        true_T[:3, :3] = _rotation(c.camera_rot_error) @ cam_T[:3, :3]
-        true_T[:3, 3] += c.camera_pos_error
+        true_T[:3, :3] = rot @ cam_T[:3, :3]
+        true_T[:3, 3] = pivot + rot @ (cam_T[:3, 3] - pivot) + np.asarray(c.camera_pos_error)
         gl_T_world = np.diag([1.0, -1.0, -1.0, 1.0]) @ np.linalg.inv(true_T)
         return gl_T_world.T.reshape(-1).tolist()  # column-major, as pybullet's
 
