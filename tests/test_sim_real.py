@@ -384,3 +384,31 @@ def test_model_against_the_world_pushes():
             np.testing.assert_allclose(l_w, p.l[0], rtol=0.03)
         else:
             assert np.ptp(mu_w) > 0 and np.ptp(l_w) > 0
+
+
+def test_a_start_goal_cancels_a_perception_bias_fixed_in_the_world():
+    """goal_frame=start: at the true goal, a perceived pose off by a world-fixed bias (a
+    calibration error) reads exactly the controller's target."""
+    from types import SimpleNamespace
+
+    from evaluation.trial import TaskGoal
+    from pushaff.geometry import rotate
+    from pushaff.rig.analytic import AnalyticRig
+
+    shape = Shape("tri", [[0.045, 0.045], [-0.0809, 0.045], [0.045, -0.08087]])
+    pose0, delta, bias = np.array([0.01, -0.02, 0.7]), np.array([0.12, 0.0, 0.8]), \
+        np.array([0.004, -0.003])
+    rig = AnalyticRig()
+    rig.reset(Placement(shape, pose0, ObjectParams(shape.centroid)))
+    centre = lambda pose: pose[:2] + rotate(shape.centroid, pose[2])  # noqa: E731
+    est = SimpleNamespace(frame="perceived", first_pose=np.r_[centre(pose0) + bias, 0.0])
+    goal = TaskGoal(pose0 + delta, rig, start=(delta, shape))
+    target = goal.resolve(est)
+    np.testing.assert_allclose(target, est.first_pose + delta)
+    np.testing.assert_allclose(centre(goal.pose) + bias, target[:2], atol=1e-12)
+    assert goal.pose[2] == pytest.approx(pose0[2] + delta[2])
+    # carried with the object (goal_frame=outline), the bias turns with it: at that
+    # goal the biased perception misses the target by |(R(0.8) - I) b| = 3.9 mm
+    outline = TaskGoal(pose0 + delta, rig)
+    miss = centre(outline.pose) + bias - outline.resolve(est)[:2]
+    assert np.linalg.norm(miss) == pytest.approx(2 * 0.005 * math.sin(0.4), rel=1e-6)
