@@ -25,6 +25,8 @@ trial_ids: null      # optional list of trial indices to run (rerun failures fro
 progress: true
 threads: 1           # torch/OpenMP/BLAS threads per process: sweep jobs do not oversubscribe
                      # the cores (null: the libraries' default, one per core)
+goal_frame: outline  # start: the task as a real rig states it, relative to the first
+                     # perceived pose along the world axes (evaluation.trial.TaskGoal)
 resume: false        # true: keep the trials in <output_dir>/trials.csv and run only the rest
 
 # Physical properties of the evaluated objects (the analytical world derives l from the

@@ -60,6 +60,7 @@ from pushaff.push import approach_start, back_off
 from pushaff.rig.base import ObjectParams
 from pushaff.shapes import ENCODING_CHANNELS, PROJECT_ROOT, Shape, load_object_set, rasterise
 from pushaff.sim import SimConfig, SimWorld
+from pushaff.sim.realism import Realism
 
 log = logging.getLogger("datagen")
 
@@ -67,7 +68,8 @@ ALGORITHM_VERSION = 3  # bump when the draws or the simulation of a sample chang
 N_DIRS = N_PUSHES // 2
 COM_TRIES = 8
 RETRY_BACKOFF = (0.0, 0.001, 0.002, 0.003, -0.001, -0.0015)  # m, added to the clearance
-RIG_ONLY_KEYS = ("name", "render", "retract", "min_gap", "hide_truth", "pose_sensor")
+RIG_ONLY_KEYS = ("name", "render", "retract", "min_gap", "hide_truth", "pose_sensor",
+                 "segmentation")
 # rig keys that do not reach datagen's samples (left out of the fingerprint)
 RIG_EVAL_KEYS = ("hide_truth", "pose_sensor")
 L_METHOD = ("foot loads: sum_i w_i |f_i - c| over the pybullet object's support feet f_i "
@@ -85,7 +87,10 @@ VOLATILE_KEYS = ("stop_after", "flush_every", "progress", "output_dir", "file", 
 def sim_config(cfg) -> SimConfig:
     d = {k: v for k, v in OmegaConf.to_container(cfg.sim, resolve=False).items()
          if k not in RIG_ONLY_KEYS}
-    return SimConfig.from_config(d)
+    # rig@sim=sim_real: its world-level knobs (pressure, compliance, camera); the per-push
+    # draws (friction, tracking, speed) are the sim rig's (pushaff.sim.realism)
+    realism = Realism(d.pop("realism", None))
+    return SimConfig.from_config(d, **realism.sim_fields())
 
 
 def object_library(cfg) -> tuple[list[str], dict[str, Shape], list[str], list[str]]:

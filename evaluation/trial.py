@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pushaff.agent.episode import Hook
-from pushaff.geometry import pose_between, pose_error, pose_mul, to_object
+from pushaff.geometry import pose_between, pose_error, pose_mul, rotate, to_object
 
 
 @dataclass
@@ -28,6 +28,7 @@ class EpisodeResult:
     perc_pos_err_mm: float = float("nan")  # median over the episode's frames (perception)
     perc_rot_err_deg: float = float("nan")
     perc_rot_err_deg_max: float = float("nan")  # worst frame (a symmetric jump shows here)
+    error: str = ""  # why the episode ended early (EpisodeLog.error)
 
 
 class TaskGoal:
@@ -35,15 +36,30 @@ class TaskGoal:
     may track another frame (the perceived one); at the start this goal is stated for that
     frame through the offset between the two, which only the simulator's truth knows.
     (A real rig states its goal relative to the first observed pose instead:
-    `pushaff.agent.Goal(..., frame="start")`.)"""
+    `pushaff.agent.Goal(..., frame="start")`.)
 
-    def __init__(self, pose, rig):
+    `start=(delta, shape)` (goal_frame=start) states it as a real rig does: the perceived
+    frame's target is its first pose + delta along the world axes, and the true goal is
+    the object turned by delta's angle with its top face's centroid (the perceived origin)
+    moved by delta's translation. A perceived pose off by a bias fixed in the world (a
+    camera calibration error) then cancels as on a real rig, where carrying the offset
+    with the object would turn the bias with it."""
+
+    def __init__(self, pose, rig, start=None):
         self.pose, self.rig = np.asarray(pose, float), rig
+        self.start = start
         self.offset = np.zeros(3)  # the controller's frame in the outline frame
 
     def resolve(self, estimator) -> np.ndarray:
         if estimator.frame == "perceived":
-            self.offset = pose_between(self.rig.truth().pose, estimator.first_pose)
+            t0 = self.rig.truth().pose
+            self.offset = pose_between(t0, estimator.first_pose)
+            if self.start is not None:
+                delta, shape = self.start
+                th = t0[2] + delta[2]
+                centroid = t0[:2] + rotate(shape.centroid, t0[2]) + delta[:2]
+                self.pose = np.r_[centroid - rotate(shape.centroid, th), th]
+                return np.asarray(estimator.first_pose, float) + delta
         return pose_mul(self.pose, self.offset)
 
     def true_in_frame(self, pose) -> np.ndarray:
@@ -79,7 +95,8 @@ class TrialMetrics(Hook):
         res = EpisodeResult(
             log.at_goal, log.steps, pos * 1e3, rot,
             float(np.mean(log.plan_ms)) if log.plan_ms else 0.0, log.rig_s, log.contacts_lost,
-            true_success=self.region.reached(truth.pose, goal.pose),
+            true_success=not log.error and self.region.reached(truth.pose, goal.pose),
+            error=log.error,
             com_err_mm=float(np.linalg.norm(state.com - true_com)) * 1e3,
             est_pos_err_mm=float(np.linalg.norm(state.pose[:2] - true_pose[:2])) * 1e3)
         errs = np.array(self.frame_errors or [(np.nan, np.nan)])

@@ -19,7 +19,7 @@ def make_rig(cfg) -> Rig:
         from pushaff.rig.analytic import AnalyticRig
 
         return AnalyticRig(**kwargs)
-    if cfg.name == "sim":
+    if cfg.name in ("sim", "sim_real"):
         from pushaff.rig.sim_rig import SimRig
 
         return SimRig(**kwargs)
@@ -27,7 +27,7 @@ def make_rig(cfg) -> Rig:
         from pushaff.rig.hardware import make_hardware_rig
 
         return make_hardware_rig(cfg)
-    raise ValueError(f"rig '{cfg.name}' unknown; one of analytic, sim, hardware, hardware_sim")
+    raise ValueError(f"rig '{cfg.name}' unknown; one of analytic, sim, sim_real, hardware, hardware_sim")
 
 
 __all__ = ["ObjectParams", "Observation", "Placement", "PoseSensor", "PushResult", "Rig",
