@@ -20,7 +20,12 @@ contacts: 3
 goal_frame: start    # the task relative to the first observed pose, as the real rig states it
 record: true
 hydra:
-  run:
-    dir: outputs/real_rig_full_system/${rig.name}/${now:%Y-%m-%d_%H-%M-%S.%f}
+  mode: MULTIRUN       # one job; a sweep adds its own (the ablation: rig.realism.only=...,
+  sweeper:             #   hydra.sweep.subdir='${rig.realism.only}')
+    params:
+      planner: ana
+  sweep:
+    dir: multirun/real_rig_full_system/${rig.name}/${now:%Y-%m-%d_%H-%M-%S.%f}
+    subdir: ${planner.method}_k${contacts}
 
 progress: false
