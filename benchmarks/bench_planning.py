@@ -33,9 +33,10 @@ BUDGET_MS = {"analytical affordance map": 2.0, "planning step": 10.0, "EKF predi
 
 def timeit(fn, repeats, setup=None):
     """Median ms of fn() over `repeats` (setup(i) before the i-th, untimed)."""
-    if setup:
-        setup(-1)
-    fn()  # warm-up
+    for i in range(-3, 0):  # warm-up (the first lrn calls of a process run slower)
+        if setup:
+            setup(i)
+        fn()
     t = []
     for i in range(repeats):
         if setup:

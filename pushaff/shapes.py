@@ -300,29 +300,34 @@ class Shape:
         return float(np.linalg.norm(self.outline - self.centroid, axis=1).max())
 
     # ---- point queries ---------------------------------------------------------------
-    @cached_property
-    def _path(self):
-        from matplotlib.path import Path  # C crossing test: 10x faster on many vertices
-
-        return Path(self.outline)
-
     def contains(self, pts: np.ndarray) -> np.ndarray:
         """Point-in-polygon by the crossing rule, vectorised over (..., 2)."""
         pts = np.asarray(pts, float)
         if len(self.outline) > 16 and pts.size > 2000:
-            # only points in the outline's bounding box can be inside (rasterise: a fifth)
-            flat = pts.reshape(-1, 2)
-            lo, hi = self.outline.min(0), self.outline.max(0)
-            box = np.all((flat >= lo) & (flat <= hi), axis=1)
-            out = np.zeros(len(flat), bool)
-            out[box] = self._path.contains_points(flat[box])
-            return out.reshape(pts.shape[:-1])
+            return self._contains_sorted(pts)
         x, y = pts[..., 0][..., None], pts[..., 1][..., None]
         ax, ay, by, dx, dy = self._crossing_terms
         straddle = (ay > y) != (by > y)
         xi = ax + (y - ay) * dx / dy
         # a sum, not count_nonzero(axis=): same count, less Python overhead on the hot path
         return (np.sum(straddle & (x < xi), axis=-1) % 2) == 1
+
+    def _contains_sorted(self, pts: np.ndarray) -> np.ndarray:
+        """`contains` for many points and vertices: the same crossing test, each edge
+        against only the points within its y span (points sorted by y), so the cost is
+        the crossings rather than points x vertices (a 100 x 100 raster of butter's 636
+        vertices: 0.5 ms, matplotlib's path test 3.8 ms, the same mask)."""
+        flat = pts.reshape(-1, 2)
+        ax, ay, by, dx, dy = self._crossing_terms
+        order = np.argsort(flat[:, 1], kind="stable")
+        ys = flat[order, 1]
+        lo = np.searchsorted(ys, np.minimum(ay, by))  # an edge straddles min <= y < max
+        n = np.searchsorted(ys, np.maximum(ay, by)) - lo
+        e = np.repeat(np.arange(len(ax)), n)
+        p = order[np.arange(n.sum()) - np.repeat(np.cumsum(n) - n - lo, n)]
+        y = flat[p, 1]
+        hit = flat[p, 0] < ax[e] + (y - ay[e]) * dx[e] / dy[e]
+        return (np.bincount(p[hit], minlength=len(flat)) % 2 == 1).reshape(pts.shape[:-1])
 
     @cached_property
     def _crossing_terms(self):

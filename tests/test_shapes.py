@@ -115,3 +115,25 @@ def test_elastic_table_pressure_is_centred_on_the_com(square):
                 < 0.95 * square.limit_surface_ratio(com))
     with pytest.raises(ValueError, match="pressure"):
         square.limit_surface_ratio(pressure="rigid")
+
+
+def test_contains_of_many_points_is_the_crossing_rule(test_shapes):
+    """The sorted sweep `contains` uses for many points on many vertices gives the small
+    batches' crossing rule exactly: random points, vertices, edge midpoints, points level
+    with vertices (horizontal edges included: a staircase outline)."""
+    rng = np.random.default_rng(0)
+    steps = [[0.1 - 0.005 * (i + j), 0.005 * (i + 1)] for i in range(10) for j in (0, 1)]
+    stairs = Shape("stairs", [[0.0, 0.0], [0.1, 0.0], *steps, [0.0, 0.05]])
+    shapes = [test_shapes["butter"], stairs]
+    for shape in shapes:
+        assert len(shape.outline) > 16
+        o = shape.outline
+        mid = (o + np.roll(o, -1, axis=0)) / 2
+        level = np.column_stack([rng.uniform(o[:, 0].min(), o[:, 0].max(), len(o)), o[:, 1]])
+        pts = np.concatenate([rng.uniform(o.min(0) - 0.01, o.max(0) + 0.01, (3000, 2)),
+                              o, mid, level])
+        ref = np.concatenate([shape.contains(chunk) for chunk in np.array_split(pts, 40)])
+        got = shape.contains(pts)  # > 1000 points: the sweep
+        assert np.array_equal(got, ref) and 0 < got.sum() < len(pts)
+        assert np.array_equal(shape.contains(pts[:3000].reshape(-1, 4, 2)),
+                              got[:3000].reshape(-1, 4))  # leading axes kept
