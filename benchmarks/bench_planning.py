@@ -16,6 +16,7 @@ base / now (the speed-up). Ratios are fair on a busy machine; the figures are no
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import subprocess
@@ -67,7 +68,7 @@ def measure(repeats: int) -> list[dict]:
     from pushaff.planning import Planner, PlannerConfig
     from pushaff.shapes import PROJECT_ROOT, load_object_set
 
-    rows = []
+    rows, fresh = [], itertools.count(1)
     shapes = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)
     goal = np.array([0.2, 0.0, 0.35])
     for name, shape in shapes.items():
@@ -80,8 +81,8 @@ def measure(repeats: int) -> list[dict]:
                 planner = Planner(PlannerConfig(method=method, contacts=k), shape, model,
                                   np.random.default_rng(0))
 
-                def turn(i, s=st):  # a new orientation every step (lrn: a new encoding)
-                    s.pose[2] = 0.4 + 0.0137 * (i + 1)
+                def turn(i, s=st):  # a new orientation every call, never one seen before
+                    s.pose[2] = 0.4 + 0.0137 * next(fresh)  # (lrn caches encodings)
 
                 ms = timeit(lambda p=planner, s=st: p.plan(s, goal), repeats, turn)
                 rows.append(dict(what=f"planning step {method} k={k}", object=name, ms=ms))

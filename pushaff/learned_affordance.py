@@ -95,9 +95,9 @@ def head_plan(net: AffordanceNet, rows, cols, size: int):
         if grow == 0:
             return r0, c0
         mask = np.zeros((side, side), bool)
-        for dr in range(-grow, grow + 1):
-            for dc in range(-grow, grow + 1):
-                mask[r0 + dr, c0 + dc] = True
+        mask[r0, c0] = True
+        for axis in (0, 1):  # a square dilation: rows, then columns (no wrap: grow <= halo)
+            mask = np.logical_or.reduce([np.roll(mask, d, axis) for d in range(-grow, grow + 1)])
         return np.nonzero(mask)
 
     at = [near(sum(k // 2 for k in kernels[i + 1:])) for i in range(len(kernels))]
@@ -205,7 +205,10 @@ class LearnedAffordance:
                                            self.extent)
             # Outline points 1 mm apart share 2 mm pixels (butter: 636 points, 270 pixels):
             # the net runs once per pixel, the same patch giving the same bits.
-            pix, inv = np.unique(np.stack([rows, cols], 1), axis=0, return_inverse=True)
+            lo = min(rows.min(), cols.min())  # one key per (row, col), in their order
+            width = max(rows.max(), cols.max()) - lo + 1
+            ids, inv = np.unique((rows - lo) * width + (cols - lo), return_inverse=True)
+            pix = np.stack([ids // width + lo, ids % width + lo], 1)
             hit = (enc, head_plan(self.net, pix[:, 0], pix[:, 1], self.size),
                    torch.from_numpy(inv.reshape(-1)))
             if len(self._cache) >= self._cache_size:
