@@ -125,7 +125,8 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
             ) -> Rollout:
     """Roll the one-step model out over substeps of a straight pusher motion (compiled).
 
-    The same as `rollout_reference`, bit for bit (pushaff.rollout_numba), 5-20x faster.
+    The same as `rollout_reference`, bit for bit (pushaff.rollout_numba), 4-7x faster in
+    planning and the EKF (docs/performance.md).
     """
     from pushaff.rollout_numba import rollout_kernel  # numba: only where rollouts run
 
