@@ -66,9 +66,10 @@ def main() -> None:
     print(f"  file: {size / args.samples / 1e3:.0f} kB per sample")
     n = n_total(paper)
     hours = n * per_sample / args.cores / 3600
-    print(f"  paper scale ({n} samples) on {args.cores} cores: {hours:.2f} h estimated "
-          f"(budget <= {BUDGET_H} h for 15k on 2 cores: {hours / BUDGET_H:.2f} of it), "
-          f"{n * size / args.samples / 1e9:.1f} GB")
+    h15k = 15000 * per_sample / args.cores / 3600
+    print(f"  paper scale ({n} samples) on {args.cores} cores: {hours:.2f} h estimated, "
+          f"{n * size / args.samples / 1e9:.1f} GB; 15k samples: {h15k:.2f} h "
+          f"(budget <= {BUDGET_H} h: {h15k / BUDGET_H:.2f} of it)")
 
 
 if __name__ == "__main__":
