@@ -58,14 +58,18 @@ replay: setup  ## replay the logged rig set $(LOGS) open loop: replay.csv, repor
 	$(PYTHON) -m evaluation.replay logs=$(LOGS) $(ARGS)
 
 # the logged rig set, recorded through the hardware path (rig=hardware_sim) over each sim
-# rig config of WORLDS (labelled simulated: pushaff/assets/logs/README.md)
-WORLDS ?= sim sim_shifted
-SAMPLE_TRIALS_sim ?= 2
-SAMPLE_TRIALS_sim_shifted ?= 1
+# rig config of WORLDS (labelled simulated: pushaff/assets/logs/README.md). sim_real: the
+# real_rig_full_system setting (objects=real_rig, goal_frame=start; perception with the
+# segmentation fine-tuned on its look, which the logs name for the replay); sim: the test
+# objects on the plain sim look.
+WORLDS ?= sim_real sim
+SAMPLE_TRIALS_sim ?= 1
+SAMPLE_TRIALS_sim_real ?= 3
+SAMPLE_ARGS_sim_real ?= objects=real_rig goal_frame=start
 SAMPLE_DEPTH ?= 32FC1   # exact: a replay reproduces the online estimates (16UC1: smaller)
 define record_world
 	rm -rf outputs/sample_logs/$(1) $(LOGS)/hardware_sim-$(1)
-	$(PYTHON) -m evaluation rig=hardware_sim +rig@rig.sim=$(1) estimation=ekf contacts=3 task=real_rig trials=$(or $(SAMPLE_TRIALS_$(1)),2) record=true record_depth=$(SAMPLE_DEPTH) hydra.run.dir=outputs/sample_logs/$(1) $(ARGS)
+	$(PYTHON) -m evaluation rig=hardware_sim +rig@rig.sim=$(1) estimation=ekf planner=ana contacts=3 task=real_rig trials=$(or $(SAMPLE_TRIALS_$(1)),2) $(SAMPLE_ARGS_$(1)) record=true record_depth=$(SAMPLE_DEPTH) hydra.run.dir=outputs/sample_logs/$(1) $(ARGS)
 	mkdir -p $(LOGS)/hardware_sim-$(1)
 	cp outputs/sample_logs/$(1)/logs/*.mcap outputs/sample_logs/$(1)/trials.csv $(LOGS)/hardware_sim-$(1)/
 

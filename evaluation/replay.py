@@ -34,7 +34,7 @@ from tqdm import tqdm
 from evaluation.report import md_table
 from pushaff.affordance import State, origin_motion
 from pushaff.agent.build import build_estimator, build_planner
-from pushaff.errors import InputFileError, MissingFileError, UserError
+from pushaff.errors import ConfigError, InputFileError, MissingFileError, UserError
 from pushaff.geometry import pose_between, pose_error, pose_mul, rotate, to_object, wrap
 from pushaff.logs import EpisodeRecorder, read_episode
 from pushaff.perception import make_perception
@@ -127,6 +127,30 @@ def _err(pred, actual) -> tuple[float, float]:
             float(abs(math.degrees(wrap(pred[2] - actual[2])))))
 
 
+class PerceptionCache:
+    """Perception per log: with `checkpoints: log` the segmentation and shape checkpoints
+    the log was recorded with (its metadata names them), else `perception`'s own; one
+    instance per pair of checkpoints."""
+
+    def __init__(self, cfg: DictConfig):
+        self.cfg, self.made = cfg, {}
+        mode = cfg.get("checkpoints", "log")
+        if mode not in ("log", "config"):
+            raise ConfigError(f"checkpoints={mode}: log (the log's own) or config "
+                              "(perception.segmentation, perception.shape)")
+        self.from_log = mode == "log"
+
+    def __call__(self, meta: dict):
+        pc = self.cfg.perception
+        if self.from_log and pc.get("segmentation") is not None:
+            pc = OmegaConf.merge(pc, {k: meta[k] for k in ("segmentation", "shape")
+                                      if meta.get(k)})
+        key = (pc.get("segmentation"), pc.get("shape"))
+        if key not in self.made:
+            self.made[key] = make_perception(pc)
+        return self.made[key]
+
+
 # ---- one episode ------------------------------------------------------------------------
 class EpisodeReplay:
     """Replays one log; `rows` holds one dict per step."""
@@ -146,6 +170,8 @@ class EpisodeReplay:
         if not self.camera and first.measured_pose is None:
             raise InputFileError(f"{path}: no camera frames (/camera/rgb, /camera/depth) and "
                                  "no pose-sensor readings: nothing to re-estimate from")
+        if callable(perception):  # by the checkpoints the log names (PerceptionCache)
+            perception = perception(self.ep.metadata) if self.camera else None
         self.perception = perception if self.camera else None
         self.lrn_cache = lrn_cache
 
@@ -161,6 +187,9 @@ class EpisodeReplay:
                        if truth0 is not None and est.frame == "perceived" else np.zeros(3))
         goal = pose_mul(ep.goal, self.offset) if truth0 is not None else None
         meta = dict(ep.metadata)
+        if meta.get("goal_frame") == "start" and meta.get("goal_delta") is not None:
+            # stated as a real rig does (goal_frame=start): the controller's first pose + delta
+            goal = np.asarray(est.first_pose, float) + np.asarray(meta["goal_delta"], float)
         k = int(cfg.contacts or meta.get("contacts", 3))
         pcfg = OmegaConf.merge(cfg, {"contacts": k})
         planner = build_planner(pcfg, est.shape, trial_rng(meta, ep.object_name, cfg))
@@ -321,7 +350,7 @@ def replay(cfg: DictConfig) -> tuple[pd.DataFrame, pd.DataFrame, list[str]]:
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = find_logs(cfg.logs)
-    perception = make_perception(cfg.perception)
+    perception = PerceptionCache(cfg)
     rows, skipped, lrn_cache = [], [], {}
     for path in tqdm(paths, desc="replay", unit="log", disable=not cfg.progress):
         try:

@@ -95,6 +95,9 @@ def _recorder(cfg, shape, goal, row):
         f"_t{row['trial']:03d}.mcap")
     path.parent.mkdir(parents=True, exist_ok=True)
     meta = dict(row, rig=cfg.rig.name, com=cfg.com.name)
+    pc = perception_config(cfg)
+    if pc is not None and pc.get("segmentation"):  # replay takes the checkpoints it names
+        meta.update(segmentation=str(pc.segmentation), shape=str(pc.get("shape")))
     return EpisodeRecorder(path, meta, shape, goal, **recorder_options(cfg))
 
 
@@ -271,6 +274,8 @@ def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row:
     # the true object parameters and the trial's layout, for replays (evaluation.replay)
     truth = dict(true_com=[float(v) for v in params.com], mu_pusher=params.mu_pusher,
                  orientations=int(cfg.orientations))
+    if start_goal is not None:  # the controller's goal: its first pose + this delta
+        truth.update(goal_frame="start", goal_delta=[float(v) for v in start_goal[0]])
     rec = _recorder(cfg, shape, goal, dict(row, seed=seed, **truth)) if record else None
     try:
         if rec is not None:

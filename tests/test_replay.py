@@ -102,3 +102,25 @@ def test_cli_names_a_missing_log_directory(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip().splitlines()[-1] == (
         f"error: logs={tmp_path}/none: no such file or directory")
+
+
+def test_a_sim_real_log_replays_with_the_checkpoint_it_was_recorded_with(tmp_path):
+    """rig=hardware_sim over sim_real (the committed set's setting): the log names the
+    fine-tuned segmentation and the start-frame goal; the replay takes both and reproduces
+    the run; the default checkpoint (checkpoints=config) does not."""
+    run = tmp_path / "run"
+    evaluate(compose_cfg("eval", [
+        "rig=hardware_sim", "+rig@rig.sim=sim_real", "objects=real_rig", "only=[butter]",
+        "task=real_rig", "estimation=ekf", "contacts=3", "goal_frame=start", "trials=1",
+        "record=true"], run))
+    meta = read_episode(next((run / "logs").glob("*.mcap"))).metadata
+    assert meta["segmentation"].endswith("segmentation_sim_real.pt")
+    assert meta["goal_frame"] == "start" and len(meta["goal_delta"]) == 3
+    steps, _, skipped = replay(compose_cfg("replay", [f"logs={run / 'logs'}",
+                                                      "write_mcap=false"], tmp_path / "a"))
+    assert not skipped and len(steps) >= 2 and (steps.replay_vs_online == 0).all()
+    planned = steps.dropna(subset=["plan_contact_dist_mm"])
+    assert len(planned) == len(steps) - 1 and (planned.plan_contact_dist_mm == 0).all()
+    other, _, _ = replay(compose_cfg("replay", [f"logs={run / 'logs'}", "write_mcap=false",
+                                                "checkpoints=config"], tmp_path / "b"))
+    assert (other.replay_vs_online > 0).any()

@@ -412,3 +412,82 @@ def test_a_start_goal_cancels_a_perception_bias_fixed_in_the_world():
     outline = TaskGoal(pose0 + delta, rig)
     miss = centre(outline.pose) + bias - outline.resolve(est)[:2]
     assert np.linalg.norm(miss) == pytest.approx(2 * 0.005 * math.sin(0.4), rel=1e-6)
+
+
+# ---- camera latency ---------------------------------------------------------------------
+def _latency_push(seconds: float | None):
+    """A centred 3 cm push along x on the square at rest at the origin; the observation
+    after it, the true rest pose and the frame a fresh render gives now."""
+    shape = Shape("sq", SQUARE)
+    real = {"only": "none"} if seconds is None else \
+        {"only": "latency", "latency": {"enabled": True, "seconds": seconds}}
+    with SimRig(realism=real) as rig:
+        rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid), seed=1))
+        rig.push(np.array([-0.04, 0.0]), np.array([1.0, 0.0]), np.array([0.03, 0.0]))
+        shown = rig._stale  # (pose, pusher) the stale frame shows
+        obs = rig.observe()
+        return obs, rig.world.object_pose(), rig.world.render(), rig.push_speed, shown
+
+
+def test_latency_shows_the_world_speed_times_latency_before_the_push_ended():
+    obs, rest, now, speed, (pose, pusher) = _latency_push(0.2)
+    # the object was still moving at the push speed: 0.02 m/s x 0.2 s = 4 mm behind the
+    # rest pose (less the little it slides on as the pusher stops and backs off)
+    lag = rest - pose
+    assert lag[0] == pytest.approx(speed * 0.2, abs=0.5e-3)
+    assert abs(lag[1]) < 1e-4 and abs(lag[2]) < 1e-3
+    assert rest[0] > 0.025  # the push really moved it
+    # the frame shows it there: its mask lags a fresh frame's (the pusher, in view, hides
+    # a sliver of the object's back edge, so a little less than the pose)
+    seen = _mask_centroid_on_table({**obs.__dict__, "K": obs.camera_K,
+                                    "camera_T_world": obs.camera_T_world})
+    shift = _mask_centroid_on_table(now) - seen
+    assert 0.5 * lag[0] < shift[0] < 1.2 * lag[0] and abs(shift[1]) < 5e-4
+    # the pusher was in contact and in view: against the object's back face
+    np.testing.assert_array_equal(obs.pusher, pusher)
+    assert pusher[0] == pytest.approx(pose[0] - 0.04 - 0.0047, abs=1e-3)
+    # the frame is stale, the rig's truth is not (put back to the last bit of its quaternion)
+    np.testing.assert_allclose(obs.pose, rest, rtol=0, atol=1e-12)
+
+
+def test_zero_latency_is_todays_frame_exactly():
+    off, rest_off, _, _, _ = _latency_push(None)
+    zero, rest_zero, _, _, shown = _latency_push(0.0)
+    assert shown is None
+    np.testing.assert_array_equal(rest_off, rest_zero)
+    np.testing.assert_array_equal(off.rgb, zero.rgb)
+    np.testing.assert_array_equal(off.depth, zero.depth)
+    assert off.pusher is None and zero.pusher is None
+    with pytest.raises(ConfigError, match=r"rig\.realism\.latency\.seconds"):
+        Realism(only("latency", seconds=0.5))
+    with pytest.raises(ConfigError, match="retract"):
+        SimRig(realism=only("latency"), retract=False, render=False)
+
+
+def test_hardware_sim_over_sim_real_applies_the_knobs_as_sim_real_does(test_shapes):
+    from hydra import compose, initialize_config_dir
+
+    from pushaff.rig import make_rig
+
+    def rig(*over):
+        with initialize_config_dir(config_dir=str(PROJECT_ROOT / "conf"), version_base="1.3"):
+            return make_rig(compose("eval", overrides=list(over)).rig)
+
+    shape = test_shapes["butter"]
+    ends = {}
+    for name, over in (("sim_real", ["rig=sim_real"]),
+                       ("hw", ["rig=hardware_sim", "+rig@rig.sim=sim_real"]),
+                       ("hw_plain", ["rig=hardware_sim", "+rig@rig.sim=sim_shifted"])):
+        with rig(*over) as r:
+            r.reset(Placement(shape, np.array([0.0, 0.0, 0.3]), ObjectParams(
+                shape.centroid.copy()), seed=7))
+            t0 = r.truth()
+            contact = shape.outline[0] * 0 + np.array([t0.pose[0] - 0.06, t0.pose[1]])
+            for _ in range(2):  # two pushes from the left, clear of the object
+                r.push(contact, np.array([1.0, 0.0]), np.array([0.03, 0.0]))
+                contact = contact + np.array([0.03, 0.0])
+            ends[name] = (r.truth().pose, r.truth().params.mu_pusher)
+    # the same draws (tracking error, speed, friction, pusher mu): the same outcome
+    np.testing.assert_allclose(ends["hw"][0], ends["sim_real"][0], atol=2e-4)
+    assert ends["hw"][1] == ends["sim_real"][1] != ends["hw_plain"][1]
+    assert np.linalg.norm(ends["hw"][0][:2] - ends["hw_plain"][0][:2]) > 2e-4

@@ -19,6 +19,9 @@ tracker:
   pos_std: 0.0
   rot_std_deg: 0.0
 operator: auto
+# perception=cnn|auto: the segmentation checkpoint of the sim world's look (sim_real: the
+# fine-tuned one), as on that sim rig itself
+segmentation: ${oc.select:rig.sim.segmentation,pushaff/assets/checkpoints/segmentation.pt}
 push_speed: ${.sim.push_speed}
 pusher_radius: ${.sim.pusher_radius}
 clearance: ${.sim.clearance}

@@ -58,3 +58,8 @@ realism:
     enabled: true
     scale: 1.0
     spread: 0.15
+  latency:              # camera latency: the rig observes right after a push ends (before
+    enabled: false      # retracting) and the frame is `seconds` old, the object still moving
+    scale: 1.0          # and the pusher in view; a D415 delivers frames 1-3 frames (33-100
+    seconds: 0.066      # ms at 30 fps) late: 2 frames. Off by default (the committed figures
+                        # and logs are without it): rig.realism.latency.enabled=true

@@ -7,10 +7,13 @@ the newest frame on request (pybullet's client is not thread-safe, so there is n
 background thread: a request renders now), `SimArm` executes a push line as `SimRig` does,
 `SimOperator` places the object as asked, `SimTracker` reads the true pose (the motion
 capture of a simulated rig). The arm's base frame is the world (table) frame.
+A sim rig config with `realism` (rig=sim_real) applies its knobs here as `SimRig` does:
+the per-trial draws on placing, the tracking error, speed and table friction per push.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -18,16 +21,21 @@ import numpy as np
 
 from pushaff.hardware.devices import Arm, Camera, DeviceError, Frame, Move, Operator, Tracker
 from pushaff.sim import SimConfig, SimWorld
+from pushaff.sim.realism import Realism
 
 log = logging.getLogger(__name__)
 _RETRIES = 10  # backing off 2 mm each, as SimRig does
 
 
 class SimBench:
-    """The simulated table: a `SimWorld`, the rig clock and the loaded object."""
+    """The simulated table: a `SimWorld`, the rig clock, the loaded object and the
+    realism knobs (`realism`: a `Realism`; None: none; its SimConfig fields are the
+    caller's to merge into `cfg`, as `pushaff.rig.hardware` does)."""
 
-    def __init__(self, cfg: SimConfig):
+    def __init__(self, cfg: SimConfig, realism: Realism | None = None):
         self.cfg = cfg
+        self.realism = realism or Realism(None)
+        self.draws = self.realism.draw(0, "")
         self.world = SimWorld(cfg)
         self.time = 0.0
         self.yaw_offset = 0.0  # the turn of the frame the world runs the push in, if any
@@ -36,15 +44,34 @@ class SimBench:
         self._l = None
 
     def place(self, shape, placement) -> None:
-        params = placement.params
+        self.draws = d = self.realism.draw(placement.seed or 0, shape.name)
+        params = dataclasses.replace(  # the drawn pusher friction is the truth
+            placement.params, mu_pusher=placement.params.mu_pusher * d.mu_pusher_scale)
+        self.mu_table = params.mu_surface
+        self.world.cfg.pressure_l_scale = d.l_scale
         key = (shape.name, shape.outline.tobytes(), shape.thickness,
-               np.asarray(params.com, float).tobytes(), float(params.mass))
+               np.asarray(params.com, float).tobytes(), float(params.mass), d.l_scale)
         if key != self._loaded:
             self.world.load_object(shape, params)
             self._loaded, self._l = key, None
         self.world.set_friction(params.mu_surface, params.mu_pusher)
         self.world.set_object_pose(placement.pose)  # parks the pusher first
         self.params, self.time = params, 0.0
+
+    def realise(self, start: np.ndarray, move: np.ndarray) -> tuple:
+        """(start, move, push speed) of a push line as the realism knobs execute it, the
+        table friction set under the object (SimRig.push's order of draws)."""
+        r, d = self.realism, self.draws
+        if r.get("tracking", "std") > 0:
+            start, end = r.executed(d, start, start + move)
+            move = end - start
+        speed = r.push_speed(d, self.cfg.push_speed)
+        heading = move / max(float(np.linalg.norm(move)), 1e-12)
+        mu = r.table_mu_under(d, self.mu_table, self.world.object_pose(), self.params.com,
+                              heading)
+        if mu is not None:
+            self.world.set_friction(mu, self.params.mu_pusher)
+        return start, move, speed
 
     def close(self) -> None:
         if self.world is not None:
@@ -86,9 +113,10 @@ class SimArm(Arm):
                               f"pusher's push_speed {c.push_speed} m/s")
         start3, end3 = np.asarray(start, float), np.asarray(end, float)
         s, move = start3[:2].copy(), end3[:2] - start3[:2]
+        s, move, pushed_at = self.bench.realise(s, move)
         d = move / max(float(np.linalg.norm(move)), 1e-12)
         yaw = float(np.arctan2(move[1], move[0])) if c.align_pushes else 0.0
-        step_len = c.push_speed * c.time_step
+        step_len = pushed_at * c.time_step
         steps = [0]
 
         def tick(world) -> None:
@@ -96,17 +124,23 @@ class SimArm(Arm):
             if on_progress is not None:
                 on_progress(steps[0] * step_len)
 
-        for _ in range(_RETRIES):
-            steps[0] = 0
-            try:
-                self.bench.yaw_offset = yaw
-                res = w.push(s, move, record_at=(), callback=tick)
-                break
-            except ValueError:
-                s, move = s - 0.002 * d, move + 0.002 * d
-            finally:
-                self.bench.yaw_offset = 0.0
-        else:
+        nominal, c.push_speed = c.push_speed, pushed_at
+        try:
+            for _ in range(_RETRIES):
+                steps[0] = 0
+                try:
+                    self.bench.yaw_offset = yaw
+                    res = w.push(s, move, record_at=(), callback=tick)
+                    break
+                except ValueError:
+                    s, move = s - 0.002 * d, move + 0.002 * d
+                finally:
+                    self.bench.yaw_offset = 0.0
+            else:
+                res = None
+        finally:
+            c.push_speed = nominal
+        if res is None:
             log.warning("push at %s skipped: no start clear of the object", start3[:2])
             w.park_pusher()
             return Move(start3, start3, 0.0, start3[None], contact_lost=True)

@@ -149,11 +149,18 @@ class _Closed:
 def _sim_bench(cfg):
     from pushaff.hardware.sim_devices import SimBench
     from pushaff.sim import SimConfig
+    from pushaff.sim.realism import Realism
 
     fields = {f.name for f in dataclasses.fields(SimConfig)}
-    sim = {k: v for k, v in dict(cfg.get("sim") or {}).items() if k in fields}
+    world = dict(cfg.get("sim") or {})
+    sim = {k: v for k, v in world.items() if k in fields}
+    realism = Realism(world.get("realism"))  # rig.sim=sim_real: its knobs, as SimRig's
+    if realism.on("latency"):
+        raise ConfigError("rig.sim.realism.latency: not on rig=hardware_sim (its camera "
+                          "renders on request); use rig=sim_real")
+    sim.update(realism.sim_fields())
     sim.update(push_speed=float(cfg.push_speed), pusher_radius=float(cfg.pusher_radius))
-    return SimBench(SimConfig.from_config(sim))
+    return SimBench(SimConfig.from_config(sim), realism)
 
 
 def _camera(c, bench) -> Camera:

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
+from collections import deque
 
 import numpy as np
 
+from pushaff.errors import ConfigError
 from pushaff.push import approach, back_off
 from pushaff.rig.base import Observation, Placement, PoseSensor, PushResult, Rig, Truth
 from pushaff.sim import SimConfig, SimPushResult, SimWorld
@@ -41,6 +42,9 @@ class SimRig(Rig):
                  render: bool = True, min_gap: float = 0.0005, hide_truth: bool = False,
                  pose_sensor=None, realism=None, segmentation=None, **sim):
         self.realism = Realism(realism)
+        if self.realism.on("latency") and not retract:
+            raise ConfigError("rig.realism.latency needs rig.retract=true (the stale frame "
+                              "is rendered with the pusher parked)")
         sim.update(self.realism.sim_fields())
         base = {} if cfg is None else dataclasses.asdict(cfg)
         self.cfg = SimConfig.from_config(base, **sim) if (sim or cfg is None) else cfg
@@ -51,6 +55,7 @@ class SimRig(Rig):
         self.hide_truth = bool(hide_truth)
         self.pose_sensor = PoseSensor(**dict(pose_sensor or {}))
         self._mask = None  # the latest frame's segmentation (truth)
+        self._stale = None  # (object pose, pusher xy) the next frame shows (realism.latency)
         self.time = 0.0
         self.last: SimPushResult | None = None  # the full result of the latest push
         self._loaded: tuple | None = None
@@ -80,7 +85,7 @@ class SimRig(Rig):
             self._loaded = key
         self.world.set_friction(params.mu_surface, params.mu_pusher)
         self.world.set_object_pose(pose)
-        self.time, self.last = 0.0, None
+        self.time, self.last, self._stale = 0.0, None, None
         return self.observe()
 
     def observe(self) -> Observation:
@@ -88,7 +93,10 @@ class SimRig(Rig):
         obs = Observation(time=self.time, pose=w.object_pose(),
                           pusher=None if w.pusher_parked() else w.pusher_xy())
         if self.render:
-            img = w.render()
+            stale, self._stale = self._stale, None
+            img = w.render() if stale is None else w.render_at(*stale)
+            if stale is not None:  # the frame of `latency` ago: the pusher in view
+                obs.pusher = stale[1]
             obs.rgb, obs.depth, obs.mask = img["rgb"], img["depth"], img["mask"]
             obs.camera_K, obs.camera_T_world = img["K"], img["camera_T_world"]
         self._mask = obs.mask
@@ -123,15 +131,16 @@ class SimRig(Rig):
         d = move / max(float(np.linalg.norm(move)), 1e-12)
         frames: list[Observation] = []
         speed = self.world.cfg.push_speed
-        self.world.cfg.push_speed = speed * (  # a real arm's speed varies per push
-            1.0 + self.realism.get("speed", "spread") * self.draws.rng.uniform(-1, 1))
+        # a real arm's speed varies per push
+        self.world.cfg.push_speed = self.realism.push_speed(self.draws, speed)
         self._set_table_friction(d)
         try:
             for _ in range(_RETRIES):
                 frames.clear()
+                seen = self._latency_taker(start, move)
                 try:
-                    res = self.world.push(start, move, record_at=(),
-                                          callback=self._frame_taker(move, frames))
+                    res = self.world.push(start, move, record_at=(), callback=_both(
+                        self._frame_taker(move, frames), seen))
                     break
                 except ValueError:
                     # The outline test of plan_start passed but Bullet's collision hull
@@ -148,36 +157,37 @@ class SimRig(Rig):
             return PushResult(start=start, end=start, duration=0.0, contact_lost=True)
         if self.retract:
             self.world.park_pusher()
+        if seen is not None and self.render:  # the next observation's frame is stale
+            self._stale = seen.state
         self.time += res.duration
         self.last = res
         return PushResult(start=res.start, end=res.end, duration=res.duration,
                           contact_lost=res.contact_lost, path=res.path, frames=frames)
 
     def _as_executed(self, start: np.ndarray, move: np.ndarray):
-        """(start, move) as the arm executes them: start and end each off by the tracking
-        error (realism.tracking, gaussian std per axis)."""
-        std = self.realism.get("tracking", "std")
-        if std <= 0:
-            return start, move
-        rng = self.draws.rng
-        end = start + move + rng.normal(0.0, std, 2)
-        start = start + rng.normal(0.0, std, 2)
+        """(start, move) as the arm executes them (realism.tracking)."""
+        if self.realism.get("tracking", "std") <= 0:
+            return start, move  # bit for bit: end - start would round differently
+        start, end = self.realism.executed(self.draws, start, start + move)
         return start, end - start
 
     def _set_table_friction(self, heading: np.ndarray) -> None:
         """Table friction under the object for this push (realism: friction patches at its
         COM, anisotropy along its grain); the nominal one without those knobs."""
-        r = self.realism
-        if not (r.on("table_friction") or r.on("anisotropy")):
-            return
-        w = self.world
-        pose = w.object_pose()
-        com = pose[:2] + np.array([[math.cos(pose[2]), -math.sin(pose[2])],
-                                   [math.sin(pose[2]), math.cos(pose[2])]]) @ \
-            np.asarray(self.params.com, float)
-        mu = r.table_mu(self.draws, self._mu_table, com,
-                        math.atan2(heading[1], heading[0]), float(pose[2]))
-        w.set_friction(mu, self.params.mu_pusher)
+        mu = self.realism.table_mu_under(self.draws, self._mu_table, self.world.object_pose(),
+                                         self.params.com, heading)
+        if mu is not None:
+            self.world.set_friction(mu, self.params.mu_pusher)
+
+    def _latency_taker(self, start: np.ndarray, move: np.ndarray):
+        """A step callback keeping the last `latency` of (object pose, pusher xy), in the
+        world frame; its `state` is what the camera showed as the pusher reached the push's
+        end (None if it never did: the next frame is fresh). None with no latency."""
+        seconds = self.realism.get("latency", "seconds")
+        if seconds <= 0:
+            return None
+        return _Lag(self.world.push_frame(start, move), float(np.hypot(*move)),
+                    max(1, round(seconds / self.world.cfg.time_step)))
 
     def _frame_taker(self, move: np.ndarray, frames: list):
         """A step callback rendering a frame every `frames_every` of pusher travel (None
@@ -205,3 +215,32 @@ class SimRig(Rig):
         if getattr(self, "world", None) is not None:
             self.world.close()
             self.world = None
+
+
+class _Lag:
+    """The step callback of realism.latency (SimRig._latency_taker)."""
+
+    def __init__(self, frame, length: float, steps: int):
+        self.frame, self.length = frame, length
+        self.buf: deque = deque(maxlen=steps + 1)  # the step now and `steps` before it
+        self.state = None
+
+    def __call__(self, world) -> None:
+        if self.state is not None:
+            return
+        self.buf.append((world.object_pose(), world.pusher_xy()))
+        if world.pusher_travel() >= self.length - 1e-7:  # the push's end (SimWorld's test)
+            pose, xy = self.buf[0]  # `steps` ago, or the push's first step
+            self.state = (self.frame.to_world(pose), self.frame.point_to_world(xy))
+
+
+def _both(*callbacks):
+    """One step callback running the given ones (None: skipped; none at all: None)."""
+    cbs = [c for c in callbacks if c is not None]
+    if len(cbs) <= 1:
+        return cbs[0] if cbs else None
+
+    def run(world) -> None:
+        for c in cbs:
+            c(world)
+    return run

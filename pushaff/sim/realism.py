@@ -7,6 +7,12 @@ as a real rig does (the figure each imitates is in conf/rig/sim_real.yaml). Ever
 so an ablation is one Hydra sweep (`rig.realism.only=pressure,table_friction,...`).
 `Realism.draw` makes a trial's draws from its seed; `pushaff.rig.sim_rig.SimRig` applies
 them. All knobs off, the world is the plain sim rig's.
+
+Latency: the rig observes right after a push ends, before it retracts, and the camera's
+frame is `latency.seconds` old: it shows the world that long before the pusher reached
+the push's end (the object still moving, the pusher in contact and in view). A real loop
+does not wait for the scene to settle; the sim rig still lets the world settle before the
+next push, so only what the rig sees lags.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ KNOBS: dict[str, dict[str, tuple[float, float]]] = {
     "speed": {"spread": (0.2, 0.9)},  # push speed x (1 + U(-s, s)) per push
     "extrinsics": {"pos": (0.002, 0.02), "rot_deg": (0.5, 5.0)},  # calibration error
     "exposure": {"spread": (0.15, 0.9)},  # rgb gain x (1 + U(-s, s)) per frame
+    "latency": {"seconds": (0.066, 0.2)},  # age of the frame seen as a push ends
 }
 MAX_SCALE = 3.0
 
@@ -132,6 +139,30 @@ class Realism:
         d.grain = np.random.default_rng([self.seed, zlib.crc32(name.encode()), 3]).uniform(
             0, math.pi)
         return d
+
+    def executed(self, d: Draws, start: np.ndarray, end: np.ndarray):
+        """(start, end) of a push line as the arm executes it: each off by the tracking
+        error (gaussian std per axis; end drawn first). Unchanged with the knob off."""
+        std = self.get("tracking", "std")
+        if std <= 0:
+            return start, end
+        end = end + d.rng.normal(0.0, std, 2)
+        return start + d.rng.normal(0.0, std, 2), end
+
+    def push_speed(self, d: Draws, speed: float) -> float:
+        """This push's speed (x (1 + U(-s, s))). Draws even with the knob off (s = 0), so
+        the other knobs' draws do not depend on this one."""
+        return speed * (1.0 + self.get("speed", "spread") * d.rng.uniform(-1, 1))
+
+    def table_mu_under(self, d: Draws, mu: float, pose: np.ndarray, com: np.ndarray,
+                       heading: np.ndarray) -> float | None:
+        """Table friction under an object at `pose` (COM `com` in its frame) pushed along
+        `heading` (world vector); None with neither friction knob on."""
+        if not (self.on("table_friction") or self.on("anisotropy")):
+            return None
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        xy = pose[:2] + np.array([[c, -s], [s, c]]) @ np.asarray(com, float)
+        return self.table_mu(d, mu, xy, math.atan2(heading[1], heading[0]), float(pose[2]))
 
     def table_mu(self, d: Draws, mu: float, xy: np.ndarray, heading: float,
                  theta: float) -> float:

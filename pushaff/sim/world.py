@@ -606,7 +606,7 @@ class SimWorld:
             raise ValueError(f"SimWorld.push: the pusher at {start} overlaps the object; "
                              "start outside it (SimRig.plan_start backs off)")
         align = self.cfg.align_pushes and length > 0
-        frame = _Frame(start, math.atan2(u[1], u[0])) if align else _Frame(np.zeros(2), 0.0)
+        frame = self.push_frame(start, u)
         self._place_object(frame.to_local(self.object_pose()))
         self._teleport_pusher(frame.point_to_local(start), frame.dir_to_local(u)
                               if length > 0 else (1.0, 0.0))
@@ -624,6 +624,39 @@ class SimWorld:
         res.path = frame.point_to_world(res.path)
         res.end = frame.point_to_world(res.end)
         return res
+
+    def push_frame(self, start_xy, u) -> "_Frame":
+        """The frame `push` runs a push from `start_xy` by `u` in (the world's own without
+        `cfg.align_pushes`): `to_world` / `point_to_world` turn what a step callback sees
+        back into the world."""
+        start, u = np.asarray(start_xy, float), np.asarray(u, float)
+        if self.cfg.align_pushes and float(np.hypot(*u)) > 0:
+            return _Frame(start, math.atan2(u[1], u[0]))
+        return _Frame(np.zeros(2), 0.0)
+
+    def pusher_travel(self) -> float:
+        """How far the pusher has gone along its current push line."""
+        return self._pusher_state()[0]
+
+    def render_at(self, pose, pusher_xy=None) -> dict[str, np.ndarray]:
+        """`render()` of the scene with the object at `pose` and the pusher centre at
+        `pusher_xy` (None: parked), the object's base state and the parked pusher then put
+        back: the frame of an earlier moment (rig=sim_real's camera latency). The pusher
+        must be parked (where the rig leaves it after a push)."""
+        self._require_object()
+        if not self.pusher_parked():
+            raise ValueError("SimWorld.render_at: park the pusher first")
+        pos, quat = self._call(p.getBasePositionAndOrientation, self.obj)
+        vel, ang = self._call(p.getBaseVelocity, self.obj)
+        try:
+            self._place_object(pose)
+            if pusher_xy is not None:
+                self._teleport_pusher(pusher_xy)
+            return self.render()
+        finally:
+            self._call(p.resetBasePositionAndOrientation, self.obj, pos, quat)
+            self._call(p.resetBaseVelocity, self.obj, vel, ang)
+            self.park_pusher()
 
     def _run_push(self, length, record_at, stop_on_lost, callback) -> SimPushResult:
         """Drive the pusher (already placed) `length` along its line; see `push`."""
