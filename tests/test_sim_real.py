@@ -464,30 +464,42 @@ def test_zero_latency_is_todays_frame_exactly():
         SimRig(realism=only("latency"), retract=False, render=False)
 
 
-def test_hardware_sim_over_sim_real_applies_the_knobs_as_sim_real_does(test_shapes):
+def _two_pushes(test_shapes, *over):
+    """Two pushes from the left (clear of the object) on the rig of `over`: the true end
+    pose, the truth's pusher mu and the first frame after them."""
     from hydra import compose, initialize_config_dir
 
     from pushaff.rig import make_rig
 
-    def rig(*over):
-        with initialize_config_dir(config_dir=str(PROJECT_ROOT / "conf"), version_base="1.3"):
-            return make_rig(compose("eval", overrides=list(over)).rig)
-
+    with initialize_config_dir(config_dir=str(PROJECT_ROOT / "conf"), version_base="1.3"):
+        cfg = compose("eval", overrides=list(over)).rig
     shape = test_shapes["butter"]
-    ends = {}
-    for name, over in (("sim_real", ["rig=sim_real"]),
-                       ("hw", ["rig=hardware_sim", "+rig@rig.sim=sim_real"]),
-                       ("hw_plain", ["rig=hardware_sim", "+rig@rig.sim=sim_shifted"])):
-        with rig(*over) as r:
-            r.reset(Placement(shape, np.array([0.0, 0.0, 0.3]), ObjectParams(
-                shape.centroid.copy()), seed=7))
-            t0 = r.truth()
-            contact = shape.outline[0] * 0 + np.array([t0.pose[0] - 0.06, t0.pose[1]])
-            for _ in range(2):  # two pushes from the left, clear of the object
-                r.push(contact, np.array([1.0, 0.0]), np.array([0.03, 0.0]))
-                contact = contact + np.array([0.03, 0.0])
-            ends[name] = (r.truth().pose, r.truth().params.mu_pusher)
+    with make_rig(cfg) as r:
+        r.reset(Placement(shape, np.array([0.0, 0.0, 0.3]), ObjectParams(
+            shape.centroid.copy()), seed=7))
+        contact = r.truth().pose[:2] - np.array([0.06, 0.0])
+        for _ in range(2):
+            r.push(contact, np.array([1.0, 0.0]), np.array([0.03, 0.0]))
+            contact = contact + np.array([0.03, 0.0])
+        truth = r.truth()
+        return truth.pose, truth.params.mu_pusher, r.observe()
+
+
+def test_hardware_sim_over_sim_real_applies_the_knobs_as_sim_real_does(test_shapes):
+    sim_real, mu, _ = _two_pushes(test_shapes, "rig=sim_real")
+    hw, hw_mu, _ = _two_pushes(test_shapes, "rig=hardware_sim", "+rig@rig.sim=sim_real")
+    plain, plain_mu, _ = _two_pushes(test_shapes, "rig=hardware_sim",
+                                     "+rig@rig.sim=sim_shifted")
     # the same draws (tracking error, speed, friction, pusher mu): the same outcome
-    np.testing.assert_allclose(ends["hw"][0], ends["sim_real"][0], atol=2e-4)
-    assert ends["hw"][1] == ends["sim_real"][1] != ends["hw_plain"][1]
-    assert np.linalg.norm(ends["hw"][0][:2] - ends["hw_plain"][0][:2]) > 2e-4
+    np.testing.assert_allclose(hw, sim_real, atol=2e-4)
+    assert hw_mu == mu != plain_mu
+    assert np.linalg.norm(hw[:2] - plain[:2]) > 2e-4
+    # latency too: the frame after the pushes shows the object short of its rest pose
+    on = "rig.realism.latency.enabled=true"
+    _, _, fresh = _two_pushes(test_shapes, "rig=hardware_sim", "+rig@rig.sim=sim_real")
+    _, _, late = _two_pushes(test_shapes, "rig=hardware_sim", "+rig@rig.sim=sim_real",
+                             on.replace("rig.", "rig.sim.", 1))
+    _, _, late_sr = _two_pushes(test_shapes, "rig=sim_real", "rig.render=true", on)
+    assert np.abs(late.depth - fresh.depth).max() > 0.005  # the scene moved
+    # the same stale frame as on rig=sim_real (but the last bits of the push)
+    assert np.mean(np.abs(late.depth - late_sr.depth) > 0.002) < 0.002

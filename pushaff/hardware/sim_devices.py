@@ -8,7 +8,9 @@ background thread: a request renders now), `SimArm` executes a push line as `Sim
 `SimOperator` places the object as asked, `SimTracker` reads the true pose (the motion
 capture of a simulated rig). The arm's base frame is the world (table) frame.
 A sim rig config with `realism` (rig=sim_real) applies its knobs here as `SimRig` does:
-the per-trial draws on placing, the tracking error, speed and table friction per push.
+the per-trial draws on placing, the tracking error, speed and table friction per push,
+and the camera's latency (the first frame after a push, the arm retracted, shows the
+world `latency` before the push ended).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import math
 import numpy as np
 
 from pushaff.hardware.devices import Arm, Camera, DeviceError, Frame, Move, Operator, Tracker
+from pushaff.rig.sim_rig import latency_taker
 from pushaff.sim import SimConfig, SimWorld
 from pushaff.sim.realism import Realism
 
@@ -39,6 +42,7 @@ class SimBench:
         self.world = SimWorld(cfg)
         self.time = 0.0
         self.yaw_offset = 0.0  # the turn of the frame the world runs the push in, if any
+        self.stale = None  # (object pose, pusher xy) the next frame shows (realism.latency)
         self.params = None
         self._loaded = None
         self._l = None
@@ -56,7 +60,7 @@ class SimBench:
             self._loaded, self._l = key, None
         self.world.set_friction(params.mu_surface, params.mu_pusher)
         self.world.set_object_pose(placement.pose)  # parks the pusher first
-        self.params, self.time = params, 0.0
+        self.params, self.time, self.stale = params, 0.0, None
 
     def realise(self, start: np.ndarray, move: np.ndarray) -> tuple:
         """(start, move, push speed) of a push line as the realism knobs execute it, the
@@ -89,7 +93,10 @@ class SimCamera(Camera):
         self.bench, self.depth_format = bench, depth_format
 
     def frame(self) -> Frame:
-        img = self.bench.world.render()
+        b = self.bench
+        stale, b.stale = b.stale, None
+        img = b.world.render() if stale is None or not b.world.pusher_parked() else \
+            b.world.render_at(*stale)  # latency: the arm has retracted, the frame is old
         depth, scale = img["depth"], 1.0
         if self.depth_format == "z16":
             depth = np.clip(np.round(depth / 0.001), 0, 65535).astype(np.uint16)
@@ -119,8 +126,12 @@ class SimArm(Arm):
         step_len = pushed_at * c.time_step
         steps = [0]
 
+        lag = [None]
+
         def tick(world) -> None:
             steps[0] += 1
+            if lag[0] is not None:
+                lag[0](world)
             if on_progress is not None:
                 on_progress(steps[0] * step_len)
 
@@ -130,6 +141,7 @@ class SimArm(Arm):
                 steps[0] = 0
                 try:
                     self.bench.yaw_offset = yaw
+                    lag[0] = latency_taker(self.bench.realism, w, s, move)
                     res = w.push(s, move, record_at=(), callback=tick)
                     break
                 except ValueError:
@@ -145,6 +157,7 @@ class SimArm(Arm):
             w.park_pusher()
             return Move(start3, start3, 0.0, start3[None], contact_lost=True)
         self.bench.time += res.duration
+        self.bench.stale = None if lag[0] is None else lag[0].state
         z = start3[2]
         path = np.column_stack([res.path, np.full(len(res.path), z)])
         return Move(np.r_[res.start, z], np.r_[res.end, z], res.duration, path,

@@ -155,9 +155,9 @@ def _sim_bench(cfg):
     world = dict(cfg.get("sim") or {})
     sim = {k: v for k, v in world.items() if k in fields}
     realism = Realism(world.get("realism"))  # rig.sim=sim_real: its knobs, as SimRig's
-    if realism.on("latency"):
-        raise ConfigError("rig.sim.realism.latency: not on rig=hardware_sim (its camera "
-                          "renders on request); use rig=sim_real")
+    if realism.on("latency") and not cfg.get("retract", True):
+        raise ConfigError("rig.sim.realism.latency needs rig.retract=true (the stale frame "
+                          "is rendered with the pusher parked)")
     sim.update(realism.sim_fields())
     sim.update(push_speed=float(cfg.push_speed), pusher_radius=float(cfg.pusher_radius))
     return SimBench(SimConfig.from_config(sim), realism)

@@ -180,14 +180,7 @@ class SimRig(Rig):
             self.world.set_friction(mu, self.params.mu_pusher)
 
     def _latency_taker(self, start: np.ndarray, move: np.ndarray):
-        """A step callback keeping the last `latency` of (object pose, pusher xy), in the
-        world frame; its `state` is what the camera showed as the pusher reached the push's
-        end (None if it never did: the next frame is fresh). None with no latency."""
-        seconds = self.realism.get("latency", "seconds")
-        if seconds <= 0:
-            return None
-        return _Lag(self.world.push_frame(start, move), float(np.hypot(*move)),
-                    max(1, round(seconds / self.world.cfg.time_step)))
+        return latency_taker(self.realism, self.world, start, move)
 
     def _frame_taker(self, move: np.ndarray, frames: list):
         """A step callback rendering a frame every `frames_every` of pusher travel (None
@@ -215,6 +208,18 @@ class SimRig(Rig):
         if getattr(self, "world", None) is not None:
             self.world.close()
             self.world = None
+
+
+def latency_taker(realism: Realism, world: SimWorld, start: np.ndarray, move: np.ndarray):
+    """A step callback for `world.push(start, move)` keeping the last `latency` of (object
+    pose, pusher xy), in the world frame; its `state` is what the camera showed as the
+    pusher reached the push's end (None if it never did: the next frame is fresh). None
+    with no latency. (SimRig; SimArm on rig=hardware_sim.)"""
+    seconds = realism.get("latency", "seconds")
+    if seconds <= 0:
+        return None
+    return _Lag(world.push_frame(start, move), float(np.hypot(*move)),
+                max(1, round(seconds / world.cfg.time_step)))
 
 
 class _Lag:
