@@ -27,7 +27,8 @@ def make_rig(cfg) -> Rig:
         from pushaff.rig.hardware import make_hardware_rig
 
         return make_hardware_rig(cfg)
-    raise ValueError(f"rig '{cfg.name}' unknown; one of analytic, sim, sim_real, hardware, hardware_sim")
+    raise ValueError(
+        f"rig '{cfg.name}' unknown; one of analytic, sim, sim_real, hardware, hardware_sim")
 
 
 __all__ = ["ObjectParams", "Observation", "Placement", "PoseSensor", "PushResult", "Rig",
