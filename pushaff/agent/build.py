@@ -10,7 +10,7 @@ from pushaff.estimation import EKFConfig
 from pushaff.planning import PLANNERS, Planner, PlannerConfig, register_planner
 from pushaff.shapes import Shape
 
-ESTIMATORS = ("ground_truth", "ekf", "fixed_com", "tracker")
+ESTIMATORS = ("ground_truth", "ekf", "fixed_com", "tracker", "mhe")
 
 
 def build_affordance(planner_cfg, shape: Shape, radius: float):
@@ -57,7 +57,8 @@ def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None
                     truth=None, hide_truth: bool = False):
     """ground_truth: the oracle, handed `truth` (the rig's accessor); tracker: the rig's
     pose sensor with the known object and the model's l and mu; ekf / fixed_com: the EKF
-    on perceived poses with perception, else on the rig's pose sensor."""
+    on perceived poses with perception, else on the rig's pose sensor; mhe: as ekf with
+    the moving-horizon fit in place of the EKF."""
     name = est_cfg.name
     if name not in ESTIMATORS:
         raise ConfigError(f"estimation '{name}' unknown; one of {ESTIMATORS}")
@@ -74,6 +75,14 @@ def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None
             raise ConfigError("estimation=tracker reads the rig's pose sensor (an external "
                               "tracker), not perception: use perception=none")
         return Tracker(shape, float(est_cfg.mu))
+    if name == "mhe":  # moving-horizon fit of c, l, mu (pushaff.mhe, issue 15)
+        from pushaff.agent.mhe_estimators import PerceivedMHE, PoseSensorMHE
+        from pushaff.mhe import MHEConfig
+
+        mhe = MHEConfig(**dict(est_cfg.mhe))
+        if perception is not None:
+            return PerceivedMHE(perception, mhe, radius)
+        return PoseSensorMHE(shape, mhe, radius)
     if perception is not None:
         return PerceivedEKF(perception, ekf_config(est_cfg), radius)
     return PoseSensorEKF(shape, ekf_config(est_cfg), radius)
