@@ -244,7 +244,8 @@ def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> d
                 est_pos_err_mm=res.est_pos_err_mm, perception=perception_name(cfg, perception),
                 perc_pos_err_mm=res.perc_pos_err_mm, perc_rot_err_deg=res.perc_rot_err_deg,
                 perc_rot_err_deg_max=res.perc_rot_err_deg_max, rig=cfg.rig.name,
-                com_x=params.com[0], com_y=params.com[1], error=error)
+                com_x=params.com[0], com_y=params.com[1], error=error,
+                rot_observable=int(res.rot_observable))
 
 
 NAN = float("nan")

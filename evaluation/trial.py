@@ -29,6 +29,7 @@ class EpisodeResult:
     perc_rot_err_deg: float = float("nan")
     perc_rot_err_deg_max: float = float("nan")  # worst frame (a symmetric jump shows here)
     error: str = ""  # why the episode ended early (EpisodeLog.error)
+    rot_observable: bool = True  # false: continuous symmetry, judged on position only
 
 
 class TaskGoal:
@@ -95,8 +96,8 @@ class TrialMetrics(Hook):
         res = EpisodeResult(
             log.at_goal, log.steps, pos * 1e3, rot,
             float(np.mean(log.plan_ms)) if log.plan_ms else 0.0, log.rig_s, log.contacts_lost,
-            true_success=not log.error and self.region.reached(truth.pose, goal.pose),
-            error=log.error,
+            true_success=not log.error and controller.region.reached(truth.pose, goal.pose),
+            error=log.error, rot_observable=controller.estimator.rot_observable,
             com_err_mm=float(np.linalg.norm(state.com - true_com)) * 1e3,
             est_pos_err_mm=float(np.linalg.norm(state.pose[:2] - true_pose[:2])) * 1e3)
         errs = np.array(self.frame_errors or [(np.nan, np.nan)])

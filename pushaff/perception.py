@@ -22,7 +22,9 @@ degrees) has several minima of almost equal score (measured on the dataset: symm
 within 0.005 of the best, as a fraction of the object's area, other minima 0.28 and more);
 all minima within `symmetry_tol` of the best are kept and the one nearest the prior (the
 previous estimate or the EKF's prediction) wins, so the estimate follows the object
-continuously instead of jumping between symmetric poses.
+continuously instead of jumping between symmetric poses. The first view's symmetry order
+is detected (`symmetry_order`); with continuous symmetry (a disc) the orientation is
+unobservable and is not measured at all (issue 15).
 """
 
 from __future__ import annotations
@@ -52,6 +54,9 @@ class PerceptionConfig:
     coarse_step_deg: float = 4.0
     fine_steps_deg: tuple[float, ...] = (1.0, 0.25, 0.05)
     symmetry_tol: float = 0.05  # minima within best + tol (area fraction) are symmetric
+    continuous_tol: float = 0.035  # a first view matching itself this well at every angle
+    # has continuous symmetry (a disc: 0.014 from pixelisation; an octagon 0.075, hex 0.14)
+    max_order: int = 12  # highest discrete symmetry order looked for
     simplify_px: float = 0.7  # polygon approximation tolerance of the outline, pixels
     pos_std: float = 0.0005  # m, rad: the observation noise the EKF assumes for perceived
     rot_std_deg: float = 0.5  # poses (measured: 0.2 mm, 0.2 deg median; tails larger)
@@ -64,7 +69,8 @@ class PerceptionConfig:
         self.fine_steps_deg = tuple(float(v) for v in self.fine_steps_deg)
         require(self, "perception", positive=("size", "extent", "min_pixels",
                                               "coarse_step_deg", "pos_std", "rot_std_deg"),
-                non_negative=("symmetry_tol", "simplify_px", "track_every"))
+                non_negative=("symmetry_tol", "simplify_px", "track_every",
+                                                "continuous_tol", "max_order"))
         if self.size < 16:
             raise ConfigError(f"perception.size={self.size}: at least 16 pixels")
 
@@ -235,6 +241,21 @@ def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
     return float(wrap(a)), float(_scores(ref, cur, np.array([a]))[0]), int(len(near))
 
 
+def symmetry_order(view: np.ndarray, cfg: PerceptionConfig | None = None) -> int:
+    """Rotational symmetry of a top-down view: 0 for continuous symmetry (a disc: its
+    orientation cannot be seen in a mask), else the largest order n <= max_order whose
+    rotations by 2 pi k / n all map the view onto itself within `symmetry_tol` (hexagon
+    6, equilateral triangle 3, rectangle 2, no symmetry 1)."""
+    cfg = cfg or PerceptionConfig()
+    every = np.radians(np.arange(cfg.coarse_step_deg, 360.0, cfg.coarse_step_deg))
+    if _scores(view, view, every).max() <= cfg.continuous_tol:
+        return 0
+    for n in range(cfg.max_order, 1, -1):
+        if _scores(view, view, 2 * np.pi * np.arange(1, n) / n).max() <= cfg.symmetry_tol:
+            return n
+    return 1
+
+
 # ---- the outline from a shape encoding -------------------------------------------------
 def shape_from_encoding(outline: np.ndarray, mask: np.ndarray | None = None,
                         extent: float = 0.2, name: str = "perceived", thickness: float = 0.0127,
@@ -293,6 +314,7 @@ class Perception:
         self.ref: Percept | None = None
         self.encoding = self.shape = None
         self.symmetries = 1  # equivalent orientations of the first view (hexagon: 6)
+        self.order = 1  # its rotational symmetry order (0: continuous, symmetry_order)
         self.last_theta = 0.0  # the last orientation observed
 
     def segment(self, obs) -> np.ndarray:
@@ -326,6 +348,7 @@ class Perception:
         p.pose = np.array([*p.centre, 0.0])
         self.ref, self.last_theta = p, 0.0
         self.symmetries = match_rotation(p.view, p.view, 0.0, self.cfg)[2]
+        self.order = symmetry_order(p.view, self.cfg)
         inputs = encoding_inputs(p.view, self.cfg.extent)
         if self.shape_net is None:
             self.encoding = None
@@ -337,13 +360,25 @@ class Perception:
                                          simplify_px=self.cfg.simplify_px)
         return p
 
+    @property
+    def rot_observable(self) -> bool:
+        """Whether the orientation can be seen at all (not for continuous symmetry)."""
+        return self.order != 0
+
     def observe(self, obs, prior_theta: float | None = None) -> Percept:
         """Pose of the perceived frame in this frame; prior_theta (the predicted rotation
-        since the first frame) picks among symmetric orientations."""
+        since the first frame) picks among symmetric orientations. With continuous
+        symmetry (`rot_observable` false) the orientation is the prior: nothing in the
+        mask measures it."""
         if self.ref is None:
             raise PerceptionError("observe() before reset(): call reset on the first frame")
         p = self._percept(obs)
         prior = self.last_theta if prior_theta is None else prior_theta
+        if not self.rot_observable:  # any angle matches: report the prior, not noise
+            p.theta, p.symmetric_minima = float(wrap(prior)), 0
+            p.pose = np.array([*p.centre, p.theta])
+            self.last_theta = p.theta
+            return p
         p.theta, _, p.symmetric_minima = match_rotation(self.ref.view, p.view, prior, self.cfg)
         p.pose = np.array([*p.centre, p.theta])
         self.last_theta = p.theta

@@ -7,12 +7,15 @@ same object drives pybullet, a hardware rig and a replayed log (docs/design.md Â
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import logging
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from pushaff.errors import ConfigError
 from pushaff.geometry import pose_error
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -41,10 +44,12 @@ class Goal:
 
 @dataclass
 class Region:
-    """The goal region: position (m) and rotation (degrees) tolerances."""
+    """The goal region: position (m) and rotation (degrees) tolerances; `rotation=False`:
+    position only (an object whose orientation cannot be observed, a disc)."""
 
     pos: float
     rot_deg: float
+    rotation: bool = True
 
     def __post_init__(self):
         if not (self.pos > 0 and self.rot_deg > 0):
@@ -53,7 +58,7 @@ class Region:
 
     def reached(self, pose, goal) -> bool:
         pos, rot = pose_error(pose, goal)
-        return pos < self.pos and rot < self.rot_deg
+        return pos < self.pos and (rot < self.rot_deg or not self.rotation)
 
 
 class Controller:
@@ -73,6 +78,10 @@ class Controller:
         self.estimator.start(obs)
         goal = goal if hasattr(goal, "resolve") else Goal(goal)  # a Goal, or a world pose
         self.goal = goal.resolve(self.estimator)
+        if not getattr(self.estimator, "rot_observable", True):
+            log.warning("the object's orientation is unobservable (continuous rotational "
+                        "symmetry): the task is position-only")
+            self.region = replace(self.region, rotation=False)
         p = self._planner
         self.planner = p if hasattr(p, "plan") else p(self.estimator.shape)
 
@@ -94,7 +103,10 @@ class Controller:
             raise RuntimeError("Controller.act() before start()")
         if self.at_goal():
             return None
-        return self.planner.plan(self.state, self.goal)
+        state, goal = self.state, self.goal
+        if not self.region.rotation:  # position only: no rotation error to plan for
+            goal = np.r_[goal[:2], state.pose[2]]
+        return self.planner.plan(state, goal)
 
     def update(self, result, obs) -> None:
         self.estimator.step(result, obs)

@@ -41,6 +41,12 @@ class Estimator:
     def state(self) -> State:
         raise NotImplementedError
 
+    @property
+    def rot_observable(self) -> bool:
+        """False where perception cannot see the orientation (continuous symmetry)."""
+        perception = getattr(self, "perception", None)
+        return perception is None or perception.rot_observable
+
 
 class GroundTruth(Estimator):
     """The true state (an oracle for the paper's experiments 2 and 3): pose, COM, l and mu
