@@ -246,7 +246,7 @@ def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> d
                 perc_pos_err_mm=res.perc_pos_err_mm, perc_rot_err_deg=res.perc_rot_err_deg,
                 perc_rot_err_deg_max=res.perc_rot_err_deg_max, rig=cfg.rig.name,
                 com_x=params.com[0], com_y=params.com[1], error=error,
-                rot_observable=int(res.rot_observable))
+                rot_observable=int(res.rot_observable), com_err5_mm=res.com_err5_mm)
 
 
 NAN = float("nan")

@@ -30,6 +30,7 @@ class EpisodeResult:
     perc_rot_err_deg_max: float = float("nan")  # worst frame (a symmetric jump shows here)
     error: str = ""  # why the episode ended early (EpisodeLog.error)
     rot_observable: bool = True  # false: continuous symmetry, judged on position only
+    com_err5_mm: float = float("nan")  # |estimated - true COM| after push 5 (nan: fewer)
 
 
 class TaskGoal:
@@ -74,6 +75,11 @@ class TrialMetrics(Hook):
     def __init__(self, rig, goal: TaskGoal, region):
         self.rig, self.goal, self.region = rig, goal, region
         self.frame_errors: list[tuple[float, float]] = []
+        self.pushes, self.com_err5_mm = 0, float("nan")
+
+    def _com_error_mm(self, controller) -> float:
+        true_com = to_object(self.goal.offset, np.asarray(self.rig.truth().params.com, float))
+        return float(np.linalg.norm(controller.state.com - true_com)) * 1e3
 
     def _frame_error(self, controller) -> None:
         est = controller.estimator
@@ -86,6 +92,9 @@ class TrialMetrics(Hook):
 
     def on_action(self, controller, obs, plan, result) -> None:
         self._frame_error(controller)
+        self.pushes += 1
+        if self.pushes == 5:
+            self.com_err5_mm = self._com_error_mm(controller)
 
     def result(self, controller, log) -> EpisodeResult:
         truth = self.rig.truth()
@@ -98,6 +107,7 @@ class TrialMetrics(Hook):
             float(np.mean(log.plan_ms)) if log.plan_ms else 0.0, log.rig_s, log.contacts_lost,
             true_success=not log.error and controller.region.reached(truth.pose, goal.pose),
             error=log.error, rot_observable=controller.estimator.rot_observable,
+            com_err5_mm=self.com_err5_mm,
             com_err_mm=float(np.linalg.norm(state.com - true_com)) * 1e3,
             est_pos_err_mm=float(np.linalg.norm(state.pose[:2] - true_pose[:2])) * 1e3)
         errs = np.array(self.frame_errors or [(np.nan, np.nan)])

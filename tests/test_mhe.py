@@ -104,3 +104,4 @@ def test_mhe_in_the_loop(tmp_path):
     t = pd.read_csv(tmp_path / "mhe/trials.csv")
     assert (t.estimation == "mhe").all() and t.success.all()
     assert (t.com_err_mm < np.hypot(t.com_x, t.com_y) * 1e3).all()  # moved towards the truth
+    assert (t.com_err5_mm.notna() == (t.steps >= 5)).all()  # after push 5, where there was one
