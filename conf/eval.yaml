@@ -27,6 +27,8 @@ threads: 1           # torch/OpenMP/BLAS threads per process: sweep jobs do not 
                      # the cores (null: the libraries' default, one per core)
 goal_frame: outline  # start: the task as a real rig states it, relative to the first
                      # perceived pose along the world axes (evaluation.trial.TaskGoal)
+stop_sd: 0.0         # stop once the estimate is this many standard deviations inside the
+                     # goal region's edge (0: as soon as it is inside, the paper's rule)
 resume: false        # true: keep the trials in <output_dir>/trials.csv and run only the rest
 
 # Physical properties of the evaluated objects (the analytical world derives l from the

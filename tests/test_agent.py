@@ -146,3 +146,30 @@ def test_unknown_proposal_or_method_is_refused():
         PlannerConfig(method="mine")
     cfg = PlannerConfig(method="mine", proposal="geometric", optimiser="direct")
     assert (cfg.proposal, cfg.optimiser) == ("geometric", "direct")
+
+
+def test_stop_sd_stops_only_well_inside_the_region(test_shapes):
+    """stop_sd=2: the episode ends with the estimate two standard deviations (of its
+    covariance) inside the region's edge; stop_sd=0 is the paper's rule."""
+    from pushaff.affordance import AnalyticalAffordance
+    from pushaff.geometry import pose_error
+
+    shape = test_shapes["tri1"]
+    for seed in range(2):
+        rng = np.random.default_rng(seed)
+        rig = AnalyticRig(pose_sensor={"pos_std": 0.002, "rot_std_deg": 1.0})
+        placement = Placement(shape, np.array([0.0, 0.0, 0.4]), ObjectParams(shape.centroid),
+                              sensor_rng=rng)
+        planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
+                          AnalyticalAffordance(shape), rng)
+        c = Controller(PoseSensorEKF(shape, EKFConfig(), 0.0047), planner, Region(0.0075, 5.0),
+                       stop_sd=2.0)
+        log = run_episode(rig, c, Goal([0.06, 0.02, 0.3], frame="start"), placement, (), 30)
+        margin = c.stop_margin()
+        sd = np.sqrt(np.diag(c.estimator.covariance)[:3])
+        assert margin == pytest.approx((2 * np.hypot(sd[0], sd[1]), 2 * np.degrees(sd[2])))
+        assert margin[0] > 0.001  # the 2 mm sensor: a margin of millimetres
+        pos, rot = pose_error(c.state.pose, c.goal)
+        assert log.steps < 30 and pos + margin[0] < 0.0075 and rot + margin[1] < 5.0
+    with pytest.raises(ValueError, match="stop_sd"):
+        Controller(None, None, Region(0.0075, 5.0), stop_sd=-1.0)

@@ -98,4 +98,5 @@ def build_controller(cfg, shape: Shape | None, rng, perception=None, truth=None,
     def planner(shp, rng=rng):
         return build_planner(cfg, shp, rng)
 
-    return Controller(est, planner, Region(float(cfg.goal.pos), float(cfg.goal.rot_deg)))
+    return Controller(est, planner, Region(float(cfg.goal.pos), float(cfg.goal.rot_deg)),
+                      stop_sd=float(cfg.get("stop_sd", 0.0)))

@@ -56,9 +56,11 @@ class Region:
             raise ConfigError(f"goal region pos={self.pos} m, rot_deg={self.rot_deg}: both "
                              "must be > 0")
 
-    def reached(self, pose, goal) -> bool:
+    def reached(self, pose, goal, margin=(0.0, 0.0)) -> bool:
+        """Inside the region, or with `margin` (m, degrees) inside its edge."""
         pos, rot = pose_error(pose, goal)
-        return pos < self.pos and (rot < self.rot_deg or not self.rotation)
+        return (pos + margin[0] < self.pos
+                and (rot + margin[1] < self.rot_deg or not self.rotation))
 
 
 class Controller:
@@ -66,11 +68,17 @@ class Controller:
     update(push_result, observation) after each push.
 
     `planner`: a planner, or a callable shape -> planner (with perception the shape is
-    known only after the first frame).
+    known only after the first frame). `stop_sd`: stop only once the estimate is that
+    many of its standard deviations (the estimator's covariance) inside the region's
+    edge (0: as soon as it is inside, the paper's rule); success is still judged on
+    the region itself.
     """
 
-    def __init__(self, estimator, planner, region: Region):
+    def __init__(self, estimator, planner, region: Region, stop_sd: float = 0.0):
+        if not stop_sd >= 0:
+            raise ConfigError(f"stop_sd={stop_sd} must be >= 0 (standard deviations)")
         self.estimator, self._planner, self.region = estimator, planner, region
+        self.stop_sd = float(stop_sd)
         self.planner = None
         self.goal: np.ndarray | None = None
 
@@ -97,13 +105,22 @@ class Controller:
     def at_goal(self) -> bool:
         return self.region.reached(self.state.pose, self.goal)
 
+    def stop_margin(self) -> tuple[float, float]:
+        """(m, degrees) the estimate must be inside the region's edge to stop."""
+        cov = self.estimator.covariance
+        if not self.stop_sd or cov is None:
+            return 0.0, 0.0
+        sd = np.sqrt(np.clip(np.diag(np.asarray(cov))[:3], 0.0, None))
+        return self.stop_sd * float(np.hypot(sd[0], sd[1])), self.stop_sd * float(
+            np.degrees(sd[2]))
+
     def act(self, obs=None):
         """The next push, or None when the estimate is inside the goal region."""
         if self.goal is None:
             raise RuntimeError("Controller.act() before start()")
-        if self.at_goal():
-            return None
         state, goal = self.state, self.goal
+        if self.region.reached(state.pose, goal, self.stop_margin()):
+            return None
         if not self.region.rotation:  # position only: no rotation error to plan for
             goal = np.r_[goal[:2], state.pose[2]]
         return self.planner.plan(state, goal)
