@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pushaff.agent.controller import Controller, Region
 from pushaff.agent.estimators import GroundTruth, PerceivedEKF, PoseSensorEKF, Tracker
+from pushaff.agent.progress import ProgressConfig
 from pushaff.errors import ConfigError
 from pushaff.estimation import EKFConfig
 from pushaff.planning import PLANNERS, Planner, PlannerConfig, register_planner
@@ -99,4 +100,5 @@ def build_controller(cfg, shape: Shape | None, rng, perception=None, truth=None,
         return build_planner(cfg, shp, rng)
 
     return Controller(est, planner, Region(float(cfg.goal.pos), float(cfg.goal.rot_deg)),
-                      stop_sd=float(cfg.get("stop_sd", 0.0)))
+                      stop_sd=float(cfg.get("stop_sd", 0.0)),
+                      progress=ProgressConfig(**dict(cfg.get("progress") or {})))

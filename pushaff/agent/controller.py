@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from pushaff.agent.progress import ProgressConfig, ProgressMonitor
 from pushaff.errors import ConfigError
 from pushaff.geometry import pose_error
 
@@ -71,14 +72,17 @@ class Controller:
     known only after the first frame). `stop_sd`: stop only once the estimate is that
     many of its standard deviations (the estimator's covariance) inside the region's
     edge (0: as soon as it is inside, the paper's rule); success is still judged on
-    the region itself.
+    the region itself. `progress`: no-progress detection and recovery
+    (pushaff.agent.progress; None: off).
     """
 
-    def __init__(self, estimator, planner, region: Region, stop_sd: float = 0.0):
+    def __init__(self, estimator, planner, region: Region, stop_sd: float = 0.0,
+                 progress: ProgressConfig | None = None):
         if not stop_sd >= 0:
             raise ConfigError(f"stop_sd={stop_sd} must be >= 0 (standard deviations)")
         self.estimator, self._planner, self.region = estimator, planner, region
         self.stop_sd = float(stop_sd)
+        self.progress = ProgressMonitor(progress or ProgressConfig())
         self.planner = None
         self.goal: np.ndarray | None = None
 
@@ -123,7 +127,15 @@ class Controller:
             return None
         if not self.region.rotation:  # position only: no rotation error to plan for
             goal = np.r_[goal[:2], state.pose[2]]
-        return self.planner.plan(state, goal)
+        with self.progress.boosted(self.planner):
+            return self.planner.plan(state, goal)
+
+    def goal_cost(self) -> float:
+        """The estimate's goal error, mm + lam * degrees (eq. 1's weights)."""
+        pos, rot = pose_error(self.state.pose, self.goal)
+        lam = float(getattr(getattr(self.planner, "cfg", None), "lam", 2.0))
+        return pos * 1e3 + (lam * rot if self.region.rotation else 0.0)
 
     def update(self, result, obs) -> None:
         self.estimator.step(result, obs)
+        self.progress.record(self.goal_cost(), bool(getattr(result, "contact_lost", False)))
