@@ -29,7 +29,7 @@ goal_frame: outline  # start: the task as a real rig states it, relative to the 
                      # perceived pose along the world axes (evaluation.trial.TaskGoal)
 stop_sd: 0.0         # stop once the estimate is this many standard deviations inside the
                      # goal region's edge (0: as soon as it is inside, the paper's rule)
-progress:            # no-progress detection (pushaff.agent.progress): a stall (goal error not
+stall:               # no-progress detection (pushaff.agent.progress): a stall (goal error not
   enabled: false     # down by min_gain over patience pushes, or lost_in_row contact losses)
   patience: 3        # plans with contacts x boost candidates until progress resumes
   min_gain: 0.1

@@ -74,3 +74,17 @@ def test_update_records_the_goal_error(test_shapes):
         c.update(result, obs)
     assert len(c.progress.costs) == 3 and c.progress.costs[-1] < 60  # mm from 60 mm away
     assert c.progress.costs[-1] == pytest.approx(c.goal_cost())
+
+
+def test_stall_config_reaches_the_controller(test_shapes):
+    from hydra import compose, initialize_config_dir
+
+    from pushaff.agent import build_controller
+    from tests.conftest import ROOT
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("eval", overrides=["estimation=ekf", "stall.enabled=true",
+                                         "stall.boost=4", "stop_sd=1.5"])
+    c = build_controller(cfg, test_shapes["hex"], np.random.default_rng(0))
+    assert c.progress.cfg.enabled and c.progress.cfg.boost == 4 and c.stop_sd == 1.5
+    assert cfg.progress is True  # the progress bar's key is untouched

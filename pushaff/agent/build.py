@@ -101,4 +101,4 @@ def build_controller(cfg, shape: Shape | None, rng, perception=None, truth=None,
 
     return Controller(est, planner, Region(float(cfg.goal.pos), float(cfg.goal.rot_deg)),
                       stop_sd=float(cfg.get("stop_sd", 0.0)),
-                      progress=ProgressConfig(**dict(cfg.get("progress") or {})))
+                      progress=ProgressConfig(**dict(cfg.get("stall") or {})))
