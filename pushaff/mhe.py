@@ -15,9 +15,11 @@ units of the observation noise, plus a weak prior. So the fit is global in the h
 - the COM is kept inside the outline by a penalty, and projected inside at the end.
 
 The pose is a per-component Kalman filter: the rollout with the fitted parameters
-predicts it, the observation corrects it. Where the fit gates the latest push out, the
-model is what cannot be trusted there: the pose is the observation (a prediction trusted
-instead would let the controller stop on a pose the object never reached).
+predicts it, the observation corrects it. Where the fit gates the latest push out, or
+the frame is beyond the gate of that prediction, the model is what cannot be trusted
+there: the pose is the observation (a prediction trusted instead lets the controller
+stop on a pose the object never reached, or plan pushes that miss it: measured, 4 of
+180 trials drifting 10 cm away in a 30-push cycle of lost contacts).
 The class has the EKF's interface (predict, update, x, P, state), so the estimators
 (pushaff.agent.estimators) use it in place of the EKF.
 """
@@ -93,7 +95,7 @@ class PushMHE:
         self.last_obs = self.pose.copy()  # the latest observation (the next push's start)
         self.pushes: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         self.inliers = np.zeros(0, bool)
-        self.rejected_frames = 0
+        self.rejected_frames = 0  # frames taken as the pose, the prediction refused
         self._pending = None
         self.theta_cov = np.diag(np.r_[cfg.prior_com, cfg.prior_com, cfg.prior_l,
                                        cfg.prior_mu] ** 2)
@@ -217,9 +219,13 @@ class PushMHE:
                                         pose_prev[None])[0, 0]
         self.var = var_prev + self.q**2
         self.last_obs = z.copy()
-        if not self.inliers[-1]:  # the model mispredicts this push: trust the frame
+        innov = z - self.pose
+        innov[2] = wrap(innov[2])
+        far = np.sum(innov**2 / (self.var + self.sigma**2)) > self.cfg.gate
+        if far or not self.inliers[-1]:  # the model mispredicts this push: trust the frame
             self.rejected_frames += 1
             self.pose, self.var = z.copy(), self.sigma**2
+            self.pose[2] = wrap(self.pose[2])
             return
         self._fuse(z)
 
