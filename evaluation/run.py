@@ -18,7 +18,6 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-import pushaff.novel  # noqa: F401 (registers ${novel_shapes:...} for objects=novel)
 from evaluation.trial import EpisodeResult, RecordingHook, TaskGoal, TrialMetrics
 from pushaff.agent import build_controller, run_episode
 from pushaff.errors import ConfigError

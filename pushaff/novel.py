@@ -9,7 +9,7 @@ push or to see (an edge shorter than `min_edge`, a corner sharper than `min_angl
 a notch the pusher cannot enter, larger than the 20 cm perception view) are redrawn.
 Shape i depends only on (seed, i), so a larger `n` adds shapes and keeps the others.
 
-`objects=novel` uses it through the `${novel_shapes:...}` config resolver registered here.
+`objects=novel` uses it through the `${novel_shapes:...}` config resolver (`resolve`).
 """
 
 from __future__ import annotations
@@ -149,18 +149,9 @@ def novel_shapes(cfg: NovelConfig) -> dict[str, Shape]:
                                    source=f"novel(seed={cfg.seed})") for i in range(cfg.n)}
 
 
-def _resolver(node) -> dict:
-    """`${novel_shapes:${objects.generator}}`: the object-set entries of the generator."""
+def resolve(node) -> dict:
+    """`${novel_shapes:${.generator}}` (registered in pushaff/__init__.py): the object-set
+    entries of the generator's config."""
     cfg = NovelConfig(**dict(node))
     return {name: {"outline": np.round(s.outline, 6).tolist(), "thickness": s.thickness}
             for name, s in novel_shapes(cfg).items()}
-
-
-def register_resolver() -> None:
-    from omegaconf import OmegaConf
-
-    if not OmegaConf.has_resolver("novel_shapes"):
-        OmegaConf.register_new_resolver("novel_shapes", _resolver)
-
-
-register_resolver()

@@ -11,4 +11,4 @@ generator:            # pushaff.novel.NovelConfig fields
   min_edge: 0.006     # m: shorter edges, sharper corners, narrow notches are redrawn
   min_angle_deg: 30
   max_radius: 0.085   # m from the centroid: inside the 20 cm perception view
-shapes: ${novel_shapes:${objects.generator}}
+shapes: ${novel_shapes:${.generator}}
