@@ -7,12 +7,16 @@ same object drives pybullet, a hardware rig and a replayed log (docs/design.md Â
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import logging
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from pushaff.agent.progress import ProgressConfig, ProgressMonitor
 from pushaff.errors import ConfigError
 from pushaff.geometry import pose_error
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -41,19 +45,23 @@ class Goal:
 
 @dataclass
 class Region:
-    """The goal region: position (m) and rotation (degrees) tolerances."""
+    """The goal region: position (m) and rotation (degrees) tolerances; `rotation=False`:
+    position only (an object whose orientation cannot be observed, a disc)."""
 
     pos: float
     rot_deg: float
+    rotation: bool = True
 
     def __post_init__(self):
         if not (self.pos > 0 and self.rot_deg > 0):
             raise ConfigError(f"goal region pos={self.pos} m, rot_deg={self.rot_deg}: both "
                              "must be > 0")
 
-    def reached(self, pose, goal) -> bool:
+    def reached(self, pose, goal, margin=(0.0, 0.0)) -> bool:
+        """Inside the region, or with `margin` (m, degrees) inside its edge."""
         pos, rot = pose_error(pose, goal)
-        return pos < self.pos and rot < self.rot_deg
+        return (pos + margin[0] < self.pos
+                and (rot + margin[1] < self.rot_deg or not self.rotation))
 
 
 class Controller:
@@ -61,11 +69,20 @@ class Controller:
     update(push_result, observation) after each push.
 
     `planner`: a planner, or a callable shape -> planner (with perception the shape is
-    known only after the first frame).
+    known only after the first frame). `stop_sd`: stop only once the estimate is that
+    many of its standard deviations (the estimator's covariance) inside the region's
+    edge (0: as soon as it is inside, the paper's rule); success is still judged on
+    the region itself. `progress`: no-progress detection and recovery
+    (pushaff.agent.progress; None: off).
     """
 
-    def __init__(self, estimator, planner, region: Region):
+    def __init__(self, estimator, planner, region: Region, stop_sd: float = 0.0,
+                 progress: ProgressConfig | None = None):
+        if not stop_sd >= 0:
+            raise ConfigError(f"stop_sd={stop_sd} must be >= 0 (standard deviations)")
         self.estimator, self._planner, self.region = estimator, planner, region
+        self.stop_sd = float(stop_sd)
+        self.progress = ProgressMonitor(progress or ProgressConfig())
         self.planner = None
         self.goal: np.ndarray | None = None
 
@@ -73,6 +90,10 @@ class Controller:
         self.estimator.start(obs)
         goal = goal if hasattr(goal, "resolve") else Goal(goal)  # a Goal, or a world pose
         self.goal = goal.resolve(self.estimator)
+        if not getattr(self.estimator, "rot_observable", True):
+            log.warning("the object's orientation is unobservable (continuous rotational "
+                        "symmetry): the task is position-only")
+            self.region = replace(self.region, rotation=False)
         p = self._planner
         self.planner = p if hasattr(p, "plan") else p(self.estimator.shape)
 
@@ -88,13 +109,33 @@ class Controller:
     def at_goal(self) -> bool:
         return self.region.reached(self.state.pose, self.goal)
 
+    def stop_margin(self) -> tuple[float, float]:
+        """(m, degrees) the estimate must be inside the region's edge to stop."""
+        cov = self.estimator.covariance
+        if not self.stop_sd or cov is None:
+            return 0.0, 0.0
+        sd = np.sqrt(np.clip(np.diag(np.asarray(cov))[:3], 0.0, None))
+        return self.stop_sd * float(np.hypot(sd[0], sd[1])), self.stop_sd * float(
+            np.degrees(sd[2]))
+
     def act(self, obs=None):
         """The next push, or None when the estimate is inside the goal region."""
         if self.goal is None:
             raise RuntimeError("Controller.act() before start()")
-        if self.at_goal():
+        state, goal = self.state, self.goal
+        if self.region.reached(state.pose, goal, self.stop_margin()):
             return None
-        return self.planner.plan(self.state, self.goal)
+        if not self.region.rotation:  # position only: no rotation error to plan for
+            goal = np.r_[goal[:2], state.pose[2]]
+        with self.progress.boosted(self.planner):
+            return self.planner.plan(state, goal)
+
+    def goal_cost(self) -> float:
+        """The estimate's goal error, mm + lam * degrees (eq. 1's weights)."""
+        pos, rot = pose_error(self.state.pose, self.goal)
+        lam = float(getattr(getattr(self.planner, "cfg", None), "lam", 2.0))
+        return pos * 1e3 + (lam * rot if self.region.rotation else 0.0)
 
     def update(self, result, obs) -> None:
         self.estimator.step(result, obs)
+        self.progress.record(self.goal_cost(), bool(getattr(result, "contact_lost", False)))
