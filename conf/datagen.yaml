@@ -14,6 +14,7 @@ defaults:
   - objects@test_objects: test     # test samples only: test objects never in train/val
   - scale: demo
   - datagen_scale: ${scale}        # n_train / n_val / n_test of this scale
+  - dataset: null                  # dataset=pushnet: the Push-Net sequences (datagen.pushnet)
 
 # Datagen pushes at 40 mm/s, the sim rig at 20: 1.7-1.9x the pushes per CPU-second, and
 # 5 cm outcomes closer to the 960 Hz reference (p90 1.9 mm / 1.5 deg against 3.3 / 2.4;

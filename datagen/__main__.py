@@ -12,7 +12,12 @@ from pushaff.entry import hydra_entry
 
 
 def _generate(cfg) -> str:
-    path = generate(cfg)
+    if cfg.get("dataset") == "pushnet":
+        from datagen.pushnet import generate as generate_pushnet
+
+        path = generate_pushnet(cfg)
+    else:
+        path = generate(cfg)
     if not path.exists():  # stopped early (stop_after): the parts so far
         return (f"unfinished: samples so far in {parts_dir(path)} (rerun the same command "
                 f"to continue)\ninspect: python -m datagen.inspect --partial {path}")

@@ -318,6 +318,20 @@ def open_dataset(path) -> h5py.File:
     raise FileNotFoundError(f"no such file, nor an unfinished run {parts_dir(path)}")
 
 
+def _inspect_pushnet(f, args) -> int:
+    from datagen import pushnet
+
+    errs = pushnet.validate(f, partial=args.partial)
+    if errs:
+        print(f"datagen.inspect: {args.file} is INVALID:", file=sys.stderr)
+        for e in errs:
+            print(f"  - {e}", file=sys.stderr)
+        return 1
+    print(pushnet.summary(f))
+    print("validation: OK")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("file", type=Path)
@@ -334,6 +348,8 @@ def main(argv=None) -> int:
         print(f"datagen.inspect: cannot open {args.file}: {e}", file=sys.stderr)
         return 1
     with f:
+        if f.attrs.get("dataset") == "pushnet":  # the Push-Net sequences (datagen.pushnet)
+            return _inspect_pushnet(f, args)
         errs = validate(f, partial=args.partial)
         if errs:
             if not f.attrs.get("complete", True):  # a partial run: what it has so far

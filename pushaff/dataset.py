@@ -92,7 +92,23 @@ PER_SAMPLE: tuple[Array, ...] = (
         "the pusher never touched or had no contact for the last lost_distance of travel "
         "(1 cm pushes: contact lost before 1 cm of travel)")}),
 )
-ARRAYS: dict[str, Array] = {a.name: a for a in PER_SAMPLE}
+# the Push-Net sequence set (datagen dataset=pushnet, pushaff.pushnet): S pushes per
+# sample, masks of pushaff.pushnet.images (106 x 128); with index, split, object_id, com,
+# mass, mu_surface, mu_pusher of PER_SAMPLE
+PUSHNET: tuple[Array, ...] = (
+    Array("samples/pushnet/masks", ("S+1", 106, 128), "bool", {"meaning": (
+        "centred top-down mask before each push and after the last (pushaff.pushnet."
+        "images: 0.3 m / 42.4 px, column = -y_world, row = -x_world)")}),
+    Array("samples/pushnet/before", ("S", 3), "float64", {"meaning": "pose before each push"}),
+    Array("samples/pushnet/after", ("S", 3), "float64", {"meaning": (
+        "pose after each push (the next push may start re-placed: pushnet.recentre)")}),
+    Array("samples/pushnet/starts", ("S", 2), "float32", {"meaning": (
+        "pusher start (column, row) in the pixels of that step's mask")}),
+    Array("samples/pushnet/ends", ("S", 2), "float32", {"meaning": "pusher end, pixels"}),
+    Array("samples/pushnet/com_px", ("S+1", 2), "float32", {"meaning": (
+        "COM label: (column / W, row / H) in each mask's centred frame")}),
+)
+ARRAYS: dict[str, Array] = {a.name: a for a in (*PER_SAMPLE, *PUSHNET)}
 IMAGE_ARRAYS = ("samples/rgb", "samples/depth", "samples/mask")
 OTHER = ("objects/names", "samples/camera_K", *(f"splits/{s}" for s in SPLITS))
 

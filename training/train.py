@@ -66,6 +66,7 @@ class Model:
     data: str
     images: bool = False  # an image net: the data also takes max_samples, augment, val_every
     mcap: bool = False  # also trains on MCAP episode logs
+    targets: tuple = ()  # model.net keys the data also takes (how its targets are made)
 
 
 MODELS = {  # model.name -> Model
@@ -79,6 +80,10 @@ MODELS = {  # model.name -> Model
     "shape": Model("training.shape_module:ShapeModule",
                    dict(pos_weight=10.0, normal_weight=1.0),
                    "training.image_data:ShapeDataModule", images=True),
+    "pushnet": Model("training.pushnet_module:PushNetModule",
+                     dict(err_weight=100.0, com_weight=1000.0),
+                     "training.pushnet_data:PushNetDataModule",
+                     targets=("pos_scale", "rot_scale_deg", "goal_pos", "goal_rot_deg")),
 }
 
 
@@ -113,6 +118,7 @@ def build_data(cfg: DictConfig) -> L.LightningDataModule:
         kwargs.update(max_samples=cfg.get("max_samples"),
                       augment=bool(cfg.model.get("augment", False)),
                       val_every=int(cfg.model.get("val_every", 5)))
+    kwargs.update({k: cfg.model.net[k] for k in spec.targets if k in cfg.model.net})
     return _load(spec.data)(cfg.data, **kwargs)
 
 
@@ -123,7 +129,10 @@ def trainer_kwargs(cfg: DictConfig) -> dict:
 
 
 def _check_data(cfg: DictConfig) -> None:
-    if _model(cfg).mcap:
+    if cfg.model.name == "pushnet":
+        from training.pushnet_data import check_pushnet
+        check_pushnet(cfg.get("data"))
+    elif _model(cfg).mcap:
         from training.image_data import check_source
         check_source(cfg.get("data"))
     else:

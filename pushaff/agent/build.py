@@ -3,6 +3,8 @@ conf/estimation, conf/perception; docs/design.md §7)."""
 
 from __future__ import annotations
 
+import importlib
+
 from pushaff.agent.controller import Controller, Region
 from pushaff.agent.estimators import GroundTruth, PerceivedEKF, PoseSensorEKF, Tracker
 from pushaff.errors import ConfigError
@@ -42,11 +44,21 @@ def planner_config(cfg) -> PlannerConfig:
                          **dict(cfg.planning))
 
 
+# planner kinds registered on import of their module (kept out of the import of this one:
+# torch)
+LAZY_PLANNERS = {"pushnet": "pushaff.pushnet.planner"}
+
+
 def build_planner(cfg, shape: Shape, rng):
     kind = cfg.planner.get("kind", "contact_reasoning")
+    if kind not in PLANNERS and kind in LAZY_PLANNERS:
+        importlib.import_module(LAZY_PLANNERS[kind])
     if kind not in PLANNERS:
         raise ConfigError(f"planner.kind '{kind}' unknown; registered: {sorted(PLANNERS)}")
-    return PLANNERS[kind](cfg.planner, planner_config(cfg), shape, rng)
+    # another kind gets the shared `planning` keys (pusher radius, ...) only
+    pcfg = (planner_config(cfg) if kind == "contact_reasoning"
+            else PlannerConfig(**dict(cfg.planning)))
+    return PLANNERS[kind](cfg.planner, pcfg, shape, rng)
 
 
 def ekf_config(est_cfg) -> EKFConfig:

@@ -1,0 +1,92 @@
+"""The Push-Net network (about 91 k parameters): a shared CNN for the current and goal
+masks, an action embedding, an LSTM over the executed pushes (or, `memory=False`, a linear
+layer: the no-memory ablation), heads for the next-state feature and the COM, and the
+per-axis remaining error e = sigmoid(Linear(|f_pred - f(goal)|)) for (w, x, y).
+
+Planning API (features computed once per step and shared by all candidates):
+  f = net.features(images)                      (N, 1, H, W) -> (N, 128)
+  e = net.score(f_cur, f_goal, actions, state)  state: the (h, c) of the executed pushes;
+                                                never changed (a new tensor each call)
+  state = net.step(f_cur, action, state)        advance the memory by one executed push
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+FEAT = 128
+HIDDEN = 80
+
+
+class PushNet(nn.Module):
+    def __init__(self, memory: bool = True, channels=(16, 16, 32, 32)):
+        super().__init__()
+        layers, c_in = [], 1
+        for c in channels:  # 106 x 128 -> 2 x 2 x 32
+            layers += [nn.Conv2d(c_in, c, 3, padding=2), nn.ReLU(), nn.MaxPool2d(3)]
+            c_in = c
+        self.cnn = nn.Sequential(*layers, nn.Flatten())
+        self.memory = memory
+        self.act = nn.Linear(4, 20)
+        self.fuse = nn.Linear(FEAT + 20, HIDDEN)
+        if memory:
+            self.lstm = nn.LSTM(HIDDEN, HIDDEN, batch_first=True)
+            self.next = nn.Linear(HIDDEN, FEAT)
+            self.com = nn.Linear(HIDDEN, 2)
+        else:
+            self.direct = nn.Linear(FEAT + 20, FEAT)
+            self.com = nn.Linear(FEAT, 2)
+        self.err = nn.Linear(FEAT, 3)
+
+    # ---- pieces --------------------------------------------------------------------
+    def features(self, images: torch.Tensor) -> torch.Tensor:
+        return self.cnn(images.float())
+
+    def zero_state(self, batch: int = 1):
+        z = torch.zeros(1, batch, HIDDEN)
+        return (z, z.clone())
+
+    def _predict(self, f_cur, actions, state):
+        """f_cur (B, T, 128), actions (B, T, 4) -> (f_pred, com, new state)."""
+        x = torch.cat([f_cur, self.act(actions)], -1)
+        if not self.memory:
+            f = self.direct(x)
+            return f, torch.sigmoid(self.com(f)), state
+        out, new = self.lstm(self.fuse(x), state)
+        return self.next(out), torch.sigmoid(self.com(out)), new
+
+    def error(self, f_pred, f_goal) -> torch.Tensor:
+        return torch.sigmoid(self.err((f_pred - f_goal).abs()))
+
+    # ---- training: whole sequences ------------------------------------------------
+    def forward(self, cur, goal, actions):
+        """cur, goal (B, T, 1, H, W), actions (B, T, 4) -> (e (B, T, 3), com (B, T, 2),
+        f_pred (B, T, 128)); the memory starts at zero for every sequence."""
+        b, t = actions.shape[:2]
+        fc = self.features(cur.flatten(0, 1)).view(b, t, FEAT)
+        fg = self.features(goal.flatten(0, 1)).view(b, t, FEAT)
+        state = self.zero_state(b) if self.memory else None
+        f_pred, com, _ = self._predict(fc, actions, state)
+        return self.error(f_pred, fg), com, f_pred
+
+    # ---- planning ------------------------------------------------------------------
+    @torch.no_grad()
+    def score(self, f_cur, f_goal, actions, state=None) -> torch.Tensor:
+        """Remaining error (N, 3) of N candidate actions (N, 4) from the one current
+        feature f_cur (1, 128) towards f_goal (1, 128), all from memory `state`."""
+        n = actions.shape[0]
+        if self.memory:
+            state = state or self.zero_state()
+            state = (state[0].expand(-1, n, -1).contiguous(),
+                     state[1].expand(-1, n, -1).contiguous())
+        f_pred, _, _ = self._predict(f_cur.expand(n, -1)[:, None], actions[:, None], state)
+        return self.error(f_pred[:, 0], f_goal)
+
+    @torch.no_grad()
+    def step(self, f_cur, action, state=None):
+        """The memory after the executed push `action` (1, 4) from feature f_cur (1, 128)."""
+        if not self.memory:
+            return None
+        _, _, new = self._predict(f_cur[:, None], action[:, None], state or self.zero_state())
+        return new

@@ -1,0 +1,123 @@
+"""`planner=pushnet`: Push-Net's planning loop (docs/pushnet.md).
+
+Per step: the centred mask of the object at the estimate's pose (rasterised from the shape
+the estimator knows), a sub-goal at most `subgoal_pos` / `subgoal_rot_deg` toward the goal,
+its image (the mask rotated and shifted), `candidates` sampled pushes scored with the two
+image features computed once and shared, cost e_w + e_x + e_y, the argmin executed. The
+memory is saved before scoring (scoring never changes it) and stepped once with the chosen
+push, which the harness executes next.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pushaff.errors import ConfigError, InputFileError
+from pushaff.geometry import wrap
+from pushaff.planning import Plan, register_planner
+from pushaff.pushnet import images
+from pushaff.pushnet.net import PushNet
+from pushaff.pushnet.sampler import sample_pushes
+from pushaff.shapes import PROJECT_ROOT
+
+DEFAULT_CHECKPOINT = PROJECT_ROOT / "pushaff" / "assets" / "checkpoints" / "pushnet.pt"
+
+
+@dataclass
+class PushNetConfig:
+    checkpoint: str | None = None  # a plain-torch export (training); None: the committed one
+    candidates: int = 1000
+    subgoal_pos: float = 0.05  # m, sub-goal translation step (the paper: 5 cm)
+    subgoal_rot_deg: float = 10.0  # sub-goal rotation step (the paper: 10 deg)
+    pusher_radius: float = 0.0047
+
+    def __post_init__(self):
+        if int(self.candidates) < 1:
+            raise ConfigError(f"planner.candidates={self.candidates}: must be >= 1")
+        if self.subgoal_pos <= 0 or self.subgoal_rot_deg <= 0:
+            raise ConfigError("planner.subgoal_pos and subgoal_rot_deg must be > 0")
+
+
+def save_net(net: PushNet, path, **meta) -> Path:
+    """The plain-torch export: weights, the memory flag and `meta` (how it was made)."""
+    path = Path(path)
+    torch.save({"state_dict": net.state_dict(), "memory": net.memory, "meta": meta}, path)
+    return path
+
+
+def load_net(path=None) -> PushNet:
+    path = Path(path) if path else DEFAULT_CHECKPOINT
+    if not path.is_file():
+        raise InputFileError(f"pushnet: no checkpoint {path} (train one: python -m training "
+                             "model=pushnet data=<pushnet dataset>)")
+    d = torch.load(path, map_location="cpu", weights_only=True)
+    net = PushNet(memory=bool(d["memory"]))
+    net.load_state_dict(d["state_dict"])
+    return net.eval()
+
+
+def subgoal(delta_xy, dtheta, step_pos: float, step_rot: float):
+    """The sub-goal (dxy, dtheta): at most `step_pos` m and `step_rot` rad toward the goal."""
+    d = np.asarray(delta_xy, float)
+    n = float(np.linalg.norm(d))
+    if n > step_pos:
+        d = d * (step_pos / n)
+    return d, float(np.clip(dtheta, -step_rot, step_rot))
+
+
+def _tensor(mask: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.asarray(mask, np.float32))[None, None]
+
+
+class PushNetPlanner:
+    """plan(state, goal) -> Plan, as the contact-reasoning planner (pushaff.planning)."""
+
+    def __init__(self, shape, net: PushNet, cfg: PushNetConfig, rng: np.random.Generator):
+        self.shape, self.net, self.cfg, self.rng = shape, net.eval(), cfg, rng
+        self.memory = net.zero_state() if net.memory else None
+
+    def costs(self, mask, goal_mask, starts, ends) -> np.ndarray:
+        """e_w + e_x + e_y of each candidate (pixels), from the current memory."""
+        with torch.no_grad():
+            f = self.net.features(torch.cat([_tensor(mask), _tensor(goal_mask)]))
+            a = torch.from_numpy(images.action_vector(starts, ends))
+            e = self.net.score(f[:1], f[1:], a, self.memory)
+        return e.sum(1).numpy()
+
+    def plan(self, state, goal) -> Plan:
+        t0 = time.perf_counter()
+        pose, goal = np.asarray(state.pose, float), np.asarray(goal, float)
+        mask, c = images.mask_of(self.shape, pose)
+        d, w = subgoal(images.centroid_world(self.shape, goal) - c, wrap(goal[2] - pose[2]),
+                       self.cfg.subgoal_pos, np.radians(self.cfg.subgoal_rot_deg))
+        gmask = images.goal_image(mask, w, d)
+        starts, ends = sample_pushes(mask, int(self.cfg.candidates), self.rng)
+        cost = self.costs(mask, gmask, starts, ends)
+        i = int(np.argmin(cost))
+        if self.memory is not None:  # the executed push: one step from the saved memory
+            with torch.no_grad():
+                f = self.net.features(_tensor(mask))
+            a = torch.from_numpy(images.action_vector(starts[i:i + 1], ends[i:i + 1]))
+            self.memory = self.net.step(f, a, self.memory)
+        s, e = images.px_to_world(starts[i], c), images.px_to_world(ends[i], c)
+        u = e - s
+        n = u / max(float(np.linalg.norm(u)), 1e-9)
+        # the rig starts a push at contact - r n - clearance n: contact = start + r n
+        contact = s + self.cfg.pusher_radius * n
+        return Plan(contact, n, u, float(cost[i]), np.array([*d, w]),
+                    images.px_to_world(ends, c), cost, (time.perf_counter() - t0) * 1e3)
+
+
+@register_planner("pushnet")
+def pushnet(planner_cfg, pcfg, shape, rng) -> PushNetPlanner:
+    cfg = PushNetConfig(checkpoint=planner_cfg.get("checkpoint"),
+                        candidates=int(planner_cfg.get("candidates", 1000)),
+                        subgoal_pos=float(planner_cfg.get("subgoal_pos", 0.05)),
+                        subgoal_rot_deg=float(planner_cfg.get("subgoal_rot_deg", 10.0)),
+                        pusher_radius=pcfg.pusher_radius)
+    return PushNetPlanner(shape, load_net(cfg.checkpoint), cfg, rng)
