@@ -32,6 +32,7 @@ bench: setup  ## timings against the budgets of docs/design.md §8 (BASE=<checko
 	$(PYTHON) benchmarks/bench_planning.py $(if $(BASE),--base $(BASE))
 	$(PYTHON) benchmarks/bench_load.py $(if $(BASE),--base $(BASE))
 	$(PYTHON) benchmarks/bench_perception.py
+	$(PYTHON) benchmarks/bench_pushnet.py
 	$(PYTHON) benchmarks/bench_sim.py
 	$(PYTHON) benchmarks/bench_datagen.py
 	$(PYTHON) benchmarks/bench_video.py

@@ -1,5 +1,7 @@
 """Push-Net baseline (pushaff.pushnet, datagen.pushnet, training model=pushnet)."""
 
+import os
+
 import h5py
 import numpy as np
 import pytest
@@ -137,13 +139,18 @@ def test_subgoal_steps():
     assert np.allclose(d, [0.01, 0.0]) and w == pytest.approx(-0.05)
 
 
-@pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no committed checkpoint")
+TRAINED = os.environ.get("PUSHNET_CHECKPOINT") or (
+    str(DEFAULT_CHECKPOINT) if DEFAULT_CHECKPOINT.is_file() else None)
+
+
+@pytest.mark.skipif(TRAINED is None, reason="no trained Push-Net (PUSHNET_CHECKPOINT=<.pt>)")
 @pytest.mark.parametrize("name", ["butter", "hex"])
 def test_push_toward_goal_scores_better(test_shapes, name):
-    """Committed smoke-test net: a push through the centroid toward a goal 5 cm along +x
-    costs less than the mirrored push (the same push moving the mask away)."""
+    """The acceptance case of a trained net (PUSHNET_CHECKPOINT, else the committed one): a
+    push through the centroid toward a goal 5 cm away costs less than the mirrored push
+    (the same push moving the mask away), for each of the four directions."""
     shape = test_shapes[name]
-    p = PushNetPlanner(shape, load_net(), PushNetConfig(), np.random.default_rng(0))
+    p = PushNetPlanner(shape, load_net(TRAINED), PushNetConfig(), np.random.default_rng(0))
     mask, _ = images.mask_of(shape, [0.0, 0.0, 0.0])
     for goal in ([0.05, 0.0], [0.0, 0.05], [-0.05, 0.0], [0.0, -0.05]):
         g = images.goal_image(mask, 0.0, goal)
@@ -247,3 +254,30 @@ def test_training_refuses_main_dataset(tmp_path):
         h.attrs["format_version"] = 1
     with pytest.raises(InputFileError):
         train(train_cfg(tmp_path, "model=pushnet", f"data={f}"))
+
+
+# ---- in the evaluation harness ----------------------------------------------------------
+def test_pushnet_in_the_harness(tmp_path):
+    """planner=pushnet through the evaluation harness (analytic rig, 2 trials of 3 steps,
+    an untrained net): trials.csv has its rows, the step limit holds."""
+    import pandas as pd
+
+    from evaluation.run import evaluate
+    from pushaff.pushnet.planner import save_net
+    from tests.test_evaluation import cfg_for
+    ckpt = save_net(PushNet(), tmp_path / "pushnet.pt", note="untrained, test")
+    cfg = cfg_for(tmp_path, ["planner=pushnet", f"planner.checkpoint={ckpt}", "trials=2",
+                             "only=[butter]", "task.max_steps=3", "planner.candidates=100"])
+    evaluate(cfg)
+    trials = pd.read_csv(tmp_path / "run/trials.csv")
+    assert len(trials) == 2 and set(trials.planner) == {"pushnet"}
+    assert (trials.steps <= 3).all()
+
+
+def test_pushnet_missing_checkpoint_refused_by_build(tmp_path, test_shapes):
+    from pushaff.agent.build import build_planner
+    from pushaff.errors import InputFileError
+    from tests.test_evaluation import cfg_for
+    cfg = cfg_for(tmp_path, ["planner=pushnet", f"planner.checkpoint={tmp_path}/no.pt"])
+    with pytest.raises(InputFileError):
+        build_planner(cfg, test_shapes["butter"], np.random.default_rng(0))

@@ -120,3 +120,22 @@ class PushNetDataModule(L.LightningDataModule):
 
     def export_meta(self) -> dict:
         return dict(dataset_sequences=len(self.train_set), **self.targets)
+
+
+def constant_baseline(path, split: str = "val") -> dict:
+    """The errors (val/* units of training.pushnet_module) of constant predictors on a split:
+    the split's mean target per axis and its mean COM label; what a trained net must beat."""
+    ds = PushNetSequences(path, split, redraw=False)
+    items = [ds[i] for i in range(len(ds))]
+    t = np.concatenate([it["target"].numpy() for it in items])
+    c = np.concatenate([it["com"].numpy() for it in items])
+    mae = np.abs(t - t.mean(0)).mean(0) * [np.degrees(ds.scale[0]), *(1000 * ds.scale[1:])]
+    com = np.linalg.norm((c - c.mean(0)) * [images.W, images.H], axis=1).mean()
+    return dict(err_w_deg=float(mae[0]), err_x_mm=float(mae[1]), err_y_mm=float(mae[2]),
+                com_mm=float(com * images.RES * 1000))
+
+
+if __name__ == "__main__":  # python -m training.pushnet_data <pushnet set.h5>
+    import sys
+
+    print({k: round(v, 2) for k, v in constant_baseline(sys.argv[1]).items()})

@@ -1,0 +1,81 @@
+"""Push-Net's planning step on one core against the issue-17 target (0.5 s for 1000
+candidates; the released code recomputes the CNN per candidate: about 24 s on a CPU).
+
+python benchmarks/bench_pushnet.py [--repeats N] [--candidates N] [--checkpoint PT]
+
+Times `PushNetPlanner.plan` (mask, sub-goal image, sampling, the two image features once,
+1000 candidates scored, the memory stepped) on the test objects, and for reference the
+naive scoring that runs the CNN on the current and goal image for every candidate (on 50
+candidates, scaled to the count). Without a checkpoint: a randomly initialised net (the
+time does not depend on the weights).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # the target is per core
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
+
+from pushaff.affordance import State  # noqa: E402
+from pushaff.pushnet import images  # noqa: E402
+from pushaff.pushnet.net import PushNet  # noqa: E402
+from pushaff.pushnet.planner import PushNetConfig, PushNetPlanner, load_net  # noqa: E402
+from pushaff.shapes import PROJECT_ROOT, load_object_set  # noqa: E402
+
+TARGET_MS = 500.0
+
+
+def naive_ms(net: PushNet, mask, n: int) -> float:
+    """Per-step time of scoring n candidates with both images re-encoded per candidate."""
+    x = torch.from_numpy(mask[None, None].astype(np.float32))
+    a = torch.rand(1, 4)
+    t0 = time.perf_counter()
+    with torch.no_grad():
+        for _ in range(n):
+            net.score(net.features(x), net.features(x), a, None)
+    return (time.perf_counter() - t0) * 1e3
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--candidates", type=int, default=1000)
+    ap.add_argument("--checkpoint", default=None)
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    net = load_net(args.checkpoint) if args.checkpoint else PushNet().eval()
+    shapes = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)
+    print(f"Push-Net planning step, {args.candidates} candidates, 1 thread "
+          f"({'checkpoint ' + args.checkpoint if args.checkpoint else 'random weights'})")
+    print(f"{'object':8s} {'median':>8s} {'p90':>8s} {'naive (est.)':>13s}  ms; target "
+          f"{TARGET_MS:.0f}")
+    worst = 0.0
+    for name, shape in shapes.items():
+        p = PushNetPlanner(shape, net, PushNetConfig(candidates=args.candidates),
+                           np.random.default_rng(0))
+        st = State(np.zeros(3), shape.centroid, 0.05, 0.3)
+        goal = np.array([0.12, 0.03, 0.8])
+        p.plan(st, goal)
+        t = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            p.plan(st, goal)
+            t.append((time.perf_counter() - t0) * 1e3)
+        mask, _ = images.mask_of(shape, st.pose)
+        naive = naive_ms(net, mask, 50) * args.candidates / 50
+        med, p90 = np.median(t), np.percentile(t, 90)
+        worst = max(worst, p90)
+        print(f"{name:8s} {med:8.1f} {p90:8.1f} {naive:13.0f}")
+    print(f"worst p90 {worst:.1f} ms: {'within' if worst <= TARGET_MS else 'OVER'} the "
+          f"{TARGET_MS:.0f} ms target")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,28 @@
+# @package _global_
+# Issue 17: Push-Net against ana and lrn over the three goal sizes (small 0.75 cm / 5 deg,
+# medium 2.5 cm / 7.5 deg, large 5 cm / 10 deg: Push-Net's own tolerance), random COM, the
+# full system (pybullet, perception + EKF, k = 3); 60 trials per object x task at scale=paper.
+#   python -m evaluation experiment=goal_sizes [scale=demo] [planner.checkpoint=<pushnet.pt>]
+#   python -m evaluation.report <sweep dir> --x goal --bars planner
+# planner=pushnet plans from the EKF's pose like the others (docs/pushnet.md: what remains).
+defaults:
+  - override /hydra/launcher: joblib
+  - override /com: random
+  - override /rig: sim
+  - override /estimation: ekf
+
+contacts: 3
+hydra:
+  mode: MULTIRUN
+  sweeper:
+    params:
+      planner: ana,lrn,pushnet
+      goal: small,medium,large
+      task: translation,rotation,mixed
+  sweep:
+    dir: multirun/goal_sizes/${now:%Y-%m-%d_%H-%M-%S.%f}
+    subdir: ${planner.method}_${goal.name}_${task.name}
+  launcher:
+    n_jobs: 2
+
+progress: false
