@@ -19,6 +19,8 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from pushaff.errors import InputFileError
+
 ROOT = Path(__file__).resolve().parent.parent
 CONF = ROOT / "conf"
 
@@ -63,6 +65,8 @@ NOT_FOR = {
     ("datagen", "rig@sim", "hardware_sim"): (TypeError, "SimConfig: unknown keys"),
     # the real rig needs its calibration file (the rest of it: tests/test_hardware.py)
     ("eval", "rig", "hardware"): (FileNotFoundError, "calibration file not found"),
+    # no trained Push-Net is committed yet (docs/pushnet.md; the rest: tests/test_pushnet.py)
+    ("eval", "planner", "pushnet"): (InputFileError, "no checkpoint"),
 }
 
 
@@ -104,6 +108,11 @@ def tiny_batch(name: str, b: int = 2, s: int = 32) -> dict:
     if name == "shape":
         return dict(encoding=torch.rand(b, s, s, 3, generator=g),
                     target=torch.rand(b, 3, s, s, generator=g))
+    if name == "pushnet":  # 2 sequences of 2 pushes of 106 x 128 masks (pushaff.pushnet)
+        t = 2
+        img = (torch.rand(b, t, 1, 106, 128, generator=g) > 0.9).float()
+        return dict(cur=img, goal=img.flip(-1), action=torch.rand(b, t, 4, generator=g),
+                    target=torch.rand(b, t, 3, generator=g), com=torch.rand(b, t, 2, generator=g))
     raise KeyError(f"no tiny batch for model={name} (tests/test_configs.py tiny_batch)")
 
 
@@ -197,6 +206,14 @@ class Datagen:
     @staticmethod
     def build_datagen_scale(cfg, node):
         build_samples(cfg)
+
+    @staticmethod
+    def build_dataset(cfg, node):  # dataset=pushnet (datagen.pushnet)
+        from datagen.pushnet import layout
+
+        build_samples(cfg)
+        s = int(cfg.pushnet.steps)
+        assert layout(cfg)["samples/pushnet/masks"][0] == (s + 1, 106, 128)
 
 
 test_datagen = config_test("datagen", Datagen)
