@@ -233,7 +233,7 @@ def test_training_loss_goes_down(tiny):
         opt.zero_grad()
         loss.backward()
         opt.step()
-        losses.append(float(loss))
+        losses.append(loss.item())
     assert np.mean(losses[-5:]) < 0.5 * losses[0]
 
 
