@@ -281,3 +281,15 @@ def test_pushnet_missing_checkpoint_refused_by_build(tmp_path, test_shapes):
     cfg = cfg_for(tmp_path, ["planner=pushnet", f"planner.checkpoint={tmp_path}/no.pt"])
     with pytest.raises(InputFileError):
         build_planner(cfg, test_shapes["butter"], np.random.default_rng(0))
+
+
+def test_shards_merge_equal_single_run(tiny, tmp_path):
+    from datagen.merge import merge
+    from datagen.pushnet import generate
+    shards = [generate(datagen_cfg(tmp_path / f"s{i}", f"shard={i}", "num_shards=2"))
+              for i in (0, 1)]
+    out = merge(tmp_path / "all.h5", shards)
+    with h5py.File(out, "r") as f, h5py.File(tiny, "r") as g:
+        assert f.attrs["dataset"] == "pushnet"
+        for k in ("index", "object_id", "pushnet/masks", "pushnet/after", "pushnet/starts"):
+            assert np.array_equal(f[f"samples/{k}"][:], g[f"samples/{k}"][:])
