@@ -165,3 +165,37 @@ def test_symmetric_object_tracked_through_pushes(tmp_path):
 
     t = pd.read_csv(tmp_path / "run/trials.csv")
     assert (t.perc_rot_err_deg_max < 5.0).all()
+
+
+def test_hexagon_turned_55_deg_in_one_push_is_tracked(world, test_shapes):
+    """Issue 15: a push that turns a hexagon by 55 deg, its frames during the push hidden
+    by the pusher: the orientation is the model's predicted copy, not the one 5 deg from
+    the last estimate (a 60 deg jump)."""
+    from dataclasses import replace
+
+    from pushaff.agent.estimators import PerceivedEKF
+    from pushaff.estimation import EKFConfig
+
+    hexagon = test_shapes["hex"]
+    est = PerceivedEKF(Perception(), EKFConfig(), radius=0.005)
+    est.start(frame(world, hexagon, np.array([0.08, 0.0, 0.0])))
+    assert est.perception.symmetries == 6
+    turned = np.radians(55.0)
+    obs = frame(world, hexagon, np.array([0.09, 0.01, turned]))
+    hidden = [replace(obs, mask=np.zeros_like(obs.mask)) for _ in range(3)]
+    result = SimpleNamespace(frames=hidden)
+    # the old rule (the last orientation seen) picks the copy at -5 deg
+    old = est.perception.observe(obs, prior_theta=est.perception.last_theta).theta
+    assert abs(math.degrees(old) + 5.0) < 2.0
+    est.perception.last_theta = 0.0
+    for history in ([], [0.01, 0.02]):  # nothing learnt yet; the model lately right
+        est.rot_pred_errs = list(history)
+        prior = est._symmetric_prior(result, turned + np.radians(8.0))  # prediction 8 deg off
+        p = est.perception.observe(obs, prior_theta=prior)
+        assert abs(math.degrees(p.theta) - 55.0) < 2.0
+        est.perception.last_theta = 0.0
+    # readable frames are followed where the model has not been right lately
+    est.rot_pred_errs = [0.5, 0.6]
+    seen = [frame(world, hexagon, np.array([0.085, 0.005, a])) for a in np.radians([20, 40])]
+    prior = est._symmetric_prior(SimpleNamespace(frames=seen), 0.0)
+    assert abs(math.degrees(prior) - 40.0) < 2.0

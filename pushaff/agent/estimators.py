@@ -145,18 +145,32 @@ class PerceivedEKF(PoseSensorEKF):
         pc = self.perception.cfg
         self.frames_every = pc.track_every if self.perception.symmetries > 1 else 0.0
         self.measurement = self.first_pose = p.pose
+        self.rot_pred_errs: list[float] = []  # |measured - predicted| rotation, per push
         self.ekf = PushEKF(self.shape, self.ekf_cfg, p.pose, self.radius)
 
     def step(self, result, obs) -> None:
         self.ekf.predict(result.start, result.end - result.start)
-        prior = float(self.ekf.state.pose[2])
-        if result.frames:  # follow the rotation through the push, from the last estimate
-            prior = self.perception.last_theta
-            for f in result.frames:
-                try:
-                    q = self.perception.observe(f, prior_theta=prior - f.yaw_offset)
-                except PerceptionError:  # e.g. the pusher hides too much: skip the frame
-                    continue
-                prior = math.remainder(q.theta + f.yaw_offset, 2 * math.pi)
-        self.measurement = self.perception.observe(obs, prior_theta=prior).pose
+        pred = float(self.ekf.state.pose[2])
+        p = self.perception.observe(obs, prior_theta=self._symmetric_prior(result, pred))
+        self.rot_pred_errs.append(abs(math.remainder(p.theta - pred, 2 * math.pi)))
+        self.measurement = p.pose
         self.ekf.update(self.measurement)
+
+    def _symmetric_prior(self, result, pred: float) -> float:
+        """The orientation that picks among a symmetric object's equivalent ones: the
+        model's prediction where it has lately been right within a quarter of the
+        symmetry step (a push that turned the object is then not mistaken for its
+        symmetric copy, issue 15), else the frames taken during the push, followed from
+        the last one seen; the prediction too when none of them could be read."""
+        step = 2 * math.pi / max(self.perception.symmetries, 1)
+        recent = self.rot_pred_errs[-3:]
+        if not result.frames or (len(recent) >= 2 and max(recent) < step / 4):
+            return pred
+        prior, seen = self.perception.last_theta, 0
+        for f in result.frames:  # follow the rotation through the push
+            try:
+                q = self.perception.observe(f, prior_theta=prior - f.yaw_offset)
+            except PerceptionError:  # e.g. the pusher hides too much: skip the frame
+                continue
+            prior, seen = math.remainder(q.theta + f.yaw_offset, 2 * math.pi), seen + 1
+        return prior if seen else pred
