@@ -145,32 +145,34 @@ class PerceivedEKF(PoseSensorEKF):
         pc = self.perception.cfg
         self.frames_every = pc.track_every if self.perception.symmetries > 1 else 0.0
         self.measurement = self.first_pose = p.pose
-        self.rot_pred_errs: list[float] = []  # |measured - predicted| rotation, per push
         self.ekf = PushEKF(self.shape, self.ekf_cfg, p.pose, self.radius)
 
     def step(self, result, obs) -> None:
         self.ekf.predict(result.start, result.end - result.start)
         pred = float(self.ekf.state.pose[2])
         p = self.perception.observe(obs, prior_theta=self._symmetric_prior(result, pred))
-        self.rot_pred_errs.append(abs(math.remainder(p.theta - pred, 2 * math.pi)))
         self.measurement = p.pose
         self.ekf.update(self.measurement)
 
     def _symmetric_prior(self, result, pred: float) -> float:
         """The orientation that picks among a symmetric object's equivalent ones: the
-        model's prediction where it has lately been right within a quarter of the
-        symmetry step (a push that turned the object is then not mistaken for its
-        symmetric copy, issue 15), else the frames taken during the push, followed from
-        the last one seen; the prediction too when none of them could be read."""
-        step = 2 * math.pi / max(self.perception.symmetries, 1)
-        recent = self.rot_pred_errs[-3:]
-        if not result.frames or (len(recent) >= 2 and max(recent) < step / 4):
+        frames taken during the push, followed from the last one seen; a frame that turns
+        by more than a quarter of the symmetry step since the last one kept (per frame
+        between them) is a misread (the pusher hiding part of the object) and skipped;
+        the model's prediction when no frame could be read (issue 15: no 60 deg jumps)."""
+        if not result.frames:
             return pred
-        prior, seen = self.perception.last_theta, 0
-        for f in result.frames:  # follow the rotation through the push
+        limit = 2 * math.pi / max(self.perception.symmetries, 1) / 4
+        prior, seen, gap = self.perception.last_theta, 0, 1
+        for f in result.frames:
             try:
                 q = self.perception.observe(f, prior_theta=prior - f.yaw_offset)
             except PerceptionError:  # e.g. the pusher hides too much: skip the frame
+                gap += 1
                 continue
-            prior, seen = math.remainder(q.theta + f.yaw_offset, 2 * math.pi), seen + 1
+            theta = math.remainder(q.theta + f.yaw_offset, 2 * math.pi)
+            if abs(math.remainder(theta - prior, 2 * math.pi)) > gap * limit:
+                gap += 1
+                continue
+            prior, seen, gap = theta, seen + 1, 1
         return prior if seen else pred
