@@ -191,20 +191,6 @@ def test_hexagon_turned_55_deg_in_one_push_is_tracked(world, test_shapes):
     prior = est._symmetric_prior(result, turned + np.radians(8.0))  # prediction 8 deg off
     assert abs(math.degrees(est.perception.observe(obs, prior_theta=prior).theta) - 55) < 2
 
-
-def test_a_misread_frame_during_a_push_is_skipped(world, test_shapes):
-    """Frames at 10 and 20 deg, then one misread at 58 deg (the pusher hiding a corner):
-    followed blindly it picks the copy at 85 deg for the object's 25 deg after the push."""
-    from pushaff.agent.estimators import PerceivedEKF
-    from pushaff.estimation import EKFConfig
-
-    hexagon = test_shapes["hex"]
-    est = PerceivedEKF(Perception(), EKFConfig(), radius=0.005)
-    est.start(frame(world, hexagon, np.array([0.08, 0.0, 0.0])))
-    seen = [frame(world, hexagon, np.array([0.085, 0.005, a])) for a in np.radians([10, 20, 58])]
-    obs = frame(world, hexagon, np.array([0.09, 0.01, np.radians(25.0)]))
-    prior = est._symmetric_prior(SimpleNamespace(frames=seen), 0.0)
-    assert abs(math.degrees(prior) - 20.0) < 2.0
-    assert abs(math.degrees(est.perception.observe(obs, prior_theta=prior).theta) - 25) < 2
-    blind = est.perception.observe(obs, prior_theta=np.radians(58.0)).theta
-    assert abs(math.degrees(blind) - 85.0) < 2.0  # what the frame, if kept, would give
+    # readable frames are followed through the push, whatever the model predicts
+    seen = [frame(world, hexagon, np.array([0.085, 0.005, a])) for a in np.radians([20, 40])]
+    assert abs(math.degrees(est._symmetric_prior(SimpleNamespace(frames=seen), 0.0)) - 40) < 2

@@ -156,23 +156,14 @@ class PerceivedEKF(PoseSensorEKF):
 
     def _symmetric_prior(self, result, pred: float) -> float:
         """The orientation that picks among a symmetric object's equivalent ones: the
-        frames taken during the push, followed from the last one seen; a frame that turns
-        by more than a quarter of the symmetry step since the last one kept (per frame
-        between them) is a misread (the pusher hiding part of the object) and skipped;
-        the model's prediction when no frame could be read (issue 15: no 60 deg jumps)."""
-        if not result.frames:
-            return pred
-        limit = 2 * math.pi / max(self.perception.symmetries, 1) / 4
-        prior, seen, gap = self.perception.last_theta, 0, 1
+        frames taken during the push, followed from the last one seen; the model's
+        prediction when there are none or none could be read (not the orientation before
+        the push, 60 deg off after a push that turned a hexagon by more than 30 deg)."""
+        prior, seen = self.perception.last_theta, 0
         for f in result.frames:
             try:
                 q = self.perception.observe(f, prior_theta=prior - f.yaw_offset)
             except PerceptionError:  # e.g. the pusher hides too much: skip the frame
-                gap += 1
                 continue
-            theta = math.remainder(q.theta + f.yaw_offset, 2 * math.pi)
-            if abs(math.remainder(theta - prior, 2 * math.pi)) > gap * limit:
-                gap += 1
-                continue
-            prior, seen, gap = theta, seen + 1, 1
+            prior, seen = math.remainder(q.theta + f.yaw_offset, 2 * math.pi), seen + 1
         return prior if seen else pred
