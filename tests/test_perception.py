@@ -192,5 +192,6 @@ def test_hexagon_turned_55_deg_in_one_push_is_tracked(world, test_shapes):
     assert abs(math.degrees(est.perception.observe(obs, prior_theta=prior).theta) - 55) < 2
 
     # readable frames are followed through the push, whatever the model predicts
+    est.perception.last_theta = 0.0
     seen = [frame(world, hexagon, np.array([0.085, 0.005, a])) for a in np.radians([20, 40])]
     assert abs(math.degrees(est._symmetric_prior(SimpleNamespace(frames=seen), 0.0)) - 40) < 2
