@@ -149,14 +149,21 @@ class PerceivedEKF(PoseSensorEKF):
 
     def step(self, result, obs) -> None:
         self.ekf.predict(result.start, result.end - result.start)
-        prior = float(self.ekf.state.pose[2])
-        if result.frames:  # follow the rotation through the push, from the last estimate
-            prior = self.perception.last_theta
-            for f in result.frames:
-                try:
-                    q = self.perception.observe(f, prior_theta=prior - f.yaw_offset)
-                except PerceptionError:  # e.g. the pusher hides too much: skip the frame
-                    continue
-                prior = math.remainder(q.theta + f.yaw_offset, 2 * math.pi)
-        self.measurement = self.perception.observe(obs, prior_theta=prior).pose
+        pred = float(self.ekf.state.pose[2])
+        p = self.perception.observe(obs, prior_theta=self._symmetric_prior(result, pred))
+        self.measurement = p.pose
         self.ekf.update(self.measurement)
+
+    def _symmetric_prior(self, result, pred: float) -> float:
+        """The orientation that picks among a symmetric object's equivalent ones: the
+        frames taken during the push, followed from the last one seen; the model's
+        prediction when there are none or none could be read (not the orientation before
+        the push, 60 deg off after a push that turned a hexagon by more than 30 deg)."""
+        prior, seen = self.perception.last_theta, 0
+        for f in result.frames:
+            try:
+                q = self.perception.observe(f, prior_theta=prior - f.yaw_offset)
+            except PerceptionError:  # e.g. the pusher hides too much: skip the frame
+                continue
+            prior, seen = math.remainder(q.theta + f.yaw_offset, 2 * math.pi), seen + 1
+        return prior if seen else pred
