@@ -43,6 +43,8 @@ import logging
 import math
 import subprocess
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
@@ -419,15 +421,18 @@ def _final_done(cfg, path: Path, n_shard: int) -> bool:
     return True
 
 
-def _prepare(cfg, path: Path, names, shapes, test, n_shard: int) -> tuple[list, dict]:
+def _prepare(cfg, path: Path, kind: SampleKind, names, shapes, test,
+             n_shard: int) -> tuple[list, dict]:
     """The run's parts so far (the header written if new) and its stats."""
     pdir = parts.parts_dir(path)
     header = parts.read_header(pdir)
     if header is None:
         if pdir.exists():
             parts.remove(pdir)  # a header cut short: nothing else was written after it
-        parts.write_header(pdir, header_attrs(cfg, n_shard),
-                           _fill_header(cfg, names, shapes, test))
+        attrs = header_attrs(cfg, n_shard)
+        if kind.name:
+            attrs["dataset"] = kind.name
+        parts.write_header(pdir, attrs, kind.fill_header(cfg, names, shapes, test))
         return [], new_stats()
     with header:
         _check_same_run(cfg, header.attrs, pdir, n_shard)
@@ -484,7 +489,32 @@ def generate(cfg: DictConfig) -> Path:
         return _generate(cfg, path)
 
 
+@dataclass(frozen=True)
+class SampleKind:
+    """What a dataset kind stores and how one sample is simulated; the shard loop, its
+    parts, resume and final join are shared (run_shard)."""
+    name: str             # the header's `dataset` attribute ("": the main dataset)
+    layout: Callable      # cfg -> {array: (shape, dtype)}
+    fill_header: Callable  # (cfg, names, shapes, test) -> fill(h5 file)
+    sample: Callable      # (world, cfg, draw, index, stats) -> row
+    intrinsics: Callable  # rows -> K stored with a part
+    unit: str = "sample"
+
+
+def _main_sample(world: SimWorld, cfg, draw: dict, index: int, stats: dict) -> dict:
+    world.seed_render(int(cfg.seed), index)  # sensor noise: per sample
+    sample = simulate_sample if int(cfg.contacts.n) > 0 else image_sample
+    return sample(world, cfg, draw, stats)
+
+
 def _generate(cfg: DictConfig, path: Path) -> Path:
+    kind = SampleKind("", layout, _fill_header, _main_sample,
+                      lambda rows: rows[0]["K"])
+    return run_shard(cfg, path, kind)
+
+
+def run_shard(cfg: DictConfig, path: Path, kind: SampleKind) -> Path:
+    """Generate (or continue) the shard of `cfg` of a dataset of `kind` at `path`."""
     from tqdm import tqdm
 
     names, shapes, train, test = object_library(cfg)
@@ -495,17 +525,18 @@ def _generate(cfg: DictConfig, path: Path) -> Path:
                  cfg.num_shards)
         return path
     pdir = parts.parts_dir(path)
-    done, stats = _prepare(cfg, path, names, shapes, test, len(indices))
+    done, stats = _prepare(cfg, path, kind, names, shapes, test, len(indices))
     n_done = done[-1].stop if done else 0
-    lay, fp = layout(cfg), fingerprint(cfg)
+    lay, fp = kind.layout(cfg), fingerprint(cfg)
     wall0 = time.perf_counter()
     todo = indices[n_done:]
     if cfg.stop_after is not None:
         todo = todo[:int(cfg.stop_after)]
     sc = sim_config(cfg)
     world = SimWorld(sc) if len(todo) else None
-    bar = tqdm(total=len(indices), initial=n_done, disable=not cfg.progress, unit="sample",
-               desc=f"datagen shard {cfg.shard}/{cfg.num_shards}", dynamic_ncols=True)
+    what = f"datagen {kind.name} shard" if kind.name else "datagen shard"
+    bar = tqdm(total=len(indices), initial=n_done, disable=not cfg.progress, unit=kind.unit,
+               desc=f"{what} {cfg.shard}/{cfg.num_shards}", dynamic_ncols=True)
     rows: list[dict] = []
 
     def flush() -> None:
@@ -514,7 +545,7 @@ def _generate(cfg: DictConfig, path: Path) -> Path:
             return
         stats["wall_s"] += time.perf_counter() - wall0
         wall0 = time.perf_counter()
-        p = parts.write_part(pdir, n_done, lay, rows, rows[0]["K"], stats, fp)
+        p = parts.write_part(pdir, n_done, lay, rows, kind.intrinsics(rows), stats, fp)
         done.append(parts.Part(n_done, n_done + len(rows), p))
         n_done += len(rows)
         rows = []
@@ -522,9 +553,7 @@ def _generate(cfg: DictConfig, path: Path) -> Path:
     try:
         for index in todo:
             draw = draw_params(cfg, int(index), shapes, train, test, sc.camera_target)
-            world.seed_render(int(cfg.seed), int(index))  # sensor noise: per sample
-            sample = simulate_sample if int(cfg.contacts.n) > 0 else image_sample
-            row = sample(world, cfg, draw, stats)
+            row = kind.sample(world, cfg, draw, int(index), stats)
             row.update(index=int(index), split=split_of(cfg, int(index)),
                        object_id=ids[draw["name"]])
             rows.append(row)

@@ -21,10 +21,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from omegaconf import OmegaConf
 
 from datagen import generate as g
-from datagen import parts
 from pushaff import dataset
 from pushaff.lock import OutputLock
 from pushaff.pushnet import images
@@ -102,68 +100,9 @@ def generate(cfg) -> Path:
 
 
 def _generate(cfg, path: Path) -> Path:
-    from tqdm import tqdm
-
-    names, shapes, train, test = g.object_library(cfg)
-    ids = {n: i for i, n in enumerate(names)}
-    indices = g.shard_indices(cfg)
-    if g._final_done(cfg, path, len(indices)):
-        return path
-    pdir = parts.parts_dir(path)
-    header = parts.read_header(pdir)
-    if header is None:
-        if pdir.exists():
-            parts.remove(pdir)
-        attrs = g.header_attrs(cfg, len(indices))
-        attrs["dataset"] = "pushnet"
-        parts.write_header(pdir, attrs, _fill_header(cfg, names, shapes, test))
-        done, stats = [], g.new_stats()
-    else:
-        with header:
-            g._check_same_run(cfg, header.attrs, pdir, len(indices))
-        done = parts.scan(pdir, list(layout(cfg)))
-        stats = parts.last_stats(done) or g.new_stats()
-    n_done = done[-1].stop if done else 0
-    lay, fp = layout(cfg), g.fingerprint(cfg)
-    todo = indices[n_done:]
-    if cfg.stop_after is not None:
-        todo = todo[:int(cfg.stop_after)]
-    sc = g.sim_config(cfg)
-    world = SimWorld(sc) if len(todo) else None
-    bar = tqdm(total=len(indices), initial=n_done, disable=not cfg.progress, unit="seq",
-               desc=f"datagen pushnet shard {cfg.shard}/{cfg.num_shards}")
-    rows, wall0 = [], time.perf_counter()
-
-    def flush():
-        nonlocal n_done, rows, wall0
-        if rows:
-            stats["wall_s"] += time.perf_counter() - wall0
-            wall0 = time.perf_counter()
-            p = parts.write_part(pdir, n_done, lay, rows, np.eye(3), stats, fp)
-            done.append(parts.Part(n_done, n_done + len(rows), p))
-            n_done += len(rows)
-            rows = []
-
-    try:
-        for index in todo:
-            draw = g.draw_params(cfg, int(index), shapes, train, test, sc.camera_target)
-            row = simulate_sequence(world, cfg, draw, int(index), stats)
-            row.update(index=int(index), split=g.split_of(cfg, int(index)),
-                       object_id=ids[draw["name"]])
-            rows.append(row)
-            stats["samples"] += 1
-            bar.update(1)
-            if len(rows) >= cfg.flush_every:
-                flush()
-        flush()
-    finally:
-        bar.close()
-        if world is not None:
-            world.close()
-    if n_done == len(indices):
-        parts.assemble(path, pdir, done, OmegaConf.to_container(cfg.storage, resolve=True))
-        parts.remove(pdir)
-    return path
+    kind = g.SampleKind("pushnet", layout, _fill_header, simulate_sequence,
+                        lambda rows: np.eye(3), unit="seq")
+    return g.run_shard(cfg, path, kind)
 
 
 def validate(f, partial: bool = False) -> list[str]:
