@@ -57,14 +57,28 @@ class EKFConfig:
                 non_negative=("model_tolerance", "p0_pos", "p0_rot_deg", "p0_com", "p0_l",
                               "p0_mu", "q_pos", "q_rot_deg", "q_com", "q_l", "q_mu",
                               "com_margin"))
-        if self.l0 is not None and not self.l0 > 0:
-            raise ConfigError(f"estimation.ekf.l0={self.l0} must be > 0 (m) or null")
-        for key in ("l_range", "mu_range"):
-            lo, hi = getattr(self, key)
-            if not 0 < lo < hi:
-                raise ConfigError(f"estimation.ekf.{key}={[lo, hi]}: need 0 < low < high")
+        check_latent_bounds(self, "estimation.ekf")
         if len(self.fd_step) != 7 or min(self.fd_step) <= 0:
             raise ConfigError(f"estimation.ekf.fd_step={list(self.fd_step)}: 7 steps > 0")
+
+
+def check_latent_bounds(cfg, where: str) -> None:
+    """l0 (or null) and the l and mu ranges of an estimator's config."""
+    if cfg.l0 is not None and not cfg.l0 > 0:
+        raise ConfigError(f"{where}.l0={cfg.l0} must be > 0 (m) or null")
+    for key in ("l_range", "mu_range"):
+        lo, hi = getattr(cfg, key)
+        if not 0 < lo < hi:
+            raise ConfigError(f"{where}.{key}={[lo, hi]}: need 0 < low < high")
+
+
+def model_shape(shape: Shape, tolerance: float) -> Shape:
+    """The outline the estimator's rollouts use: many-vertex outlines simplified within
+    `tolerance` (m), which the rollout's cost grows with."""
+    if tolerance > 0 and len(shape.outline) > 16:
+        return Shape(shape.name, simplify_outline(shape.outline, tolerance), shape.thickness,
+                     shape.source)
+    return shape
 
 
 def _diag(*std):
@@ -75,9 +89,7 @@ class PushEKF:
     """Tracks one object through an episode."""
 
     def __init__(self, shape: Shape, cfg: EKFConfig, pose0, pusher_radius: float = 0.0047):
-        if cfg.model_tolerance > 0 and len(shape.outline) > 16:
-            shape = Shape(shape.name, simplify_outline(shape.outline, cfg.model_tolerance),
-                          shape.thickness, shape.source)
+        shape = model_shape(shape, cfg.model_tolerance)
         # filterpy imports scipy.stats (0.6 s): only in runs that build an EKF
         from filterpy.kalman import ExtendedKalmanFilter
 

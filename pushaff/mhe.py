@@ -31,10 +31,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from pushaff.affordance import State
-from pushaff.errors import ConfigError, require
+from pushaff.errors import require
+from pushaff.estimation import check_latent_bounds, model_shape
 from pushaff.geometry import wrap
 from pushaff.physics import rollout
-from pushaff.shapes import Shape, simplify_outline
+from pushaff.shapes import Shape
 
 
 @dataclass
@@ -66,12 +67,7 @@ class MHEConfig:
             "window", "mu0", "prior_com", "prior_l", "prior_mu", "r_pos", "r_rot_deg",
             "gate", "max_nfev", "substep"),
             non_negative=("q_pos", "q_rot_deg", "grid", "com_margin", "model_tolerance"))
-        if self.l0 is not None and not self.l0 > 0:
-            raise ConfigError(f"estimation.mhe.l0={self.l0} must be > 0 (m) or null")
-        for key in ("l_range", "mu_range"):
-            lo, hi = getattr(self, key)
-            if not 0 < lo < hi:
-                raise ConfigError(f"estimation.mhe.{key}={[lo, hi]}: need 0 < low < high")
+        check_latent_bounds(self, "estimation.mhe")
 
 
 class PushMHE:
@@ -80,9 +76,7 @@ class PushMHE:
     FD = np.array([2e-4, 2e-4, 2e-4, 5e-3])  # finite-difference steps of (cx, cy, l, mu)
 
     def __init__(self, shape: Shape, cfg: MHEConfig, pose0, pusher_radius: float = 0.0047):
-        if cfg.model_tolerance > 0 and len(shape.outline) > 16:
-            shape = Shape(shape.name, simplify_outline(shape.outline, cfg.model_tolerance),
-                          shape.thickness, shape.source)
+        shape = model_shape(shape, cfg.model_tolerance)
         self.shape, self.cfg, self.radius = shape, cfg, pusher_radius
         l0 = cfg.l0 if cfg.l0 is not None else shape.limit_surface_ratio(np.zeros(2))
         self.prior = np.array([0.0, 0.0, np.clip(l0, *cfg.l_range), cfg.mu0])
