@@ -24,9 +24,12 @@ class PushNet(nn.Module):
         super().__init__()
         layers, c_in = [], 1
         for c in channels:  # 106 x 128 -> 2 x 2 x 32
-            layers += [nn.Conv2d(c_in, c, 3, padding=2), nn.ReLU(), nn.MaxPool2d(3)]
+            # max-pool before ReLU: the same function as ReLU -> pool (both monotone),
+            # with the ReLU on a ninth of the pixels (the training's largest cost)
+            layers += [nn.Conv2d(c_in, c, 3, padding=2), nn.MaxPool2d(3), nn.ReLU()]
             c_in = c
-        self.cnn = nn.Sequential(*layers, nn.Flatten())
+        # channels-last weights and inputs: the CPU convolutions run about twice as fast
+        self.cnn = nn.Sequential(*layers, nn.Flatten()).to(memory_format=torch.channels_last)
         self.memory = memory
         self.act = nn.Linear(4, 20)
         self.fuse = nn.Linear(FEAT + 20, HIDDEN)
@@ -41,7 +44,8 @@ class PushNet(nn.Module):
 
     # ---- pieces --------------------------------------------------------------------
     def features(self, images: torch.Tensor) -> torch.Tensor:
-        return self.cnn(images.float())
+        x = images.float().contiguous(memory_format=torch.channels_last)
+        return self.cnn(x)
 
     def zero_state(self, batch: int = 1):
         z = torch.zeros(1, batch, HIDDEN)
