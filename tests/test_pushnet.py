@@ -132,6 +132,23 @@ def test_no_memory_variant_has_no_state():
     assert net.score(f[:1], f[1:], torch.rand(7, 4)).shape == (7, 3)
 
 
+def test_coords_variant_round_trips(tmp_path):
+    """The CoordConv variant's export loads as that variant with the same features, and
+    a mask shifted by 2 px has features of its own."""
+    from pushaff.pushnet.planner import save_net
+    torch.manual_seed(0)
+    net = PushNet(coords=True).eval()
+    net2 = load_net(save_net(net, tmp_path / "c.pt"))
+    assert net2.coords and net2.cnn[0].in_channels == 3
+    img = torch.zeros(2, 1, images.H, images.W)
+    img[0, 0, 48:58, 59:69] = 1
+    img[1, 0, 48:58, 61:71] = 1  # the same square 2 px to the right, inside one pool cell
+    with torch.no_grad():
+        f, f2 = net.features(img), net2.features(img)
+        assert torch.allclose(f, f2)
+        assert not torch.allclose(f[0], f[1])
+
+
 def test_subgoal_steps():
     d, w = subgoal([0.3, 0.4], np.radians(40), 0.05, np.radians(10))
     assert np.allclose(d, [0.03, 0.04]) and w == pytest.approx(np.radians(10))

@@ -17,7 +17,8 @@ class PushNetModule(NetModule):
     def __init__(self, net: dict, optimizer: dict | None = None, err_weight: float = 100.0,
                  com_weight: float = 1000.0, lr: float | None = None,
                  weight_decay: float | None = None):
-        super().__init__(PushNet(memory=bool(net.get("memory", True))))
+        super().__init__(PushNet(memory=bool(net.get("memory", True)),
+                                 coords=bool(net.get("coords", False))))
         self.save_hyperparameters()
         self.scale = (float(net.get("rot_scale_deg", 30.0)), 1000 * float(net.get(
             "pos_scale", 0.05)))

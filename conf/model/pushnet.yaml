@@ -2,6 +2,7 @@
 name: pushnet
 net:
   memory: true          # false: the no-memory ablation (a linear layer in place of the LSTM)
+  coords: false         # true: row/column coordinate channels beside the mask (CoordConv)
   pos_scale: 0.05       # m: the x, y remaining-error targets / pos_scale, clipped to 1
   rot_scale_deg: 30.0   # deg: the w target / rot_scale_deg, clipped to 1
   goal_pos: 0.05        # m: training goals uniform within +-goal_pos per axis (the sub-goal step)

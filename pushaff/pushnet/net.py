@@ -20,9 +20,13 @@ HIDDEN = 80
 
 
 class PushNet(nn.Module):
-    def __init__(self, memory: bool = True, channels=(16, 16, 32, 32)):
+    def __init__(self, memory: bool = True, channels=(16, 16, 32, 32), coords: bool = False):
         super().__init__()
-        layers, c_in = [], 1
+        # coords: two more input channels, the pixel's normalised row and column
+        # (CoordConv), so that the max-pooled features carry the mask's extent, i.e. its
+        # position (docs/pushnet.md: a departure from Push-Net's one-channel input)
+        self.coords = bool(coords)
+        layers, c_in = [], 3 if self.coords else 1
         for c in channels:  # 106 x 128 -> 2 x 2 x 32
             # max-pool before ReLU: the same function as ReLU -> pool (both monotone),
             # with the ReLU on a ninth of the pixels (the training's largest cost)
@@ -44,8 +48,16 @@ class PushNet(nn.Module):
 
     # ---- pieces --------------------------------------------------------------------
     def features(self, images: torch.Tensor) -> torch.Tensor:
-        x = images.float().contiguous(memory_format=torch.channels_last)
-        return self.cnn(x)
+        x = images.float()
+        if self.coords:
+            x = torch.cat([x, self._grid(x)], 1)
+        return self.cnn(x.contiguous(memory_format=torch.channels_last))
+
+    def _grid(self, x: torch.Tensor) -> torch.Tensor:
+        n, _, h, w = x.shape
+        r = torch.linspace(-1, 1, h, dtype=x.dtype).view(1, 1, h, 1).expand(n, 1, h, w)
+        c = torch.linspace(-1, 1, w, dtype=x.dtype).view(1, 1, 1, w).expand(n, 1, h, w)
+        return torch.cat([r, c], 1)
 
     def zero_state(self, batch: int = 1):
         z = torch.zeros(1, batch, HIDDEN)

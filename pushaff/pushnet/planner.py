@@ -44,9 +44,11 @@ class PushNetConfig:
 
 
 def save_net(net: PushNet, path, **meta) -> Path:
-    """The plain-torch export: weights, the memory flag and `meta` (how it was made)."""
+    """The plain-torch export: weights, the memory and coords flags and `meta` (how it was
+    made)."""
     path = Path(path)
-    torch.save({"state_dict": net.state_dict(), "memory": net.memory, "meta": meta}, path)
+    torch.save({"state_dict": net.state_dict(), "memory": net.memory, "coords": net.coords,
+                "meta": meta}, path)
     return path
 
 
@@ -56,7 +58,7 @@ def load_net(path=None) -> PushNet:
         raise InputFileError(f"pushnet: no checkpoint {path} (train one: python -m training "
                              "model=pushnet data=<pushnet dataset>)")
     d = torch.load(path, map_location="cpu", weights_only=True)
-    net = PushNet(memory=bool(d["memory"]))
+    net = PushNet(memory=bool(d["memory"]), coords=bool(d.get("coords", False)))
     net.load_state_dict(d["state_dict"])
     return net.eval()
 
