@@ -135,7 +135,33 @@ def constant_baseline(path, split: str = "val") -> dict:
                 com_mm=float(com * images.RES * 1000))
 
 
-if __name__ == "__main__":  # python -m training.pushnet_data <pushnet set.h5>
+def evaluate_net(path, net, split: str = "test", batch: int = 32) -> dict:
+    """The errors (units of constant_baseline) of a trained net on a split, goals fixed."""
+    ds = PushNetSequences(path, split, redraw=False)
+    err, com = [], []
+    with torch.no_grad():
+        for i in range(0, len(ds), batch):
+            items = [ds[j] for j in range(i, min(i + batch, len(ds)))]
+            b = {k: torch.stack([it[k] for it in items]) for k in items[0]}
+            e, c, _ = net(b["cur"], b["goal"], b["action"])
+            err.append((e - b["target"]).abs().flatten(0, 1).numpy())
+            com.append(((c - b["com"]).flatten(0, 1).numpy()))
+    mae = np.concatenate(err).mean(0) * [np.degrees(ds.scale[0]), *(1000 * ds.scale[1:])]
+    c = np.concatenate(com) * [images.W, images.H]
+    return dict(err_w_deg=float(mae[0]), err_x_mm=float(mae[1]), err_y_mm=float(mae[2]),
+                com_mm=float(np.linalg.norm(c, axis=1).mean() * images.RES * 1000))
+
+
+if __name__ == "__main__":
+    # python -m training.pushnet_data <pushnet set.h5> [<pushnet.pt> [split]]: the constant
+    # predictor's errors on val, or a trained net's on `split` (default test)
     import sys
 
-    print({k: round(v, 2) for k, v in constant_baseline(sys.argv[1]).items()})
+    from pushaff.pushnet.planner import load_net
+
+    args = sys.argv[1:]
+    if len(args) == 1:
+        out = constant_baseline(args[0])
+    else:
+        out = evaluate_net(args[0], load_net(args[1]), args[2] if len(args) > 2 else "test")
+    print({k: round(v, 2) for k, v in out.items()})
