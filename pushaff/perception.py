@@ -62,13 +62,17 @@ class PerceptionConfig:
     rot_std_deg: float = 0.5  # poses (measured: 0.2 mm, 0.2 deg median; tails larger)
     track_every: float = 0.01  # m of pusher travel between frames taken during a push of
     # a symmetric object, so the orientation is followed in steps below the symmetry
-    # angle (0: off; only the frame after each push)
+    # angle (0: off; only the frame after each push); at most this, and less where
+    track_spin_deg: float = 40.0  # a spin at this rate (degrees per cm of travel; the
+    # fastest measured, docs/robustness.md) would turn it by more than a third of its
+    # symmetry angle between frames (hexagon: 5 mm)
 
     def __post_init__(self):
         self.depth_range = tuple(float(v) for v in self.depth_range)
         self.fine_steps_deg = tuple(float(v) for v in self.fine_steps_deg)
         require(self, "perception", positive=("size", "extent", "min_pixels",
-                                              "coarse_step_deg", "pos_std", "rot_std_deg"),
+                                              "coarse_step_deg", "pos_std", "rot_std_deg",
+                                              "track_spin_deg"),
                 non_negative=("symmetry_tol", "simplify_px", "track_every",
                                                 "continuous_tol", "max_order"))
         if self.size < 16:
@@ -225,20 +229,27 @@ def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
         pick = near[np.argmin(s[near])]
     else:
         pick = near[np.argmin(np.abs(wrap(angles[near] - prior)))]
-    a, width = float(angles[pick]), step
+    a = refine_rotation(ref, cur, float(angles[pick]), step, cfg)
+    return float(wrap(a)), float(_scores(ref, cur, np.array([a]))[0]), int(len(near))
+
+
+def refine_rotation(ref: np.ndarray, cur: np.ndarray, a: float, width: float,
+                    cfg: PerceptionConfig) -> float:
+    """The score minimum within `width` rad of `a`, by the finer steps of `fine_steps_deg`
+    (each with a parabola through the minimum and its neighbours)."""
     for fine in cfg.fine_steps_deg:
         f = math.radians(fine)
         trial = a + np.arange(-width, width + f / 2, f)
         ts = _scores(ref, cur, trial)
         i = int(np.argmin(ts))
-        if 0 < i < len(ts) - 1:  # parabola through the minimum and its neighbours
+        if 0 < i < len(ts) - 1:
             den = ts[i - 1] - 2 * ts[i] + ts[i + 1]
             off = 0.5 * (ts[i - 1] - ts[i + 1]) / den if den > 0 else 0.0
             a = float(trial[i] + np.clip(off, -0.5, 0.5) * f)
         else:
             a = float(trial[i])
         width = f
-    return float(wrap(a)), float(_scores(ref, cur, np.array([a]))[0]), int(len(near))
+    return a
 
 
 def symmetry_order(view: np.ndarray, cfg: PerceptionConfig | None = None) -> int:
@@ -316,6 +327,7 @@ class Perception:
         self.symmetries = 1  # equivalent orientations of the first view (hexagon: 6)
         self.order = 1  # its rotational symmetry order (0: continuous, symmetry_order)
         self.last_theta = 0.0  # the last orientation observed
+        self.copy_angles = np.zeros(1)  # rotations mapping the first view onto itself
 
     def segment(self, obs) -> np.ndarray:
         if obs.rgb is None:
@@ -349,6 +361,7 @@ class Perception:
         self.ref, self.last_theta = p, 0.0
         self.symmetries = match_rotation(p.view, p.view, 0.0, self.cfg)[2]
         self.order = symmetry_order(p.view, self.cfg)
+        self.copy_angles = self._copy_angles(p.view)
         inputs = encoding_inputs(p.view, self.cfg.extent)
         if self.shape_net is None:
             self.encoding = None
@@ -361,15 +374,44 @@ class Perception:
         return p
 
     @property
+    def frames_every(self) -> float:
+        """m of pusher travel between frames during a push (0: none, not symmetric): the
+        orientation is followed from frame to frame, which picks the right symmetric copy
+        while the object turns by less than half the symmetry angle between frames."""
+        c = self.cfg
+        if self.symmetries <= 1 or c.track_every <= 0:
+            return 0.0
+        third = 360.0 / self.symmetries / 3.0
+        return min(c.track_every, 0.01 * third / c.track_spin_deg)
+
+    def _copy_angles(self, view: np.ndarray) -> np.ndarray:
+        """The rotations (rad) that map the first view onto itself, one per symmetric copy
+        (0 first; 2 pi k / order plus the view's own small asymmetry)."""
+        n = self.order if self.order > 1 else 1
+        step = math.radians(self.cfg.coarse_step_deg)
+        return np.array([0.0] + [refine_rotation(view, view, 2 * math.pi * k / n, step, self.cfg)
+                                 for k in range(1, n)])
+
+    def average_copies(self, view: np.ndarray, theta: float) -> float:
+        """The orientation `theta` of a symmetric object averaged over its symmetric
+        copies: each copy's score minimum (found near theta + its copy angle) is an
+        estimate of theta from other edges of the outline, so their mean is less noisy."""
+        step = math.radians(self.cfg.coarse_step_deg)
+        est = [refine_rotation(self.ref.view, view, theta + c, step, self.cfg) - c
+               for c in self.copy_angles]
+        return float(wrap(theta + np.mean(wrap(np.array(est) - theta))))
+
+    @property
     def rot_observable(self) -> bool:
         """Whether the orientation can be seen at all (not for continuous symmetry)."""
         return self.order != 0
 
-    def observe(self, obs, prior_theta: float | None = None) -> Percept:
+    def observe(self, obs, prior_theta: float | None = None, copies: bool = True) -> Percept:
         """Pose of the perceived frame in this frame; prior_theta (the predicted rotation
-        since the first frame) picks among symmetric orientations. With continuous
-        symmetry (`rot_observable` false) the orientation is the prior: nothing in the
-        mask measures it."""
+        since the first frame) picks among symmetric orientations, and with `copies` the
+        orientation is averaged over them (`average_copies`). With continuous symmetry
+        (`rot_observable` false) the orientation is the prior: nothing in the mask
+        measures it."""
         if self.ref is None:
             raise PerceptionError("observe() before reset(): call reset on the first frame")
         p = self._percept(obs)
@@ -380,6 +422,8 @@ class Perception:
             self.last_theta = p.theta
             return p
         p.theta, _, p.symmetric_minima = match_rotation(self.ref.view, p.view, prior, self.cfg)
+        if copies and len(self.copy_angles) > 1:
+            p.theta = self.average_copies(p.view, p.theta)
         p.pose = np.array([*p.centre, p.theta])
         self.last_theta = p.theta
         return p

@@ -195,3 +195,35 @@ def test_hexagon_turned_55_deg_in_one_push_is_tracked(world, test_shapes):
     est.perception.last_theta = 0.0
     seen = [frame(world, hexagon, np.array([0.085, 0.005, a])) for a in np.radians([20, 40])]
     assert abs(math.degrees(est._symmetric_prior(SimpleNamespace(frames=seen), 0.0)) - 40) < 2
+
+
+def test_frames_during_a_push_come_closer_for_a_higher_symmetry(world, test_shapes):
+    """Issue 15: a hexagon spinning at 40 deg per cm of pusher travel (the fastest seen)
+    must turn by less than half its 60 deg between frames: every 5 mm, where butter's
+    half turn allows the 1 cm cap; an object without symmetry takes none."""
+    every = {}
+    for name in ("hex", "butter", "tri1"):
+        p = Perception()
+        p.reset(frame(world, test_shapes[name], np.array([0.08, 0.0, 0.3])))
+        every[name] = p.frames_every
+    assert every == pytest.approx({"hex": 0.005, "butter": 0.01, "tri1": 0.0})
+
+
+def test_a_hexagon_orientation_averaged_over_its_copies(world, test_shapes):
+    """The six copies of a hexagon each measure its orientation from other edges: their
+    mean is no worse than the best copy's own estimate on rendered 4 mm-pixel frames."""
+    hexagon = test_shapes["hex"]
+    p = Perception()
+    p.reset(frame(world, hexagon, np.array([0.08, 0.0, 0.0])))
+    assert len(p.copy_angles) == 6
+    assert np.allclose(np.diff(np.degrees(p.copy_angles)), 60.0, atol=3.0)  # own asymmetry
+    rng = np.random.default_rng(3)
+    single, mean = [], []
+    for a in rng.uniform(-np.pi, np.pi, 12):
+        obs = frame(world, hexagon, np.array([0.08 + rng.uniform(-0.03, 0.03), 0.0, a]))
+        one = p.observe(obs, prior_theta=a, copies=False).theta
+        avg = p.observe(obs, prior_theta=a).theta
+        single.append(math.remainder(one - a, 2 * math.pi))
+        mean.append(math.remainder(avg - a, 2 * math.pi))
+    rms = lambda e: float(np.sqrt(np.mean(np.square(np.degrees(e)))))  # noqa: E731
+    assert rms(mean) < 0.9 * rms(single) and rms(mean) < 1.0

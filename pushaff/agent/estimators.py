@@ -142,8 +142,7 @@ class PerceivedEKF(PoseSensorEKF):
         self.shape = self.perception.shape
         # a symmetric object is followed through frames during each push (its orientation
         # would otherwise rest on the model's prediction to pick among equivalent ones)
-        pc = self.perception.cfg
-        self.frames_every = pc.track_every if self.perception.symmetries > 1 else 0.0
+        self.frames_every = self.perception.frames_every
         self.measurement = self.first_pose = p.pose
         self.ekf = PushEKF(self.shape, self.ekf_cfg, p.pose, self.radius)
 
@@ -162,7 +161,7 @@ class PerceivedEKF(PoseSensorEKF):
         prior, seen = self.perception.last_theta, 0
         for f in result.frames:
             try:
-                q = self.perception.observe(f, prior_theta=prior - f.yaw_offset)
+                q = self.perception.observe(f, prior_theta=prior - f.yaw_offset, copies=False)
             except PerceptionError:  # e.g. the pusher hides too much: skip the frame
                 continue
             prior, seen = math.remainder(q.theta + f.yaw_offset, 2 * math.pi), seen + 1
