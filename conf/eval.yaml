@@ -29,10 +29,17 @@ goal_frame: outline  # start: the task as a real rig states it, relative to the 
                      # perceived pose along the world axes (evaluation.trial.TaskGoal)
 stop_sd: 0.0         # stop once the estimate is this many standard deviations inside the
                      # goal region's edge (0: as soon as it is inside, the paper's rule)
-stall:               # no-progress detection (pushaff.agent.progress): a stall (goal error not
-  enabled: false     # down by min_gain over patience pushes, or lost_in_row contact losses)
-  patience: 3        # plans with contacts x boost candidates until progress resumes
-  min_gain: 0.1
+stall:               # no-progress detection and recovery (pushaff.agent.progress)
+  replan: true       # a plan predicted to gain < min_gain of the goal error: redrawn with
+  replan_contacts: 300  # this many candidates (~ every feasible point), the better one executed
+  avoid: true        # a contact where `strikes` pushes (within avoid_radius) missed their
+  miss_frac: 0.5     # prediction by more than miss_frac of the predicted motion and
+  miss_floor: 10.0   # miss_floor (mm + lam * deg) is left out of the planner's candidates
+  strikes: 2
+  avoid_radius: 0.01
+  enabled: false     # a stall seen in the outcome (goal error not down by min_gain over
+  patience: 3        # patience pushes, or lost_in_row contact losses): plans with
+  min_gain: 0.1      # contacts x boost candidates until progress resumes
   lost_in_row: 2
   boost: 3
 resume: false        # true: keep the trials in <output_dir>/trials.csv and run only the rest

@@ -11,7 +11,7 @@ in degrees weighted by lambda.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -136,6 +136,18 @@ class Planner:
     def __init__(self, cfg: PlannerConfig, shape: Shape, affordance, rng: np.random.Generator):
         self.cfg, self.shape, self.affordance, self.rng = cfg, shape, affordance, rng
         self.angles = np.radians(ANGLES_DEG)
+        # optional: object-frame points (M, 2) -> (M,) bool, contacts to leave out (the
+        # controller's mispredicted contacts, pushaff.agent.progress)
+        self.avoid = None
+
+    def _without_avoided(self, amap: AffordanceMap) -> AffordanceMap:
+        """The map with the avoided contacts infeasible, while k feasible ones remain."""
+        if self.avoid is None:
+            return amap
+        keep = amap.feasible & ~np.asarray(self.avoid(amap.points), bool)
+        if keep.sum() < self.cfg.contacts:
+            return amap
+        return replace(amap, feasible=keep)
 
     # ---- contact proposal -------------------------------------------------------------
     def propose(self, amap: AffordanceMap, scorer: Scorer, state: State, goal) -> np.ndarray:
@@ -296,7 +308,7 @@ class Planner:
         goal = np.asarray(goal, float)
         th_d = float(wrap(goal[2] - pose[2]))
         v_d_world = goal[:2] - pose[:2]
-        amap = self.affordance.predict(state)
+        amap = self._without_avoided(self.affordance.predict(state))
         obj_scorer = Scorer(_rotate(v_d_world, -pose[2]), th_d, self.cfg.lam,
                             self.cfg.translation_unit)
         cand = self.propose(amap, obj_scorer, state, goal)

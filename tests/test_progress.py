@@ -88,3 +88,69 @@ def test_stall_config_reaches_the_controller(test_shapes):
     c = build_controller(cfg, test_shapes["hex"], np.random.default_rng(0))
     assert c.progress.cfg.enabled and c.progress.cfg.boost == 4 and c.stop_sd == 1.5
     assert cfg.progress is True  # the progress bar's key is untouched
+
+
+def plan_at(contact, predicted, score=10.0):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(contact=np.asarray(contact, float), score=score,
+                           predicted=np.asarray(predicted, float))
+
+
+def test_mispredicted_contacts_are_avoided_after_two_strikes():
+    m = ProgressMonitor(ProgressConfig())
+    pose = np.array([0.1, 0.0, np.pi / 2])  # contacts are kept in the object frame
+    good = plan_at([0.1, -0.04], [0.0, 0.03, 0.0])
+    assert not m.check_miss(good, pose, pose + [0.0, 0.028, 0.01], lam=2.0)  # 2 mm, 0.6 deg
+    slip = plan_at([0.1, -0.04], [0.0, 0.03, 0.0])
+    assert m.check_miss(slip, pose, pose + [0.0, 0.03, np.radians(25)], lam=2.0)
+    pts = np.array([[-0.04, 0.0], [-0.045, 0.0], [0.04, 0.0]])  # (0.1, -0.04) is (-0.04, 0)
+    assert not m.avoided(pts).any()  # one strike is not enough (the COM may be unknown)
+    lost = plan_at([0.1005, -0.0405], [0.0, 0.02, 0.0])
+    assert m.check_miss(lost, pose, pose, lam=2.0)  # contact lost: no motion at all
+    assert m.avoided(pts).tolist() == [True, True, False]
+    assert not ProgressMonitor(ProgressConfig(avoid=False)).check_miss(slip, pose, pose, 2.0)
+
+
+def test_a_weak_plan_is_one_predicted_to_gain_little():
+    m = ProgressMonitor(ProgressConfig())
+    assert m.weak(plan_at([0, 0], [0, 0, 0], score=18.5), idle_score=18.0)
+    assert not m.weak(plan_at([0, 0], [0, 0, 0], score=9.0), idle_score=18.0)
+    assert not m.weak(plan_at([0, 0], [0, 0, 0], score=18.5), idle_score=None)
+    assert not ProgressMonitor(ProgressConfig(replan=False)).weak(
+        plan_at([0, 0], [0, 0, 0], score=18.5), idle_score=18.0)
+
+
+def test_the_planner_leaves_avoided_contacts_out(test_shapes):
+    shape = test_shapes["butter"]
+    rng = np.random.default_rng(0)
+    planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
+                      AnalyticalAffordance(shape), rng)
+    from pushaff.affordance import State
+
+    state = State(np.zeros(3), shape.centroid, shape.limit_surface_ratio(shape.centroid), 0.5)
+    goal = np.array([0.06, 0.0, 0.0])
+    free = planner.plan(state, goal)
+    near = lambda pts: np.linalg.norm(pts - free.contact, axis=-1) < 0.02  # noqa: E731
+    planner.avoid = near
+    for _ in range(5):
+        assert np.linalg.norm(planner.plan(state, goal).contact - free.contact) >= 0.02 - 1e-9
+    planner.avoid = lambda pts: np.ones(len(pts), bool)  # nothing left: the map unchanged
+    assert planner.plan(state, goal).score < np.inf
+
+
+def test_a_weak_plan_is_redrawn_with_every_contact(test_shapes):
+    shape = test_shapes["tri1"]
+    c, rng = controller(shape, False)
+    rig = AnalyticRig(pose_sensor={"pos_std": 0.001, "rot_std_deg": 0.5})
+    obs = rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid),
+                              sensor_rng=rng))
+    c.start(obs, Goal([0.012, 0.0, 0.0], frame="start"))  # near: a 12 mm translation
+    c.progress.cfg.min_gain = 0.99  # every plan is weak: always redrawn
+    plan = c.act(obs)
+    assert c.progress.replans == 1 and c.planner.cfg.contacts == 3
+    # every feasible contact is a candidate of the redrawn plan, which is at least as good
+    assert len(plan.candidates) == int(c.planner.affordance.predict(c.state).feasible.sum())
+    c.progress.cfg.replan = False
+    c.act(obs)
+    assert c.progress.replans == 1

@@ -85,6 +85,7 @@ class Controller:
         self.progress = ProgressMonitor(progress or ProgressConfig())
         self.planner = None
         self.goal: np.ndarray | None = None
+        self._last = None
 
     def start(self, obs, goal) -> None:
         self.estimator.start(obs)
@@ -96,6 +97,9 @@ class Controller:
             self.region = replace(self.region, rotation=False)
         p = self._planner
         self.planner = p if hasattr(p, "plan") else p(self.estimator.shape)
+        if hasattr(self.planner, "avoid"):  # contacts whose pushes missed their prediction
+            self.planner.avoid = self.progress.avoided
+        self._last = None  # (plan, observed pose before it)
 
     @property
     def state(self):
@@ -128,7 +132,32 @@ class Controller:
         if not self.region.rotation:  # position only: no rotation error to plan for
             goal = np.r_[goal[:2], state.pose[2]]
         with self.progress.boosted(self.planner):
-            return self.planner.plan(state, goal)
+            plan = self.planner.plan(state, goal)
+        if self.progress.weak(plan, self._idle_score(state, goal)):
+            self.progress.replans += 1
+            with self.progress.boosted(self.planner, self.progress.cfg.replan_contacts):
+                other = self.planner.plan(state, goal)
+            plan = other if other.score <= plan.score else plan
+        self._last = (plan, self._observed())
+        return plan
+
+    def _idle_score(self, state, goal) -> float | None:
+        """Eq. 1's score of not pushing at all, in the planner's units (None where the
+        planner has no eq. 1 weights)."""
+        cfg = getattr(self.planner, "cfg", None)
+        if not hasattr(cfg, "lam") or not hasattr(cfg, "translation_unit"):
+            return None
+        from pushaff.planning import Scorer
+
+        pose = np.asarray(state.pose, float)
+        th_d = float(np.remainder(goal[2] - pose[2] + np.pi, 2 * np.pi) - np.pi)
+        return float(Scorer(goal[:2] - pose[:2], th_d, cfg.lam, cfg.translation_unit)(
+            np.zeros(2), 0.0))
+
+    def _observed(self) -> np.ndarray:
+        """The latest observed pose (the estimator's measurement; its estimate if none)."""
+        m = getattr(self.estimator, "measurement", None)
+        return np.asarray(self.state.pose if m is None else m, float).copy()
 
     def goal_cost(self) -> float:
         """The estimate's goal error, mm + lam * degrees (eq. 1's weights)."""
@@ -139,3 +168,8 @@ class Controller:
     def update(self, result, obs) -> None:
         self.estimator.step(result, obs)
         self.progress.record(self.goal_cost(), bool(getattr(result, "contact_lost", False)))
+        if self._last is not None:
+            plan, before = self._last
+            lam = float(getattr(getattr(self.planner, "cfg", None), "lam", 2.0))
+            self.progress.check_miss(plan, before, self._observed(), lam)
+            self._last = None
