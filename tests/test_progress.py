@@ -154,3 +154,15 @@ def test_a_weak_plan_is_redrawn_with_every_contact(test_shapes):
     c.progress.cfg.replan = False
     c.act(obs)
     assert c.progress.replans == 1
+
+
+def test_a_new_episode_forgets_the_last_ones_misses(test_shapes):
+    shape = test_shapes["tri1"]
+    c, rng = controller(shape, False)
+    rig = AnalyticRig(pose_sensor={"pos_std": 0.001, "rot_std_deg": 0.5})
+    place = Placement(shape, np.zeros(3), ObjectParams(shape.centroid), sensor_rng=rng)
+    c.start(rig.reset(place), Goal([0.05, 0.0, 0.0], frame="start"))
+    c.progress.misses += [np.zeros(2), np.zeros(2)]
+    assert c.planner.avoid(np.zeros((1, 2)))[0]
+    c.start(rig.reset(place), Goal([0.05, 0.0, 0.0], frame="start"))
+    assert not c.progress.misses and not c.planner.avoid(np.zeros((1, 2)))[0]

@@ -89,6 +89,7 @@ class Controller:
 
     def start(self, obs, goal) -> None:
         self.estimator.start(obs)
+        self.progress = ProgressMonitor(self.progress.cfg)  # a new episode's record
         goal = goal if hasattr(goal, "resolve") else Goal(goal)  # a Goal, or a world pose
         self.goal = goal.resolve(self.estimator)
         if not getattr(self.estimator, "rot_observable", True):
