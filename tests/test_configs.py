@@ -19,8 +19,6 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from pushaff.errors import InputFileError
-
 ROOT = Path(__file__).resolve().parent.parent
 CONF = ROOT / "conf"
 
@@ -65,8 +63,6 @@ NOT_FOR = {
     ("datagen", "rig@sim", "hardware_sim"): (TypeError, "SimConfig: unknown keys"),
     # the real rig needs its calibration file (the rest of it: tests/test_hardware.py)
     ("eval", "rig", "hardware"): (FileNotFoundError, "calibration file not found"),
-    # no trained Push-Net is committed yet (docs/pushnet.md; the rest: tests/test_pushnet.py)
-    ("eval", "planner", "pushnet"): (InputFileError, "no checkpoint"),
 }
 
 
