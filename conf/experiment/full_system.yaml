@@ -20,3 +20,8 @@ hydra:
     n_jobs: 2
 
 progress: false
+# the paper's controller: no replanning of weak plans (it would draw ~300 contacts and wash
+# out the k of the ablation) and no avoided contacts (issue 15's recovery, docs/robustness.md)
+stall:
+  replan: false
+  avoid: false
