@@ -21,10 +21,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from pushaff.errors import MissingFileError  # noqa: E402
+from pushaff.errors import MissingFileError, UserError  # noqa: E402
 
 METHOD_ORDER = ["rdn", "geo", "ana", "lrn", "ana_direct", "lrn_direct", "pushnet"]
 TASK_ORDER = ["translation", "rotation", "mixed", "real_rig"]
+GOAL_ORDER = ["large", "medium", "small"]  # the paper's Fig. "com": loosest first
+ORDERS = {"task": TASK_ORDER, "planner": METHOD_ORDER, "goal": GOAL_ORDER}
 
 
 def load_trials(root: Path) -> pd.DataFrame:
@@ -36,7 +38,7 @@ def load_trials(root: Path) -> pd.DataFrame:
     return pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
 
 
-GROUP_BY = ("task", "planner", "contacts", "estimation", "com")  # one table row each
+GROUP_BY = ("task", "planner", "contacts", "goal", "estimation", "com")  # one row each
 
 
 def aggregate(trials: pd.DataFrame, by=GROUP_BY) -> pd.DataFrame:
@@ -69,19 +71,28 @@ def _ordered(values, order):
     return sorted(values, key=lambda v: (order.index(v) if v in order else len(order), v))
 
 
+def x_values(agg: pd.DataFrame, x: str) -> list:
+    """The x axis's values: goal sizes large, medium, small; others sorted."""
+    return _ordered(agg[x].unique(), ORDERS[x]) if x in ORDERS else sorted(agg[x].unique())
+
+
 def plot(agg: pd.DataFrame, path: Path, x: str = "contacts", bars: str = "planner"
          ) -> Path | None:
     if not {"task", x, bars} <= set(agg.columns):
         return None  # a table pooled over these columns has nothing to plot against them
     tasks = _ordered(agg.task.unique(), TASK_ORDER)
-    methods = _ordered(agg[bars].unique(), METHOD_ORDER)
-    xs = sorted(agg[x].unique())
+    methods = _ordered(agg[bars].unique(), ORDERS.get(bars, METHOD_ORDER))
+    xs = x_values(agg, x)
     fig, axes = plt.subplots(2, len(tasks), figsize=(3.6 * len(tasks), 5.4), squeeze=False,
                              sharey="row")
     width = 0.8 / len(methods)
     for j, task in enumerate(tasks):
         for i, m in enumerate(methods):
-            d = agg[(agg.task == task) & (agg[bars] == m)].set_index(x).reindex(xs)
+            d = agg[(agg.task == task) & (agg[bars] == m)]
+            if d[x].duplicated().any():
+                raise UserError(f"--x {x} --bars {bars}: several rows per {x} for {task}, "
+                                f"{m} (another column varies: give --bars that column)")
+            d = d.set_index(x).reindex(xs)
             pos = np.arange(len(xs)) + (i - (len(methods) - 1) / 2) * width
             axes[0, j].bar(pos, d.success_rate, width, yerr=d.success_std, label=m, capsize=2)
             axes[1, j].bar(pos, d.steps_mean, width, yerr=d.steps_std, label=m, capsize=2)
@@ -100,23 +111,24 @@ def plot(agg: pd.DataFrame, path: Path, x: str = "contacts", bars: str = "planne
 
 
 def markdown(agg: pd.DataFrame) -> str:
-    cols = ["task", "planner", "contacts", "estimation", "com", "object", "trials",
+    cols = ["task", "planner", "contacts", "goal", "estimation", "com", "object", "trials",
             "success_rate", "true_success_rate", "steps_mean", "steps_std", "pos_err_mm",
             "pos_err_mm_std", "rot_err_deg", "rot_err_deg_std", "com_err_mm",
             "perc_pos_err_mm", "perc_rot_err_deg", "plan_ms"]
     # constant columns say nothing in a table of one sweep
     cols = [c for c in cols if c in agg.columns and (c in ("task", "planner", "contacts")
                                                      or agg[c].nunique() > 1
-                                                     or c not in ("estimation", "com"))]
+                                                     or c not in ("goal", "estimation",
+                                                                  "com"))]
     if "com_err_mm" in cols and not agg.com_err_mm.fillna(0).any():
         cols.remove("com_err_mm")  # ground truth only: nothing estimated
     cols = [c for c in cols if c in agg.columns]
     d = agg.copy()
-    for c, order in (("task", TASK_ORDER), ("planner", METHOD_ORDER)):
+    for c, order in ORDERS.items():
         if c in d.columns:
             d[c] = pd.Categorical(d[c], _ordered(d[c].unique(), order))
-    d = d.sort_values([c for c in ("task", "contacts", "estimation", "com", "planner", "object")
-                       if c in cols])[cols]
+    d = d.sort_values([c for c in ("task", "contacts", "goal", "estimation", "com", "planner",
+                                   "object") if c in cols])[cols]
     return md_table(d)
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 from tqdm import tqdm
 
 from evaluation.trial import EpisodeResult, RecordingHook, TaskGoal, TrialMetrics
@@ -112,6 +112,21 @@ def perception_config(cfg: DictConfig):
     return pc
 
 
+def pair_estimation(cfg: DictConfig) -> None:
+    """A sweep that pairs planners with estimators (`estimation_for.<planner method>`: an
+    estimation config, e.g. experiment=goal_sizes's Push-Net on perception's poses while
+    ana and lrn use the EKF): that planner's estimator replaces `estimation` in `cfg`."""
+    est = (cfg.get("estimation_for") or {}).get(cfg.planner.method)
+    if est is None:
+        return
+    if not isinstance(est, DictConfig) or "name" not in est:
+        raise ConfigError(f"estimation_for.{cfg.planner.method}={est}: an estimation config "
+                          "(e.g. '- /estimation@estimation_for.pushnet: perceived' in the "
+                          "experiment's defaults)")
+    with open_dict(cfg):
+        cfg.estimation = est
+
+
 def check_config(cfg: DictConfig) -> None:
     """Counts and ranges a run divides or samples by, checked before any trial."""
     for key in ("trials", "orientations", "contacts", "task.max_steps"):
@@ -187,6 +202,7 @@ def _isnan(v) -> bool:
 def evaluate(cfg: DictConfig) -> pd.DataFrame:
     """Run all trials; returns the summary table (also written to disk). One run per
     output directory at a time (pushaff.lock)."""
+    pair_estimation(cfg)
     check_config(cfg)
     limit_threads(cfg.get("threads", 1))
     out = Path(cfg.output_dir)

@@ -19,7 +19,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from pushaff.errors import InputFileError
+from pushaff.errors import ConfigError, InputFileError
 
 ROOT = Path(__file__).resolve().parent.parent
 CONF = ROOT / "conf"
@@ -67,6 +67,8 @@ NOT_FOR = {
     ("eval", "rig", "hardware"): (FileNotFoundError, "calibration file not found"),
     # no trained Push-Net is committed yet (docs/pushnet.md; the rest: tests/test_pushnet.py)
     ("eval", "planner", "pushnet"): (InputFileError, "no checkpoint"),
+    # perception's pose of each frame: needs a camera rig (tests/test_goal_sizes.py)
+    ("eval", "estimation", "perceived"): (ConfigError, "needs perception"),
 }
 
 

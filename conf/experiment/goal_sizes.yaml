@@ -6,6 +6,7 @@
 #   python -m evaluation.report <sweep dir> --x goal --bars planner
 # planner=pushnet plans from the EKF's pose like the others (docs/pushnet.md: what remains).
 defaults:
+  - /estimation@estimation_for.pushnet: perceived
   - override /hydra/launcher: joblib
   - override /com: random
   - override /rig: sim

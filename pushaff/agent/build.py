@@ -13,7 +13,7 @@ from pushaff.estimation import EKFConfig
 from pushaff.planning import PLANNERS, Planner, PlannerConfig, register_planner
 from pushaff.shapes import Shape
 
-ESTIMATORS = ("ground_truth", "ekf", "fixed_com", "tracker", "mhe")
+ESTIMATORS = ("ground_truth", "ekf", "fixed_com", "tracker", "mhe", "perceived")
 
 
 def build_affordance(planner_cfg, shape: Shape, radius: float):
@@ -71,7 +71,8 @@ def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None
     """ground_truth: the oracle, handed `truth` (the rig's accessor); tracker: the rig's
     pose sensor with the known object and the model's l and mu; ekf / fixed_com: the EKF
     on perceived poses with perception, else on the rig's pose sensor; mhe: as ekf with
-    the moving-horizon fit in place of the EKF."""
+    the moving-horizon fit in place of the EKF; perceived: perception's pose of each frame,
+    no filter."""
     name = est_cfg.name
     if name not in ESTIMATORS:
         raise ConfigError(f"estimation '{name}' unknown; one of {ESTIMATORS}")
@@ -88,6 +89,14 @@ def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None
             raise ConfigError("estimation=tracker reads the rig's pose sensor (an external "
                               "tracker), not perception: use perception=none")
         return Tracker(shape, float(est_cfg.mu))
+    if name == "perceived":  # perception's pose of each frame, no filter (issue 17)
+        if perception is None:
+            raise ConfigError("estimation=perceived is perception's pose of each frame: it "
+                              "needs perception in the loop (a camera rig, rig=sim, with "
+                              "perception=auto|cnn|oracle)")
+        from pushaff.agent.perceived import PerceivedPose
+
+        return PerceivedPose(perception, float(est_cfg.mu))
     if name == "mhe":  # moving-horizon fit of c, l, mu (pushaff.mhe, issue 15)
         from pushaff.agent.mhe_estimators import PerceivedMHE, PoseSensorMHE
         from pushaff.mhe import MHEConfig

@@ -45,6 +45,22 @@ def mask_of(shape, pose) -> tuple[np.ndarray, np.ndarray]:
     return img.astype(bool), c
 
 
+def mask_from_view(view: np.ndarray, extent: float) -> np.ndarray:
+    """Push-Net's centred (H, W) bool mask from a top-down view centred on the object's
+    centroid (perception's: (size, size) soft mask covering `extent` m, row 0 the largest
+    world y, columns along world x): the view resampled at this frame's pixels, outside it
+    empty, thresholded at 0.5."""
+    size = view.shape[0]
+    px = extent / size
+    cols, rows = np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float))
+    d = px_to_world(np.stack([cols, rows], -1), np.zeros(2))  # world offsets (H, W, 2)
+    u = ((d[..., 0] + extent / 2) / px - 0.5).astype(np.float32)  # view column (x)
+    v = ((extent / 2 - d[..., 1]) / px - 0.5).astype(np.float32)  # view row (-y)
+    out = cv2.remap(np.asarray(view, np.float32), u, v, cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+    return out >= 0.5
+
+
 def goal_image(mask: np.ndarray, dtheta: float, dxy_world) -> np.ndarray:
     """The sub-goal image: `mask` rotated by `dtheta` (rad, counter-clockwise) about the
     image centre, then shifted by the world displacement `dxy_world` (m)."""

@@ -1,7 +1,8 @@
 """`planner=pushnet`: Push-Net's planning loop (docs/pushnet.md).
 
-Per step: the centred mask of the object at the estimate's pose (rasterised from the shape
-the estimator knows), a sub-goal at most `subgoal_pos` / `subgoal_rot_deg` toward the goal,
+Per step: the centred mask of the object (the frame's own top-down mask where the estimator
+gives one, `estimation=perceived`; else the shape the estimator knows rasterised at its
+pose), a sub-goal at most `subgoal_pos` / `subgoal_rot_deg` toward the goal,
 its image (the mask rotated and shifted), `candidates` sampled pushes scored with the two
 image features computed once and shared, cost e_w + e_x + e_y, the argmin executed. The
 memory is saved before scoring (scoring never changes it) and stepped once with the chosen
@@ -89,10 +90,21 @@ class PushNetPlanner:
             e = self.net.score(f[:1], f[1:], a, self.memory)
         return e.sum(1).numpy()
 
+    def current_mask(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """(the centred mask, its centre in world metres): the frame's own top-down mask
+        where the estimator gives one (estimation=perceived), else the outline it knows
+        rasterised at its pose."""
+        view = getattr(state, "view", None)
+        if view is not None:
+            mask = images.mask_from_view(view, float(state.view_extent))
+            if mask.any():
+                return mask, np.asarray(state.view_centre, float)
+        return images.mask_of(self.shape, np.asarray(state.pose, float))
+
     def plan(self, state, goal) -> Plan:
         t0 = time.perf_counter()
         pose, goal = np.asarray(state.pose, float), np.asarray(goal, float)
-        mask, c = images.mask_of(self.shape, pose)
+        mask, c = self.current_mask(state)
         d, w = subgoal(images.centroid_world(self.shape, goal) - c, wrap(goal[2] - pose[2]),
                        self.cfg.subgoal_pos, np.radians(self.cfg.subgoal_rot_deg))
         gmask = images.goal_image(mask, w, d)
