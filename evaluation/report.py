@@ -103,9 +103,9 @@ def plot(agg: pd.DataFrame, path: Path, x: str = "contacts", bars: str = "planne
         axes[0, j].set_ylim(0, 1.05)
     axes[0, 0].set_ylabel("success rate")
     axes[1, 0].set_ylabel("steps (successful trials)")
-    axes[0, -1].legend(fontsize=8)
+    axes[0, -1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # off the bars
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return path
 

@@ -1,10 +1,14 @@
 # @package _global_
 # Issue 17: Push-Net against ana and lrn over the three goal sizes (small 0.75 cm / 5 deg,
-# medium 2.5 cm / 7.5 deg, large 5 cm / 10 deg: Push-Net's own tolerance), random COM, the
-# full system (pybullet, perception + EKF, k = 3); 60 trials per object x task at scale=paper.
+# medium 2.5 cm / 7.5 deg, large 5 cm / 10 deg: Push-Net's own tolerance), random COM,
+# pybullet with perception in the loop; 60 trials per object x task at scale=paper.
+# One sweep, each planner with its estimator: ana and lrn the full system (perception + EKF,
+# k = 3), pushnet perception alone (estimation=perceived: each frame's pose and top-down
+# mask, no filter), through `estimation_for` (evaluation.run.pair_estimation; the trials.csv
+# `estimation` column says which ran). docs/goal_sizes.md has the results and commands.
 #   python -m evaluation experiment=goal_sizes [scale=demo] [planner.checkpoint=<pushnet.pt>]
+#   python -m evaluation experiment=goal_sizes planner=ana,lrn trials=10   # one half
 #   python -m evaluation.report <sweep dir> --x goal --bars planner
-# planner=pushnet plans from the EKF's pose like the others (docs/pushnet.md: what remains).
 defaults:
   - /estimation@estimation_for.pushnet: perceived
   - override /hydra/launcher: joblib
