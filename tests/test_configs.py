@@ -19,6 +19,8 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from pushaff.errors import ConfigError
+
 ROOT = Path(__file__).resolve().parent.parent
 CONF = ROOT / "conf"
 
@@ -63,6 +65,8 @@ NOT_FOR = {
     ("datagen", "rig@sim", "hardware_sim"): (TypeError, "SimConfig: unknown keys"),
     # the real rig needs its calibration file (the rest of it: tests/test_hardware.py)
     ("eval", "rig", "hardware"): (FileNotFoundError, "calibration file not found"),
+    # perception's pose of each frame: needs a camera rig (tests/test_goal_sizes.py)
+    ("eval", "estimation", "perceived"): (ConfigError, "needs perception"),
 }
 
 
