@@ -158,11 +158,19 @@ class PerceivedEKF(PoseSensorEKF):
         frames taken during the push, followed from the last one seen; the model's
         prediction when there are none or none could be read (not the orientation before
         the push, 60 deg off after a push that turned a hexagon by more than 30 deg)."""
-        prior, seen = self.perception.last_theta, 0
-        for f in result.frames:
-            try:
-                q = self.perception.observe(f, prior_theta=prior - f.yaw_offset, copies=False)
-            except PerceptionError:  # e.g. the pusher hides too much: skip the frame
-                continue
-            prior, seen = math.remainder(q.theta + f.yaw_offset, 2 * math.pi), seen + 1
+        prior, seen = follow_frames(self.perception, result.frames)
         return prior if seen else pred
+
+
+def follow_frames(perception, frames) -> tuple[float, int]:
+    """A symmetric object's orientation followed through the frames taken during a push
+    from the last one seen, and how many frames could be read (a frame the pusher hides
+    too much is skipped)."""
+    prior, seen = perception.last_theta, 0
+    for f in frames:
+        try:
+            q = perception.observe(f, prior_theta=prior - f.yaw_offset, copies=False)
+        except PerceptionError:
+            continue
+        prior, seen = math.remainder(q.theta + f.yaw_offset, 2 * math.pi), seen + 1
+    return prior, seen

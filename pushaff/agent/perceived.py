@@ -11,14 +11,12 @@ as its input image (docs/goal_sizes.md).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from pushaff.affordance import State
-from pushaff.agent.estimators import Estimator
-from pushaff.perception import PerceptionError
+from pushaff.agent.estimators import Estimator, follow_frames
 
 
 @dataclass
@@ -47,13 +45,12 @@ class PerceivedPose(Estimator):
         self.l = self.shape.limit_surface_ratio(self.com)
         # a symmetric object is followed through frames during each push, so its
         # orientation does not jump between equivalent ones (as estimation=ekf does)
-        pc = self.perception.cfg
-        self.frames_every = pc.track_every if self.perception.symmetries > 1 else 0.0
+        self.frames_every = self.perception.frames_every
         self.first_pose = p.pose
         self._take(p)
 
     def step(self, result, obs) -> None:
-        prior = follow_frames(self.perception, result.frames)
+        prior, _ = follow_frames(self.perception, result.frames)  # else the last one
         self._take(self.perception.observe(obs, prior_theta=prior))
 
     def _take(self, p) -> None:
@@ -64,17 +61,3 @@ class PerceivedPose(Estimator):
     def state(self) -> PerceivedState:
         return PerceivedState(self.pose.copy(), self.com.copy(), self.l, self.mu, self.view,
                               float(self.perception.cfg.extent), self.view_centre.copy())
-
-
-def follow_frames(perception, frames) -> float:
-    """The orientation that picks among a symmetric object's equivalent ones: followed
-    through the frames taken during the push from the last one seen (the last
-    orientation where there are none or none could be read)."""
-    prior = perception.last_theta
-    for f in frames:
-        try:
-            q = perception.observe(f, prior_theta=prior - f.yaw_offset)
-        except PerceptionError:  # e.g. the pusher hides too much: skip the frame
-            continue
-        prior = math.remainder(q.theta + f.yaw_offset, 2 * math.pi)
-    return prior
