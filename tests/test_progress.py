@@ -43,14 +43,21 @@ def controller(shape, enabled):
                       progress=ProgressConfig(enabled=enabled)), rng
 
 
-@pytest.mark.parametrize("enabled", [True, False])
-def test_a_stalled_controller_plans_with_more_candidates(test_shapes, enabled):
-    shape = test_shapes["tri1"]
+def started(shape, enabled, goal):
+    """A controller started on the analytic rig with its pose sensor, toward `goal` (dx, dy,
+    dtheta from the start); with the rig and the first observation."""
     c, rng = controller(shape, enabled)
     rig = AnalyticRig(pose_sensor={"pos_std": 0.001, "rot_std_deg": 0.5})
     obs = rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid),
                               sensor_rng=rng))
-    c.start(obs, Goal([0.08, 0.0, 0.5], frame="start"))
+    c.start(obs, Goal(goal, frame="start"))
+    return c, rig, obs
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_a_stalled_controller_plans_with_more_candidates(test_shapes, enabled):
+    shape = test_shapes["tri1"]
+    c, rig, obs = started(shape, enabled, [0.08, 0.0, 0.5])
     assert len(c.act(obs).candidates) == 3
     for cost in (40, 30, 31, 30, 31):  # a hand-made limit cycle of the goal error
         c.progress.record(cost, False)
@@ -62,11 +69,7 @@ def test_a_stalled_controller_plans_with_more_candidates(test_shapes, enabled):
 
 def test_update_records_the_goal_error(test_shapes):
     shape = test_shapes["hex"]
-    c, rng = controller(shape, True)
-    rig = AnalyticRig(pose_sensor={"pos_std": 0.001, "rot_std_deg": 0.5})
-    obs = rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid),
-                              sensor_rng=rng))
-    c.start(obs, Goal([0.06, 0.0, 0.0], frame="start"))
+    c, rig, obs = started(shape, True, [0.06, 0.0, 0.0])
     for _ in range(3):
         plan = c.act(obs)
         result = rig.push(plan.contact, plan.normal, plan.push)
@@ -141,11 +144,7 @@ def test_the_planner_leaves_avoided_contacts_out(test_shapes):
 
 def test_a_weak_plan_is_redrawn_with_every_contact(test_shapes):
     shape = test_shapes["tri1"]
-    c, rng = controller(shape, False)
-    rig = AnalyticRig(pose_sensor={"pos_std": 0.001, "rot_std_deg": 0.5})
-    obs = rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid),
-                              sensor_rng=rng))
-    c.start(obs, Goal([0.012, 0.0, 0.0], frame="start"))  # near: a 12 mm translation
+    c, rig, obs = started(shape, False, [0.012, 0.0, 0.0])  # near: a 12 mm translation
     c.progress.cfg.min_gain = 0.99  # every plan is weak: always redrawn
     plan = c.act(obs)
     assert c.progress.replans == 1 and c.planner.cfg.contacts == 3
