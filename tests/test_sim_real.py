@@ -16,6 +16,7 @@ from pushaff.rig.sim_rig import SimRig
 from pushaff.shapes import PROJECT_ROOT, Shape, ShapeError, foot_loads, load_object_set
 from pushaff.sim import SimConfig, SimWorld, friction_torque_ratio, sliding_friction_ratio
 from pushaff.sim.realism import KNOBS, Realism
+from tests.test_evaluation import cfg_for
 
 SQUARE = [[-0.04, -0.04], [0.04, -0.04], [0.04, 0.04], [-0.04, 0.04]]
 REAL = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim_real.yaml").realism
@@ -272,17 +273,6 @@ def test_exposure_varies_per_frame():
 
 
 # ---- the tracker estimator and perception failures in evaluation ------------------------
-def _cfg(tmp_path, overrides, name="run"):
-    from hydra import compose, initialize_config_dir
-    from omegaconf import open_dict
-
-    with initialize_config_dir(config_dir=str(PROJECT_ROOT / "conf"), version_base="1.3"):
-        cfg = compose("eval", overrides=["progress=false", *overrides])
-    with open_dict(cfg):
-        cfg.output_dir = str(tmp_path / name)
-    return cfg
-
-
 def test_tracker_knows_the_object_not_the_world(real_rig):
     from pushaff.agent.estimators import Tracker
     from pushaff.rig.base import Observation
@@ -303,7 +293,7 @@ def test_affordance_experiment_runs_on_the_hidden_truth_rig(tmp_path):
 
     from evaluation.run import evaluate
 
-    evaluate(_cfg(tmp_path, ["rig=sim_real", "objects=real_rig", "only=[butter]",
+    evaluate(cfg_for(tmp_path, ["rig=sim_real", "objects=real_rig", "only=[butter]",
                              "estimation=tracker", "task=real_rig", "trials=1"]))
     t = pd.read_csv(tmp_path / "run/trials.csv")
     assert t.rig[0] == "sim_real" and t.perception[0] == "none"
@@ -330,7 +320,7 @@ def test_an_unreadable_frame_ends_the_trial_not_the_run(tmp_path, monkeypatch):
 
     monkeypatch.setattr(SimRig, "observe", observe)
     monkeypatch.setattr(SimRig, "reset", reset)
-    evaluate(_cfg(tmp_path, ["rig=sim", "estimation=ekf", "contacts=3", "only=[tri1]",
+    evaluate(cfg_for(tmp_path, ["rig=sim", "estimation=ekf", "contacts=3", "only=[tri1]",
                              "task=rotation", "trials=2"]))
     t = pd.read_csv(tmp_path / "run/trials.csv", keep_default_na=False)
     assert t.error[0].startswith("perception:") and t.steps[0] == 1
