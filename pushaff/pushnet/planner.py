@@ -86,11 +86,17 @@ class PushNetPlanner:
 
     def costs(self, mask, goal_mask, starts, ends) -> np.ndarray:
         """e_w + e_x + e_y of each candidate (pixels), from the current memory."""
+        return self._costs(self._features(mask, goal_mask), starts, ends)
+
+    def _features(self, mask, goal_mask) -> torch.Tensor:
+        """(2, 128): the current and the goal image's features, shared by all candidates."""
         with torch.no_grad():
-            f = self.net.features(torch.cat([_tensor(mask), _tensor(goal_mask)]))
+            return self.net.features(torch.cat([_tensor(mask), _tensor(goal_mask)]))
+
+    def _costs(self, f, starts, ends) -> np.ndarray:
+        with torch.no_grad():
             a = torch.from_numpy(images.action_vector(starts, ends))
-            e = self.net.score(f[:1], f[1:], a, self.memory)
-        return e.sum(1).numpy()
+            return self.net.score(f[:1], f[1:], a, self.memory).sum(1).numpy()
 
     def current_mask(self, state) -> tuple[np.ndarray, np.ndarray]:
         """(the centred mask, its centre in world metres): the frame's own top-down mask
@@ -111,13 +117,12 @@ class PushNetPlanner:
                        self.cfg.subgoal_pos, np.radians(self.cfg.subgoal_rot_deg))
         gmask = images.goal_image(mask, w, d)
         starts, ends = sample_pushes(mask, int(self.cfg.candidates), self.rng)
-        cost = self.costs(mask, gmask, starts, ends)
+        f = self._features(mask, gmask)
+        cost = self._costs(f, starts, ends)
         i = int(np.argmin(cost))
         if self.memory is not None:  # the executed push: one step from the saved memory
-            with torch.no_grad():
-                f = self.net.features(_tensor(mask))
             a = torch.from_numpy(images.action_vector(starts[i:i + 1], ends[i:i + 1]))
-            self.memory = self.net.step(f, a, self.memory)
+            self.memory = self.net.step(f[:1], a, self.memory)
         s, e = images.px_to_world(starts[i], c), images.px_to_world(ends[i], c)
         u = e - s
         n = u / max(float(np.linalg.norm(u)), 1e-9)
