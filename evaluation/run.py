@@ -11,6 +11,7 @@ import io
 import logging
 import os
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from tqdm import tqdm
 
 from evaluation.trial import EpisodeResult, RecordingHook, TaskGoal, TrialMetrics
-from pushaff.agent import build_controller, run_episode
+from pushaff.agent import Episode, build_controller
 from pushaff.errors import ConfigError
 from pushaff.lock import OutputLock
 from pushaff.perception import make_perception
@@ -215,12 +216,7 @@ def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
     shapes = select_shapes(cfg)
     trials = TrialsFile(out / "trials.csv", bool(cfg.get("resume", False)))
     jobs = [(n, t) for n in shapes for t in trial_ids(cfg) if (n, t) not in trials.done]
-    perception = make_perception(perception_config(cfg))
-    if perception is not None:
-        if "render" not in cfg.rig:
-            raise ConfigError(f"perception={cfg.perception.name} needs camera frames: "
-                              f"rig={cfg.rig.name} has no camera (use rig=sim)")
-        cfg.rig.render = True
+    perception = loop_perception(cfg)
     OmegaConf.save(cfg, out / "eval_config.yaml", resolve=True)
     rig = make_rig(cfg.rig)
     check_truth(cfg, rig, perception)
@@ -240,12 +236,21 @@ def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
     return summary
 
 
+def loop_perception(cfg: DictConfig):
+    """Perception in the loop (None: none); the camera rig then renders its frames."""
+    perception = make_perception(perception_config(cfg))
+    if perception is not None:
+        if "render" not in cfg.rig:
+            raise ConfigError(f"perception={cfg.perception.name} needs camera frames: "
+                              f"rig={cfg.rig.name} has no camera (use rig=sim)")
+        cfg.rig.render = True
+    return perception
+
+
 def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> dict:
     """The trials.csv row of one trial; a trial that raises (other than a config error,
     which every trial would repeat) is a failed row with its error, and the run goes on."""
-    row = {"object": shape.name, "task": cfg.task.name, "planner": cfg.planner.method,
-           "contacts": int(cfg.contacts), "goal": cfg.goal.name,
-           "estimation": cfg.estimation.name, "trial": trial}
+    row = row_key(cfg, shape, trial)
     try:
         res, params, seed = run_trial(cfg, rig, shape, trial, perception, record, row)
         error = res.error  # "perception: ..." where a frame ended the episode
@@ -255,6 +260,19 @@ def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> d
         log.warning("%s trial %d failed: %s: %s", shape.name, trial, type(e).__name__, e)
         _, _, params, _, seed = trial_setup(cfg, shape, trial)
         res, error = FAILED, f"{type(e).__name__}: {e}"
+    return result_row(cfg, row, res, params, seed, perception, error)
+
+
+def row_key(cfg, shape: Shape, trial: int) -> dict:
+    """The columns that name a trial in trials.csv."""
+    return {"object": shape.name, "task": cfg.task.name, "planner": cfg.planner.method,
+            "contacts": int(cfg.contacts), "goal": cfg.goal.name,
+            "estimation": cfg.estimation.name, "trial": trial}
+
+
+def result_row(cfg, row: dict, res: EpisodeResult, params, seed: int, perception,
+               error: str) -> dict:
+    """`row` (row_key) with the trial's results: one row of trials.csv."""
     return dict(row, seed=seed, success=int(res.success), steps=res.steps,
                 end_pos_err_mm=res.end_pos_err_mm, end_rot_err_deg=res.end_rot_err_deg,
                 mean_plan_ms=res.mean_plan_ms, rig_s=res.rig_s,
@@ -272,8 +290,21 @@ FAILED = EpisodeResult(False, NAN, NAN, NAN, NAN, NAN, NAN, com_err_mm=NAN,
                        est_pos_err_mm=NAN)
 
 
-def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row: dict):
-    """One episode of the library's loop with evaluation's hooks: (result, params, seed)."""
+@dataclass
+class TrialEpisode:
+    """One trial's episode, set up but not started (trial_episode)."""
+
+    episode: Episode
+    metrics: TrialMetrics
+    goal: TaskGoal
+    params: ObjectParams
+    seed: int
+    truth: dict  # the true object parameters and the trial's layout, for replays
+
+
+def trial_episode(cfg, rig, shape: Shape, trial: int, perception) -> TrialEpisode:
+    """The episode of one trial: the library's loop with evaluation's metrics hook, from
+    the trial's seeds (trial_setup)."""
     start, goal, params, rng, seed = trial_setup(cfg, shape, trial)
     # the EKF without a camera observes the rig's pose sensor, whose noise is drawn from
     # the trial's stream (the same one the planner samples from)
@@ -287,22 +318,28 @@ def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row:
         start_goal = (np.array([*cfg.task.translation, cfg.task.rotation]), shape)
     task_goal = TaskGoal(goal, rig, start_goal)
     metrics = TrialMetrics(rig, task_goal, controller.region)
-    hooks = [metrics]
-    # the true object parameters and the trial's layout, for replays (evaluation.replay)
     truth = dict(true_com=[float(v) for v in params.com], mu_pusher=params.mu_pusher,
                  orientations=int(cfg.orientations))
     if start_goal is not None:  # the controller's goal: its first pose + this delta
         truth.update(goal_frame="start", goal_delta=[float(v) for v in start_goal[0]])
-    rec = _recorder(cfg, shape, goal, dict(row, seed=seed, **truth)) if record else None
+    episode = Episode(rig, controller, task_goal, placement, [metrics],
+                      int(cfg.task.max_steps))
+    return TrialEpisode(episode, metrics, task_goal, params, seed, truth)
+
+
+def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row: dict):
+    """One episode of the library's loop with evaluation's hooks: (result, params, seed)."""
+    t = trial_episode(cfg, rig, shape, trial, perception)
+    rec = (_recorder(cfg, shape, t.goal.pose, dict(row, seed=t.seed, **t.truth))
+           if record else None)
     try:
         if rec is not None:
-            hooks.append(RecordingHook(rec, rig, task_goal))
-        log = run_episode(rig, controller, task_goal, placement, hooks,
-                          int(cfg.task.max_steps))
+            t.episode.hooks.append(RecordingHook(rec, rig, t.goal))
+        log = t.episode.run()
     finally:
         if rec is not None:
             rec.close()
-    return metrics.result(controller, log), params, seed
+    return t.metrics.result(t.episode.controller, log), t.params, t.seed
 
 
 def check_truth(cfg, rig, perception) -> None:

@@ -43,43 +43,82 @@ class EpisodeLog:
     error: str = ""  # why the episode ended early (a frame perception could not read)
 
 
+class Episode:
+    """One episode driven step by step: `start()`, then `step(plan)` per push until `done`,
+    then `finish()`. `run_episode` drives it with the controller's own plans; a caller that
+    chooses the pushes itself (pushaff.envs) drives it with its own."""
+
+    def __init__(self, rig, controller, goal, placement=None, hooks=(), max_steps: int = 30):
+        self.rig, self.controller, self.goal, self.placement = rig, controller, goal, placement
+        self.hooks, self.max_steps = list(hooks), int(max_steps)
+        self.log = EpisodeLog()
+        self.obs = self.result = None
+
+    @property
+    def done(self) -> bool:
+        """Out of steps, or ended by a frame perception could not read."""
+        return bool(self.log.error) or self.log.steps >= self.max_steps
+
+    def start(self):
+        """Reset the rig (a simulator places `placement`; a real rig asks its operator) and
+        start the controller on the first observation."""
+        self.obs = self.rig.reset(self.placement)
+        self.controller.start(self.obs, self.goal)
+        self.rig.frames_every = self.controller.frames_every
+        for h in self.hooks:
+            h.on_start(self.controller, self.obs)
+        self._observed()
+        return self.obs
+
+    def _observed(self) -> None:
+        for h in self.hooks:
+            h.on_observation(self.controller, self.obs)
+
+    def step(self, plan):
+        """Execute `plan` (contact, normal, push in the world) and update the controller on
+        what followed; returns the rig's PushResult."""
+        self.log.plan_ms.append(plan.plan_ms)
+        for h in self.hooks:
+            h.on_plan(self.controller, self.obs, plan)
+        t0 = time.perf_counter()
+        result = self.rig.push(plan.contact, plan.normal, plan.push)
+        self.obs = self.rig.observe()
+        self.log.rig_s += time.perf_counter() - t0
+        self.log.contacts_lost += result.contact_lost
+        self.log.steps += 1
+        self.result = result
+        try:
+            self.controller.update(result, self.obs)
+        except PerceptionError as e:
+            self.log.error = f"perception: {e}"
+            return result
+        for h in self.hooks:
+            h.on_action(self.controller, self.obs, plan, result)
+        self._observed()
+        return result
+
+    def run(self) -> EpisodeLog:
+        """Start, then push the controller's own plans until it says the goal is reached
+        or the episode is `done`."""
+        obs = self.start()
+        while not self.done:
+            plan = self.controller.act(obs)
+            if plan is None:
+                break
+            self.step(plan)
+            obs = self.obs
+        return self.finish()
+
+    def finish(self) -> EpisodeLog:
+        self.log.at_goal = not self.log.error and self.controller.at_goal()
+        for h in self.hooks:
+            h.on_end(self.controller, self.log)
+        return self.log
+
+
 def run_episode(rig, controller, goal, placement=None, hooks=(), max_steps: int = 30
                 ) -> EpisodeLog:
-    """Reset the rig (a simulator places `placement`; a real rig asks its operator), start
-    the controller on the first observation and push until it says the goal is reached or
-    `max_steps` pushes were made. A later frame perception cannot read ends the episode
-    as failed (`EpisodeLog.error`), as a real rig's operator would stop it."""
-    log = EpisodeLog()
-    obs = rig.reset(placement)
-    controller.start(obs, goal)
-    rig.frames_every = controller.frames_every
-    for h in hooks:
-        h.on_start(controller, obs)
-    while True:
-        for h in hooks:
-            h.on_observation(controller, obs)
-        if log.steps >= max_steps:
-            break
-        plan = controller.act(obs)
-        if plan is None:
-            break
-        log.plan_ms.append(plan.plan_ms)
-        for h in hooks:
-            h.on_plan(controller, obs, plan)
-        t0 = time.perf_counter()
-        result = rig.push(plan.contact, plan.normal, plan.push)
-        obs = rig.observe()
-        log.rig_s += time.perf_counter() - t0
-        log.contacts_lost += result.contact_lost
-        log.steps += 1
-        try:
-            controller.update(result, obs)
-        except PerceptionError as e:
-            log.error = f"perception: {e}"
-            break
-        for h in hooks:
-            h.on_action(controller, obs, plan, result)
-    log.at_goal = not log.error and controller.at_goal()
-    for h in hooks:
-        h.on_end(controller, log)
-    return log
+    """Push until the controller says the goal is reached or `max_steps` pushes were made
+    (`Episode`). A later frame perception cannot read ends the episode as failed
+    (`EpisodeLog.error`), as a real rig's operator would stop it."""
+    return Episode(rig, controller, goal, placement, hooks, max_steps).run()
