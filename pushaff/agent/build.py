@@ -47,7 +47,7 @@ def planner_config(cfg) -> PlannerConfig:
 
 # planner kinds registered on import of their module (kept out of the import of this one:
 # torch)
-LAZY_PLANNERS = {"pushnet": "pushaff.pushnet.planner"}
+LAZY_PLANNERS = {"pushnet": "pushaff.pushnet.planner", "policy": "pushaff.envs.harness"}
 
 
 def build_planner(cfg, shape: Shape, rng):

@@ -32,15 +32,19 @@ class SimRig(Rig):
     `min_gap`: the least pusher-object gap a push may start with; `hide_truth`,
     `pose_sensor`: see `Rig`; `realism`: the knobs of rig=sim_real (pushaff.sim.realism;
     None: none); `segmentation`: the checkpoint perception uses on this rig's look (read
-    by conf/perception/cnn.yaml, not by the rig). Other keyword arguments are `SimConfig`
-    fields (overriding `cfg`), so `pushaff.rig.make_rig` can pass a `rig` config group
-    straight through:
+    by conf/perception/cnn.yaml, not by the rig); `reload`: rebuild the object at every
+    reset, so that an episode is the same bit for bit whatever ran before it (Bullet's
+    contact caches survive a reset of the pose: the same push then ends ~1e-7 rad off;
+    ~50 ms a reset; pushaff.envs sets it, `+rig.reload=true` in the harness). Other
+    keyword arguments are `SimConfig` fields (overriding `cfg`), so
+    `pushaff.rig.make_rig` can pass a `rig` config group straight through:
     `SimRig(clearance=0.002, push_speed=0.02, ...)`.
     """
 
     def __init__(self, cfg: SimConfig | None = None, *, retract: bool = True,
                  render: bool = True, min_gap: float = 0.0005, hide_truth: bool = False,
-                 pose_sensor=None, realism=None, segmentation=None, **sim):
+                 pose_sensor=None, realism=None, segmentation=None, reload: bool = False,
+                 **sim):
         self.realism = Realism(realism)
         if self.realism.on("latency") and not retract:
             raise ConfigError("rig.realism.latency needs rig.retract=true (the stale frame "
@@ -52,6 +56,7 @@ class SimRig(Rig):
         self.pusher_radius = self.cfg.pusher_radius
         self.push_speed = self.cfg.push_speed
         self.retract, self.render, self.min_gap = retract, render, min_gap
+        self.reload = bool(reload)
         self.hide_truth = bool(hide_truth)
         self.pose_sensor = PoseSensor(**dict(pose_sensor or {}))
         self._mask = None  # the latest frame's segmentation (truth)
@@ -80,7 +85,8 @@ class SimRig(Rig):
         key = (shape.name, shape.outline.tobytes(), shape.thickness,
                np.asarray(params.com, float).tobytes(), float(params.mass),
                self.draws.l_scale)
-        if key != self._loaded:  # rebuilding costs ~50 ms; friction changes do not need it
+        if key != self._loaded or self.reload:  # rebuilding costs ~50 ms; friction changes
+            # do not need it
             self.world.load_object(shape, params)
             self._loaded = key
         self.world.set_friction(params.mu_surface, params.mu_pusher)
