@@ -146,3 +146,16 @@ def test_async_vector_env_of_two_processes():
         assert trunc.all() or term.any()
     finally:
         envs.close()
+
+
+def test_example_random_vs_ana(capsys):
+    import runpy
+
+    from tests.conftest import ROOT
+
+    mod = runpy.run_path(str(ROOT / "examples/random_vs_ana.py"))
+    mod["main"](["--trials", "1"])
+    out = capsys.readouterr().out
+    lines = {ln.split()[0]: ln.split() for ln in out.splitlines()[2:]}
+    assert set(lines) == {"random", "ana"}
+    assert float(lines["ana"][-3]) > float(lines["random"][-3])  # success rate
