@@ -67,6 +67,8 @@ NOT_FOR = {
     ("eval", "rig", "hardware"): (FileNotFoundError, "calibration file not found"),
     # perception's pose of each frame: needs a camera rig (tests/test_goal_sizes.py)
     ("eval", "estimation", "perceived"): (ConfigError, "needs perception"),
+    # a policy's plans come from planner.target or the environment (tests/test_envs.py)
+    ("eval", "planner", "policy"): (ConfigError, "needs planner.target"),
 }
 
 
