@@ -159,3 +159,15 @@ def test_example_random_vs_ana(capsys):
     lines = {ln.split()[0]: ln.split() for ln in out.splitlines()[2:]}
     assert set(lines) == {"random", "ana"}
     assert float(lines["ana"][-3]) > float(lines["random"][-3])  # success rate
+
+
+def test_policy_errors_in_harness(tmp_path, monkeypatch):
+    (tmp_path / "bad_policies.py").write_text(
+        "def nan_policy(obs):\n    return [float('nan'), 0.0, 0.02]\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    common = ["only=[hex]", "trials=1", "planner=policy"]
+    with pytest.raises(ValueError, match="planner=policy needs planner.target"):
+        evaluate(cfg_for(tmp_path, common, "none"))
+    evaluate(cfg_for(tmp_path, [*common, "planner.target=bad_policies:nan_policy"], "nan"))
+    t = pd.read_csv(tmp_path / "nan/trials.csv")
+    assert t.success.tolist() == [0] and t.error[0].startswith("ActionError: action [nan")
