@@ -125,6 +125,9 @@ class PushEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         opts = dict(options or {})
+        if set(opts) - {"object", "trial"}:
+            raise ConfigError(f"reset options {sorted(set(opts) - {'object', 'trial'})} "
+                              "unknown; it takes object (a name) and trial (an index)")
         names = list(self.shapes)
         name = opts.get("object")
         if name is None:

@@ -34,7 +34,7 @@ class SimRig(Rig):
     None: none); `segmentation`: the checkpoint perception uses on this rig's look (read
     by conf/perception/cnn.yaml, not by the rig); `reload`: rebuild the object at every
     reset, so that an episode is the same bit for bit whatever ran before it (Bullet's
-    contact caches survive a reset of the pose: the same push then ends ~1e-7 rad off;
+    contact caches survive a reset of the pose: the same push then ends ~5e-8 rad off;
     ~50 ms a reset; pushaff.envs sets it, `+rig.reload=true` in the harness). Other
     keyword arguments are `SimConfig` fields (overriding `cfg`), so
     `pushaff.rig.make_rig` can pass a `rig` config group straight through:
