@@ -6,18 +6,26 @@
 
 `PushEnv` (the environment), `PlannerPolicy` (the project's planners as policies),
 `Policy` / `RandomPolicy` (what `planner=policy planner.target=...` runs in the harness),
-`ActionError` (an action the environment refuses).
+`ActionError` (an action the environment refuses). They are imported on first use, so
+that the harness's `planner=policy` (pushaff.envs.harness) does not import the
+environment, which imports the harness (evaluation.run).
 """
 
-import gymnasium as gym
+import importlib
 
-from pushaff.envs.actions import ActionError
-from pushaff.envs.policy import PlannerPolicy, Policy, RandomPolicy
-from pushaff.envs.push_env import PushEnv
+import gymnasium as gym
 
 ENV_ID = "pushaff/Push-v0"
 
 if ENV_ID not in gym.registry:
     gym.register(ENV_ID, entry_point="pushaff.envs.push_env:PushEnv")
 
-__all__ = ["ENV_ID", "ActionError", "PlannerPolicy", "Policy", "PushEnv", "RandomPolicy"]
+_NAMES = {"PushEnv": "push_env", "PlannerPolicy": "policy", "Policy": "policy",
+          "RandomPolicy": "policy", "ActionError": "actions"}
+__all__ = ["ENV_ID", *_NAMES]
+
+
+def __getattr__(name: str):
+    if name not in _NAMES:
+        raise AttributeError(f"module 'pushaff.envs' has no attribute '{name}'")
+    return getattr(importlib.import_module(f"pushaff.envs.{_NAMES[name]}"), name)
