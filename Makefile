@@ -36,6 +36,7 @@ bench: setup  ## timings against the budgets of docs/design.md §8 (BASE=<checko
 	$(PYTHON) benchmarks/bench_sim.py
 	$(PYTHON) benchmarks/bench_datagen.py
 	$(PYTHON) benchmarks/bench_video.py
+	$(PYTHON) benchmarks/bench_env.py
 
 demo: setup  ## small closed-loop evaluation; prints the table and where outputs are
 	$(PYTHON) -m evaluation.demo $(ARGS)
