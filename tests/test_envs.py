@@ -60,17 +60,21 @@ def test_same_seed_same_episode_and_reward_is_cost_decrease():
     assert row["planner"] == "policy" and row["steps"] == 6
 
 
-def test_planner_policy_matches_harness_trial_for_trial(tmp_path):
-    over = ["only=[hex,tri1]", "trial_ids=[0,7,25]", "contacts=3", "task=mixed"]
+@pytest.mark.parametrize("estimation", ["ground_truth", "ekf"])
+def test_planner_policy_matches_harness_trial_for_trial(tmp_path, estimation):
+    over = ["only=[hex,tri1]", "trial_ids=[0,7,25]", "contacts=3", "task=mixed",
+            f"estimation={estimation}"]
     evaluate(cfg_for(tmp_path, over))
     harness = pd.read_csv(tmp_path / "run/trials.csv").set_index(["object", "trial"])
-    env = PushEnv(cfg=cfg_for(tmp_path, over, "env"))
-    policy = PlannerPolicy(planner="ana", estimation="ground_truth", contacts=3, env=env)
+    # the environment starts as the built-in default (planner=policy, ground truth)
+    env = PushEnv(cfg=cfg_for(tmp_path, ["only=[hex,tri1]", "task=mixed"], "env"))
+    policy = PlannerPolicy(planner="ana", estimation=estimation, contacts=3, env=env)
     for (name, trial), want in harness.iterrows():
         info, _ = run_policy(env, policy, options={"object": name, "trial": int(trial)})
         got = info["trial_row"]
         assert got["planner"] == "ana" and got["contacts"] == 3
-        for col in ROW_COLS:
+        assert got["estimation"] == estimation
+        for col in ROW_COLS + ["est_pos_err_mm", "com_err_mm"]:
             assert got[col] == pytest.approx(want[col], rel=1e-9), (name, trial, col)
     assert harness.success.sum() >= 4  # ana k=3 reaches most of these goals
 
@@ -97,7 +101,8 @@ def test_wrong_actions_are_refused_or_clipped_and_the_world_goes_on():
     env = PushEnv(max_steps=4)
     obs, _ = env.reset(seed=2)
     before = env.rig.truth().pose.copy()
-    for bad in ([np.nan, 0.0, 0.02], [0.5, 0.0], np.zeros((3, 1)), "push", [0.5, np.inf, 0.02]):
+    for bad in ([np.nan, 0.0, 0.02], [0.5, 0.0], np.zeros((3, 1)), "push", [0.5, np.inf, 0.02],
+                [[0.5, 0.0], [0.02]], None):
         with pytest.raises(ActionError, match=r"action space .*Box\("):
             env.step(bad)
     assert np.array_equal(env.rig.truth().pose, before)  # nothing moved

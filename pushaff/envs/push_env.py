@@ -181,7 +181,8 @@ class PushEnv(gym.Env):
 
     # ---- parts --------------------------------------------------------------------------
     def _plan_of(self, action):
-        if self._plan is not None and np.array_equal(np.asarray(action), self._plan[0]):
+        if (self._plan is not None and isinstance(action, np.ndarray)
+                and np.array_equal(action, self._plan[0])):
             plan, self._plan = self._plan[1], None
             return plan, False
         self._plan = None
