@@ -97,6 +97,15 @@ def test_plan_action_round_trip(test_shapes):
             assert shape.signed_distance(local)[0] < 0
 
 
+def test_options_refused_at_construction():
+    with pytest.raises(ValueError, match="hide_truth=true withholds: use estimation=ekf"):
+        PushEnv(rig="sim_real")
+    with pytest.raises(ValueError, match="obs_mode=pixels needs camera frames"):
+        PushEnv(obs_mode="pixels")
+    with pytest.raises(ValueError, match="obs_mode 'rgb' unknown"):
+        PushEnv(obs_mode="rgb")
+
+
 def test_wrong_actions_are_refused_or_clipped_and_the_world_goes_on():
     env = PushEnv(max_steps=4)
     obs, _ = env.reset(seed=2)

@@ -29,6 +29,7 @@ from evaluation.run import (
     select_shapes,
     trial_episode,
 )
+from pushaff.agent import build_estimator
 from pushaff.envs import actions, observations
 from pushaff.envs.config import compose_eval, env_overrides
 from pushaff.envs.rendering import EpisodeFrames
@@ -79,7 +80,11 @@ class PushEnv(gym.Env):
         self.rig = make_rig(self.cfg.rig)
         if hasattr(self.rig, "reload"):  # a seed's episode is the same whatever ran before
             self.rig.reload = True
-        check_truth(self.cfg, self.rig, self.perception)
+        try:
+            self._check_estimator()
+        except Exception:
+            self.close()
+            raise
         self.action_space = actions.action_space(self.cfg.planning)
         rc = self.cfg.rig
         self.observation_space = observations.observation_space(
@@ -103,8 +108,15 @@ class PushEnv(gym.Env):
         self.perception = loop_perception(self.cfg)
         if self.perception is not None:
             self.rig.render = True
-        check_truth(self.cfg, self.rig, self.perception)
+        self._check_estimator()
         self.trial = None
+
+    def _check_estimator(self) -> None:
+        """The controller's estimator can run on this rig (refused now, not at reset)."""
+        check_truth(self.cfg, self.rig, self.perception)
+        build_estimator(self.cfg.estimation, next(iter(self.shapes.values())),
+                        float(self.cfg.planning.pusher_radius), self.perception,
+                        truth=self.rig.truth, hide_truth=self.rig.hide_truth)
 
     @property
     def controller(self):
