@@ -76,6 +76,8 @@ def main(argv=None):
         rows.append(vectorised("sim", args.vec, args.seconds))
     for r in rows:
         print(json.dumps({k: round(v, 2) if isinstance(v, float) else v for k, v in r.items()}))
+    # a shared machine's other processes take cores: say how busy it was
+    print(json.dumps({"cores": os.cpu_count(), "load_average_1_5_15": os.getloadavg()}))
 
 
 if __name__ == "__main__":
