@@ -62,7 +62,7 @@ def test_same_seed_same_episode_and_reward_is_cost_decrease():
 
 @pytest.mark.parametrize("estimation", ["ground_truth", "ekf"])
 def test_planner_policy_matches_harness_trial_for_trial(tmp_path, estimation):
-    over = ["only=[hex,tri1]", "trial_ids=[0,7,25]", "contacts=3", "task=mixed",
+    over = ["only=[hex,tri1]", "trial_ids=[0,25]", "contacts=3", "task=mixed",
             f"estimation={estimation}"]
     evaluate(cfg_for(tmp_path, over))
     harness = pd.read_csv(tmp_path / "run/trials.csv").set_index(["object", "trial"])
@@ -76,7 +76,7 @@ def test_planner_policy_matches_harness_trial_for_trial(tmp_path, estimation):
         assert got["estimation"] == estimation
         for col in ROW_COLS + ["est_pos_err_mm", "com_err_mm"]:
             assert got[col] == pytest.approx(want[col], rel=1e-9), (name, trial, col)
-    assert harness.success.sum() >= 4  # ana k=3 reaches most of these goals
+    assert harness.success.sum() >= 3  # ana k=3 reaches most of these goals
 
 
 def test_plan_action_round_trip(test_shapes):

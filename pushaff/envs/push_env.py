@@ -77,14 +77,11 @@ class PushEnv(gym.Env):
         check_config(self.cfg)
         self.shapes = select_shapes(self.cfg)
         self.perception = loop_perception(self.cfg)
+        self._check_estimator(bool(self.cfg.rig.get("hide_truth", False)))
         self.rig = make_rig(self.cfg.rig)
         if hasattr(self.rig, "reload"):  # a seed's episode is the same whatever ran before
             self.rig.reload = True
-        try:
-            self._check_estimator()
-        except Exception:
-            self.close()
-            raise
+        check_truth(self.cfg, self.rig, self.perception)
         self.action_space = actions.action_space(self.cfg.planning)
         rc = self.cfg.rig
         self.observation_space = observations.observation_space(
@@ -108,15 +105,15 @@ class PushEnv(gym.Env):
         self.perception = loop_perception(self.cfg)
         if self.perception is not None:
             self.rig.render = True
-        self._check_estimator()
+        self._check_estimator(self.rig.hide_truth)
+        check_truth(self.cfg, self.rig, self.perception)
         self.trial = None
 
-    def _check_estimator(self) -> None:
+    def _check_estimator(self, hide_truth: bool) -> None:
         """The controller's estimator can run on this rig (refused now, not at reset)."""
-        check_truth(self.cfg, self.rig, self.perception)
         build_estimator(self.cfg.estimation, next(iter(self.shapes.values())),
                         float(self.cfg.planning.pusher_radius), self.perception,
-                        truth=self.rig.truth, hide_truth=self.rig.hide_truth)
+                        truth=lambda: None, hide_truth=hide_truth)
 
     @property
     def controller(self):
