@@ -1,0 +1,37 @@
+# python -m evaluation.real_pushes data=<dir> [fit=none|cv] [folds=5] [models=[...]]
+# The push models against real pushes of the MIT Push Dataset (docs/real_pushes.md).
+defaults:
+  - _self_
+  - objects: mit_push
+  - rig@sim: sim          # the pybullet world of model `pybullet`, as datagen builds it
+
+data: ???                 # a directory of per-push files (any depth) or one file
+fit: none                 # none | cv: identify mu, l scale, COM per object x surface
+folds: 5                  # k of the k-fold cross-validation (fewer pushes: one per fold)
+seed: 0                   # of the fold assignment
+holdout: 5                # pushes whose file name's SHA-1 first byte is a multiple of
+                          # this are never in a fit's folds (0: none); scored apart
+models: [rollout, onestep, lrn, pybullet, static, follow]
+nominal:                  # the analytical model's assumption; COM at the centroid
+  mu: 0.25                # pusher-object friction
+  l_scale: 1.0            # x the uniform-pressure l
+substep: 0.001            # m: rollout substep when scoring
+fit_substep: 0.002        # m: rollout substep inside the fit
+checkpoint: null          # the learned affordance net (null: the committed one)
+pybullet:
+  mu_surface: 0.3         # object-table friction: the middle of datagen's range
+sim:                      # datagen's settings of the world (conf/datagen.yaml)
+  push_speed: 0.04
+reader:                   # pushaff.mitpush.ReaderConfig
+  rate: 250.0             # Hz of the common clock
+  max_gap_mm: 10.0        # longest stream dropout bridged, in pusher travel
+  margin: 0.05            # s of clock before and after the motion
+  still_mm: 0.5           # tip within this of its first/last position: at rest
+  max_start_mm: 2.0       # tip farther than this from the named start: refused
+record: false             # (MCAP logs per push: not implemented)
+threads: 1
+output_dir: ${hydra:runtime.output_dir}
+
+hydra:
+  run:
+    dir: outputs/real_pushes/${now:%Y-%m-%d_%H-%M-%S.%f}

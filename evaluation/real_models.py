@@ -1,0 +1,165 @@
+"""The push models scored on real pushes (evaluation.real_pushes): each predicts the
+object pose at given pusher travels from the measured start pose and tip path.
+
+A `Case` is one real push as the models see it: the pose and tip at rest, the straight
+tip motion `u`, the travels `marks` (every 1 cm, then the end) and the measured poses
+there. `Params` are the latent properties (mu, an l scale of the uniform-pressure l, the
+COM); `nominal` is the analytical model's assumption (COM at the centroid, uniform
+pressure, mu = 0.25).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pushaff.affordance import ANGLES_DEG, LENGTHS, State, origin_motion
+from pushaff.geometry import cross, dot, pose_mul, rotate, to_object
+from pushaff.mitpush import TIP_RADIUS, RealPush
+from pushaff.physics import push_motion, rollout
+
+MARK = 0.01  # m of pusher travel between compared poses
+
+
+@dataclass(frozen=True)
+class Params:
+    mu: float = 0.25
+    l_scale: float = 1.0  # l = l_scale x the uniform-pressure l about the COM
+    com: tuple[float, float] | None = None  # object frame; None: the centroid
+
+    def com_of(self, shape) -> np.ndarray:
+        return shape.centroid if self.com is None else np.asarray(self.com, float)
+
+    def l_of(self, shape) -> float:
+        return self.l_scale * shape.limit_surface_ratio(self.com_of(shape))
+
+
+@dataclass
+class Case:
+    push: RealPush
+    pose0: np.ndarray  # (3,) object pose at rest
+    tip0: np.ndarray  # (2,) tip centre at rest
+    u: np.ndarray  # (2,) tip motion, world
+    marks: np.ndarray  # (K,) travels compared: 1 cm, 2 cm, ..., the end
+    measured: np.ndarray  # (K, 3) measured poses there
+
+    @property
+    def shape(self):
+        return self.push.shape
+
+
+def make_case(push: RealPush) -> Case:
+    """The measured poses at every 1 cm of travel along the push line and at the end."""
+    tip0, u = push.tip[0], push.tip[-1] - push.tip[0]
+    length = float(np.linalg.norm(u))
+    along = dot(push.tip - tip0, np.broadcast_to(u / length, push.tip.shape))
+    along = np.maximum.accumulate(along)  # the tip never backs up (noise at rest)
+    marks = np.r_[np.arange(1, int(length / MARK + 1e-9) + 1) * MARK, length]
+    marks = np.unique(np.round(marks, 6))
+    measured = np.stack([np.interp(marks, along, c) for c in push.object_pose.T], axis=1)
+    measured[-1] = push.object_pose[-1]
+    return Case(push, push.object_pose[0].copy(), tip0, u, marks, measured)
+
+
+def predict_rollout(case: Case, params: Params, substep: float = 0.001) -> np.ndarray:
+    """pushaff.physics.rollout along the measured tip line, poses at `case.marks`."""
+    return rollout_many([case], params, substep)[0]
+
+
+def rollout_many(cases: list[Case], params: Params, substep: float = 0.001
+                 ) -> list[np.ndarray]:
+    """`predict_rollout` of several pushes of one shape in one batched rollout."""
+    shape = cases[0].shape
+    lengths = np.array([np.linalg.norm(c.u) for c in cases])
+    n = max(1, int(np.ceil(lengths.max() / substep)))
+    # every push moves in n equal substeps of its own length: index k is travel k / n
+    r = rollout(shape, np.array([c.pose0 for c in cases]), params.com_of(shape),
+                params.l_of(shape), params.mu, np.array([c.tip0 for c in cases]),
+                np.array([c.u for c in cases]), n_steps=n, radius=TIP_RADIUS)
+    out = []
+    for i, c in enumerate(cases):
+        s = np.linspace(0.0, lengths[i], n + 1)
+        out.append(np.stack([np.interp(c.marks, s, r.poses[i, :, j]) for j in range(3)], 1))
+    return out
+
+
+def contact_at_rest(case: Case) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(contact point, inward normal, push direction), object frame, of the tip at rest."""
+    shape = case.shape
+    q = to_object(case.pose0, case.tip0)
+    point, _, edge, t = shape.closest_point(q[None])
+    normal = shape.normal_at(edge, t)[0]
+    direction = rotate(case.u / np.linalg.norm(case.u), -case.pose0[2])
+    return point[0], normal, direction
+
+
+def predict_onestep(case: Case, params: Params) -> np.ndarray:
+    """The paper's one-step analytical prediction (push_motion) for a push of each
+    mark's length from the start."""
+    shape = case.shape
+    point, normal, direction = contact_at_rest(case)
+    com = params.com_of(shape)
+    k = len(case.marks)
+    u = direction[None] * case.marks[:, None]
+    dxy, dth = push_motion(np.broadcast_to(point - com, (k, 2)), np.broadcast_to(normal,
+                           (k, 2)), u, params.l_of(shape), params.mu)
+    motion = origin_motion(dxy, dth, com)
+    return np.stack([pose_mul(case.pose0, m) for m in motion])
+
+
+def predict_static(case: Case, params: Params) -> np.ndarray:
+    return np.broadcast_to(case.pose0, (len(case.marks), 3)).copy()
+
+
+def predict_follow(case: Case, params: Params) -> np.ndarray:
+    """The object translates with the pusher, without turning."""
+    d = case.u / np.linalg.norm(case.u)
+    out = predict_static(case, params)
+    out[:, :2] += case.marks[:, None] * d
+    return out
+
+
+class LearnedModel:
+    """The committed affordance net (trained in simulation only) at the contact sample
+    nearest the tip, interpolated in angle between its representative directions and in
+    length between 0, 1 and 5 cm (linearly beyond). Pushes more than 60 deg off the
+    normal lie outside its directions: ValueError, recorded as not scored."""
+
+    def __init__(self, checkpoint=None):
+        self.checkpoint = checkpoint
+        self._nets: dict[str, object] = {}
+
+    def _net(self, shape):
+        from pushaff.learned_affordance import LearnedAffordance
+
+        if shape.name not in self._nets:
+            self._nets[shape.name] = LearnedAffordance(shape, self.checkpoint,
+                                                       pusher_radius=TIP_RADIUS)
+        return self._nets[shape.name]
+
+    def __call__(self, case: Case, params: Params) -> np.ndarray:
+        shape = case.shape
+        point, _, direction = contact_at_rest(case)
+        i = int(np.argmin(np.linalg.norm(shape.points - point, axis=1)))
+        n = shape.normals[i]
+        angle = float(np.degrees(np.arctan2(cross(n, direction), dot(n, direction))))
+        if abs(angle) > max(ANGLES_DEG) + 0.5:
+            raise ValueError(f"push {angle:.0f} deg off the normal, outside the net's "
+                             f"directions (+-{max(ANGLES_DEG):g} deg)")
+        state = State(case.pose0, params.com_of(shape), params.l_of(shape), params.mu)
+        motion = self._net(shape).predict(state).motion[i].reshape(len(ANGLES_DEG),
+                                                                  len(LENGTHS), 3)
+        by_length = np.stack([np.interp(angle, ANGLES_DEG, motion[:, j, c])
+                              for j in range(len(LENGTHS)) for c in range(3)]).reshape(
+                                  len(LENGTHS), 3)
+        # 0 -> 1 cm -> 5 cm, linear in each piece, the last extended beyond 5 cm
+        lo, hi = LENGTHS
+        m = case.marks[:, None]
+        pred = np.where(m <= lo, by_length[0] * m / lo,
+                        by_length[0] + (by_length[1] - by_length[0]) * (m - lo) / (hi - lo))
+        return np.stack([pose_mul(case.pose0, q) for q in pred])
+
+
+def with_com(params: Params, com) -> Params:
+    return replace(params, com=None if com is None else (float(com[0]), float(com[1])))

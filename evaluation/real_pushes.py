@@ -1,0 +1,179 @@
+"""`python -m evaluation.real_pushes data=<dir> [fit=none|cv] [folds=5] [models=[...]]`:
+the push models against real pushes of the MIT Push Dataset -> pushes.csv, report.md and
+a figure (docs/real_pushes.md).
+
+Every push is read with pushaff.mitpush (a file it refuses is a row with the reason in
+`error`). Each model predicts the object pose at every 1 cm of pusher travel and at the
+end from the measured start pose and tip path (evaluation.real_models). `fit=cv`
+identifies mu, an l scale and the COM per object x surface (evaluation.real_fit) by
+k-fold cross-validation and scores each push only with parameters fitted without it.
+A fixed share of the pushes (`holdout`: by a hash of the file name) is never in any fit's
+folds: it is scored with the parameters fitted on all the other pushes of its group.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import OmegaConf
+
+from evaluation.real_fit import fit_params
+from evaluation.real_models import (
+    Case,
+    LearnedModel,
+    Params,
+    make_case,
+    predict_follow,
+    predict_onestep,
+    predict_rollout,
+    predict_static,
+)
+from pushaff.entry import hydra_entry
+from pushaff.errors import ConfigError
+from pushaff.geometry import wrap
+from pushaff.mitpush import ReaderConfig, read_pushes
+from pushaff.shapes import load_object_set, resolve_path
+from pushaff.threads import limit_threads
+
+log = logging.getLogger("evaluation.real_pushes")
+COLUMNS = ["file", "object", "surface", "model", "params", "end_pos_err_mm",
+           "end_rot_err_deg", "error"]
+MODELS = ("rollout", "onestep", "lrn", "pybullet", "static", "follow")
+FIXED = ("static", "follow")  # no parameters: scored once, as nominal
+
+
+def is_holdout(path: Path, every: int) -> bool:
+    """The fixed held-out rule: the first byte of the file name's SHA-1 is a multiple of
+    `every` (about 1 in `every` pushes; 0: none)."""
+    return every > 0 and hashlib.sha1(path.name.encode()).digest()[0] % every == 0
+
+
+def errors(pred: np.ndarray, case: Case) -> tuple[np.ndarray, np.ndarray]:
+    """(position errors mm, rotation errors deg) at the case's marks."""
+    pos = np.linalg.norm(pred[:, :2] - case.measured[:, :2], axis=1) * 1000
+    return pos, np.degrees(np.abs(wrap(pred[:, 2] - case.measured[:, 2])))
+
+
+def build_models(cfg, names) -> dict:
+    models = {"rollout": lambda c, p: predict_rollout(c, p, cfg.substep),
+              "onestep": predict_onestep, "static": predict_static, "follow": predict_follow}
+    if "lrn" in names:
+        models["lrn"] = LearnedModel(cfg.checkpoint)
+    if "pybullet" in names:
+        from datagen.generate import sim_config
+        from evaluation.real_sim import SimModel
+
+        masses = {n: float(s.mass) for n, s in cfg.objects.shapes.items() if "mass" in s}
+        models["pybullet"] = SimModel(sim_config(cfg), cfg.pybullet.mu_surface, masses)
+    return {n: models[n] for n in names}
+
+
+def score(case: Case, name: str, model, params: Params, label: str) -> dict:
+    p = case.push
+    row = {"file": p.path.name, "object": p.name.object, "surface": p.name.surface,
+           "model": name, "params": label, "end_pos_err_mm": np.nan,
+           "end_rot_err_deg": np.nan, "error": "", "angle_deg": np.degrees(p.name.angle),
+           "mu": params.mu, "l_scale": params.l_scale,
+           "com_x_mm": params.com_of(p.shape)[0] * 1000,
+           "com_y_mm": params.com_of(p.shape)[1] * 1000}
+    try:
+        pos, rot = errors(model(case, params), case)
+    except ValueError as e:  # the model cannot predict this push (its reason is recorded)
+        row["error"] = f"{name}: {e}"
+        return row
+    row["end_pos_err_mm"], row["end_rot_err_deg"] = pos[-1], rot[-1]
+    for k, d in enumerate(case.marks[:-1]):
+        row[f"pos_err_{round(d * 100)}cm_mm"] = pos[k]
+        row[f"rot_err_{round(d * 100)}cm_deg"] = rot[k]
+    return row
+
+
+def folds_of(cases: list[Case], k: int, seed: int) -> np.ndarray:
+    """Fold index of each case: a seeded permutation dealt round-robin into k folds."""
+    order = np.random.default_rng(seed).permutation(len(cases))
+    fold = np.empty(len(cases), int)
+    fold[order] = np.arange(len(cases)) % k
+    return fold
+
+
+def identified(cases: list[Case], cfg) -> tuple[list[Params], list[str]]:
+    """Per case: parameters fitted without it (k-fold over the non-held-out cases; the
+    held-out ones use the fit on all the others) and the name of its fold."""
+    start = Params(cfg.nominal.mu, cfg.nominal.l_scale)
+    hold = np.array([is_holdout(c.push.path, cfg.holdout) for c in cases])
+    tune = [c for c, h in zip(cases, hold) if not h]
+    out, where = [start] * len(cases), ["nominal"] * len(cases)
+    if len(tune) < 2:
+        return out, ["too few pushes to fit"] * len(cases)
+    k = min(cfg.folds, len(tune))
+    fold = folds_of(tune, k, cfg.seed)
+    tune_ids = np.flatnonzero(~hold)
+    for f in range(k):
+        fitted = fit_params([c for c, g in zip(tune, fold) if g != f], start, cfg.fit_substep)
+        for i in tune_ids[fold == f]:
+            out[i], where[i] = fitted, f"fold{f}"
+    if hold.any():
+        fitted = fit_params(tune, start, cfg.fit_substep)
+        for i in np.flatnonzero(hold):
+            out[i], where[i] = fitted, "holdout"
+    return out, where
+
+
+def run(cfg) -> str:
+    limit_threads(cfg.threads)
+    if cfg.fit not in ("none", "cv"):
+        raise ConfigError(f"fit={cfg.fit!r} is not 'none' or 'cv'")
+    unknown = set(cfg.models) - set(MODELS)
+    if unknown:
+        raise ConfigError(f"models: {sorted(unknown)} not in {list(MODELS)}")
+    if cfg.folds < 2:
+        raise ConfigError(f"folds={cfg.folds} must be >= 2")
+    t_start = time.perf_counter()
+    out = Path(cfg.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    shapes = load_object_set(cfg.objects.shapes)
+    pushes, failed = read_pushes(resolve_path(cfg.data), shapes,
+                                 ReaderConfig(**OmegaConf.to_container(cfg.reader)))
+    cases = [make_case(p) for p in pushes]
+    models = build_models(cfg, list(cfg.models))
+    rows = [{"file": Path(f).name, "object": "", "surface": "", "model": m, "params": "",
+             "end_pos_err_mm": np.nan, "end_rot_err_deg": np.nan, "error": why}
+            for f, why in failed for m in models]
+    groups: dict[tuple, list[int]] = {}
+    for i, c in enumerate(cases):
+        groups.setdefault((c.push.name.object, c.push.name.surface), []).append(i)
+    for ids in groups.values():
+        group = [cases[i] for i in ids]
+        sets = [("nominal", [Params(cfg.nominal.mu, cfg.nominal.l_scale)] * len(group),
+                 ["holdout" if is_holdout(c.push.path, cfg.holdout) else "tune"
+                  for c in group])]
+        if cfg.fit == "cv":
+            sets.append(("identified", *identified(group, cfg)))
+        for label, params, split in sets:
+            for name, model in models.items():
+                if label != "nominal" and name in FIXED:
+                    continue
+                for c, p, s in zip(group, params, split):
+                    rows.append({**score(c, name, model, p, label), "split": s})
+    if "pybullet" in models:
+        models["pybullet"].close()
+    table = pd.DataFrame(rows)
+    table = table[COLUMNS + [c for c in table.columns if c not in COLUMNS]]
+    table.to_csv(out / "pushes.csv", index=False)
+    from evaluation.real_report import write_report
+
+    seconds = time.perf_counter() - t_start
+    write_report(table, cases, models, cfg, out, seconds)
+    return (f"{len(cases)} pushes read, {len(failed)} refused; {len(table)} rows in "
+            f"{out / 'pushes.csv'}, report {out / 'report.md'} ({seconds:.1f} s)")
+
+
+main = hydra_entry("real_pushes", run, "evaluation")
+
+if __name__ == "__main__":
+    main()
