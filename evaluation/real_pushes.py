@@ -149,17 +149,18 @@ def run(cfg) -> str:
         groups.setdefault((c.push.name.object, c.push.name.surface), []).append(i)
     for ids in groups.values():
         group = [cases[i] for i in ids]
+        split = ["holdout" if is_holdout(c.push.path, cfg.holdout) else "tune"
+                 for c in group]
         sets = [("nominal", [Params(cfg.nominal.mu, cfg.nominal.l_scale)] * len(group),
-                 ["holdout" if is_holdout(c.push.path, cfg.holdout) else "tune"
-                  for c in group])]
+                 [""] * len(group))]
         if cfg.fit == "cv":
             sets.append(("identified", *identified(group, cfg)))
-        for label, params, split in sets:
+        for label, params, fold in sets:
             for name, model in models.items():
                 if label != "nominal" and name in FIXED:
                     continue
-                for c, p, s in zip(group, params, split):
-                    rows.append({**score(c, name, model, p, label), "split": s})
+                for c, p, s, f in zip(group, params, split, fold):
+                    rows.append({**score(c, name, model, p, label), "split": s, "fold": f})
     if "pybullet" in models:
         models["pybullet"].close()
     table = pd.DataFrame(rows)

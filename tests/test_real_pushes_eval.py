@@ -1,0 +1,87 @@
+"""evaluation.real_pushes on the shared real pushes: the rollout's accuracy (it must not
+fall behind the nominal figure measured when the stage was made), the identification,
+and a directory of bad files."""
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import open_dict
+
+from evaluation.real_fit import fit_params, trajectory_loss
+from evaluation.real_models import Params, make_case, rollout_many
+from evaluation.real_pushes import COLUMNS, run
+from pushaff.mitpush import mit_shapes, read_pushes
+from tests.test_real_pushes import DATA, JSON_PUSH
+
+ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")
+# The nominal rollout's median end error on the shared pushes, measured with
+# `python -m evaluation.real_pushes data=../shared/data/mit_push_real` (2.77 mm, 4.28 deg)
+NOMINAL_MEDIAN = (2.8, 4.3)
+
+
+def stage_cfg(tmp_path, overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("real_pushes", overrides=overrides)
+    with open_dict(cfg):
+        cfg.output_dir = str(tmp_path / "out")
+    return cfg
+
+
+def test_rollout_is_no_worse_than_the_nominal_figure(tmp_path):
+    run(stage_cfg(tmp_path, [f"data={DATA}", "models=[rollout,static]"]))
+    t = pd.read_csv(tmp_path / "out/pushes.csv")
+    assert list(t.columns[: len(COLUMNS)]) == COLUMNS
+    roll = t[(t.model == "rollout") & t.error.isna()]
+    assert len(roll) >= 70
+    assert roll.end_pos_err_mm.median() <= NOMINAL_MEDIAN[0]
+    assert roll.end_rot_err_deg.median() <= NOMINAL_MEDIAN[1]
+    # the objects really move: the static reference is far worse
+    static = t[(t.model == "static") & t.error.isna()]
+    assert static.end_pos_err_mm.median() > 5 * roll.end_pos_err_mm.median()
+    assert (tmp_path / "out/report.md").read_text().count("| rollout | nominal |") >= 2
+
+
+def test_fit_recovers_known_parameters_from_trajectories():
+    """Real starts and tip paths of ellip1, the poses replaced by the rollout's under
+    known parameters: the fit from the nominal ones finds them again."""
+    shapes = mit_shapes()
+    pushes, _ = read_pushes(DATA / "abs/ellip1", shapes)
+    cases = [make_case(p) for p in pushes]
+    shape = cases[0].shape
+    truth = Params(0.5, 0.7, tuple(shape.centroid + [0.008, -0.004]))
+    for c, pred in zip(cases, rollout_many(cases, truth, 0.002)):
+        c.measured = pred
+    nominal = Params()
+    assert trajectory_loss(cases, nominal, 0.002) > 1.0
+    fit = fit_params(cases, nominal, 0.002, maxiter=200)
+    assert trajectory_loss(cases, fit, 0.002) < 0.3
+    assert np.linalg.norm(np.subtract(fit.com, truth.com)) < 0.003
+    assert abs(fit.mu - truth.mu) < 0.15 and abs(fit.l_scale - truth.l_scale) < 0.15
+
+
+def test_bad_files_are_named_in_the_error_column(tmp_path):
+    data = tmp_path / "data"
+    data.mkdir()
+    good = data / Path(JSON_PUSH).name
+    shutil.copy(DATA / JSON_PUSH, good)
+    corrupt = data / good.name.replace("t=0.000", "t=0.001").replace(".json", ".h5")
+    corrupt.write_bytes(np.random.default_rng(0).bytes(3000))
+    empty = data / good.name.replace("t=0.000", "t=0.002")
+    empty.write_bytes(b"")
+    unknown = data / good.name.replace("shape=rect1", "shape=tri9")
+    shutil.copy(good, unknown)
+    run(stage_cfg(tmp_path, [f"data={data}", "models=[rollout,static]"]))
+    t = pd.read_csv(tmp_path / "out/pushes.csv")
+    t["error"] = t.error.fillna("")
+    assert set(t.file) == {p.name for p in (good, corrupt, empty, unknown)}
+    why = t.groupby("file").error.first()
+    assert why[good.name] == ""
+    assert "not a readable HDF5" in why[corrupt.name]
+    assert "empty file" in why[empty.name]
+    assert "unknown object 'tri9'" in why[unknown.name]
+    assert t[t.file == good.name].end_pos_err_mm.astype(float).notna().all()
