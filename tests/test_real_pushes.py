@@ -77,6 +77,8 @@ def test_every_shared_push_reads_or_is_refused_for_its_start(shared):
         list(DATA.rglob("*.json")))
     assert len(pushes) >= 70
     assert all("the tip starts" in why for _, why in failed), failed
+    # the closest match is reported: a few mm, not the opposite side of the object
+    assert all(float(why.split("starts ")[1].split(" mm")[0]) < 10 for _, why in failed)
     for p in pushes:
         assert np.all(np.diff(p.t) > 0) and p.t[0] < 0 < p.t[-1]
         assert np.isfinite(p.object_pose).all() and np.isfinite(p.force).all()

@@ -256,7 +256,7 @@ def read_push(path: str | Path, shapes: dict[str, Shape],
 def match_frame(push: RealPush, tol: float) -> None:
     """Set `start_offset` from the tip at rest (clock index 0). Where it is over `tol`
     (m) and the object is symmetric under a turn about its frame origin that brings the
-    start within `tol`, add the turn to the yaw (`frame_turn`): the outline then covers
+    start closer, add the turn to the yaw (`frame_turn`): the outline then covers
     the same points, so the measured placement is unchanged and only the name's side
     numbering is made to agree (the plywood rect1 files count their sides from the
     opposite corner)."""
@@ -270,9 +270,8 @@ def match_frame(push: RealPush, tol: float) -> None:
     if push.start_offset <= tol:
         return
     off, turn = min((offset(a), a) for a in symmetry_turns(push.shape))
-    if off <= tol:
-        push.frame_turn, push.start_offset = turn, off
-        push.object_pose[:, 2] += turn
+    push.frame_turn, push.start_offset = turn, off  # the closest match, refused if > tol
+    push.object_pose[:, 2] += turn
 
 
 def symmetry_turns(shape: Shape, tol: float = 1e-4) -> list[float]:
