@@ -28,7 +28,7 @@ reader:                   # pushaff.mitpush.ReaderConfig
   margin: 0.05            # s of clock before and after the motion
   still_mm: 0.5           # tip within this of its first/last position: at rest
   max_start_mm: 2.0       # tip farther than this from the named start: refused
-record: false             # (MCAP logs per push: not implemented)
+record: false             # true is refused: MCAP logs of real pushes are not built yet
 threads: 1
 output_dir: ${hydra:runtime.output_dir}
 

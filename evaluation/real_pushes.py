@@ -131,6 +131,8 @@ def run(cfg) -> str:
     unknown = set(cfg.models) - set(MODELS)
     if unknown:
         raise ConfigError(f"models: {sorted(unknown)} not in {list(MODELS)}")
+    if cfg.record:
+        raise ConfigError("record=true: MCAP logs of real pushes are not built yet")
     if cfg.folds < 2:
         raise ConfigError(f"folds={cfg.folds} must be >= 2")
     t_start = time.perf_counter()
