@@ -43,6 +43,7 @@ class Case:
     u: np.ndarray  # (2,) tip motion, world
     marks: np.ndarray  # (K,) travels compared: 1 cm, 2 cm, ..., the end
     measured: np.ndarray  # (K, 3) measured poses there
+    lag: float = 0.0  # s the object's motion onset trails the tip's (mitpush.sync)
 
     @property
     def shape(self):

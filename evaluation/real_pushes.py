@@ -37,6 +37,7 @@ from pushaff.entry import hydra_entry
 from pushaff.errors import ConfigError
 from pushaff.geometry import wrap
 from pushaff.mitpush import ReaderConfig, read_pushes
+from pushaff.mitpush.sync import motion_lag
 from pushaff.shapes import load_object_set, resolve_path
 from pushaff.threads import limit_threads
 
@@ -80,7 +81,8 @@ def score(case: Case, name: str, model, params: Params, label: str) -> dict:
            "end_rot_err_deg": np.nan, "error": "", "angle_deg": np.degrees(p.name.angle),
            "mu": params.mu, "l_scale": params.l_scale,
            "com_x_mm": params.com_of(p.shape)[0] * 1000,
-           "com_y_mm": params.com_of(p.shape)[1] * 1000}
+           "com_y_mm": params.com_of(p.shape)[1] * 1000,
+           "clock_lag_ms": case.lag * 1000}
     try:
         pos, rot = errors(model(case, params), case)
     except ValueError as e:  # the model cannot predict this push (its reason is recorded)
@@ -142,6 +144,8 @@ def run(cfg) -> str:
     pushes, failed = read_pushes(resolve_path(cfg.data), shapes,
                                  ReaderConfig(**OmegaConf.to_container(cfg.reader)))
     cases = [make_case(p) for p in pushes]
+    for c in cases:
+        c.lag = motion_lag(c.push)
     models = build_models(cfg, list(cfg.models))
     rows = [{"file": Path(f).name, "object": "", "surface": "", "model": m, "params": "",
              "end_pos_err_mm": np.nan, "end_rot_err_deg": np.nan, "error": why}

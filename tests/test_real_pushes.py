@@ -19,6 +19,7 @@ from pushaff.mitpush import (
     read_pushes,
     read_streams,
 )
+from pushaff.mitpush.sync import motion_lag
 
 DATA = Path(__file__).resolve().parents[2] / "shared/data/mit_push_real"
 if not DATA.is_dir():
@@ -138,6 +139,15 @@ def test_yaw_wrap_is_unwrapped(shapes, tmp_path):
                                atol=1e-9)
 
 
+def test_motion_lag_finds_a_shifted_object_stream(shapes):
+    """The object stream delayed by 20 ms against the tip's: the lag estimate moves by
+    that much (the real files' own lags are a few ms)."""
+    push = read_push(DATA / OUT_OF_ORDER, shapes)
+    base = motion_lag(push)
+    assert abs(base) < 0.015
+    late = np.stack([np.interp(push.t - 0.02, push.t, c) for c in push.object_pose.T], 1)
+    push.object_pose = late
+    assert motion_lag(push) - base == pytest.approx(0.02, abs=0.003)
 
 
 def test_vicon_dropouts_are_bridged_up_to_the_limit(shapes, tmp_path):
