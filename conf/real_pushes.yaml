@@ -4,9 +4,14 @@ defaults:
   - _self_
   - objects: mit_push
   - rig@sim: sim          # the pybullet world of model `pybullet`, as datagen builds it
+  - estimation: mhe       # identifier=mhe: its `mhe` settings (prior mu0 and l0: nominal)
 
 data: ???                 # a directory of per-push files (any depth) or one file
 fit: none                 # none | cv: identify mu, l scale, COM per object x surface
+identifier: direct        # fit=cv: direct (the rollout's poses, Nelder-Mead) | mhe
+                          # (pushaff.mhe's fit, as the controller runs it online)
+pool: object              # object: fit per object x surface | surface: one mu and l
+                          # scale per surface, each COM at its centroid (direct only)
 folds: 5                  # k of the k-fold cross-validation (fewer pushes: one per fold)
 seed: 0                   # of the fold assignment
 holdout: 5                # pushes whose file name's SHA-1 first byte is a multiple of
@@ -28,7 +33,8 @@ reader:                   # pushaff.mitpush.ReaderConfig
   margin: 0.05            # s of clock before and after the motion
   still_mm: 0.5           # tip within this of its first/last position: at rest
   max_start_mm: 2.0       # tip farther than this from the named start: refused
-record: false             # true is refused: MCAP logs of real pushes are not built yet
+record: false             # true: an MCAP per push in logs/ (measured and predicted
+                          # outlines, the tip, the force; opens in Foxglove)
 threads: 1
 output_dir: ${hydra:runtime.output_dir}
 

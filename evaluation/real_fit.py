@@ -10,6 +10,7 @@ from scipy.optimize import minimize
 
 from evaluation.real_models import Case, Params, rollout_many
 from pushaff.geometry import wrap
+from pushaff.mitpush import TIP_RADIUS
 
 BOUNDS = {"mu": (0.02, 1.5), "l_scale": (0.3, 1.6)}
 DEG_PER_MM = 1.0  # the loss weighs 1 deg of rotation error as 1 mm of position error
@@ -53,3 +54,55 @@ def fit_params(cases: list[Case], start: Params, substep: float = 0.002,
     res = minimize(loss, x0, method="Nelder-Mead", options={
         "initial_simplex": simplex, "maxiter": maxiter, "xatol": 1e-4, "fatol": 1e-3})
     return params_of(res.x)
+
+
+def segments(case: Case) -> list[tuple]:
+    """The push as the controller observes it online: one (pose before, tip start, tip
+    motion, pose after) per 1 cm of travel, the poses measured at the marks."""
+    d = case.u / np.linalg.norm(case.u)
+    at = np.r_[0.0, case.marks]
+    poses = np.vstack([case.pose0, case.measured])
+    return [(poses[k], case.tip0 + at[k] * d, (at[k + 1] - at[k]) * d, poses[k + 1])
+            for k in range(len(case.marks))]
+
+
+def fit_params_mhe(cases: list[Case], start: Params, mhe_cfg: dict) -> Params:
+    """pushaff.mhe's fit of (COM, l, mu) over every 1 cm segment of the pushes (the
+    controller's online estimator, its window holding them all), its prior at `start`."""
+    from pushaff.mhe import MHEConfig, PushMHE
+
+    shape = cases[0].shape
+    history = [s for c in cases for s in segments(c)]
+    cfg = MHEConfig(**{**mhe_cfg, "window": len(history), "mu0": start.mu,
+                       "l0": start.l_of(shape)})
+    mhe = PushMHE(shape, cfg, cases[0].pose0, pusher_radius=TIP_RADIUS)
+    mhe.fit_history(history)
+    cx, cy, l, mu = mhe.theta
+    com = np.array([cx, cy])
+    return Params(float(mu), float(l / shape.limit_surface_ratio(com)), (float(cx), float(cy)))
+
+
+def fit_shared(cases: list[Case], start: Params, substep: float = 0.002,
+               maxiter: int = 80) -> Params:
+    """Nelder-Mead over one (mu, l_scale) shared by pushes of several objects (those of
+    one surface: mu is a property of the pusher and surface), each object's COM at its
+    centroid (the solid objects' true COM)."""
+    by_shape: dict[str, list[Case]] = {}
+    for c in cases:
+        by_shape.setdefault(c.shape.name, []).append(c)
+    marks = {k: sum(len(c.marks) for c in v) for k, v in by_shape.items()}
+
+    def loss(x) -> float:
+        pen = sum(1e3 * (max(0.0, lo - v) + max(0.0, v - hi))
+                  for v, (lo, hi) in zip(x, BOUNDS.values()))
+        if pen > 0:
+            return 1e3 + pen
+        p = Params(float(x[0]), float(x[1]))
+        return sum(trajectory_loss(v, p, substep) * marks[k] for k, v in by_shape.items()
+                   ) / sum(marks.values())
+
+    x0 = np.r_[start.mu, start.l_scale]
+    res = minimize(loss, x0, method="Nelder-Mead", options={
+        "initial_simplex": np.array([x0, x0 + [0.1, 0], x0 + [0, 0.2]]), "maxiter": maxiter,
+        "xatol": 1e-4, "fatol": 1e-3})
+    return Params(float(res.x[0]), float(res.x[1]))

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
-from evaluation.real_fit import fit_params
+from evaluation.real_fit import fit_params, fit_params_mhe, fit_shared
 from evaluation.real_models import (
     Case,
     LearnedModel,
@@ -74,7 +74,10 @@ def build_models(cfg, names) -> dict:
     return {n: models[n] for n in names}
 
 
-def score(case: Case, name: str, model, params: Params, label: str) -> dict:
+def score(case: Case, name: str, model, params: Params, label: str
+          ) -> tuple[dict, np.ndarray | None]:
+    """The push's row of pushes.csv for one model and parameter set, and the model's
+    poses at the marks (None where it cannot predict the push)."""
     p = case.push
     row = {"file": p.path.name, "object": p.name.object, "surface": p.name.surface,
            "model": name, "params": label, "end_pos_err_mm": np.nan,
@@ -84,15 +87,16 @@ def score(case: Case, name: str, model, params: Params, label: str) -> dict:
            "com_y_mm": params.com_of(p.shape)[1] * 1000,
            "clock_lag_ms": case.lag * 1000}
     try:
-        pos, rot = errors(model(case, params), case)
+        pred = model(case, params)
     except ValueError as e:  # the model cannot predict this push (its reason is recorded)
         row["error"] = f"{name}: {e}"
-        return row
+        return row, None
+    pos, rot = errors(pred, case)
     row["end_pos_err_mm"], row["end_rot_err_deg"] = pos[-1], rot[-1]
     for k, d in enumerate(case.marks[:-1]):
         row[f"pos_err_{round(d * 100)}cm_mm"] = pos[k]
         row[f"rot_err_{round(d * 100)}cm_deg"] = rot[k]
-    return row
+    return row, pred
 
 
 def folds_of(cases: list[Case], k: int, seed: int) -> np.ndarray:
@@ -101,6 +105,23 @@ def folds_of(cases: list[Case], k: int, seed: int) -> np.ndarray:
     fold = np.empty(len(cases), int)
     fold[order] = np.arange(len(cases)) % k
     return fold
+
+
+IDENTIFIERS = ("direct", "mhe")
+POOLS = ("object", "surface")
+
+
+def fitter(cfg):
+    """fit(cases, start) -> Params of `identifier` and `pool`: `direct` fits the rollout's
+    poses (evaluation.real_fit, per object: mu, l scale, COM; per surface: one mu and l
+    scale, each COM at its centroid); `mhe` is pushaff.mhe's fit (per object)."""
+    if cfg.pool == "surface":
+        return lambda cases, start: fit_shared(cases, start, cfg.fit_substep)
+    if cfg.identifier == "mhe":
+        mhe = {**OmegaConf.to_container(cfg.estimation.mhe, resolve=True),
+               "substep": cfg.fit_substep}
+        return lambda cases, start: fit_params_mhe(cases, start, mhe)
+    return lambda cases, start: fit_params(cases, start, cfg.fit_substep)
 
 
 def identified(cases: list[Case], cfg) -> tuple[list[Params], list[str]]:
@@ -115,15 +136,27 @@ def identified(cases: list[Case], cfg) -> tuple[list[Params], list[str]]:
     k = min(cfg.folds, len(tune))
     fold = folds_of(tune, k, cfg.seed)
     tune_ids = np.flatnonzero(~hold)
+    fit = fitter(cfg)
     for f in range(k):
-        fitted = fit_params([c for c, g in zip(tune, fold) if g != f], start, cfg.fit_substep)
+        fitted = fit([c for c, g in zip(tune, fold) if g != f], start)
         for i in tune_ids[fold == f]:
             out[i], where[i] = fitted, f"fold{f}"
     if hold.any():
-        fitted = fit_params(tune, start, cfg.fit_substep)
+        fitted = fit(tune, start)
         for i in np.flatnonzero(hold):
             out[i], where[i] = fitted, "holdout"
     return out, where
+
+
+def record_all(cases: list[Case], preds: dict, cfg, folder: Path) -> None:
+    """record=true: one MCAP per push under `folder` (evaluation.real_record)."""
+    from evaluation.real_record import record_push
+
+    for c in cases:
+        p = c.push
+        record_push(folder / f"{p.path.stem}.mcap", c, preds.get(id(c), {}), {
+            "file": p.path.name, "object": p.name.object, "surface": p.name.surface,
+            "fit": cfg.fit, "identifier": cfg.identifier, "goal": "the measured end pose"})
 
 
 def run(cfg) -> str:
@@ -133,8 +166,11 @@ def run(cfg) -> str:
     unknown = set(cfg.models) - set(MODELS)
     if unknown:
         raise ConfigError(f"models: {sorted(unknown)} not in {list(MODELS)}")
-    if cfg.record:
-        raise ConfigError("record=true: MCAP logs of real pushes are not built yet")
+    if cfg.identifier not in IDENTIFIERS or cfg.pool not in POOLS:
+        raise ConfigError(f"identifier={cfg.identifier!r} / pool={cfg.pool!r}: identifier "
+                          f"is one of {list(IDENTIFIERS)}, pool one of {list(POOLS)}")
+    if cfg.identifier == "mhe" and cfg.pool == "surface":
+        raise ConfigError("identifier=mhe fits one object at a time: use pool=object")
     if cfg.folds < 2:
         raise ConfigError(f"folds={cfg.folds} must be >= 2")
     t_start = time.perf_counter()
@@ -151,8 +187,11 @@ def run(cfg) -> str:
              "end_pos_err_mm": np.nan, "end_rot_err_deg": np.nan, "error": why}
             for f, why in failed for m in models]
     groups: dict[tuple, list[int]] = {}
+    preds: dict[int, dict[str, np.ndarray]] = {}  # record=true: per case, model_params
     for i, c in enumerate(cases):
-        groups.setdefault((c.push.name.object, c.push.name.surface), []).append(i)
+        key = (c.push.name.surface,) if cfg.pool == "surface" else (c.push.name.object,
+                                                                      c.push.name.surface)
+        groups.setdefault(key, []).append(i)
     for ids in groups.values():
         group = [cases[i] for i in ids]
         split = ["holdout" if is_holdout(c.push.path, cfg.holdout) else "tune"
@@ -166,12 +205,17 @@ def run(cfg) -> str:
                 if label != "nominal" and name in FIXED:
                     continue
                 for c, p, s, f in zip(group, params, split, fold):
-                    rows.append({**score(c, name, model, p, label), "split": s, "fold": f})
+                    row, pred = score(c, name, model, p, label)
+                    rows.append({**row, "split": s, "fold": f})
+                    if cfg.record and pred is not None:
+                        preds.setdefault(id(c), {})[f"{name}_{label}"] = pred
     if "pybullet" in models:
         models["pybullet"].close()
     table = pd.DataFrame(rows)
     table = table[COLUMNS + [c for c in table.columns if c not in COLUMNS]]
     table.to_csv(out / "pushes.csv", index=False)
+    if cfg.record:
+        record_all(cases, preds, cfg, out / "logs")
     from evaluation.real_report import write_report
 
     seconds = time.perf_counter() - t_start

@@ -563,6 +563,19 @@ class EpisodeRecorder:
                 ns, "replay_estimate" if replay else "estimate", lines=[_loop(pts, self._z, c)],
                 spheres=[_sphere(com, self._z, 0.006, c)])]))
 
+    def overlay(self, time: float, outlines: dict, arrows: dict | None = None) -> None:
+        """More of the scene in world coordinates: the object's outline at other poses
+        (name -> (pose, rgb), e.g. models' predictions beside the measured pose) and
+        arrows (name -> (start, vector, rgb), e.g. a measured force)."""
+        ns = self._ns(time)
+        ents = [_entity(ns, name, lines=[_loop(self.shape.transformed(np.asarray(pose, float)),
+                                                self._z, _color(*rgb))])
+                for name, (pose, rgb) in outlines.items()]
+        ents += [_entity(ns, name, arrows=[_arrow(np.asarray(a, float), np.asarray(v, float),
+                                                  self._z, _color(*rgb))])
+                 for name, (a, v, rgb) in (arrows or {}).items()]
+        self._write("/scene", ns, fm.SceneUpdate(entities=ents))
+
     def plan(self, time: float, plan: dict, replay: bool = False) -> None:
         """The chosen push and its candidates, world frame (see the module docstring);
         `replay`: a replay's plan (/replay/plan, /replay/scene/plan)."""

@@ -190,6 +190,13 @@ class PushMHE:
         j = ((r[1:] - r[0]) / self.FD[:, None]).T
         self.theta_cov = np.linalg.pinv(j.T @ j)  # Gauss-Newton covariance of the fit
 
+    def fit_history(self, pushes) -> None:
+        """Fit c, l, mu once to a recorded history `pushes` [(pose before, pusher start,
+        u, pose after)]: the fit `update` makes after the last of them, without the
+        refits after each one before (identification from logged pushes)."""
+        self.pushes = [tuple(np.asarray(a, float) for a in p) for p in pushes]
+        self._gated_fit()
+
     # ---- the filter ---------------------------------------------------------------------
     def predict(self, start, u) -> None:
         """Propagate the pose through the executed push with the current parameters."""

@@ -85,3 +85,48 @@ def test_bad_files_are_named_in_the_error_column(tmp_path):
     assert "empty file" in why[empty.name]
     assert "unknown object 'tri9'" in why[unknown.name]
     assert t[t.file == good.name].end_pos_err_mm.astype(float).notna().all()
+
+
+def test_mhe_identifier_recovers_known_parameters():
+    """pushaff.mhe's fit over the 1 cm segments of real starts and tip paths whose poses
+    are the rollout's under known parameters."""
+    from omegaconf import OmegaConf
+
+    from evaluation.real_fit import fit_params_mhe
+
+    pushes, _ = read_pushes(DATA / "abs/ellip1", mit_shapes())
+    cases = [make_case(p) for p in pushes]
+    shape = cases[0].shape
+    truth = Params(0.5, 0.7, tuple(shape.centroid + [0.008, -0.004]))
+    for c, pred in zip(cases, rollout_many(cases, truth, 0.002)):
+        c.measured = pred
+    mhe = OmegaConf.to_container(OmegaConf.load(ROOT / "conf/estimation/mhe.yaml").mhe)
+    fit = fit_params_mhe(cases, Params(), {**mhe, "seed": 0, "substep": 0.002})
+    assert np.linalg.norm(np.subtract(fit.com, truth.com)) < 0.003
+    assert abs(fit.mu - truth.mu) < 0.15 and abs(fit.l_scale - truth.l_scale) < 0.15
+
+
+def test_record_writes_an_mcap_per_push_that_reads_back(tmp_path):
+    """record=true: the measured outline, the tip, the force and the predicted outline
+    over time; the logged end error is the one in pushes.csv."""
+    from pushaff.logs import read_records
+
+    data = tmp_path / "data"
+    data.mkdir()
+    shutil.copy(DATA / JSON_PUSH, data / Path(JSON_PUSH).name)
+    run(stage_cfg(tmp_path, [f"data={data}", "models=[rollout,static]", "record=true"]))
+    logs = list((tmp_path / "out/logs").glob("*.mcap"))
+    assert [p.stem for p in logs] == [Path(JSON_PUSH).stem]
+    records, complete = read_records(logs[0])
+    assert complete
+    topics = {r.topic for r in records}
+    assert {"/tf", "/scene", "/pushaff/metrics", "/pushaff/summary"} <= topics
+    ents = {e["id"] for r in records if r.topic == "/scene" for e in r.data["entities"]}
+    assert {"object", "pusher", "force", "rollout_nominal", "static_nominal"} <= ents
+    metrics = [r.data["values"] for r in records if r.topic == "/pushaff/metrics"]
+    assert len(metrics) > 20 and max(m["force_N"] for m in metrics) > 0.5
+    assert metrics[-1]["travel_mm"] == pytest.approx(50, abs=2)
+    summary = next(r.data["summary"] for r in records if r.topic == "/pushaff/summary")
+    t = pd.read_csv(tmp_path / "out/pushes.csv")
+    want = t[(t.model == "rollout")].end_pos_err_mm.iloc[0]
+    assert summary["rollout_nominal"]["end_pos_err_mm"] == pytest.approx(want, rel=1e-6)
