@@ -16,18 +16,20 @@ BOUNDS = {"mu": (0.02, 1.5), "l_scale": (0.3, 1.6)}
 DEG_PER_MM = 1.0  # the loss weighs 1 deg of rotation error as 1 mm of position error
 
 
+def mark_loss(case: Case, pred: np.ndarray) -> float:
+    """Sum over the push's marks of |position error| (mm) + |rotation error| (deg) /
+    DEG_PER_MM."""
+    pos = np.linalg.norm(pred[:, :2] - case.measured[:, :2], axis=1) * 1000
+    rot = np.degrees(np.abs(wrap(pred[:, 2] - case.measured[:, 2])))
+    return float(np.sum(pos + rot / DEG_PER_MM))
+
+
 def trajectory_loss(cases: list[Case], params: Params, substep: float) -> float:
-    """Mean over the pushes and their marks of |position error| (mm) + |rotation error|
-    (deg) / DEG_PER_MM: an L1 loss, so a push the model cannot explain (a slide-off it
-    misses) does not drag the fit."""
+    """Mean over the pushes and their marks of `mark_loss`: an L1 loss, so a push the
+    model cannot explain (a slide-off it misses) does not drag the fit."""
     preds = rollout_many(cases, params, substep)
-    total, n = 0.0, 0
-    for c, p in zip(cases, preds):
-        pos = np.linalg.norm(p[:, :2] - c.measured[:, :2], axis=1) * 1000
-        rot = np.degrees(np.abs(wrap(p[:, 2] - c.measured[:, 2])))
-        total += float(np.sum(pos + rot / DEG_PER_MM))
-        n += len(pos)
-    return total / n
+    return sum(mark_loss(c, p) for c, p in zip(cases, preds)) / sum(len(c.marks)
+                                                                    for c in cases)
 
 
 def fit_params(cases: list[Case], start: Params, substep: float = 0.002,

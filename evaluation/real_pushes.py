@@ -33,6 +33,7 @@ from evaluation.real_models import (
     predict_rollout,
     predict_static,
 )
+from evaluation.real_sim_fit import SimPoint
 from pushaff.entry import hydra_entry
 from pushaff.errors import ConfigError
 from pushaff.geometry import wrap
@@ -124,10 +125,12 @@ def fitter(cfg):
     return lambda cases, start: fit_params(cases, start, cfg.fit_substep)
 
 
-def identified(cases: list[Case], cfg) -> tuple[list[Params], list[str]]:
+def identified(cases: list[Case], cfg, fit=None, start=None) -> tuple[list, list[str]]:
     """Per case: parameters fitted without it (k-fold over the non-held-out cases; the
-    held-out ones use the fit on all the others) and the name of its fold."""
-    start = Params(cfg.nominal.mu, cfg.nominal.l_scale)
+    held-out ones use the fit on all the others) and the name of its fold. `fit(cases,
+    start)`: the identifier of `fitter(cfg)` unless given; `start`: nominal."""
+    start = start if start is not None else Params(cfg.nominal.mu, cfg.nominal.l_scale)
+    fit = fit or fitter(cfg)
     hold = np.array([is_holdout(c.push.path, cfg.holdout) for c in cases])
     tune = [c for c, h in zip(cases, hold) if not h]
     out, where = [start] * len(cases), ["nominal"] * len(cases)
@@ -136,7 +139,6 @@ def identified(cases: list[Case], cfg) -> tuple[list[Params], list[str]]:
     k = min(cfg.folds, len(tune))
     fold = folds_of(tune, k, cfg.seed)
     tune_ids = np.flatnonzero(~hold)
-    fit = fitter(cfg)
     for f in range(k):
         fitted = fit([c for c, g in zip(tune, fold) if g != f], start)
         for i in tune_ids[fold == f]:
@@ -146,6 +148,32 @@ def identified(cases: list[Case], cfg) -> tuple[list[Params], list[str]]:
         for i in np.flatnonzero(hold):
             out[i], where[i] = fitted, "holdout"
     return out, where
+
+
+def calibrated_sim_rows(cases: list[Case], cfg) -> list[dict]:
+    """pybullet identified: its friction and support calibrated per object x surface
+    (evaluation.real_sim_fit), k-fold as `identified`, each push scored held out."""
+    from datagen.generate import sim_config
+    from evaluation.real_sim_fit import SimGrid
+
+    masses = {n: float(s.mass) for n, s in cfg.objects.shapes.items() if "mass" in s}
+    grid = SimGrid(sim_config(cfg), masses, cfg.pybullet.grid)
+    groups: dict[tuple, list[Case]] = {}
+    for c in cases:
+        groups.setdefault((c.push.name.object, c.push.name.surface), []).append(c)
+    rows = []
+    try:
+        for group in groups.values():
+            default = SimPoint(cfg.nominal.mu, cfg.pybullet.mu_surface, 1.0)
+            points, fold = identified(group, cfg, grid.fit, default)
+            for c, pt, f in zip(group, points, fold):
+                row, _ = score(c, "pybullet", lambda c_, p_, pt=pt: grid.predict(c_, pt),
+                               pt.params, "identified")
+                rows.append({**row, "mu_surface": pt.mu_surface, "fold": f, "split": (
+                    "holdout" if is_holdout(c.push.path, cfg.holdout) else "tune")})
+    finally:
+        grid.close()
+    return rows
 
 
 def record_all(cases: list[Case], preds: dict, cfg, folder: Path) -> None:
@@ -202,8 +230,8 @@ def run(cfg) -> str:
             sets.append(("identified", *identified(group, cfg)))
         for label, params, fold in sets:
             for name, model in models.items():
-                if label != "nominal" and name in FIXED:
-                    continue
+                if label != "nominal" and (name in FIXED or name == "pybullet"):
+                    continue  # pybullet identified: its own calibration (below)
                 for c, p, s, f in zip(group, params, split, fold):
                     row, pred = score(c, name, model, p, label)
                     rows.append({**row, "split": s, "fold": f})
@@ -211,6 +239,8 @@ def run(cfg) -> str:
                         preds.setdefault(id(c), {})[f"{name}_{label}"] = pred
     if "pybullet" in models:
         models["pybullet"].close()
+        if cfg.fit == "cv":
+            rows += calibrated_sim_rows(cases, cfg)
     table = pd.DataFrame(rows)
     table = table[COLUMNS + [c for c in table.columns if c not in COLUMNS]]
     table.to_csv(out / "pushes.csv", index=False)

@@ -55,13 +55,14 @@ def write_report(table: pd.DataFrame, cases, models, cfg, out: Path, seconds: fl
         markdown(summary(table, ["object", "surface", "model", "params"])), "",
         "## Median error along the push", "", markdown(along_push(table)), "",
     ]
-    fits = table[(table.params == "identified") & (table.model == "rollout")]
-    if len(fits):
-        spread = fits.groupby(["object", "surface"])[["mu", "l_scale", "com_x_mm",
-                                                      "com_y_mm"]].agg(["min", "max"])
-        spread.columns = [f"{a} {b}" for a, b in spread.columns]
-        parts += ["## Fitted parameters (range over the folds' fits)", "",
-                  markdown(spread.round(3).reset_index()), ""]
+    for model, cols in (("rollout", ["mu", "l_scale", "com_x_mm", "com_y_mm"]),
+                        ("pybullet", ["mu", "mu_surface", "l_scale"])):
+        fits = table[(table.params == "identified") & (table.model == model)]
+        if len(fits) and set(cols) <= set(fits.columns):
+            spread = fits.groupby(["object", "surface"])[cols].agg(["min", "max"])
+            spread.columns = [f"{a} {b}" for a, b in spread.columns]
+            parts += [f"## Fitted parameters of {model} (range over the folds' fits)", "",
+                      markdown(spread.round(3).reset_index()), ""]
     if len(refused):
         parts += ["## Files refused", ""] + [f"- {r.error}" for r in refused.itertuples()]
         parts.append("")

@@ -31,7 +31,7 @@ class SimModel:
 
     def _load(self, case: Case, params: Params) -> None:
         shape = case.shape
-        key = (shape.name, params)
+        key = (shape.name, params, self.mu_surface)
         if key != self._loaded:
             self.world.load_object(shape, ObjectParams(
                 params.com_of(shape), self.masses.get(shape.name, 0.5), self.mu_surface,
