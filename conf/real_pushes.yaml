@@ -26,9 +26,9 @@ checkpoint: null          # the learned affordance net (null: the committed one)
 pybullet:
   mu_surface: 0.3         # object-table friction: the middle of datagen's range
   grid:                   # fit=cv: the calibration's grid per object x surface
-    mu_pusher: [0.15, 0.25, 0.35]
-    mu_surface: [0.3]
-    l_scale: [0.85, 1.0, 1.15]   # SimConfig.pressure_l_scale: the support's spread
+    mu_pusher: [0.1, 0.2, 0.3]
+    mu_surface: [0.3]     # the motion barely depends on it (docs/real_pushes.md)
+    l_scale: [0.85, 1.0, 1.15, 1.3]   # SimConfig.pressure_l_scale: the support's spread
 sim:                      # datagen's settings of the world (conf/datagen.yaml)
   push_speed: 0.04
 reader:                   # pushaff.mitpush.ReaderConfig

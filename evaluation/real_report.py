@@ -43,7 +43,8 @@ def write_report(table: pd.DataFrame, cases, models, cfg, out: Path, seconds: fl
     skipped = table[(table.object != "") & (table.error.fillna("") != "")]
     parts = [
         "# Real pushes: the push models against the MIT Push Dataset", "",
-        f"`data={cfg.data}` `fit={cfg.fit}` `folds={cfg.folds}` `holdout={cfg.holdout}`; "
+        f"`data={cfg.data}` `fit={cfg.fit}` `identifier={cfg.identifier}` `pool={cfg.pool}` "
+        f"`folds={cfg.folds}` `holdout={cfg.holdout}`; "
         f"{len(cases)} pushes scored, {len(refused)} files refused; {seconds:.1f} s.", "",
         "End-pose errors (mm, deg) of the object frame. `identified`: parameters fitted "
         "without the push (k-fold per object x surface; the held-out split by the fit on "
