@@ -25,9 +25,10 @@ fit_substep: 0.002        # m: rollout substep inside the fit
 checkpoint: null          # the learned affordance net (null: the committed one)
 pybullet:
   mu_surface: 0.3         # object-table friction: the middle of datagen's range
-  grid:                   # fit=cv: the calibration's grid per object x surface
+  grid:                   # fit=cv: the calibration's grid per object x surface, searched
+                          # one coordinate at a time from the nominal point
     mu_pusher: [0.1, 0.2, 0.3]
-    mu_surface: [0.3]     # the motion barely depends on it (docs/real_pushes.md)
+    mu_surface: [0.15, 0.2, 0.3, 0.4]
     l_scale: [0.85, 1.0, 1.15, 1.3]   # SimConfig.pressure_l_scale: the support's spread
 sim:                      # datagen's settings of the world (conf/datagen.yaml)
   push_speed: 0.04

@@ -1,14 +1,13 @@
 """The pybullet world calibrated to real pushes (evaluation.real_pushes `fit=cv`, model
 `pybullet`, params `identified`): pusher-object friction, object-table friction and the
 support's l (SimConfig.pressure_l_scale: the feet spread about the COM) chosen per object x
-surface from a grid (`pybullet.grid`) by the trajectory loss of evaluation.real_fit on
-the training folds. Each push is simulated once per grid point (cached), so the k-fold
-choice costs no more simulation than one fit on all pushes."""
+surface on a grid (`pybullet.grid`) by the trajectory loss of evaluation.real_fit on the
+training folds, one coordinate at a time. Each push is simulated once per grid point it
+visits (cached): the folds' searches mostly visit the same points."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from itertools import product
+from dataclasses import astuple, dataclass, replace
 
 import numpy as np
 
@@ -30,29 +29,51 @@ class SimPoint:
 
 
 class SimGrid:
-    """One SimWorld per support l scale of the grid; predictions cached per push and point."""
+    """The grid (`pybullet.grid`: values of mu_pusher, mu_surface, l_scale) searched one
+    coordinate at a time; one SimWorld per support l scale used; predictions cached per
+    push and point."""
 
-    def __init__(self, sim_cfg, masses: dict[str, float], grid):
-        self.points = [SimPoint(float(a), float(b), float(c)) for a, b, c in product(
-            grid.mu_pusher, grid.mu_surface, grid.l_scale)]
-        self.worlds = {float(c): SimModel(replace(sim_cfg, pressure_l_scale=float(c)), 0.3,
-                                          masses) for c in grid.l_scale}
+    def __init__(self, sim_cfg, masses: dict[str, float], grid, passes: int = 3):
+        self.values = [tuple(float(v) for v in grid[k])
+                       for k in ("mu_pusher", "mu_surface", "l_scale")]
+        self.passes = passes
+        self.sim_cfg, self.masses = sim_cfg, masses
+        self.worlds: dict[float, SimModel] = {}  # made on first use
         self._cache: dict[tuple[int, SimPoint], np.ndarray] = {}
 
     def predict(self, case: Case, point: SimPoint) -> np.ndarray:
         key = (id(case), point)
         if key not in self._cache:
+            if point.l_scale not in self.worlds:
+                self.worlds[point.l_scale] = SimModel(replace(
+                    self.sim_cfg, pressure_l_scale=point.l_scale), 0.3, self.masses)
             world = self.worlds[point.l_scale]
             world.mu_surface = point.mu_surface
             self._cache[key] = world(case, Params(point.mu_pusher))
         return self._cache[key]
 
-    def fit(self, cases: list[Case], start=None) -> SimPoint:
-        """The grid point of least mean trajectory loss over `cases`."""
-        marks = sum(len(c.marks) for c in cases)
-        loss = [sum(mark_loss(c, self.predict(c, p)) for c in cases) / marks
-                for p in self.points]
-        return self.points[int(np.argmin(loss))]
+    def snap(self, point: SimPoint) -> SimPoint:
+        """The grid point nearest `point` in each coordinate."""
+        x = (point.mu_pusher, point.mu_surface, point.l_scale)
+        return SimPoint(*(min(v, key=lambda g, a=a: abs(g - a)) for v, a in zip(self.values, x)))
+
+    def loss(self, cases: list[Case], point: SimPoint) -> float:
+        return sum(mark_loss(c, self.predict(c, point)) for c in cases) / sum(
+            len(c.marks) for c in cases)
+
+    def fit(self, cases: list[Case], start: SimPoint) -> SimPoint:
+        """Coordinate search from the grid point nearest `start`: each coordinate in turn
+        moved to its best grid value, until a pass changes nothing (at most `passes`); a
+        full product of the grid would cost its size in simulations per push."""
+        x = list(astuple(self.snap(start)))
+        for _ in range(self.passes):
+            before = tuple(x)
+            for k, values in enumerate(self.values):
+                cand = [SimPoint(*(x[:k] + [v] + x[k + 1:])) for v in values]
+                x[k] = values[int(np.argmin([self.loss(cases, p) for p in cand]))]
+            if tuple(x) == before:
+                break
+        return SimPoint(*x)
 
     def close(self) -> None:
         for w in self.worlds.values():

@@ -135,20 +135,18 @@ def test_record_writes_an_mcap_per_push_that_reads_back(tmp_path):
 def test_sim_calibration_finds_the_grid_point_that_made_the_poses():
     """Real starts and tip paths of three ellip1 pushes, the poses replaced by pybullet's
     at one grid point: the calibration picks that point, not the nominal one."""
-    from types import SimpleNamespace
-
     from datagen.generate import sim_config
     from evaluation.real_sim_fit import SimGrid, SimPoint
 
     cfg = stage_cfg(Path("/tmp"), [f"data={DATA}"])
     pushes, _ = read_pushes(DATA / "abs/ellip1", mit_shapes())
     cases = [make_case(p) for p in pushes if abs(p.name.angle) < 0.5][:3]
-    grid = SimGrid(sim_config(cfg), {"ellip1": 0.8937}, SimpleNamespace(
+    grid = SimGrid(sim_config(cfg), {"ellip1": 0.8937}, dict(
         mu_pusher=[0.15, 0.5], mu_surface=[0.3], l_scale=[0.7, 1.0]))
     try:
         truth = SimPoint(0.5, 0.3, 0.7)
         for c in cases:
             c.measured = grid.predict(c, truth).copy()
-        assert grid.fit(cases) == truth
+        assert grid.fit(cases, SimPoint(0.25, 0.3, 1.0)) == truth
     finally:
         grid.close()
