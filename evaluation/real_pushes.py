@@ -150,9 +150,10 @@ def identified(cases: list[Case], cfg, fit=None, start=None) -> tuple[list, list
     return out, where
 
 
-def calibrated_sim_rows(cases: list[Case], cfg) -> list[dict]:
+def calibrated_sim_rows(cases: list[Case], cfg, preds: dict) -> list[dict]:
     """pybullet identified: its friction and support calibrated per object x surface
-    (evaluation.real_sim_fit), k-fold as `identified`, each push scored held out."""
+    (evaluation.real_sim_fit), k-fold as `identified`, each push scored held out
+    (record=true: its predictions added to `preds`)."""
     from datagen.generate import sim_config
     from evaluation.real_sim_fit import SimGrid
 
@@ -167,8 +168,10 @@ def calibrated_sim_rows(cases: list[Case], cfg) -> list[dict]:
             default = SimPoint(cfg.nominal.mu, cfg.pybullet.mu_surface, 1.0)
             points, fold = identified(group, cfg, grid.fit, default)
             for c, pt, f in zip(group, points, fold):
-                row, _ = score(c, "pybullet", lambda c_, p_, pt=pt: grid.predict(c_, pt),
-                               pt.params, "identified")
+                row, pred = score(c, "pybullet", lambda c_, p_, pt=pt: grid.predict(c_, pt),
+                                  pt.params, "identified")
+                if cfg.record and pred is not None:
+                    preds.setdefault(id(c), {})["pybullet_identified"] = pred
                 rows.append({**row, "mu_surface": pt.mu_surface, "fold": f, "split": (
                     "holdout" if is_holdout(c.push.path, cfg.holdout) else "tune")})
     finally:
@@ -240,7 +243,7 @@ def run(cfg) -> str:
     if "pybullet" in models:
         models["pybullet"].close()
         if cfg.fit == "cv":
-            rows += calibrated_sim_rows(cases, cfg)
+            rows += calibrated_sim_rows(cases, cfg, preds)
     table = pd.DataFrame(rows)
     table = table[COLUMNS + [c for c in table.columns if c not in COLUMNS]]
     table.to_csv(out / "pushes.csv", index=False)
