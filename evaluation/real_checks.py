@@ -2,7 +2,8 @@
 pushes is sensitive to, per object (docs/real_pushes.md "Where the rotation error comes
 from"): the signed rotation bias, the tip radius, the l scale and mu, a yaw offset of the
 object frame, the frame the tip starts imply, the end pose at rest, and the clock lag of
-the object stream behind the tip's with its effect on the poses along the push."""
+the object stream behind the tip's with its effect on the poses along the push, and the
+table friction the measured force implies."""
 
 from __future__ import annotations
 
@@ -64,14 +65,36 @@ def lag_effect(cases: list[Case]) -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
+def table_friction(cases: list[Case], mass: float) -> tuple[float, int]:
+    """(median |F| / mg over the middle 40 % of the travel of the pushes straight along
+    the normal, their count): a lower bound of the table friction (a translating object
+    takes mu_s mg, a turning one less)."""
+    out = []
+    for c in cases:
+        p = c.push
+        if abs(p.name.angle) > 0.05:
+            continue
+        mid = (p.travel > 0.3 * p.travel[-1]) & (p.travel < 0.7 * p.travel[-1])
+        f = np.linalg.norm(p.force[mid] - p.force[:5].mean(axis=0), axis=1)
+        out.append(np.median(f) / (mass * 9.81))
+    return (float(np.median(out)) if out else float("nan")), len(out)
+
+
 def report(root) -> str:
+    from omegaconf import OmegaConf
+
+    from pushaff.mitpush import OBJECT_SET
+
+    masses = {k: float(v.mass) for k, v in OmegaConf.load(OBJECT_SET).shapes.items()
+              if "mass" in v}
     pushes, _ = read_pushes(root, mit_shapes())
     groups: dict[str, list[Case]] = {}
     for p in pushes:
         groups.setdefault(f"{p.name.object}/{p.name.surface}", []).append(make_case(p))
     lines = ["| object | n | nominal mm / deg / signed deg | tip r=0 | r=6 mm | l x0.85 | "
              "l x1.15 | mu 0.15 | mu 0.35 | yaw -3 deg | yaw +3 deg | frame fit dx, dy mm, "
-             "dyaw deg | end drift mm | lag ms median [p10, p90] |", "|" + "---|" * 14]
+             "dyaw deg | end drift mm | lag ms median [p10, p90] | table mu >= (pushes) |",
+             "|" + "---|" * 15]
     nom = Params()
     for name, cs in sorted(groups.items()):
         cells = [end_errors(cs, nom), end_errors(cs, nom, radius=0.0),
@@ -86,10 +109,11 @@ def report(root) -> str:
             -int(0.02 * len(c.push.t) / max(c.push.t[-1], 1e-9)) - 1, :2]) * 1000 for c in cs])
         lags = np.array([motion_lag(c.push) * 1000 for c in cs])
         fx = frame_fit(cs)
+        mu_s, n_s = table_friction(cs, masses.get(cs[0].shape.name, float("nan")))
         lines.append(f"| {name} | {len(cs)} | " + " | ".join(txt) +
                      f" | {fx[0]:.2f}, {fx[1]:.2f}, {fx[2]:.2f} | {drift:.3f} | "
                      f"{np.median(lags):.0f} [{np.quantile(lags, .1):.0f}, "
-                     f"{np.quantile(lags, .9):.0f}] |")
+                     f"{np.quantile(lags, .9):.0f}] | {mu_s:.2f} ({n_s}) |")
     before, after = lag_effect([c for cs in groups.values() for c in cs])
     lines += ["", "Median error at 1, 2, 3, 4 cm, nominal rollout, as read: "
               + ", ".join(f"{a:.2f} mm / {b:.2f} deg" for a, b in before),
