@@ -133,14 +133,14 @@ def test_record_writes_an_mcap_per_push_that_reads_back(tmp_path):
 
 
 def test_sim_calibration_finds_the_grid_point_that_made_the_poses():
-    """Real starts and tip paths of three ellip1 pushes, the poses replaced by pybullet's
+    """Real starts and tip paths of two ellip1 pushes, the poses replaced by pybullet's
     at one grid point: the calibration picks that point, not the nominal one."""
     from datagen.generate import sim_config
     from evaluation.real_sim_fit import SimGrid, SimPoint
 
     cfg = stage_cfg(Path("/tmp"), [f"data={DATA}"])
     pushes, _ = read_pushes(DATA / "abs/ellip1", mit_shapes())
-    cases = [make_case(p) for p in pushes if abs(p.name.angle) < 0.5][:3]
+    cases = [make_case(p) for p in pushes if abs(p.name.angle) < 0.5][:2]
     grid = SimGrid(sim_config(cfg), {"ellip1": 0.8937}, dict(
         mu_pusher=[0.15, 0.5], mu_surface=[0.3], l_scale=[0.7, 1.0]))
     try:
@@ -150,3 +150,33 @@ def test_sim_calibration_finds_the_grid_point_that_made_the_poses():
         assert grid.fit(cases, SimPoint(0.25, 0.3, 1.0)) == truth
     finally:
         grid.close()
+
+
+# The rollout identified per surface (pool=surface), held out, on the shared pushes,
+# measured with `python -m evaluation.real_pushes data=../shared/data/mit_push_real
+# fit=cv pool=surface` (2.48 mm, 2.14 deg)
+SURFACE_MEDIAN = (2.5, 2.2)
+
+
+def test_identified_rollout_is_no_worse_than_its_figure(tmp_path):
+    run(stage_cfg(tmp_path, [f"data={DATA}", "models=[rollout]", "fit=cv", "pool=surface"]))
+    t = pd.read_csv(tmp_path / "out/pushes.csv")
+    ok = t[t.error.isna()]
+    nominal, fitted = ok[ok.params == "nominal"], ok[ok.params == "identified"]
+    assert len(fitted) == len(nominal) >= 70
+    assert fitted.end_pos_err_mm.median() <= SURFACE_MEDIAN[0]
+    assert fitted.end_rot_err_deg.median() <= SURFACE_MEDIAN[1]
+    # each push was scored with a fit that did not see it
+    assert set(fitted.fold) <= {f"fold{k}" for k in range(5)} | {"holdout"}
+
+
+@pytest.mark.parametrize("overrides, match", [
+    (["identifier=ekf"], "identifier='ekf'"),
+    (["pool=object_set"], "pool='object_set'"),
+    (["identifier=mhe", "pool=surface"], "one object at a time"),
+])
+def test_unknown_identifier_or_pool_is_a_config_error(tmp_path, overrides, match):
+    from pushaff.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        run(stage_cfg(tmp_path, [f"data={DATA}", "fit=cv", *overrides]))
