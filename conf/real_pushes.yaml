@@ -1,4 +1,5 @@
 # python -m evaluation.real_pushes data=<dir> [fit=none|cv] [folds=5] [models=[...]]
+#     [identifier=direct|mhe] [pool=object|surface] [record=true]
 # The push models against real pushes of the MIT Push Dataset (docs/real_pushes.md).
 defaults:
   - _self_
@@ -8,6 +9,7 @@ defaults:
 
 data: ???                 # a directory of per-push files (any depth) or one file
 fit: none                 # none | cv: identify mu, l scale, COM per object x surface
+                          # and calibrate pybullet, each push scored held out
 identifier: direct        # fit=cv: direct (the rollout's poses, Nelder-Mead) | mhe
                           # (pushaff.mhe's fit, as the controller runs it online)
 pool: object              # object: fit per object x surface | surface: one mu and l
