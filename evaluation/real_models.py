@@ -67,16 +67,17 @@ def predict_rollout(case: Case, params: Params, substep: float = 0.001) -> np.nd
     return rollout_many([case], params, substep)[0]
 
 
-def rollout_many(cases: list[Case], params: Params, substep: float = 0.001
+def rollout_many(cases: list[Case], params: Params, substep: float = 0.001, **options
                  ) -> list[np.ndarray]:
-    """`predict_rollout` of several pushes of one shape in one batched rollout."""
+    """`predict_rollout` of several pushes of one shape in one batched rollout; `options`
+    are rollout keywords (radius, contact_tol) in place of the tip's."""
     shape = cases[0].shape
     lengths = np.array([np.linalg.norm(c.u) for c in cases])
     n = max(1, int(np.ceil(lengths.max() / substep)))
     # every push moves in n equal substeps of its own length: index k is travel k / n
     r = rollout(shape, np.array([c.pose0 for c in cases]), params.com_of(shape),
                 params.l_of(shape), params.mu, np.array([c.tip0 for c in cases]),
-                np.array([c.u for c in cases]), n_steps=n, radius=TIP_RADIUS)
+                np.array([c.u for c in cases]), n_steps=n, **{"radius": TIP_RADIUS, **options})
     out = []
     for i, c in enumerate(cases):
         s = np.linspace(0.0, lengths[i], n + 1)
