@@ -1,10 +1,10 @@
 # python -m evaluation.real_estimators data=<dir> [estimators=[ekf,mhe]] [orders=5] [noise=[none,analytic]]
 # The EKF and the MHE over an object's real pushes in sequence (docs/real_estimators.md).
 defaults:
-  - _self_
   - objects: mit_push
   - estimation@ekf: ekf     # the EKF's settings, as the controller's (conf/estimation)
   - estimation@mhe: mhe
+  - _self_                  # last: the window below replaces the controller's
 
 data: ???                 # a directory of per-push files (any depth) or one file
 estimators: [ekf, mhe]
@@ -22,6 +22,11 @@ nominal:                  # the model the next-push predictions are compared wit
   mu: 0.25
   l_scale: 1.0
 substep: 0.001            # m: rollout substep of the next-push predictions
+mhe:
+  mhe:
+    window: 60            # observations in the fit: every push so far (10 pushes of 5 cm,
+                          # observed every 1 cm, are 50; the controller's 30 is its
+                          # longest episode of one observation per push)
 reader:                   # pushaff.mitpush.ReaderConfig
   rate: 250.0
   max_gap_mm: 10.0
