@@ -221,18 +221,19 @@ def pooled_com(table: pd.DataFrame) -> pd.DataFrame:
 
 def next_push(table: pd.DataFrame) -> pd.DataFrame:
     """Median end-pose error of the next push predicted from the estimate after k >= 1
-    pushes, beside the nominal model and the estimator's prior, per estimator x noise x
-    prior, and the share of next pushes the estimate predicts better than the nominal
-    model (position, rotation)."""
+    pushes (k = 1-4 and 5-10 apart), beside the nominal model and the estimator's prior,
+    per estimator x noise x prior, and the share of next pushes the estimate predicts
+    better than the nominal model (position, rotation)."""
     t = table[(table.pushes >= 1) & table.next_file.notna()]
     t = t.assign(prior=np.where(np.hypot(t.prior_dx_mm, t.prior_dy_mm) > 0, "offset",
-                                "centroid"))
-    g = t.groupby(["estimator", "noise", "prior"])
+                                "centroid"),
+                 after=np.where(t.pushes >= 5, "5-10", "1-4"))
+    keys = [t.estimator, t.noise, t.prior, t.after]
+    g = t.groupby(keys)
     out = pd.DataFrame({"n": g.size()})
     for label in ("estimate", "prior", "nominal"):
         out[f"{label} mm"] = g[f"next_pos_{label}_mm"].median().round(2)
         out[f"{label} deg"] = g[f"next_rot_{label}_deg"].median().round(2)
-    keys = [t.estimator, t.noise, t.prior]
     for unit, col in (("mm", "pos"), ("deg", "rot")):
         better = t[f"next_{col}_estimate_{unit}"] < t[f"next_{col}_nominal_{unit}"]
         out[f"share better {unit}"] = better.groupby(keys).mean().round(2)
@@ -252,7 +253,8 @@ def write_report(table: pd.DataFrame, cfg, out: Path, seconds: float) -> None:
         f"priors {[list(p) for p in cfg.priors if any(p)]} mm from it.", "",
         "## Pooled", "", markdown(pooled_com(table)), "",
         "## Per object: median (p90) after k pushes", "", markdown(com_table(table)), "",
-        "## The next push predicted from the estimate (end-pose error, median)", "",
+        "## The next push predicted from the estimate after 1-4 and 5-10 pushes "
+        "(end-pose error, median)", "",
         markdown(next_push(table)), "",
     ]
     (out / "report.md").write_text("\n".join(parts))
