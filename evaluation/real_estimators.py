@@ -80,10 +80,10 @@ def segments(case: Case) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
 
 def make_estimator(kind: str, shape: Shape, cfg, pose0: np.ndarray):
     if kind == "ekf":
-        return PushEKF(shape, EKFConfig(**OmegaConf.to_container(cfg.ekf.ekf, resolve=True)), pose0,
-                       TIP_RADIUS)
-    return PushMHE(shape, MHEConfig(**OmegaConf.to_container(cfg.mhe.mhe, resolve=True)), pose0,
-                   TIP_RADIUS)
+        ekf = EKFConfig(**OmegaConf.to_container(cfg.ekf.ekf, resolve=True))
+        return PushEKF(shape, ekf, pose0, TIP_RADIUS)
+    mhe = MHEConfig(**OmegaConf.to_container(cfg.mhe.mhe, resolve=True))
+    return PushMHE(shape, mhe, pose0, TIP_RADIUS)
 
 
 def restart(est, pose: np.ndarray) -> None:
@@ -163,8 +163,10 @@ def prior_offsets(cfg, shape: Shape) -> list[np.ndarray]:
     """The priors' offsets from the centroid (m), each checked to lie inside the outline."""
     out = []
     for mm in cfg.priors:
+        if len(mm) != 2:
+            raise ConfigError(f"priors: {list(mm)} is not [dx, dy] (mm)")
         off = shape.centroid + np.asarray(mm, float) / 1000
-        if len(off) != 2 or not shape.signed_distance(off[None])[0] < -0.002:
+        if not shape.signed_distance(off[None])[0] < -0.002:
             raise ConfigError(f"priors: {list(mm)} mm from the centroid of '{shape.name}' is "
                               "not at least 2 mm inside its outline")
         out.append(off)

@@ -80,6 +80,8 @@ def test_config_errors(tmp_path):
     shape = mit_shapes()["rect1"]
     with pytest.raises(ConfigError, match="not at least 2 mm inside"):
         prior_offsets(stage_cfg(tmp_path, "priors=[[50,0]]"), shape)
+    with pytest.raises(ConfigError, match="is not \\[dx, dy\\]"):
+        prior_offsets(stage_cfg(tmp_path, "priors=[[5,0,0]]"), shape)
     with pytest.raises(ConfigError, match="no rig config"):
         pose_sensor_noise("camera")
     assert pose_sensor_noise("analytic") == pytest.approx((0.002, np.radians(1.0)))
