@@ -5,6 +5,7 @@ centroid, and the run's config errors."""
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import open_dict
@@ -17,7 +18,8 @@ from evaluation.real_estimators import (
     shifted,
     to_shifted,
 )
-from evaluation.real_models import make_case
+from evaluation.real_models import Params, make_case, predict_rollout
+from evaluation.real_pushes import errors
 from pushaff.errors import ConfigError
 from pushaff.mitpush import TIP_RADIUS, mit_shapes, read_pushes
 from pushaff.physics import rollout
@@ -87,3 +89,25 @@ def test_config_errors(tmp_path):
     assert pose_sensor_noise("analytic") == pytest.approx((0.002, np.radians(1.0)))
     with pytest.raises(ConfigError, match="choose from"):
         run(stage_cfg(tmp_path, "estimators=[ukf]"))
+
+
+@needs_data
+def test_run_writes_one_row_per_push_and_scores_next_pushes_as_real_pushes(tmp_path):
+    cfg = stage_cfg(tmp_path, f"data={DATA / 'abs/ellip1'}", "estimators=[ekf]", "orders=2",
+                    "pushes=2", "priors=[[0,0],[0,15]]", "noise=[none]")
+    run(cfg)
+    table = pd.read_csv(tmp_path / "estimates.csv")
+    assert len(table) == 2 * 2 * 3  # orders x priors x (0, 1, 2 pushes fed)
+    assert (tmp_path / "report.md").read_text().count("| ekf | none |") >= 4
+    start = table[table.pushes == 0]
+    assert sorted(start.com_err_mm.round(6)) == [0.0, 0.0, 15.0, 15.0]
+    # the nominal prediction of a next push is evaluation.real_pushes' nominal rollout
+    pushes, _ = read_pushes(DATA / "abs/ellip1", mit_shapes())
+    cases = {p.path.name: make_case(p) for p in pushes}
+    row = table[table.pushes == 1].iloc[0]
+    pos, _ = errors(predict_rollout(cases[row.next_file], Params(), 0.001),
+                    cases[row.next_file])
+    assert row.next_pos_nominal_mm == pytest.approx(pos[-1], rel=1e-9)
+    # the two orders differ (seeded permutations)
+    assert table[(table.order == 0)].next_file.iloc[0] != table[
+        (table.order == 1)].next_file.iloc[0]
