@@ -242,6 +242,32 @@ def next_push(table: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index()
 
 
+def write_figure(table: pd.DataFrame, out: Path) -> Path:
+    """COM error against pushes fed from the offset priors: median and p10-p90 per
+    estimator, one panel per noise."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pushaff.figures import save_figure
+
+    t = table[np.hypot(table.prior_dx_mm, table.prior_dy_mm) > 0]
+    noises = sorted(t.noise.unique())
+    fig, axes = plt.subplots(1, len(noises), figsize=(5 * len(noises), 3.6), squeeze=False,
+                             sharey=True)
+    for ax, noise in zip(axes[0], noises):
+        for kind, g in t[t.noise == noise].groupby("estimator"):
+            q = g.groupby("pushes").com_err_mm.quantile([0.1, 0.5, 0.9]).unstack()
+            ax.plot(q.index, q[0.5], marker="o", label=f"{kind} median")
+            ax.fill_between(q.index, q[0.1], q[0.9], alpha=0.2, label=f"{kind} p10-p90")
+        ax.set(title=f"noise: {noise}", xlabel="pushes fed", ylabel="COM error (mm)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, out / "com_error.png")
+
+
 def write_report(table: pd.DataFrame, cfg, out: Path, seconds: float) -> None:
     from evaluation.real_report import markdown
 
@@ -258,6 +284,7 @@ def write_report(table: pd.DataFrame, cfg, out: Path, seconds: float) -> None:
         "## The next push predicted from the estimate after 1-4 and 5-10 pushes "
         "(end-pose error, median)", "",
         markdown(next_push(table)), "",
+        f"![COM error]({write_figure(table, out).name})", "",
     ]
     (out / "report.md").write_text("\n".join(parts))
 
