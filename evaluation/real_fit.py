@@ -15,11 +15,11 @@ BOUNDS = {"mu": (0.02, 1.5), "l_scale": (0.3, 1.6)}
 DEG_PER_MM = 1.0  # the loss weighs 1 deg of rotation error as 1 mm of position error
 
 
-def trajectory_loss(cases: list[Case], params: Params, substep: float, **options) -> float:
+def trajectory_loss(cases: list[Case], params: Params, substep: float) -> float:
     """Mean over the pushes and their marks of |position error| (mm) + |rotation error|
     (deg) / DEG_PER_MM: an L1 loss, so a push the model cannot explain (a slide-off it
-    misses) does not drag the fit. `options`: rollout keywords (rollout_many)."""
-    preds = rollout_many(cases, params, substep, **options)
+    misses) does not drag the fit."""
+    preds = rollout_many(cases, params, substep)
     total, n = 0.0, 0
     for c, p in zip(cases, preds):
         pos = np.linalg.norm(p[:, :2] - c.measured[:, :2], axis=1) * 1000

@@ -25,7 +25,7 @@ import pandas as pd
 from omegaconf import OmegaConf
 from scipy.optimize import minimize
 
-from evaluation.real_fit import BOUNDS, trajectory_loss
+from evaluation.real_fit import BOUNDS, DEG_PER_MM
 from evaluation.real_models import Case, Params, make_case, rollout_many
 from evaluation.real_pushes import errors, is_holdout
 from pushaff.entry import hydra_entry
@@ -67,6 +67,17 @@ def model_slide_off(case: Case, params: Params, options: dict, substep: float) -
     return bool(r.lost[0, -1])
 
 
+def variant_loss(cases: list[Case], params: Params, options: dict, substep: float) -> float:
+    """evaluation.real_fit's trajectory loss (L1 over the marks, DEG_PER_MM) of the
+    rollout with the variant's keywords."""
+    total, n = 0.0, 0
+    for c, pred in zip(cases, rollout_many(cases, params, substep, **options)):
+        pos, rot = errors(pred, c)
+        total += float(np.sum(pos + rot / DEG_PER_MM))
+        n += len(pos)
+    return total / n
+
+
 def fit(cases: list[Case], start: Params, keys: tuple, options: dict, substep: float
         ) -> Params:
     """`keys` of (mu, l_scale) fitted to the trajectories of `cases` (Nelder-Mead from
@@ -80,7 +91,7 @@ def fit(cases: list[Case], start: Params, keys: tuple, options: dict, substep: f
     def loss(x) -> float:
         pen = sum(1e3 * (max(0.0, BOUNDS[k][0] - v) + max(0.0, v - BOUNDS[k][1]))
                   for k, v in zip(keys, x))
-        return 1e3 + pen if pen else trajectory_loss(cases, params_of(x), substep, **options)
+        return 1e3 + pen if pen else variant_loss(cases, params_of(x), options, substep)
 
     x0 = np.array([getattr(start, k) for k in keys])
     res = minimize(loss, x0, method="Nelder-Mead", options={
