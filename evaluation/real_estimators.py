@@ -28,15 +28,16 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
-from evaluation.real_models import Case, Params, make_case, predict_rollout
+from evaluation.real_fit import segments
+from evaluation.real_models import Case, Params, by_object, load_cases, predict_rollout
 from evaluation.real_pushes import errors
 from pushaff.entry import hydra_entry
 from pushaff.errors import ConfigError
 from pushaff.estimation import EKFConfig, PushEKF
 from pushaff.geometry import pose_mul, wrap
 from pushaff.mhe import MHEConfig, PushMHE
-from pushaff.mitpush import TIP_RADIUS, ReaderConfig, read_pushes
-from pushaff.shapes import PROJECT_ROOT, Shape, load_object_set, resolve_path
+from pushaff.mitpush import TIP_RADIUS
+from pushaff.shapes import PROJECT_ROOT, Shape
 from pushaff.threads import limit_threads
 
 log = logging.getLogger("evaluation.real_estimators")
@@ -67,15 +68,6 @@ def shifted(shape: Shape, offset: np.ndarray) -> Shape:
 def to_shifted(pose: np.ndarray, offset: np.ndarray) -> np.ndarray:
     """World pose of the frame with origin `offset` of the object frame at `pose`."""
     return pose_mul(pose, np.r_[offset, 0.0])
-
-
-def segments(case: Case) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """(tip start, tip motion, measured pose at its end) of each stretch of the push
-    between its marks (every 1 cm of travel, then the end), along the measured line."""
-    d = case.u / np.linalg.norm(case.u)
-    at = np.r_[0.0, case.marks]
-    return [(case.tip0 + at[k] * d, (at[k + 1] - at[k]) * d, case.measured[k])
-            for k in range(len(case.marks))]
 
 
 def make_estimator(kind: str, shape: Shape, cfg, pose0: np.ndarray):
@@ -152,7 +144,7 @@ def feed_push(est, case: Case, offset: np.ndarray, noise, rng) -> None:
     """One recorded push: restart from its first pose, then predict and update at every
     mark."""
     restart(est, to_shifted(observe(case.pose0, noise, rng), offset))
-    for start, u, pose in segments(case):
+    for _, start, u, pose in segments(case):
         est.predict(start, u)
         z = to_shifted(observe(pose, noise, rng), offset)
         z[2] = wrap(z[2])
@@ -302,14 +294,10 @@ def run(cfg) -> str:
     t_start = time.perf_counter()
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    shapes = load_object_set(cfg.objects.shapes)
-    pushes, failed = read_pushes(resolve_path(cfg.data), shapes,
-                                 ReaderConfig(**OmegaConf.to_container(cfg.reader)))
+    cases, failed = load_cases(cfg)
     for _, why in failed:
         log.warning("skipped: %s", why)
-    groups: dict[tuple, list[Case]] = {}
-    for p in pushes:
-        groups.setdefault((p.name.object, p.name.surface), []).append(make_case(p))
+    groups = by_object(cases)
     rows = []
     for (obj, surface), cases in sorted(groups.items()):
         if len(cases) < 2:
@@ -325,7 +313,7 @@ def run(cfg) -> str:
     table.to_csv(out / "estimates.csv", index=False)
     seconds = time.perf_counter() - t_start
     write_report(table, cfg, out, seconds)
-    return (f"{len(pushes)} pushes read, {len(failed)} refused; {len(table)} rows in "
+    return (f"{len(cases)} pushes read, {len(failed)} refused; {len(table)} rows in "
             f"{out / 'estimates.csv'}, report {out / 'report.md'} ({seconds:.1f} s)")
 
 

@@ -16,8 +16,9 @@ import numpy as np
 
 from pushaff.affordance import ANGLES_DEG, LENGTHS, State, origin_motion
 from pushaff.geometry import cross, dot, pose_mul, rotate, to_object
-from pushaff.mitpush import TIP_RADIUS, RealPush
+from pushaff.mitpush import TIP_RADIUS, ReaderConfig, RealPush, read_pushes
 from pushaff.physics import push_motion, rollout
+from pushaff.shapes import load_object_set, resolve_path
 
 MARK = 0.01  # m of pusher travel between compared poses
 
@@ -61,6 +62,25 @@ def make_case(push: RealPush) -> Case:
     measured = np.stack([np.interp(marks, along, c) for c in push.object_pose.T], axis=1)
     measured[-1] = push.object_pose[-1]
     return Case(push, push.object_pose[0].copy(), tip0, u, marks, measured)
+
+
+def load_cases(cfg) -> tuple[list[Case], list[tuple[str, str]]]:
+    """The readable pushes under `cfg.data` as cases, and (file, why) of those refused;
+    the object set and reader settings from the real-push configs' shared keys."""
+    from omegaconf import OmegaConf
+
+    shapes = load_object_set(cfg.objects.shapes)
+    pushes, failed = read_pushes(resolve_path(cfg.data), shapes,
+                                 ReaderConfig(**OmegaConf.to_container(cfg.reader)))
+    return [make_case(p) for p in pushes], failed
+
+
+def by_object(cases: list[Case]) -> dict[tuple[str, str], list[Case]]:
+    """Cases grouped per (object, surface)."""
+    groups: dict[tuple[str, str], list[Case]] = {}
+    for c in cases:
+        groups.setdefault((c.push.name.object, c.push.name.surface), []).append(c)
+    return groups
 
 
 def predict_rollout(case: Case, params: Params, substep: float = 0.001) -> np.ndarray:

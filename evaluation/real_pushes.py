@@ -27,7 +27,7 @@ from evaluation.real_models import (
     Case,
     LearnedModel,
     Params,
-    make_case,
+    load_cases,
     predict_follow,
     predict_onestep,
     predict_rollout,
@@ -37,9 +37,7 @@ from evaluation.real_sim_fit import SimPoint
 from pushaff.entry import hydra_entry
 from pushaff.errors import ConfigError
 from pushaff.geometry import wrap
-from pushaff.mitpush import ReaderConfig, read_pushes
 from pushaff.mitpush.sync import motion_lag
-from pushaff.shapes import load_object_set, resolve_path
 from pushaff.threads import limit_threads
 
 log = logging.getLogger("evaluation.real_pushes")
@@ -207,10 +205,7 @@ def run(cfg) -> str:
     t_start = time.perf_counter()
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    shapes = load_object_set(cfg.objects.shapes)
-    pushes, failed = read_pushes(resolve_path(cfg.data), shapes,
-                                 ReaderConfig(**OmegaConf.to_container(cfg.reader)))
-    cases = [make_case(p) for p in pushes]
+    cases, failed = load_cases(cfg)
     for c in cases:
         c.lag = motion_lag(c.push)
     models = build_models(cfg, list(cfg.models))

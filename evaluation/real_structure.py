@@ -22,18 +22,17 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from omegaconf import OmegaConf
 from scipy.optimize import minimize
 
 from evaluation.real_fit import BOUNDS, DEG_PER_MM
-from evaluation.real_models import Case, Params, make_case, rollout_many
+from evaluation.real_models import Case, Params, by_object, load_cases, rollout_many
 from evaluation.real_pushes import errors, is_holdout
 from pushaff.entry import hydra_entry
 from pushaff.errors import ConfigError
 from pushaff.geometry import to_object
-from pushaff.mitpush import TIP_RADIUS, ReaderConfig, read_pushes
+from pushaff.mitpush import TIP_RADIUS
 from pushaff.physics import rollout
-from pushaff.shapes import Shape, load_object_set, resolve_path
+from pushaff.shapes import Shape
 from pushaff.threads import limit_threads
 
 PRESSURES = ("uniform", "rim")
@@ -180,12 +179,8 @@ def run(cfg) -> str:
     t0 = time.perf_counter()
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    shapes = load_object_set(cfg.objects.shapes)
-    pushes, failed = read_pushes(resolve_path(cfg.data), shapes,
-                                 ReaderConfig(**OmegaConf.to_container(cfg.reader)))
-    groups: dict[tuple, list[Case]] = {}
-    for p in pushes:
-        groups.setdefault((p.name.object, p.name.surface), []).append(make_case(p))
+    cases, failed = load_cases(cfg)
+    groups = by_object(cases)
     rows = []
     for name, spec in cfg.variants.items():
         for key in sorted(groups):
@@ -196,7 +191,7 @@ def run(cfg) -> str:
     table.to_csv(out / "variants.csv", index=False)
     seconds = time.perf_counter() - t0
     write_report(table, cfg, out, seconds)
-    return (f"{len(pushes)} pushes read, {len(failed)} refused; {len(table)} rows in "
+    return (f"{len(cases)} pushes read, {len(failed)} refused; {len(table)} rows in "
             f"{out / 'variants.csv'}, report {out / 'report.md'} ({seconds:.1f} s)")
 
 
