@@ -264,10 +264,13 @@ def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> d
                 perc_pos_err_mm=res.perc_pos_err_mm, perc_rot_err_deg=res.perc_rot_err_deg,
                 perc_rot_err_deg_max=res.perc_rot_err_deg_max, rig=cfg.rig.name,
                 com_x=params.com[0], com_y=params.com[1], error=error,
-                rot_observable=int(res.rot_observable), com_err5_mm=res.com_err5_mm)
+                rot_observable=int(res.rot_observable), com_err5_mm=res.com_err5_mm,
+                **(res.timings or NAN_TIMINGS))
 
 
 NAN = float("nan")
+NAN_TIMINGS = dict.fromkeys(("perceive_ms", "estimate_ms", "plan_ms", "step_ms",
+                             "first_plan_ms"), NAN)
 FAILED = EpisodeResult(False, NAN, NAN, NAN, NAN, NAN, NAN, com_err_mm=NAN,
                        est_pos_err_mm=NAN)
 

@@ -31,6 +31,24 @@ class EpisodeResult:
     error: str = ""  # why the episode ended early (EpisodeLog.error)
     rot_observable: bool = True  # false: continuous symmetry, judged on position only
     com_err5_mm: float = float("nan")  # |estimated - true COM| after push 5 (nan: fewer)
+    timings: dict = dataclasses.field(default_factory=dict)  # step_timings(log)
+
+
+def step_timings(log) -> dict:
+    """The controller's time per push, ms, medians over the episode's pushes (nan: none):
+    plan_ms the whole decision (controller.act, a replan included), perceive_ms and
+    estimate_ms its update on the next observation split into perception and the rest,
+    step_ms all three; first_plan_ms the episode's first decision."""
+    act, upd, perc = (np.asarray(v, float) for v in (log.act_ms, log.update_ms,
+                                                      log.perceive_ms))
+    n = min(len(act), len(upd))
+
+    def med(v):
+        return float(np.median(v)) if len(v) else float("nan")
+
+    return dict(perceive_ms=med(perc), estimate_ms=med(upd - perc), plan_ms=med(act),
+                step_ms=med(act[:n] + upd[:n]),
+                first_plan_ms=float(act[0]) if len(act) else float("nan"))
 
 
 class TaskGoal:
@@ -107,7 +125,7 @@ class TrialMetrics(Hook):
             float(np.mean(log.plan_ms)) if log.plan_ms else 0.0, log.rig_s, log.contacts_lost,
             true_success=not log.error and controller.region.reached(truth.pose, goal.pose),
             error=log.error, rot_observable=controller.estimator.rot_observable,
-            com_err5_mm=self.com_err5_mm,
+            com_err5_mm=self.com_err5_mm, timings=step_timings(log),
             com_err_mm=float(np.linalg.norm(state.com - true_com)) * 1e3,
             est_pos_err_mm=float(np.linalg.norm(state.pose[:2] - true_pose[:2])) * 1e3)
         errs = np.array(self.frame_errors or [(np.nan, np.nan)])

@@ -63,9 +63,15 @@ def origin_motion(dxy_com, dtheta, com):
 
 def pusher_fits(shape: Shape, radius: float, clearance: float = 0.001) -> np.ndarray:
     """Outline samples where a pusher of `radius` placed outside along the normal does not
-    overlap the object (false inside narrow notches of concave shapes)."""
-    centre = shape.points - (radius + clearance) * shape.normals
-    return shape.signed_distance(centre) > radius - 1e-4
+    overlap the object (false inside narrow notches of concave shapes). Computed once per
+    shape and radius (50-100 ms on a many-vertex outline); read-only."""
+    key = ("pusher_fits", float(radius), float(clearance))
+    if key not in shape.memo:
+        centre = shape.points - (radius + clearance) * shape.normals
+        fits = shape.signed_distance(centre) > radius - 1e-4
+        fits.flags.writeable = False
+        shape.memo[key] = fits
+    return shape.memo[key]
 
 
 class AnalyticalAffordance:

@@ -93,6 +93,9 @@ class PushEKF:
         # filterpy imports scipy.stats (0.6 s): only in runs that build an EKF
         from filterpy.kalman import ExtendedKalmanFilter
 
+        from pushaff.rollout_numba import warm
+
+        warm()  # its process model's compiled rollout loaded now, not in the first update
         self.shape, self.cfg, self.radius = shape, cfg, pusher_radius
         l0 = cfg.l0 if cfg.l0 is not None else shape.limit_surface_ratio(np.zeros(2))
         self.ekf = ExtendedKalmanFilter(dim_x=7, dim_z=3)

@@ -29,7 +29,9 @@ unobservable and is not measured at all (issue 15).
 
 from __future__ import annotations
 
+import functools
 import math
+import time
 from dataclasses import dataclass, field
 
 import cv2
@@ -310,6 +312,19 @@ class Percept:
     pose: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (x, y, theta) world
 
 
+def timed(method):
+    """Adds the method's wall time to the instance's `busy_ms` (the harness's perceive_ms
+    column: pushaff.agent.episode), whether it returns or raises."""
+    @functools.wraps(method)
+    def run(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            self.busy_ms += (time.perf_counter() - t0) * 1e3
+    return run
+
+
 class Perception:
     """mask -> pose of the perceived frame; the shape encoding at the first frame.
 
@@ -328,6 +343,7 @@ class Perception:
         self.order = 1  # its rotational symmetry order (0: continuous, symmetry_order)
         self.last_theta = 0.0  # the last orientation observed
         self.copy_angles = np.zeros(1)  # rotations mapping the first view onto itself
+        self.busy_ms = 0.0  # time spent in reset() and observe(), over the object's life
 
     def segment(self, obs) -> np.ndarray:
         if obs.rgb is None:
@@ -354,6 +370,7 @@ class Perception:
                                  c.extent)
         return Percept(mask, view, centre, h, 0.0)
 
+    @timed
     def reset(self, obs) -> Percept:
         """First frame of an episode: defines the perceived frame, computes the shape."""
         p = self._percept(obs)
@@ -406,6 +423,7 @@ class Perception:
         """Whether the orientation can be seen at all (not for continuous symmetry)."""
         return self.order != 0
 
+    @timed
     def observe(self, obs, prior_theta: float | None = None, copies: bool = True) -> Percept:
         """Pose of the perceived frame in this frame; prior_theta (the predicted rotation
         since the first frame) picks among symmetric orientations, and with `copies` the

@@ -144,11 +144,15 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
     crossing = np.stack([a[:, 0], a[:, 1], nxt[:, 1], nxt[:, 0] - a[:, 0], dy])
     poses, pusher = np.empty((b, n_steps + 1, 3)), np.empty((b, n_steps + 1, 2))
     lost = np.empty((b, n_steps), bool)
-    rollout_kernel(np.ascontiguousarray(a), e, ee, crossing, pose, np.ascontiguousarray(com),
-                   np.ascontiguousarray(l), cone, np.ascontiguousarray(start),
-                   np.ascontiguousarray(du), float(radius), float(contact_tol), poses, lost,
-                   pusher)
+    rollout_kernel(_own(a), e, ee, crossing, pose, _own(com), _own(l), cone, _own(start),
+                   _own(du), float(radius), float(contact_tol), poses, lost, pusher)
     return Rollout(poses, lost, pusher)
+
+
+def _own(a) -> np.ndarray:
+    """C-contiguous and writable: numba types a read-only array (a broadcast view) apart,
+    and each type is one more overload to load from the cache in a new process."""
+    return np.require(a, float, ["C_CONTIGUOUS", "WRITEABLE"])
 
 
 def rollout_reference(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,

@@ -136,6 +136,10 @@ class Planner:
     def __init__(self, cfg: PlannerConfig, shape: Shape, affordance, rng: np.random.Generator):
         self.cfg, self.shape, self.affordance, self.rng = cfg, shape, affordance, rng
         self.angles = np.radians(ANGLES_DEG)
+        if cfg.optimiser == "rollout":  # the compiled rollout loaded now, not in a step
+            from pushaff.rollout_numba import warm
+
+            warm()
         # optional: object-frame points (M, 2) -> (M,) bool, contacts to leave out (the
         # controller's mispredicted contacts, pushaff.agent.progress)
         self.avoid = None

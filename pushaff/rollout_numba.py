@@ -137,3 +137,17 @@ def rollout_kernel(outline, edges, ee, crossing, pose, com, l, cone, start, du, 
             poses[b, k + 1, 0], poses[b, k + 1, 1], poses[b, k + 1, 2] = x, y, th
             pusher[b, k + 1, 0], pusher[b, k + 1, 1] = qx, qy
             lost[b, k] = gone or not touched
+
+
+def warm() -> None:
+    """Load the kernel now (from numba's on-disk cache; compiled on a cold cache), so that
+    the first planning step of a process does not pay for it. physics.rollout passes every
+    array C-contiguous and writable, so this call's types are the ones every call has and
+    one cached overload serves them all (docs/performance.md, first step)."""
+    tri = np.array([[0.0, 0.0], [0.02, 0.0], [0.0, 0.02]])
+    edges = np.roll(tri, -1, axis=0) - tri
+    crossing = np.ones((5, 3))
+    rollout_kernel(tri, edges, np.einsum("ij,ij->i", edges, edges), crossing,
+                   np.zeros((1, 3)), np.zeros((1, 2)), np.full(1, 0.01), np.ones((1, 4)),
+                   np.zeros((1, 2)), np.zeros((1, 2)), 0.005, 0.001, np.empty((1, 2, 3)),
+                   np.empty((1, 1), np.bool_), np.empty((1, 2, 2)))

@@ -279,6 +279,12 @@ class Shape:
         pts, w = self.mass_samples(body_mass)
         return float(w.sum()), (w @ pts) / w.sum()
 
+    @cached_property
+    def memo(self) -> dict:
+        """Results of functions of the (immutable) outline, kept with it: an evaluation
+        builds a new planner on the same shape every trial (affordance.pusher_fits)."""
+        return {}
+
     # ---- integral properties -------------------------------------------------------
     @cached_property
     def area(self) -> float:

@@ -33,14 +33,25 @@ class Hook:
 
 @dataclass
 class EpisodeLog:
-    """What the loop itself measured."""
+    """What the loop itself measured. Per push: `plan_ms` the planner's own figure
+    (`Plan.plan_ms`), `act_ms` the controller's whole decision (its replan included),
+    `update_ms` its update on the observation after the push, `perceive_ms` the part of
+    that update spent in perception (0 without a camera)."""
 
     steps: int = 0
     plan_ms: list = field(default_factory=list)
+    act_ms: list = field(default_factory=list)
+    update_ms: list = field(default_factory=list)
+    perceive_ms: list = field(default_factory=list)
     rig_s: float = 0.0  # wall time spent in the rig (pushing, observing)
     contacts_lost: int = 0
     at_goal: bool = False  # the controller's estimate inside the goal region at the end
     error: str = ""  # why the episode ended early (a frame perception could not read)
+
+
+def perception_ms(controller) -> float:
+    """The controller's perception time so far (`Perception.busy_ms`; 0 without one)."""
+    return float(getattr(getattr(controller.estimator, "perception", None), "busy_ms", 0.0))
 
 
 def run_episode(rig, controller, goal, placement=None, hooks=(), max_steps: int = 30
@@ -60,9 +71,11 @@ def run_episode(rig, controller, goal, placement=None, hooks=(), max_steps: int 
             h.on_observation(controller, obs)
         if log.steps >= max_steps:
             break
+        t0 = time.perf_counter()
         plan = controller.act(obs)
         if plan is None:
             break
+        log.act_ms.append((time.perf_counter() - t0) * 1e3)
         log.plan_ms.append(plan.plan_ms)
         for h in hooks:
             h.on_plan(controller, obs, plan)
@@ -72,11 +85,15 @@ def run_episode(rig, controller, goal, placement=None, hooks=(), max_steps: int 
         log.rig_s += time.perf_counter() - t0
         log.contacts_lost += result.contact_lost
         log.steps += 1
+        seen, t0 = perception_ms(controller), time.perf_counter()
         try:
             controller.update(result, obs)
         except PerceptionError as e:
             log.error = f"perception: {e}"
             break
+        finally:
+            log.update_ms.append((time.perf_counter() - t0) * 1e3)
+            log.perceive_ms.append(perception_ms(controller) - seen)
         for h in hooks:
             h.on_action(controller, obs, plan, result)
     log.at_goal = not log.error and controller.at_goal()
