@@ -31,6 +31,7 @@ BASE ?=
 bench: setup  ## timings against the budgets of docs/design.md §8 (BASE=<checkout>: side by side)
 	$(PYTHON) benchmarks/bench_planning.py $(if $(BASE),--base $(BASE))
 	$(PYTHON) benchmarks/bench_load.py $(if $(BASE),--base $(BASE))
+	$(PYTHON) benchmarks/bench_harness.py $(if $(BASE),--base $(BASE))
 	$(PYTHON) benchmarks/bench_perception.py
 	$(PYTHON) benchmarks/bench_pushnet.py
 	$(PYTHON) benchmarks/bench_sim.py

@@ -51,7 +51,8 @@ def bench_object(rig, shape, seg, shp, repeats: int) -> str:
     view = pose_view()
     t_seg, _ = timeit(lambda: per.segment(obs), repeats)
     t_pose, _ = timeit(pose_view, repeats)
-    t_rot, _ = timeit(lambda: match_rotation(per.ref.view, view, 0.8), repeats)
+    t_rot, _ = timeit(lambda: match_rotation(per.ref.view, view, 0.8, per.cfg, per.ref_views),
+                      repeats)
     t_all, p90 = timeit(lambda: per.observe(obs, 0.8), repeats)
     return (f"{t_seg:8.2f} {t_pose:9.2f} {t_rot:7.2f} {t_all:7.2f} {p90:6.2f} "
             f"{t_shape:12.2f}")

@@ -196,6 +196,11 @@ class UNet(nn.Module):
 
 class _PlainNet(nn.Module):
     NAME = ""
+    IN_CHANNELS = 0
+    runtime = None  # a callable in place of forward in predict (pushaff.onnx_runtime)
+
+    def run(self, x: torch.Tensor) -> torch.Tensor:
+        return self(x) if self.runtime is None else self.runtime(x)
 
     @classmethod
     def from_config(cls, cfg):
@@ -213,6 +218,7 @@ class SegmentationNet(_PlainNet):
     """
 
     NAME = "segmentation"
+    IN_CHANNELS = 5
 
     def __init__(self, channels=(16, 32, 64), depth_scale: float = 0.02):
         super().__init__()
@@ -247,7 +253,7 @@ class SegmentationNet(_PlainNet):
         self.eval()
         try:
             x = self.inputs(rgb, depth, self.depth_scale).to(next(self.parameters()).device)
-            return torch.sigmoid(self(x))[0, 0].cpu().numpy().astype(np.float32)
+            return torch.sigmoid(self.run(x))[0, 0].cpu().numpy().astype(np.float32)
         finally:
             self.train(was)
 
@@ -261,6 +267,7 @@ class ShapeNet(_PlainNet):
     """
 
     NAME = "shape"
+    IN_CHANNELS = 3
 
     def __init__(self, channels=(16, 32, 64), coord_scale: float = 0.1):
         super().__init__()
@@ -288,7 +295,7 @@ class ShapeNet(_PlainNet):
         self.eval()
         try:
             x = self.inputs(enc, self.coord_scale).to(next(self.parameters()).device)
-            y = self(x)[0]
+            y = self.run(x)[0]
             n = F.normalize(y[1:3], dim=0, eps=1e-6)
             out = torch.cat([torch.sigmoid(y[:1]), n], dim=0).permute(1, 2, 0)
             return out.cpu().numpy().astype(np.float32)

@@ -207,21 +207,44 @@ def rotate_view(view: np.ndarray, angle: float) -> np.ndarray:
                           borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
 
 
-def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray) -> np.ndarray:
+class RotatedViews:
+    """`rotate_view(ref, a)` for a fixed reference view, kept for up to `limit` angles (the
+    coarse search's angles are the same every frame, and so are many of the first fine
+    step's): the same arrays, without their warps (~90 of a frame's 120 for an
+    asymmetric object)."""
+
+    def __init__(self, ref: np.ndarray, limit: int = 512):
+        self.ref, self.limit, self.views = ref, limit, {}
+
+    def __call__(self, angle: float) -> np.ndarray:
+        v = self.views.get(angle)
+        if v is None:
+            v = rotate_view(self.ref, angle)
+            if len(self.views) < self.limit:
+                self.views[angle] = v
+        return v
+
+
+def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray,
+            views: RotatedViews | None = None) -> np.ndarray:
     """Squared mismatch of the rotated reference and the current view, as a fraction of
-    the current view's area (0: identical; ~0.01 from pixelisation; a wrong pose: 0.3+)."""
+    the current view's area (0: identical; ~0.01 from pixelisation; a wrong pose: 0.3+).
+    `views`: `ref`'s RotatedViews."""
     area = max(float(cur.sum()), 1e-9)
-    return np.array([float(np.sum((rotate_view(ref, a) - cur) ** 2)) / area for a in angles])
+    rot = views or (lambda a: rotate_view(ref, a))
+    return np.array([float(np.sum((rot(float(a)) - cur) ** 2)) / area for a in angles])
 
 
 def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
-                   cfg: PerceptionConfig | None = None) -> tuple[float, float, int]:
+                   cfg: PerceptionConfig | None = None, views: RotatedViews | None = None
+                   ) -> tuple[float, float, int]:
     """Rotation (rad, in (-pi, pi]) that maps the view `ref` onto `cur`, its score and the
-    number of near-equal (symmetric) minima found by the coarse search."""
+    number of near-equal (symmetric) minima found by the coarse search (`views`: `ref`'s
+    RotatedViews, if kept)."""
     cfg = cfg or PerceptionConfig()
     step = math.radians(cfg.coarse_step_deg)
     angles = np.arange(-math.pi, math.pi, step)
-    s = _scores(ref, cur, angles)
+    s = _scores(ref, cur, angles, views)
     # local minima of the circular score curve, and those as good as the best
     is_min = (s <= np.roll(s, 1)) & (s <= np.roll(s, -1))
     cand = np.flatnonzero(is_min)
@@ -231,18 +254,18 @@ def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
         pick = near[np.argmin(s[near])]
     else:
         pick = near[np.argmin(np.abs(wrap(angles[near] - prior)))]
-    a = refine_rotation(ref, cur, float(angles[pick]), step, cfg)
-    return float(wrap(a)), float(_scores(ref, cur, np.array([a]))[0]), int(len(near))
+    a = refine_rotation(ref, cur, float(angles[pick]), step, cfg, views)
+    return float(wrap(a)), float(_scores(ref, cur, np.array([a]), views)[0]), int(len(near))
 
 
 def refine_rotation(ref: np.ndarray, cur: np.ndarray, a: float, width: float,
-                    cfg: PerceptionConfig) -> float:
+                    cfg: PerceptionConfig, views: RotatedViews | None = None) -> float:
     """The score minimum within `width` rad of `a`, by the finer steps of `fine_steps_deg`
     (each with a parabola through the minimum and its neighbours)."""
     for fine in cfg.fine_steps_deg:
         f = math.radians(fine)
         trial = a + np.arange(-width, width + f / 2, f)
-        ts = _scores(ref, cur, trial)
+        ts = _scores(ref, cur, trial, views)
         i = int(np.argmin(ts))
         if 0 < i < len(ts) - 1:
             den = ts[i - 1] - 2 * ts[i] + ts[i + 1]
@@ -344,6 +367,7 @@ class Perception:
         self.last_theta = 0.0  # the last orientation observed
         self.copy_angles = np.zeros(1)  # rotations mapping the first view onto itself
         self.busy_ms = 0.0  # time spent in reset() and observe(), over the object's life
+        self.ref_views: RotatedViews | None = None  # the first view's, rotated
 
     def segment(self, obs) -> np.ndarray:
         if obs.rgb is None:
@@ -376,7 +400,8 @@ class Perception:
         p = self._percept(obs)
         p.pose = np.array([*p.centre, 0.0])
         self.ref, self.last_theta = p, 0.0
-        self.symmetries = match_rotation(p.view, p.view, 0.0, self.cfg)[2]
+        self.ref_views = RotatedViews(p.view)
+        self.symmetries = match_rotation(p.view, p.view, 0.0, self.cfg, self.ref_views)[2]
         self.order = symmetry_order(p.view, self.cfg)
         self.copy_angles = self._copy_angles(p.view)
         inputs = encoding_inputs(p.view, self.cfg.extent)
@@ -406,16 +431,17 @@ class Perception:
         (0 first; 2 pi k / order plus the view's own small asymmetry)."""
         n = self.order if self.order > 1 else 1
         step = math.radians(self.cfg.coarse_step_deg)
-        return np.array([0.0] + [refine_rotation(view, view, 2 * math.pi * k / n, step, self.cfg)
-                                 for k in range(1, n)])
+        views = self.ref_views if getattr(self.ref_views, "ref", None) is view else None
+        return np.array([0.0] + [refine_rotation(view, view, 2 * math.pi * k / n, step, self.cfg,
+                                                 views) for k in range(1, n)])
 
     def average_copies(self, view: np.ndarray, theta: float) -> float:
         """The orientation `theta` of a symmetric object averaged over its symmetric
         copies: each copy's score minimum (found near theta + its copy angle) is an
         estimate of theta from other edges of the outline, so their mean is less noisy."""
         step = math.radians(self.cfg.coarse_step_deg)
-        est = [refine_rotation(self.ref.view, view, theta + c, step, self.cfg) - c
-               for c in self.copy_angles]
+        est = [refine_rotation(self.ref.view, view, theta + c, step, self.cfg,
+                               self.ref_views) - c for c in self.copy_angles]
         return float(wrap(theta + np.mean(wrap(np.array(est) - theta))))
 
     @property
@@ -439,7 +465,8 @@ class Perception:
             p.pose = np.array([*p.centre, p.theta])
             self.last_theta = p.theta
             return p
-        p.theta, _, p.symmetric_minima = match_rotation(self.ref.view, p.view, prior, self.cfg)
+        p.theta, _, p.symmetric_minima = match_rotation(self.ref.view, p.view, prior, self.cfg,
+                                                        self.ref_views)
         if copies and len(self.copy_angles) > 1:
             p.theta = self.average_copies(p.view, p.theta)
         p.pose = np.array([*p.centre, p.theta])
@@ -458,26 +485,30 @@ def largest_component(mask: np.ndarray) -> np.ndarray:
 
 def make_perception(cfg) -> Perception | None:
     """From the `perception` config group: name none | oracle | cnn; `segmentation` and
-    `shape`: checkpoint paths (pushaff.nets.save_net files) or null; the rest are
+    `shape`: checkpoint paths (pushaff.nets.save_net files) or null; `runtime`: what runs
+    the nets, onnxruntime (the default) or torch (pushaff.onnx_runtime); the rest are
     PerceptionConfig fields."""
     if cfg is None or cfg.get("name", "none") == "none":
         return None
-    d = {k: v for k, v in dict(cfg).items() if k not in ("name", "segmentation", "shape")}
+    own = ("name", "segmentation", "shape", "runtime")
+    d = {k: v for k, v in dict(cfg).items() if k not in own}
     names = {f.name for f in PerceptionConfig.__dataclass_fields__.values()}
     unknown = set(d) - names
     if unknown:
-        raise ConfigError(f"perception: unknown keys {sorted(unknown)} (known: name, "
-                         f"segmentation, shape, {', '.join(sorted(names))})")
+        raise ConfigError(f"perception: unknown keys {sorted(unknown)} (known: "
+                         f"{', '.join(own[1:])}, {', '.join(sorted(names))})")
+    runtime = str(cfg.get("runtime") or "onnxruntime")
     seg = shape = None
     if cfg.get("segmentation"):
-        seg = _load(cfg.segmentation, "segmentation").predict
+        seg = _load(cfg.segmentation, "segmentation", runtime).predict
     if cfg.get("shape"):
-        shape = _load(cfg.shape, "shape").predict
+        shape = _load(cfg.shape, "shape", runtime).predict
     return Perception(PerceptionConfig(**d), seg, shape)
 
 
-def _load(path, expected: str):
+def _load(path, expected: str, runtime: str = "torch"):
     from pushaff.nets import load_net  # torch only when a net is used
+    from pushaff.onnx_runtime import use_runtime
     from pushaff.shapes import resolve_path
 
-    return load_net(resolve_path(str(path)), expected=expected)
+    return use_runtime(load_net(resolve_path(str(path)), expected=expected), runtime)

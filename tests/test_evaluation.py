@@ -36,6 +36,23 @@ def test_evaluation_writes_contract_tables(tmp_path):
     ok = trials[trials.success == 1]
     assert (ok.end_pos_err_mm < 7.5).all() and (ok.end_rot_err_deg < 5).all()
     assert summary.trials.sum() == 8
+    # the controller's time per push (no camera here: no perception time)
+    assert (trials.perceive_ms == 0).all() and (trials.estimate_ms >= 0).all()
+    assert (trials.plan_ms > 0).all() and (trials.first_plan_ms > 0).all()
+    assert (trials.step_ms >= trials.plan_ms).all()
+
+
+def test_step_timings_are_medians_over_the_pushes():
+    from types import SimpleNamespace
+
+    from evaluation.trial import step_timings
+
+    log = SimpleNamespace(act_ms=[5.0, 1.0, 3.0], update_ms=[2.0, 2.0, 2.0],
+                          perceive_ms=[1.0, 1.0, 1.5])
+    assert step_timings(log) == dict(perceive_ms=1.0, estimate_ms=1.0, plan_ms=3.0,
+                                     step_ms=5.0, first_plan_ms=5.0)
+    none = step_timings(SimpleNamespace(act_ms=[], update_ms=[], perceive_ms=[]))
+    assert all(np.isnan(v) for v in none.values())
 
 
 def test_same_config_same_results(tmp_path):
@@ -177,6 +194,9 @@ def test_perception_in_the_loop_plans_in_the_perceived_frame(tmp_path):
     assert (t.end_pos_err_mm < 12).all()
     # the perception spec (issue 5): position within 3 mm, orientation within 2 deg
     assert (t.perc_pos_err_mm < 3.0).all() and (t.perc_rot_err_deg < 2.0).all()
+    # perception's time is counted apart from the EKF's, and both within the step
+    assert (t.perceive_ms > 0).all() and (t.estimate_ms > 0).all()
+    assert (t.step_ms >= t.perceive_ms).all() and (t.step_ms >= t.plan_ms).all()
 
 
 def test_perception_needs_a_camera(tmp_path):
@@ -198,6 +218,9 @@ def test_full_system_with_the_committed_perception_checkpoints(tmp_path):
     assert (t.perception == "cnn").all() and t.success.all()
     # the perception spec (issue 5): position within 3 mm, orientation within 2 deg
     assert (t.perc_pos_err_mm < 3.0).all() and (t.perc_rot_err_deg < 2.0).all()
+    # perception's time is counted apart from the EKF's, and both within the step
+    assert (t.perceive_ms > 0).all() and (t.estimate_ms > 0).all()
+    assert (t.step_ms >= t.perceive_ms).all() and (t.step_ms >= t.plan_ms).all()
 
 
 def test_hidden_truth_gives_the_same_trials(tmp_path):

@@ -10,6 +10,7 @@ from pushaff.perception import (
     Perception,
     PerceptionConfig,
     PerceptionError,
+    RotatedViews,
     backproject,
     match_rotation,
     project,
@@ -84,6 +85,22 @@ def test_match_rotation_recovers_a_rotation(ushape):
         est, score, _ = match_rotation(ref, cur)
         assert abs(math.remainder(est - d, 2 * math.pi)) < math.radians(0.5)
         assert score < 0.05
+
+
+def test_kept_rotated_views_give_the_same_bits_with_fewer_warps(ushape, monkeypatch):
+    import pushaff.perception as perception
+
+    ref = rasterise(ushape, theta=0.4)[..., 0]
+    frames = [rasterise(ushape, theta=0.4 + d)[..., 0] for d in (0.3, -1.1, 0.31, 2.5)]
+    plain = [match_rotation(ref, cur, prior=0.2) for cur in frames]
+    warps = []
+    rotate = perception.rotate_view
+    monkeypatch.setattr(perception, "rotate_view", lambda v, a: warps.append(a) or rotate(v, a))
+    views = RotatedViews(ref)
+    kept = [match_rotation(ref, cur, 0.2, None, views) for cur in frames]
+    assert kept == plain  # the same floats, not merely close
+    # uncached ~120 warps a frame (90 coarse angles, ~30 fine); kept, the 90 are warped once
+    assert len(warps) < 90 + 40 * len(frames)
 
 
 def test_symmetric_object_takes_the_copy_nearest_the_prior(test_shapes):

@@ -45,3 +45,46 @@ def test_compiled_rollout_broadcasts_like_the_reference(square):
     b = rollout_reference(square, [0, 0, 0.1], [0.0, 0.0], 0.035, 0.5, start, u)
     assert a.poses.shape == (3, 12, 3)  # 11 substeps of the longest push (5.1 cm)
     assert np.array_equal(a.poses, b.poses) and np.array_equal(a.lost, b.lost)
+
+
+CACHE_PROBE = """
+import json
+import numpy as np
+from pushaff.physics import rollout
+from pushaff.rollout_numba import rollout_kernel, warm
+from pushaff.shapes import Shape
+
+warm()
+sq = Shape("sq", np.array([[-0.03, -0.03], [0.03, -0.03], [0.03, 0.03], [-0.03, 0.03]]))
+start = np.broadcast_to([-0.04, 0.0], (4, 2))  # a read-only view, as planners pass
+rollout(sq, np.zeros(3), sq.centroid, 0.02, 0.5, start, np.array([[0.03, 0.0]]))
+s = rollout_kernel.stats
+print(json.dumps(dict(hits=sum(s.cache_hits.values()), misses=sum(s.cache_misses.values()),
+                      overloads=len(rollout_kernel.signatures), path=s.cache_path)))
+"""
+
+
+def _probe(cache_dir):
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir), PYTHONPATH=str(root))
+    out = subprocess.run([sys.executable, "-c", CACHE_PROBE], env=env, cwd=root,
+                         capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_a_new_process_loads_the_kernel_from_the_disk_cache(tmp_path):
+    """The first process compiles into the (empty) cache directory; the next one finds the
+    kernel there, and the warm-up and a planner's call share its one overload."""
+    first = _probe(tmp_path)
+    assert first["misses"] >= 1 and first["hits"] == 0  # a cold cache: compiled once
+    assert first["path"].startswith(str(tmp_path))
+    assert list(tmp_path.rglob("rollout_numba.rollout_kernel-*.nbi"))
+    second = _probe(tmp_path)
+    assert second == dict(first, hits=1, misses=0)
+    assert second["overloads"] == 1

@@ -199,3 +199,34 @@ def test_missing_image_data_is_a_clear_error(tmp_path):
         f["samples/rgb"] = np.zeros((1, 4, 4, 3), np.uint8)
     with pytest.raises(DataError, match="no 'samples/depth'"):
         train(train_cfg(tmp_path, "model=segmentation", f"data={tmp_path / 'bare.h5'}"))
+
+
+def test_onnx_runtime_predicts_as_torch_and_reuses_its_export(tmp_path, monkeypatch):
+    import pushaff.onnx_runtime as ort_run
+
+    monkeypatch.setenv("PUSHAFF_CACHE_DIR", str(tmp_path))
+    rng = np.random.default_rng(1)
+    seg = SegmentationNet(channels=(4, 8, 8)).eval()
+    for m in seg.modules():  # BatchNorm statistics away from the identity: folded for real
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.running_mean.uniform_(-0.5, 0.5)
+            m.running_var.uniform_(0.5, 2.0)
+    rgb = rng.integers(0, 256, (37, 50, 3), dtype=np.uint8)  # odd sizes: the padded path
+    depth = rng.uniform(1.45, 1.5, (37, 50)).astype(np.float32)
+    want = seg.predict(rgb, depth)
+    fast = ort_run.use_runtime(SegmentationNet(channels=(4, 8, 8)), "torch")
+    fast.load_state_dict(seg.state_dict())
+    fast.eval()
+    assert fast.runtime is None and np.array_equal(fast.predict(rgb, depth), want)
+    ort_run.use_runtime(fast, "onnxruntime")
+    assert np.allclose(fast.predict(rgb, depth), want, atol=1e-5)
+    assert len(list((tmp_path / "onnx").glob("segmentation-*.onnx"))) == 1
+
+    def no_export(*a, **k):
+        raise AssertionError("exported again despite the cached model")
+
+    monkeypatch.setattr(ort_run, "export", no_export)
+    again = ort_run.use_runtime(seg, "onnxruntime")
+    assert np.allclose(again.predict(rgb, depth), want, atol=1e-5)
+    with pytest.raises(Exception, match="unknown; one of onnxruntime, torch"):
+        ort_run.use_runtime(seg, "tensorrt")

@@ -9,3 +9,6 @@ name: cnn
 # the rig's own segmentation checkpoint where it names one (rig=sim_real: fine-tuned on its look)
 segmentation: ${oc.select:rig.segmentation,pushaff/assets/checkpoints/segmentation.pt}
 shape: pushaff/assets/checkpoints/shape.pt
+# what runs the two nets: onnxruntime (exported once per machine and cached: ~/.cache/pushaff,
+# or $PUSHAFF_CACHE_DIR; same masks, 1.6-2x faster on one core) or torch (eager mode)
+runtime: onnxruntime
