@@ -1,6 +1,7 @@
 """Perception per frame against the docs/design.md §8 budget (50 ms, one core).
 
 python benchmarks/bench_perception.py [--repeats N] [--segmentation CKPT] [--shape CKPT]
+        [--runtime onnxruntime|torch]
 
 Renders the test objects in the pybullet world (the evaluation camera) and times, per frame:
 the segmentation CNN, pose from mask + depth with the top-down view, and the orientation
@@ -19,6 +20,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # budgets are per core
 import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
+from pushaff.onnx_runtime import RUNTIMES, use_runtime  # noqa: E402
 from pushaff.perception import Perception, locate, match_rotation  # noqa: E402
 from pushaff.rig.base import ObjectParams, Placement  # noqa: E402
 from pushaff.rig.sim_rig import SimRig  # noqa: E402
@@ -58,26 +60,31 @@ def bench_object(rig, shape, seg, shp, repeats: int) -> str:
             f"{t_shape:12.2f}")
 
 
+def load(path, expected: str, runtime: str):
+    from pushaff.nets import load_net
+
+    return use_runtime(load_net(path, expected=expected), runtime)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--segmentation", default=str(DEFAULT / "segmentation.pt"))
     ap.add_argument("--shape", default=str(DEFAULT / "shape.pt"))
+    ap.add_argument("--runtime", default="onnxruntime", choices=RUNTIMES,
+                    help="what runs the nets (perception.runtime)")
     args = ap.parse_args(argv)
     import torch
 
     torch.set_num_threads(1)
     seg = shp = None
     if os.path.isfile(args.segmentation):
-        from pushaff.nets import load_net
-
-        seg = load_net(args.segmentation, expected="segmentation").predict
+        seg = load(args.segmentation, "segmentation", args.runtime).predict
     if os.path.isfile(args.shape):
-        from pushaff.nets import load_net
-
-        shp = load_net(args.shape, expected="shape").predict
+        shp = load(args.shape, "shape", args.runtime).predict
     print(f"segmentation: {'CNN ' + args.segmentation if seg else 'ground-truth mask'}; "
-          f"shape: {'CNN ' + args.shape if shp else 'traced from the view'}")
+          f"shape: {'CNN ' + args.shape if shp else 'traced from the view'}; "
+          f"runtime: {args.runtime}")
     cfg = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim.yaml")
     sim = {k: v for k, v in OmegaConf.to_container(cfg, resolve=False).items()
            if k not in ("name", "render", "retract")}
