@@ -1,7 +1,7 @@
 """Perception per frame against the docs/design.md §8 budget (50 ms, one core).
 
 python benchmarks/bench_perception.py [--repeats N] [--segmentation CKPT] [--shape CKPT]
-        [--runtime onnxruntime|torch]
+        [--runtime onnxruntime|torch] [--crop PX]
 
 Renders the test objects in the pybullet world (the evaluation camera) and times, per frame:
 the segmentation CNN, pose from mask + depth with the top-down view, and the orientation
@@ -21,7 +21,7 @@ import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
 from pushaff.onnx_runtime import RUNTIMES, use_runtime  # noqa: E402
-from pushaff.perception import Perception, locate, match_rotation  # noqa: E402
+from pushaff.perception import Perception, PerceptionConfig, locate, match_rotation  # noqa: E402
 from pushaff.rig.base import ObjectParams, Placement  # noqa: E402
 from pushaff.rig.sim_rig import SimRig  # noqa: E402
 from pushaff.shapes import PROJECT_ROOT, load_object_set  # noqa: E402
@@ -39,10 +39,10 @@ def timeit(fn, repeats):
     return np.median(t), np.percentile(t, 90)
 
 
-def bench_object(rig, shape, seg, shp, repeats: int) -> str:
+def bench_object(rig, shape, seg, shp, repeats: int, pcfg: PerceptionConfig) -> str:
     obs0 = rig.reset(Placement(shape, np.array([0.06, 0.01, 0.3]), ObjectParams(shape.centroid)))
     obs = rig.reset(Placement(shape, np.array([0.1, -0.02, 1.1]), ObjectParams(shape.centroid)))
-    per = Perception(segmenter=seg, shape_net=shp)
+    per = Perception(pcfg, segmenter=seg, shape_net=shp)
     t_shape, _ = timeit(lambda: per.reset(obs0), max(3, repeats // 5))
     mask = per.segment(obs)
     K, T = obs.camera_K, obs.camera_T_world
@@ -73,6 +73,8 @@ def main(argv=None):
     ap.add_argument("--shape", default=str(DEFAULT / "shape.pt"))
     ap.add_argument("--runtime", default="onnxruntime", choices=RUNTIMES,
                     help="what runs the nets (perception.runtime)")
+    ap.add_argument("--crop", type=int, default=None,
+                    help="segmentation window, px (default: conf/perception/cnn.yaml's)")
     args = ap.parse_args(argv)
     import torch
 
@@ -85,6 +87,10 @@ def main(argv=None):
     print(f"segmentation: {'CNN ' + args.segmentation if seg else 'ground-truth mask'}; "
           f"shape: {'CNN ' + args.shape if shp else 'traced from the view'}; "
           f"runtime: {args.runtime}")
+    cnn = OmegaConf.load(PROJECT_ROOT / "conf/perception/cnn.yaml")
+    pcfg = PerceptionConfig(crop=cnn.crop if args.crop is None else args.crop,
+                            crop_margin=cnn.crop_margin)
+    print(f"segmentation window: {pcfg.crop or 'the whole frame'}")
     cfg = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim.yaml")
     sim = {k: v for k, v in OmegaConf.to_container(cfg, resolve=False).items()
            if k not in ("name", "render", "retract")}
@@ -94,7 +100,7 @@ def main(argv=None):
           f"{'p90':>6s} {'shape (once)':>12s}  ms; budget per frame 50")
     try:
         for name, shape in shapes.items():
-            print(f"{name:7s} " + bench_object(rig, shape, seg, shp, args.repeats))
+            print(f"{name:7s} " + bench_object(rig, shape, seg, shp, args.repeats, pcfg))
     finally:
         rig.close()
 

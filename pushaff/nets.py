@@ -247,13 +247,22 @@ class SegmentationNet(_PlainNet):
         return self.unet(x)
 
     @torch.no_grad()
-    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
-        """(H, W, 3) uint8, (H, W) metres -> (H, W) float32 object probability."""
+    def predict(self, rgb: np.ndarray, depth: np.ndarray, window=None) -> np.ndarray:
+        """(H, W, 3) uint8, (H, W) metres -> (H, W) float32 object probability. `window`
+        (row0, row1, col0, col1): the net runs on that part of the frame only (its inputs
+        made from the whole frame: the table's depth is the whole frame's median), and
+        the probability is 0 outside it."""
         was = self.training
         self.eval()
         try:
             x = self.inputs(rgb, depth, self.depth_scale).to(next(self.parameters()).device)
-            return torch.sigmoid(self.run(x))[0, 0].cpu().numpy().astype(np.float32)
+            if window is None:
+                return torch.sigmoid(self.run(x))[0, 0].cpu().numpy().astype(np.float32)
+            r0, r1, c0, c1 = window
+            out = np.zeros(x.shape[-2:], np.float32)
+            y = self.run(x[:, :, r0:r1, c0:c1].contiguous())
+            out[r0:r1, c0:c1] = torch.sigmoid(y)[0, 0].cpu().numpy()
+            return out
         finally:
             self.train(was)
 

@@ -59,6 +59,9 @@ class PerceptionConfig:
     continuous_tol: float = 0.035  # a first view matching itself this well at every angle
     # has continuous symmetry (a disc: 0.014 from pixelisation; an octagon 0.075, hex 0.14)
     max_order: int = 12  # highest discrete symmetry order looked for
+    crop: int = 0  # px: segment a crop x crop window around the last frame's mask (the
+    # object and `crop_margin` around it inside; else the whole frame); 0: whole frames
+    crop_margin: int = 12
     simplify_px: float = 0.7  # polygon approximation tolerance of the outline, pixels
     pos_std: float = 0.0005  # m, rad: the observation noise the EKF assumes for perceived
     rot_std_deg: float = 0.5  # poses (measured: 0.2 mm, 0.2 deg median; tails larger)
@@ -72,6 +75,7 @@ class PerceptionConfig:
     def __post_init__(self):
         self.depth_range = tuple(float(v) for v in self.depth_range)
         self.fine_steps_deg = tuple(float(v) for v in self.fine_steps_deg)
+        require(self, "perception", non_negative=("crop", "crop_margin"))
         require(self, "perception", positive=("size", "extent", "min_pixels",
                                               "coarse_step_deg", "pos_std", "rot_std_deg",
                                               "track_spin_deg"),
@@ -368,6 +372,7 @@ class Perception:
         self.copy_angles = np.zeros(1)  # rotations mapping the first view onto itself
         self.busy_ms = 0.0  # time spent in reset() and observe(), over the object's life
         self.ref_views: RotatedViews | None = None  # the first view's, rotated
+        self.last_box = None  # the last mask's rows and columns (row0, row1, col0, col1)
 
     def segment(self, obs) -> np.ndarray:
         if obs.rgb is None:
@@ -380,12 +385,27 @@ class Perception:
                 raise PerceptionError("no segmenter and no ground-truth mask in the frame")
             mask = np.asarray(obs.mask, bool)
         else:
-            mask = np.asarray(self.segmenter(obs.rgb, obs.depth)) >= self.cfg.mask_threshold
+            mask = self._segment_cnn(obs)
         n = int(mask.sum())
         if n < self.cfg.min_pixels:
+            self.last_box = None
             raise PerceptionError(f"no object found: {n} mask pixels (< min_pixels="
                                   f"{self.cfg.min_pixels})")
-        return largest_component(mask)
+        mask = largest_component(mask)
+        rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+        self.last_box = (rows[0], rows[-1] + 1, cols[0], cols[-1] + 1)
+        return mask
+
+    def _segment_cnn(self, obs) -> np.ndarray:
+        """The segmenter's mask, of the `crop` window around the last frame's mask where
+        the object lies well inside it, else of the whole frame."""
+        thr, win = self.cfg.mask_threshold, crop_window(self.last_box, obs.rgb.shape[:2],
+                                                       self.cfg)
+        if win is not None:
+            mask = np.asarray(self.segmenter(obs.rgb, obs.depth, window=win)) >= thr
+            if inside_window(mask, win, obs.rgb.shape[:2], self.cfg.crop_margin):
+                return mask
+        return np.asarray(self.segmenter(obs.rgb, obs.depth)) >= thr
 
     def _percept(self, obs) -> Percept:
         c = self.cfg
@@ -397,6 +417,7 @@ class Perception:
     @timed
     def reset(self, obs) -> Percept:
         """First frame of an episode: defines the perceived frame, computes the shape."""
+        self.last_box = None  # a new episode: the whole frame first
         p = self._percept(obs)
         p.pose = np.array([*p.centre, 0.0])
         self.ref, self.last_theta = p, 0.0
@@ -472,6 +493,37 @@ class Perception:
         p.pose = np.array([*p.centre, p.theta])
         self.last_theta = p.theta
         return p
+
+
+def crop_window(box, shape_hw, cfg: PerceptionConfig):
+    """(row0, row1, col0, col1) of the `cfg.crop` window centred on `box`, its corner on
+    a multiple of 4 (the segmentation U-Net's two poolings see the same pixel grid as in
+    the whole frame), inside the frame; None without a box or crop, or where the box and
+    its margin do not fit."""
+    if box is None or not cfg.crop or cfg.crop >= min(shape_hw):
+        return None
+    size, m = int(cfg.crop), int(cfg.crop_margin)
+    r0, r1, c0, c1 = box
+    if max(r1 - r0, c1 - c0) + 2 * m > size:
+        return None
+    corner = []
+    for lo, hi, n in ((r0, r1, shape_hw[0]), (c0, c1, shape_hw[1])):
+        start = int(round(((lo + hi) / 2 - size / 2) / 4)) * 4
+        corner.append(min(max(start, 0), (n - size) // 4 * 4))
+    (a, b) = corner
+    return a, a + size, b, b + size
+
+
+def inside_window(mask: np.ndarray, win, shape_hw, margin: int) -> bool:
+    """Whether the mask keeps `margin` pixels from every window edge that is not the
+    frame's own edge (an object reaching closer may go on outside the window)."""
+    rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+    if not len(rows):
+        return False
+    r0, r1, c0, c1 = win
+    return ((r0 == 0 or rows[0] >= r0 + margin) and (r1 == shape_hw[0] or rows[-1] < r1 - margin)
+            and (c0 == 0 or cols[0] >= c0 + margin)
+            and (c1 == shape_hw[1] or cols[-1] < c1 - margin))
 
 
 def largest_component(mask: np.ndarray) -> np.ndarray:

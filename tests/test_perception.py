@@ -244,3 +244,45 @@ def test_a_hexagon_orientation_averaged_over_its_copies(world, test_shapes):
         mean.append(math.remainder(avg - a, 2 * math.pi))
     rms = lambda e: float(np.sqrt(np.mean(np.square(np.degrees(e)))))  # noqa: E731
     assert rms(mean) < 0.9 * rms(single) and rms(mean) < 1.0
+
+
+def test_segmentation_crop_around_the_last_mask_gives_the_whole_frames_mask(world, test_shapes):
+    from pushaff.nets import load_net
+    from pushaff.shapes import PROJECT_ROOT
+
+    net = load_net(PROJECT_ROOT / "pushaff/assets/checkpoints/segmentation.pt",
+                   expected="segmentation")
+    windows = []
+
+    def seg(rgb, depth, window=None):
+        windows.append(window)
+        return net.predict(rgb, depth, window)
+
+    shape = test_shapes["butter"]
+    frames = [frame(world, shape, np.array([0.08 + dx, 0.01, th]))
+              for dx, th in ((0.0, 0.3), (0.02, 0.6), (0.035, 0.9))]
+    whole, crop = Perception(segmenter=seg), Perception(PerceptionConfig(crop=80), seg)
+    for per in (whole, crop):
+        per.reset(frames[0])
+    for f in frames[1:]:
+        a, b = whole.observe(f, prior_theta=0.4), crop.observe(f, prior_theta=0.4)
+        assert np.array_equal(a.mask, b.mask) and np.array_equal(a.pose, b.pose)
+    # the whole frame for the two references and the whole-frame observations, then 80 x 80
+    crops = [w for w in windows if w is not None]
+    assert len(crops) == 2 and all(w[1] - w[0] == w[3] - w[2] == 80 for w in crops)
+    assert all(w[0] % 4 == 0 and w[2] % 4 == 0 for w in crops)
+
+
+def test_a_crop_the_object_reaches_the_edge_of_falls_back_to_the_whole_frame():
+    from pushaff.perception import crop_window, inside_window
+
+    cfg = PerceptionConfig(crop=80, crop_margin=12)
+    assert crop_window(None, (128, 128), cfg) is None  # no last mask: the whole frame
+    assert crop_window((10, 70, 10, 40), (128, 128), cfg) is None  # 60 + 2 x 12 > 80
+    win = crop_window((50, 80, 90, 120), (128, 128), cfg)
+    assert win == (24, 104, 48, 128)  # centred, aligned, kept inside the frame
+    mask = np.zeros((128, 128), bool)
+    mask[50:80, 90:128] = True  # at the frame's own edge: fine
+    assert inside_window(mask, win, (128, 128), 12)
+    mask[30:40, 90:100] = True  # within 12 px of the window's top edge: may go on outside
+    assert not inside_window(mask, win, (128, 128), 12)

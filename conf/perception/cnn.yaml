@@ -12,3 +12,8 @@ shape: pushaff/assets/checkpoints/shape.pt
 # what runs the two nets: onnxruntime (exported once per machine and cached: ~/.cache/pushaff,
 # or $PUSHAFF_CACHE_DIR; same masks, 1.6-2x faster on one core) or torch (eager mode)
 runtime: onnxruntime
+# px: the segmentation net runs on a crop x crop window around the last frame's mask where
+# the object lies crop_margin inside it (else, and at an episode's first frame, the whole
+# 128 x 128 frame): 0.44 of the work, the same masks (docs/performance.md); 0: whole frames
+crop: 80
+crop_margin: 12
