@@ -348,7 +348,7 @@ def timed(method):
         try:
             return method(self, *args, **kwargs)
         finally:
-            self.busy_ms += (time.perf_counter() - t0) * 1e3
+            self.busy_ms = getattr(self, "busy_ms", 0.0) + (time.perf_counter() - t0) * 1e3
     return run
 
 
