@@ -196,6 +196,11 @@ class UNet(nn.Module):
 
 class _PlainNet(nn.Module):
     NAME = ""
+    IN_CHANNELS = 0
+    runtime = None  # a callable in place of forward in predict (pushaff.onnx_runtime)
+
+    def run(self, x: torch.Tensor) -> torch.Tensor:
+        return self(x) if self.runtime is None else self.runtime(x)
 
     @classmethod
     def from_config(cls, cfg):
@@ -213,6 +218,7 @@ class SegmentationNet(_PlainNet):
     """
 
     NAME = "segmentation"
+    IN_CHANNELS = 5
 
     def __init__(self, channels=(16, 32, 64), depth_scale: float = 0.02):
         super().__init__()
@@ -241,13 +247,22 @@ class SegmentationNet(_PlainNet):
         return self.unet(x)
 
     @torch.no_grad()
-    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
-        """(H, W, 3) uint8, (H, W) metres -> (H, W) float32 object probability."""
+    def predict(self, rgb: np.ndarray, depth: np.ndarray, window=None) -> np.ndarray:
+        """(H, W, 3) uint8, (H, W) metres -> (H, W) float32 object probability. `window`
+        (row0, row1, col0, col1): the net runs on that part of the frame only (its inputs
+        made from the whole frame: the table's depth is the whole frame's median), and
+        the probability is 0 outside it."""
         was = self.training
         self.eval()
         try:
             x = self.inputs(rgb, depth, self.depth_scale).to(next(self.parameters()).device)
-            return torch.sigmoid(self(x))[0, 0].cpu().numpy().astype(np.float32)
+            if window is None:
+                return torch.sigmoid(self.run(x))[0, 0].cpu().numpy().astype(np.float32)
+            r0, r1, c0, c1 = window
+            out = np.zeros(x.shape[-2:], np.float32)
+            y = self.run(x[:, :, r0:r1, c0:c1].contiguous())
+            out[r0:r1, c0:c1] = torch.sigmoid(y)[0, 0].cpu().numpy()
+            return out
         finally:
             self.train(was)
 
@@ -261,6 +276,7 @@ class ShapeNet(_PlainNet):
     """
 
     NAME = "shape"
+    IN_CHANNELS = 3
 
     def __init__(self, channels=(16, 32, 64), coord_scale: float = 0.1):
         super().__init__()
@@ -288,7 +304,7 @@ class ShapeNet(_PlainNet):
         self.eval()
         try:
             x = self.inputs(enc, self.coord_scale).to(next(self.parameters()).device)
-            y = self(x)[0]
+            y = self.run(x)[0]
             n = F.normalize(y[1:3], dim=0, eps=1e-6)
             out = torch.cat([torch.sigmoid(y[:1]), n], dim=0).permute(1, 2, 0)
             return out.cpu().numpy().astype(np.float32)

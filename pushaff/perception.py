@@ -29,7 +29,9 @@ unobservable and is not measured at all (issue 15).
 
 from __future__ import annotations
 
+import functools
 import math
+import time
 from dataclasses import dataclass, field
 
 import cv2
@@ -57,6 +59,9 @@ class PerceptionConfig:
     continuous_tol: float = 0.035  # a first view matching itself this well at every angle
     # has continuous symmetry (a disc: 0.014 from pixelisation; an octagon 0.075, hex 0.14)
     max_order: int = 12  # highest discrete symmetry order looked for
+    crop: int = 0  # px: segment a crop x crop window around the last frame's mask (the
+    # object and `crop_margin` around it inside; else the whole frame); 0: whole frames
+    crop_margin: int = 12
     simplify_px: float = 0.7  # polygon approximation tolerance of the outline, pixels
     pos_std: float = 0.0005  # m, rad: the observation noise the EKF assumes for perceived
     rot_std_deg: float = 0.5  # poses (measured: 0.2 mm, 0.2 deg median; tails larger)
@@ -70,6 +75,7 @@ class PerceptionConfig:
     def __post_init__(self):
         self.depth_range = tuple(float(v) for v in self.depth_range)
         self.fine_steps_deg = tuple(float(v) for v in self.fine_steps_deg)
+        require(self, "perception", non_negative=("crop", "crop_margin"))
         require(self, "perception", positive=("size", "extent", "min_pixels",
                                               "coarse_step_deg", "pos_std", "rot_std_deg",
                                               "track_spin_deg"),
@@ -205,21 +211,44 @@ def rotate_view(view: np.ndarray, angle: float) -> np.ndarray:
                           borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
 
 
-def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray) -> np.ndarray:
+class RotatedViews:
+    """`rotate_view(ref, a)` for a fixed reference view, kept for up to `limit` angles (the
+    coarse search's angles are the same every frame, and so are many of the first fine
+    step's): the same arrays, without their warps (~90 of a frame's 120 for an
+    asymmetric object)."""
+
+    def __init__(self, ref: np.ndarray, limit: int = 512):
+        self.ref, self.limit, self.views = ref, limit, {}
+
+    def __call__(self, angle: float) -> np.ndarray:
+        v = self.views.get(angle)
+        if v is None:
+            v = rotate_view(self.ref, angle)
+            if len(self.views) < self.limit:
+                self.views[angle] = v
+        return v
+
+
+def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray,
+            views: RotatedViews | None = None) -> np.ndarray:
     """Squared mismatch of the rotated reference and the current view, as a fraction of
-    the current view's area (0: identical; ~0.01 from pixelisation; a wrong pose: 0.3+)."""
+    the current view's area (0: identical; ~0.01 from pixelisation; a wrong pose: 0.3+).
+    `views`: `ref`'s RotatedViews."""
     area = max(float(cur.sum()), 1e-9)
-    return np.array([float(np.sum((rotate_view(ref, a) - cur) ** 2)) / area for a in angles])
+    rot = views or (lambda a: rotate_view(ref, a))
+    return np.array([float(np.sum((rot(float(a)) - cur) ** 2)) / area for a in angles])
 
 
 def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
-                   cfg: PerceptionConfig | None = None) -> tuple[float, float, int]:
+                   cfg: PerceptionConfig | None = None, views: RotatedViews | None = None
+                   ) -> tuple[float, float, int]:
     """Rotation (rad, in (-pi, pi]) that maps the view `ref` onto `cur`, its score and the
-    number of near-equal (symmetric) minima found by the coarse search."""
+    number of near-equal (symmetric) minima found by the coarse search (`views`: `ref`'s
+    RotatedViews, if kept)."""
     cfg = cfg or PerceptionConfig()
     step = math.radians(cfg.coarse_step_deg)
     angles = np.arange(-math.pi, math.pi, step)
-    s = _scores(ref, cur, angles)
+    s = _scores(ref, cur, angles, views)
     # local minima of the circular score curve, and those as good as the best
     is_min = (s <= np.roll(s, 1)) & (s <= np.roll(s, -1))
     cand = np.flatnonzero(is_min)
@@ -229,18 +258,18 @@ def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
         pick = near[np.argmin(s[near])]
     else:
         pick = near[np.argmin(np.abs(wrap(angles[near] - prior)))]
-    a = refine_rotation(ref, cur, float(angles[pick]), step, cfg)
-    return float(wrap(a)), float(_scores(ref, cur, np.array([a]))[0]), int(len(near))
+    a = refine_rotation(ref, cur, float(angles[pick]), step, cfg, views)
+    return float(wrap(a)), float(_scores(ref, cur, np.array([a]), views)[0]), int(len(near))
 
 
 def refine_rotation(ref: np.ndarray, cur: np.ndarray, a: float, width: float,
-                    cfg: PerceptionConfig) -> float:
+                    cfg: PerceptionConfig, views: RotatedViews | None = None) -> float:
     """The score minimum within `width` rad of `a`, by the finer steps of `fine_steps_deg`
     (each with a parabola through the minimum and its neighbours)."""
     for fine in cfg.fine_steps_deg:
         f = math.radians(fine)
         trial = a + np.arange(-width, width + f / 2, f)
-        ts = _scores(ref, cur, trial)
+        ts = _scores(ref, cur, trial, views)
         i = int(np.argmin(ts))
         if 0 < i < len(ts) - 1:
             den = ts[i - 1] - 2 * ts[i] + ts[i + 1]
@@ -310,6 +339,19 @@ class Percept:
     pose: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (x, y, theta) world
 
 
+def timed(method):
+    """Adds the method's wall time to the instance's `busy_ms` (the harness's perceive_ms
+    column: pushaff.agent.episode), whether it returns or raises."""
+    @functools.wraps(method)
+    def run(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            self.busy_ms = getattr(self, "busy_ms", 0.0) + (time.perf_counter() - t0) * 1e3
+    return run
+
+
 class Perception:
     """mask -> pose of the perceived frame; the shape encoding at the first frame.
 
@@ -328,6 +370,9 @@ class Perception:
         self.order = 1  # its rotational symmetry order (0: continuous, symmetry_order)
         self.last_theta = 0.0  # the last orientation observed
         self.copy_angles = np.zeros(1)  # rotations mapping the first view onto itself
+        self.busy_ms = 0.0  # time spent in reset() and observe(), over the object's life
+        self.ref_views: RotatedViews | None = None  # the first view's, rotated
+        self.last_box = None  # the last mask's rows and columns (row0, row1, col0, col1)
 
     def segment(self, obs) -> np.ndarray:
         if obs.rgb is None:
@@ -340,12 +385,27 @@ class Perception:
                 raise PerceptionError("no segmenter and no ground-truth mask in the frame")
             mask = np.asarray(obs.mask, bool)
         else:
-            mask = np.asarray(self.segmenter(obs.rgb, obs.depth)) >= self.cfg.mask_threshold
+            mask = self._segment_cnn(obs)
         n = int(mask.sum())
         if n < self.cfg.min_pixels:
+            self.last_box = None
             raise PerceptionError(f"no object found: {n} mask pixels (< min_pixels="
                                   f"{self.cfg.min_pixels})")
-        return largest_component(mask)
+        mask = largest_component(mask)
+        rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+        self.last_box = (rows[0], rows[-1] + 1, cols[0], cols[-1] + 1)
+        return mask
+
+    def _segment_cnn(self, obs) -> np.ndarray:
+        """The segmenter's mask, of the `crop` window around the last frame's mask where
+        the object lies well inside it, else of the whole frame."""
+        thr, win = self.cfg.mask_threshold, crop_window(self.last_box, obs.rgb.shape[:2],
+                                                       self.cfg)
+        if win is not None:
+            mask = np.asarray(self.segmenter(obs.rgb, obs.depth, window=win)) >= thr
+            if inside_window(mask, win, obs.rgb.shape[:2], self.cfg.crop_margin):
+                return mask
+        return np.asarray(self.segmenter(obs.rgb, obs.depth)) >= thr
 
     def _percept(self, obs) -> Percept:
         c = self.cfg
@@ -354,12 +414,15 @@ class Perception:
                                  c.extent)
         return Percept(mask, view, centre, h, 0.0)
 
+    @timed
     def reset(self, obs) -> Percept:
         """First frame of an episode: defines the perceived frame, computes the shape."""
+        self.last_box = None  # a new episode: the whole frame first
         p = self._percept(obs)
         p.pose = np.array([*p.centre, 0.0])
         self.ref, self.last_theta = p, 0.0
-        self.symmetries = match_rotation(p.view, p.view, 0.0, self.cfg)[2]
+        self.ref_views = RotatedViews(p.view)
+        self.symmetries = match_rotation(p.view, p.view, 0.0, self.cfg, self.ref_views)[2]
         self.order = symmetry_order(p.view, self.cfg)
         self.copy_angles = self._copy_angles(p.view)
         inputs = encoding_inputs(p.view, self.cfg.extent)
@@ -389,16 +452,17 @@ class Perception:
         (0 first; 2 pi k / order plus the view's own small asymmetry)."""
         n = self.order if self.order > 1 else 1
         step = math.radians(self.cfg.coarse_step_deg)
-        return np.array([0.0] + [refine_rotation(view, view, 2 * math.pi * k / n, step, self.cfg)
-                                 for k in range(1, n)])
+        views = self.ref_views if getattr(self.ref_views, "ref", None) is view else None
+        return np.array([0.0] + [refine_rotation(view, view, 2 * math.pi * k / n, step, self.cfg,
+                                                 views) for k in range(1, n)])
 
     def average_copies(self, view: np.ndarray, theta: float) -> float:
         """The orientation `theta` of a symmetric object averaged over its symmetric
         copies: each copy's score minimum (found near theta + its copy angle) is an
         estimate of theta from other edges of the outline, so their mean is less noisy."""
         step = math.radians(self.cfg.coarse_step_deg)
-        est = [refine_rotation(self.ref.view, view, theta + c, step, self.cfg) - c
-               for c in self.copy_angles]
+        est = [refine_rotation(self.ref.view, view, theta + c, step, self.cfg,
+                               self.ref_views) - c for c in self.copy_angles]
         return float(wrap(theta + np.mean(wrap(np.array(est) - theta))))
 
     @property
@@ -406,6 +470,7 @@ class Perception:
         """Whether the orientation can be seen at all (not for continuous symmetry)."""
         return self.order != 0
 
+    @timed
     def observe(self, obs, prior_theta: float | None = None, copies: bool = True) -> Percept:
         """Pose of the perceived frame in this frame; prior_theta (the predicted rotation
         since the first frame) picks among symmetric orientations, and with `copies` the
@@ -421,12 +486,44 @@ class Perception:
             p.pose = np.array([*p.centre, p.theta])
             self.last_theta = p.theta
             return p
-        p.theta, _, p.symmetric_minima = match_rotation(self.ref.view, p.view, prior, self.cfg)
+        p.theta, _, p.symmetric_minima = match_rotation(self.ref.view, p.view, prior, self.cfg,
+                                                        self.ref_views)
         if copies and len(self.copy_angles) > 1:
             p.theta = self.average_copies(p.view, p.theta)
         p.pose = np.array([*p.centre, p.theta])
         self.last_theta = p.theta
         return p
+
+
+def crop_window(box, shape_hw, cfg: PerceptionConfig):
+    """(row0, row1, col0, col1) of the `cfg.crop` window centred on `box`, its corner on
+    a multiple of 4 (the segmentation U-Net's two poolings see the same pixel grid as in
+    the whole frame), inside the frame; None without a box or crop, or where the box and
+    its margin do not fit."""
+    if box is None or not cfg.crop or cfg.crop >= min(shape_hw):
+        return None
+    size, m = int(cfg.crop), int(cfg.crop_margin)
+    r0, r1, c0, c1 = box
+    if max(r1 - r0, c1 - c0) + 2 * m > size:
+        return None
+    corner = []
+    for lo, hi, n in ((r0, r1, shape_hw[0]), (c0, c1, shape_hw[1])):
+        start = int(round(((lo + hi) / 2 - size / 2) / 4)) * 4
+        corner.append(min(max(start, 0), (n - size) // 4 * 4))
+    (a, b) = corner
+    return a, a + size, b, b + size
+
+
+def inside_window(mask: np.ndarray, win, shape_hw, margin: int) -> bool:
+    """Whether the mask keeps `margin` pixels from every window edge that is not the
+    frame's own edge (an object reaching closer may go on outside the window)."""
+    rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+    if not len(rows):
+        return False
+    r0, r1, c0, c1 = win
+    return ((r0 == 0 or rows[0] >= r0 + margin) and (r1 == shape_hw[0] or rows[-1] < r1 - margin)
+            and (c0 == 0 or cols[0] >= c0 + margin)
+            and (c1 == shape_hw[1] or cols[-1] < c1 - margin))
 
 
 def largest_component(mask: np.ndarray) -> np.ndarray:
@@ -440,26 +537,30 @@ def largest_component(mask: np.ndarray) -> np.ndarray:
 
 def make_perception(cfg) -> Perception | None:
     """From the `perception` config group: name none | oracle | cnn; `segmentation` and
-    `shape`: checkpoint paths (pushaff.nets.save_net files) or null; the rest are
+    `shape`: checkpoint paths (pushaff.nets.save_net files) or null; `runtime`: what runs
+    the nets, onnxruntime (the default) or torch (pushaff.onnx_runtime); the rest are
     PerceptionConfig fields."""
     if cfg is None or cfg.get("name", "none") == "none":
         return None
-    d = {k: v for k, v in dict(cfg).items() if k not in ("name", "segmentation", "shape")}
+    own = ("name", "segmentation", "shape", "runtime")
+    d = {k: v for k, v in dict(cfg).items() if k not in own}
     names = {f.name for f in PerceptionConfig.__dataclass_fields__.values()}
     unknown = set(d) - names
     if unknown:
-        raise ConfigError(f"perception: unknown keys {sorted(unknown)} (known: name, "
-                         f"segmentation, shape, {', '.join(sorted(names))})")
+        raise ConfigError(f"perception: unknown keys {sorted(unknown)} (known: "
+                         f"{', '.join(own[1:])}, {', '.join(sorted(names))})")
+    runtime = str(cfg.get("runtime") or "onnxruntime")
     seg = shape = None
     if cfg.get("segmentation"):
-        seg = _load(cfg.segmentation, "segmentation").predict
+        seg = _load(cfg.segmentation, "segmentation", runtime).predict
     if cfg.get("shape"):
-        shape = _load(cfg.shape, "shape").predict
+        shape = _load(cfg.shape, "shape", runtime).predict
     return Perception(PerceptionConfig(**d), seg, shape)
 
 
-def _load(path, expected: str):
+def _load(path, expected: str, runtime: str = "torch"):
     from pushaff.nets import load_net  # torch only when a net is used
+    from pushaff.onnx_runtime import use_runtime
     from pushaff.shapes import resolve_path
 
-    return load_net(resolve_path(str(path)), expected=expected)
+    return use_runtime(load_net(resolve_path(str(path)), expected=expected), runtime)

@@ -33,14 +33,25 @@ class Hook:
 
 @dataclass
 class EpisodeLog:
-    """What the loop itself measured."""
+    """What the loop itself measured. Per push: `plan_ms` the planner's own figure
+    (`Plan.plan_ms`), `act_ms` the controller's whole decision (its replan included),
+    `update_ms` its update on the observation after the push, `perceive_ms` the part of
+    that update spent in perception (0 without a camera)."""
 
     steps: int = 0
     plan_ms: list = field(default_factory=list)
+    act_ms: list = field(default_factory=list)
+    update_ms: list = field(default_factory=list)
+    perceive_ms: list = field(default_factory=list)
     rig_s: float = 0.0  # wall time spent in the rig (pushing, observing)
     contacts_lost: int = 0
     at_goal: bool = False  # the controller's estimate inside the goal region at the end
     error: str = ""  # why the episode ended early (a frame perception could not read)
+
+
+def perception_ms(controller) -> float:
+    """The controller's perception time so far (`Perception.busy_ms`; 0 without one)."""
+    return float(getattr(getattr(controller.estimator, "perception", None), "busy_ms", 0.0))
 
 
 class Episode:
@@ -87,11 +98,15 @@ class Episode:
         self.log.contacts_lost += result.contact_lost
         self.log.steps += 1
         self.result = result
+        seen, t0 = perception_ms(self.controller), time.perf_counter()
         try:
             self.controller.update(result, self.obs)
         except PerceptionError as e:
             self.log.error = f"perception: {e}"
             return result
+        finally:
+            self.log.update_ms.append((time.perf_counter() - t0) * 1e3)
+            self.log.perceive_ms.append(perception_ms(self.controller) - seen)
         for h in self.hooks:
             h.on_action(self.controller, self.obs, plan, result)
         self._observed()
@@ -102,9 +117,11 @@ class Episode:
         or the episode is `done`."""
         obs = self.start()
         while not self.done:
+            t0 = time.perf_counter()
             plan = self.controller.act(obs)
             if plan is None:
                 break
+            self.log.act_ms.append((time.perf_counter() - t0) * 1e3)
             self.step(plan)
             obs = self.obs
         return self.finish()
