@@ -2,9 +2,6 @@
 
 import logging
 import sys
-from pathlib import Path
-
-import pandas as pd
 
 from evaluation.run import evaluate, format_summary
 from pushaff.entry import hydra_entry
@@ -16,11 +13,10 @@ def _evaluate(cfg) -> float:
     summary = evaluate(cfg)
     print(format_summary(summary))
     print(f"\ntrials.csv and summary.csv in {cfg.output_dir}")
-    trials = pd.read_csv(Path(cfg.output_dir) / "trials.csv")
-    failed = int(trials.error.notna().sum()) if "error" in trials else 0
-    if failed:
-        print(f"warning: {failed} of {len(trials)} trials failed on an error (raised, or a "
-              "frame perception could not read); "
+    failed = int(summary.errors.sum()) if "errors" in summary else 0
+    if failed:  # of the trials asked for (a resume with fewer reports only those)
+        print(f"warning: {failed} of {int(summary.trials.sum())} trials failed on an error "
+              "(raised, or a frame perception could not read); "
               "their errors are in the error column of trials.csv", file=sys.stderr)
     return float(summary.success_rate.mean())  # objective for sweepers
 

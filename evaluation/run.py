@@ -18,6 +18,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf, open_dict
 from tqdm import tqdm
 
+from evaluation.resume import record_run
 from evaluation.trial import EpisodeResult, RecordingHook, TaskGoal, TrialMetrics
 from pushaff.agent import build_controller, run_episode
 from pushaff.errors import ConfigError
@@ -187,12 +188,26 @@ class TrialsFile:
         os.fsync(self._file.fileno())
         self.rows.append(row)
 
-    def table(self) -> pd.DataFrame:
-        return pd.concat([self.old, pd.DataFrame(self.rows)], ignore_index=True)
+    def table(self, asked=None) -> pd.DataFrame:
+        """The kept and new rows; `asked`: only those of these (object, trial) pairs (a
+        resume with fewer trials, or another `only`, reports what it was asked)."""
+        t = pd.concat([self.old, pd.DataFrame(self.rows)], ignore_index=True)
+        if asked is None or not len(t):
+            return t
+        keys = zip(t.object.astype(str), t.trial.astype(int))
+        return t[[k in asked for k in keys]].reset_index(drop=True)
 
     def close(self) -> None:
         if self._file is not None:
             self._file.close()
+
+
+def finished_rows(path: Path) -> bool:
+    """Whether trials.csv at `path` holds a whole row below its header."""
+    if not path.exists():
+        return False
+    text = path.read_text()
+    return text[: text.rfind("\n") + 1].count("\n") > 1
 
 
 def _isnan(v) -> bool:
@@ -213,15 +228,21 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
 
 def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
     shapes = select_shapes(cfg)
-    trials = TrialsFile(out / "trials.csv", bool(cfg.get("resume", False)))
-    jobs = [(n, t) for n in shapes for t in trial_ids(cfg) if (n, t) not in trials.done]
     perception = make_perception(perception_config(cfg))
     if perception is not None:
         if "render" not in cfg.rig:
             raise ConfigError(f"perception={cfg.perception.name} needs camera frames: "
                               f"rig={cfg.rig.name} has no camera (use rig=sim)")
         cfg.rig.render = True
-    OmegaConf.save(cfg, out / "eval_config.yaml", resolve=True)
+    path, resume = out / "trials.csv", bool(cfg.get("resume", False))
+    kept = finished_rows(path)
+    if kept and not resume:
+        raise ConfigError(f"{path} exists: resume=true continues that run, "
+                          "or give another hydra.run.dir")
+    record_run(out, cfg, kept)  # before the kept rows are touched
+    trials = TrialsFile(path, resume)
+    asked = [(n, t) for n in shapes for t in trial_ids(cfg)]
+    jobs = [job for job in asked if job not in trials.done]
     rig = make_rig(cfg.rig)
     check_truth(cfg, rig, perception)
     try:
@@ -234,7 +255,7 @@ def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
     finally:  # a crash or Ctrl-C still leaves the summary of what finished
         rig.close()
         trials.close()
-        table = trials.table()
+        table = trials.table(set(asked))
         summary = summarise(table) if len(table) else pd.DataFrame()
         summary.to_csv(out / "summary.csv", index=False)
     return summary

@@ -1,0 +1,116 @@
+"""What `resume=true` continues: the run's fingerprint, the hash of the config that decides
+its trials (`trial_config`: everything but where the output goes, how it is shown and
+which of the trials are asked for).
+
+    record_run(out, cfg, kept)  # first run: saves eval_config.yaml + run_fingerprint.json
+                                     # resume: refuses another config, naming the keys
+
+A run's saved config (`eval_config.yaml`) is written once, when the run starts with no
+finished trial, and never overwritten, so the rows of trials.csv always match it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from pushaff.errors import ConfigError
+
+FINGERPRINT_FILE = "run_fingerprint.json"
+CONFIG_FILE = "eval_config.yaml"
+# keys that choose which trials run, where the output goes or how it is shown, never a
+# trial's result: a resume may change them (trials=, only= and trial_ids= select a subset
+# of the same trials: each trial's setup depends only on its index)
+SELECTION_KEYS = ("trials", "trial_ids", "only")
+PRESENTATION_KEYS = ("output_dir", "progress", "resume", "threads", "record",
+                     "record_limit", "record_depth", "viz", "hydra")
+SHOWN_KEYS = 6  # differing keys named in the refusal; the rest are counted
+
+
+def trial_config(cfg: DictConfig | dict) -> dict:
+    """The config that decides the trials, flattened to dotted keys (lists are values)."""
+    d = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else cfg
+    d = {k: v for k, v in d.items() if k not in (*SELECTION_KEYS, *PRESENTATION_KEYS)}
+    return _flatten(d)
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and v:
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def fingerprint(flat: dict) -> str:
+    text = json.dumps(flat, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def differing_keys(old: dict, new: dict) -> list[str]:
+    """'key (old -> new)' for each key whose value differs or that only one side has; the
+    keys both sides have first (`estimation.name` before the fields only ekf has)."""
+    missing = "(unset)"
+    keys = [k for k in sorted(set(old) | set(new))
+            if json.dumps(old.get(k, missing), default=str)
+            != json.dumps(new.get(k, missing), default=str)]
+    keys.sort(key=lambda k: (k not in old or k not in new))
+    return [f"{k} ({_short(old.get(k, missing))} -> {_short(new.get(k, missing))})"
+            for k in keys]
+
+
+def _short(v) -> str:
+    s = json.dumps(v, default=str) if not isinstance(v, str) else v
+    return s if len(s) <= 40 else s[:37] + "..."
+
+
+def stored_config(out: Path) -> dict | None:
+    """The trial config the run in `out` stored: its fingerprint file, or (a run written
+    before fingerprints) its eval_config.yaml; None if it has neither."""
+    fp = out / FINGERPRINT_FILE
+    if fp.exists():
+        return json.loads(fp.read_text())["config"]
+    saved = out / CONFIG_FILE
+    if saved.exists():
+        return trial_config(OmegaConf.to_container(OmegaConf.load(saved), resolve=False))
+    return None
+
+
+def record_run(out: Path, cfg: DictConfig, kept: bool) -> None:
+    """Save the run's config and fingerprint (a run with no kept trial), or check that a
+    resumed run's config is the one its kept trials (`kept`) were run with."""
+    flat = trial_config(cfg)
+    if not kept:
+        _write_atomic(out / CONFIG_FILE, OmegaConf.to_yaml(cfg, resolve=True))
+        _write_atomic(out / FINGERPRINT_FILE, json.dumps(
+            {"fingerprint": fingerprint(flat), "config": flat}, indent=1, default=str))
+        return
+    old = stored_config(out)
+    if old is None:
+        raise ConfigError(f"resume=true: {out} has finished trials but no "
+                          f"{FINGERPRINT_FILE} or {CONFIG_FILE} to tell which config ran "
+                          "them; give another hydra.run.dir")
+    old = json.loads(json.dumps(old, default=str))  # as stored: tuples as lists, ...
+    new = json.loads(json.dumps(flat, default=str))
+    if fingerprint(old) != fingerprint(new):
+        diff = differing_keys(old, new)
+        more = f" and {len(diff) - SHOWN_KEYS} more" if len(diff) > SHOWN_KEYS else ""
+        raise ConfigError(f"resume=true: {out} was run with another config; differing keys: "
+                          f"{', '.join(diff[:SHOWN_KEYS])}{more}; resume with the run's own "
+                          f"overrides (its {CONFIG_FILE}), or give another hydra.run.dir")
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
