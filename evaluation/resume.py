@@ -2,8 +2,8 @@
 its trials (`trial_config`: everything but where the output goes, how it is shown and
 which of the trials are asked for).
 
-    record_run(out, cfg, kept)  # first run: saves eval_config.yaml + run_fingerprint.json
-                                     # resume: refuses another config, naming the keys
+    check_resumed(out, cfg)  # resume=true: refuses another config, naming the keys
+    save_run(out, cfg)       # a run with no finished trial: eval_config.yaml + its fingerprint
 
 A run's saved config (`eval_config.yaml`) is written once, when the run starts with no
 finished trial, and never overwritten, so the rows of trials.csv always match it.
@@ -83,22 +83,24 @@ def stored_config(out: Path) -> dict | None:
     return None
 
 
-def record_run(out: Path, cfg: DictConfig, kept: bool) -> None:
-    """Save the run's config and fingerprint (a run with no kept trial), or check that a
-    resumed run's config is the one its kept trials (`kept`) were run with."""
+def save_run(out: Path, cfg: DictConfig) -> None:
+    """Save the config and fingerprint of a run that has no finished trial yet."""
     flat = trial_config(cfg)
-    if not kept:
-        _write_atomic(out / CONFIG_FILE, OmegaConf.to_yaml(cfg, resolve=True))
-        _write_atomic(out / FINGERPRINT_FILE, json.dumps(
-            {"fingerprint": fingerprint(flat), "config": flat}, indent=1, default=str))
-        return
+    _write_atomic(out / CONFIG_FILE, OmegaConf.to_yaml(cfg, resolve=True))
+    _write_atomic(out / FINGERPRINT_FILE, json.dumps(
+        {"fingerprint": fingerprint(flat), "config": flat}, indent=1, default=str))
+
+
+def check_resumed(out: Path, cfg: DictConfig) -> None:
+    """ConfigError naming the differing keys unless `cfg` decides the trials as the config
+    that ran the finished trials in `out` did."""
     old = stored_config(out)
     if old is None:
         raise ConfigError(f"resume=true: {out} has finished trials but no "
                           f"{FINGERPRINT_FILE} or {CONFIG_FILE} to tell which config ran "
                           "them; give another hydra.run.dir")
     old = json.loads(json.dumps(old, default=str))  # as stored: tuples as lists, ...
-    new = json.loads(json.dumps(flat, default=str))
+    new = json.loads(json.dumps(trial_config(cfg), default=str))
     if fingerprint(old) != fingerprint(new):
         diff = differing_keys(old, new)
         more = f" and {len(diff) - SHOWN_KEYS} more" if len(diff) > SHOWN_KEYS else ""

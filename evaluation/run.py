@@ -9,19 +9,21 @@ from __future__ import annotations
 import csv
 import io
 import logging
+import math
 import os
 import zlib
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
 from tqdm import tqdm
 
-from evaluation.resume import record_run
+from evaluation.resume import check_resumed, save_run
 from evaluation.trial import EpisodeResult, RecordingHook, TaskGoal, TrialMetrics
 from pushaff.agent import build_controller, run_episode
-from pushaff.errors import ConfigError
+from pushaff.agent.build import build_planner
+from pushaff.errors import ConfigError, UserError, blame
 from pushaff.lock import OutputLock
 from pushaff.perception import make_perception
 from pushaff.rig import make_rig
@@ -139,6 +141,44 @@ def check_config(cfg: DictConfig) -> None:
     margin = cfg.com.get("margin", 0.0)
     if margin is not None and float(margin) < 0:
         raise ConfigError(f"com.margin={margin} must be >= 0 (m)")
+    check_task(cfg.task)
+    check_viz(cfg.get("viz") or {})
+
+
+def check_task(task) -> None:
+    """A task's translation (x, y) and rotation as finite numbers (a NaN goal would reach
+    the planner's sampling as NaN probabilities)."""
+    t, r = task.get("translation"), task.get("rotation")
+    vals = [*t, r] if isinstance(t, (list, ListConfig)) and len(t) == 2 else None
+    if vals is None or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
+        raise ConfigError(f"task.translation={t}, task.rotation={r}: the task needs a finite "
+                          "translation [x, y] (m) and rotation (rad)")
+
+
+def check_viz(viz) -> None:
+    """viz=live's port as a TCP port (0: a free one), before any trial is run."""
+    if viz.get("name") != "live":
+        return
+    port = viz.get("port")
+    if not (isinstance(port, int) and not isinstance(port, bool) and 0 <= port <= 65535):
+        raise ConfigError(f"viz.port={port} must be a TCP port 0..65535 (0: a free one)")
+
+
+def check_before_trials(cfg, shapes: dict[str, Shape], rig, perception) -> None:
+    """The controller of the first trial built once before any trial is run: a planner's
+    checkpoint that does not load (the same for every trial) ends the run here, naming
+    the override, instead of failing each trial."""
+    shape = next(iter(shapes.values()))
+    ckpt = cfg.planner.get("checkpoint")
+    what = f"planner={cfg.planner.method}" + (f" planner.checkpoint={ckpt}" if ckpt else "")
+    rng = np.random.default_rng(int(cfg.seed))
+    with blame(what):
+        build_planner(cfg, shape, rng)
+    build_controller(cfg, shape, rng, perception, truth=rig.truth, hide_truth=rig.hide_truth)
+    if cfg.get("record") or (cfg.get("viz") or {}).get("name") == "live":
+        from pushaff.logs import recorder_options
+
+        recorder_options(cfg)  # viz=live: its server is started (a taken port is refused)
 
 
 class TrialsFile:
@@ -239,12 +279,22 @@ def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
     if kept and not resume:
         raise ConfigError(f"{path} exists: resume=true continues that run, "
                           "or give another hydra.run.dir")
-    record_run(out, cfg, kept)  # before the kept rows are touched
-    trials = TrialsFile(path, resume)
+    if kept:  # before the kept rows are touched
+        check_resumed(out, cfg)
+    rig = make_rig(cfg.rig)
+    try:
+        check_truth(cfg, rig, perception)
+        check_before_trials(cfg, shapes, rig, perception)
+        if not kept:
+            save_run(out, cfg)
+        return _run_trials(cfg, rig, shapes, perception, TrialsFile(path, resume), out)
+    finally:
+        rig.close()
+
+
+def _run_trials(cfg, rig, shapes, perception, trials: TrialsFile, out: Path) -> pd.DataFrame:
     asked = [(n, t) for n in shapes for t in trial_ids(cfg)]
     jobs = [job for job in asked if job not in trials.done]
-    rig = make_rig(cfg.rig)
-    check_truth(cfg, rig, perception)
     try:
         bar = tqdm(jobs, desc=f"{cfg.planner.method} k={cfg.contacts} {cfg.task.name}",
                    disable=not cfg.progress, unit="trial")
@@ -253,7 +303,6 @@ def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
             record = cfg.record and (limit is None or len(trials.rows) < limit)
             trials.append(trial_row(cfg, rig, shapes[name], trial, perception, record))
     finally:  # a crash or Ctrl-C still leaves the summary of what finished
-        rig.close()
         trials.close()
         table = trials.table(set(asked))
         summary = summarise(table) if len(table) else pd.DataFrame()
@@ -262,15 +311,16 @@ def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
 
 
 def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> dict:
-    """The trials.csv row of one trial; a trial that raises (other than a config error,
-    which every trial would repeat) is a failed row with its error, and the run goes on."""
+    """The trials.csv row of one trial; a trial that raises (other than a user error: a
+    config value or a file it names, which every trial would repeat, and which ends the
+    run) is a failed row with its error, and the run goes on."""
     row = {"object": shape.name, "task": cfg.task.name, "planner": cfg.planner.method,
            "contacts": int(cfg.contacts), "goal": cfg.goal.name,
            "estimation": cfg.estimation.name, "trial": trial}
     try:
         res, params, seed = run_trial(cfg, rig, shape, trial, perception, record, row)
         error = res.error  # "perception: ..." where a frame ended the episode
-    except ConfigError:
+    except UserError:  # a config value or a file it names: every trial would repeat it
         raise
     except Exception as e:  # noqa: BLE001 (recorded in the row, logged)
         log.warning("%s trial %d failed: %s: %s", shape.name, trial, type(e).__name__, e)

@@ -52,3 +52,20 @@ def require(obj, prefix: str, positive=(), non_negative=()) -> None:
             v = getattr(obj, name)
             if v is not None and not ok(v):
                 raise ConfigError(f"{prefix}.{name}={v} must be {what}")
+
+
+class blame:
+    """`with blame("planner.checkpoint=x.pt"):` a UserError raised inside becomes a
+    ConfigError that starts with the override that led to it (a file the config names is
+    the config's fault, not the log's or the trial's); a ConfigError passes unchanged."""
+
+    def __init__(self, what: str):
+        self.what = what
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, e, tb):
+        if e is None or isinstance(e, ConfigError) or not isinstance(e, UserError):
+            return False
+        raise ConfigError(f"{self.what}: {e}") from e

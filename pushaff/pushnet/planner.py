@@ -54,13 +54,25 @@ def save_net(net: PushNet, path, **meta) -> Path:
 
 
 def load_net(path=None) -> PushNet:
+    """The Push-Net of a `save_net` file (None: the committed one); another kind of file,
+    or weights of another layout, an InputFileError naming it."""
+    from pushaff.nets import checkpoint_kind, first_sentence, torch_load
+
     path = Path(path) if path else DEFAULT_CHECKPOINT
+    hint = "train one: python -m training model=pushnet data=<pushnet dataset>"
     if not path.is_file():
-        raise InputFileError(f"pushnet: no checkpoint {path} (train one: python -m training "
-                             "model=pushnet data=<pushnet dataset>)")
-    d = torch.load(path, map_location="cpu", weights_only=True)
-    net = PushNet(memory=bool(d["memory"]), coords=bool(d.get("coords", False)))
-    net.load_state_dict(d["state_dict"])
+        raise InputFileError(f"pushnet: no checkpoint {path} ({hint})")
+    d = torch_load(path, "Push-Net checkpoint")
+    if not isinstance(d, dict) or "state_dict" not in d or "memory" not in d:
+        raise InputFileError(f"pushnet: {path} is not a Push-Net checkpoint "
+                             f"({checkpoint_kind(d)}; expected the state_dict and memory flag "
+                             f"that training model=pushnet exports); {hint}")
+    try:
+        net = PushNet(memory=bool(d["memory"]), coords=bool(d.get("coords", False)))
+        net.load_state_dict(d["state_dict"])
+    except (TypeError, RuntimeError, KeyError) as e:
+        raise InputFileError(f"pushnet: {path}: its weights do not fit Push-Net "
+                             f"({first_sentence(e)})") from e
     return net.eval()
 
 
