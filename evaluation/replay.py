@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+import sys
 import time
 import warnings
 import zlib
@@ -34,8 +35,9 @@ from tqdm import tqdm
 from evaluation.report import md_table
 from pushaff.affordance import State, origin_motion
 from pushaff.agent.build import build_estimator, build_planner
-from pushaff.errors import ConfigError, InputFileError, MissingFileError, UserError
+from pushaff.errors import ConfigError, InputFileError, MissingFileError, UserError, blame
 from pushaff.geometry import pose_between, pose_error, pose_mul, rotate, to_object, wrap
+from pushaff.lock import OutputLock
 from pushaff.logs import EpisodeRecorder, read_episode
 from pushaff.perception import make_perception
 from pushaff.physics import push_motion, rollout
@@ -147,7 +149,12 @@ class PerceptionCache:
                                       if meta.get(k)})
         key = (pc.get("segmentation"), pc.get("shape"))
         if key not in self.made:
-            self.made[key] = make_perception(pc)
+            named = self.from_log and any(meta.get(k) for k in ("segmentation", "shape"))
+            if named:  # the log's checkpoints: a bad one skips that log
+                self.made[key] = make_perception(pc)
+            else:  # the config's: a bad one is the run's fault
+                with blame(f"perception.segmentation={key[0]} perception.shape={key[1]}"):
+                    self.made[key] = make_perception(pc)
         return self.made[key]
 
 
@@ -192,7 +199,10 @@ class EpisodeReplay:
             goal = np.asarray(est.first_pose, float) + np.asarray(meta["goal_delta"], float)
         k = int(cfg.contacts or meta.get("contacts", 3))
         pcfg = OmegaConf.merge(cfg, {"contacts": k})
-        planner = build_planner(pcfg, est.shape, trial_rng(meta, ep.object_name, cfg))
+        ckpt = cfg.planner.get("checkpoint")
+        with blame(f"planner={cfg.planner.method}"
+                   + (f" planner.checkpoint={ckpt}" if ckpt else "")):
+            planner = build_planner(pcfg, est.shape, trial_rng(meta, ep.object_name, cfg))
         rec = self._recorder(est)
         rows, prev_state = [], None
         try:
@@ -270,9 +280,10 @@ class EpisodeReplay:
             from pushaff.learned_affordance import LearnedAffordance
 
             self.lrn_cache.clear()  # one shape at a time
-            self.lrn_cache[key] = LearnedAffordance(
-                shape, self.cfg.get("lrn_checkpoint"),
-                pusher_radius=float(self.cfg.planning.pusher_radius))
+            ckpt = self.cfg.get("lrn_checkpoint")
+            with blame(f"lrn_checkpoint={ckpt}"):
+                self.lrn_cache[key] = LearnedAffordance(
+                    shape, ckpt, pusher_radius=float(self.cfg.planning.pusher_radius))
         return self.lrn_cache[key]
 
     def _planner(self, planner, est, goal, logged) -> dict:
@@ -345,19 +356,41 @@ def episodes_table(steps: pd.DataFrame) -> pd.DataFrame:
     return t.reset_index()
 
 
+class NothingReplayed(UserError):
+    """Every log was skipped; the message gives the count and the first reason."""
+
+
 def replay(cfg: DictConfig) -> tuple[pd.DataFrame, pd.DataFrame, list[str]]:
-    """Replay every log; returns (steps, episodes, skipped lines) and writes the outputs."""
+    """Replay every log; returns (steps, episodes, skipped lines) and writes the outputs.
+    One replay per output directory at a time (pushaff.lock); a config error (a bad
+    override) ends the run, a bad log is skipped; NothingReplayed if every log was."""
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = find_logs(cfg.logs)
+    with OutputLock(out, what="replay"):
+        steps, episodes, skipped = _replay(cfg, out, paths)
+    if not len(episodes):
+        raise NothingReplayed(f"nothing replayed: all {len(paths)} logs were skipped "
+                              f"(first: {skipped[0]}); the reasons are in {out}/report.md")
+    return steps, episodes, skipped
+
+
+def _replay(cfg: DictConfig, out: Path, paths: list[Path]):
     perception = PerceptionCache(cfg)
     rows, skipped, lrn_cache = [], [], {}
     for path in tqdm(paths, desc="replay", unit="log", disable=not cfg.progress):
         try:
-            rows += EpisodeReplay(cfg, path, perception, lrn_cache).run()
+            episode = EpisodeReplay(cfg, path, perception, lrn_cache)
+            rows += episode.run()
+        except ConfigError:  # the run's fault (an override): every log would repeat it
+            raise
         except UserError as e:  # one clear line, the other logs go on
             skipped.append(f"{path}: {e}" if str(path) not in str(e) else str(e))
             log.warning("skipped %s", skipped[-1])
+            continue
+        if not episode.ep.complete:
+            print(f"warning: {path}: unfinished log (its writer did not close it), replayed "
+                  f"up to the cut ({len(episode.ep.steps)} steps)", file=sys.stderr)
     steps = pd.DataFrame(rows)
     steps.to_csv(out / "replay.csv", index=False)
     episodes = episodes_table(steps) if len(steps) else pd.DataFrame()
@@ -366,9 +399,16 @@ def replay(cfg: DictConfig) -> tuple[pd.DataFrame, pd.DataFrame, list[str]]:
     return steps, episodes, skipped
 
 
+def truncated(steps: pd.DataFrame) -> int:
+    """How many of the replayed logs were cut short (their writer did not close them)."""
+    return int((~steps.groupby("log").complete.all()).sum()) if len(steps) else 0
+
+
 def write_report(out: Path, steps: pd.DataFrame, episodes: pd.DataFrame, skipped) -> None:
+    cut = truncated(steps)
     lines = ["# Replay report", "", f"{len(episodes)} episodes replayed open loop "
-             f"({len(steps)} steps); {len(skipped)} skipped.", ""]
+             f"({len(steps)} steps), {cut} of them truncated (replayed up to the cut); "
+             f"{len(skipped)} skipped.", ""]
     if len(episodes):
         lines += ["## Per episode (mean over steps; replay_vs_online: max |replay - online "
                   "estimate|)", "", md_table(episodes, 3), ""]
@@ -429,8 +469,10 @@ def _main(cfg: DictConfig) -> str:
                             "plan_ms"] if c in episodes]
         lines.append(episodes[show].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     lines += [f"skipped {s}" for s in skipped]
-    lines.append(f"\nreplay.csv, replay_episodes.csv, report.md, replay.png and the replay "
-                 f"logs in {cfg.output_dir}")
+    lines.append(f"{len(episodes)} replayed ({truncated(steps)} truncated), "
+                 f"{len(skipped)} skipped")
+    lines.append(f"\nreplay.csv, replay_episodes.csv, report.md, replay.png"
+                 f"{' and the replay logs' if cfg.write_mcap else ''} in {cfg.output_dir}")
     return "\n".join(lines)
 
 

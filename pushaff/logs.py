@@ -889,6 +889,21 @@ def _attach(step: Step, topic: str, msg: dict) -> None:
         step.metrics.update({k: math.nan if v is None else v for k, v in msg["values"].items()})
 
 
+def check_head(path, head: dict | None) -> dict:
+    """A log's /pushaff/metadata message, if there is one and its format version is one
+    this pushaff reads; else InputFileError naming the file. The one check of every reader
+    (read_episode, pushaff.video.load, the status lines of `python -m pushaff.logs`)."""
+    if head is None:
+        raise InputFileError(f"{path}: no /pushaff/metadata message; not a pushaff episode "
+                             "log (or cut before its first message)")
+    version = head.get("format_version")
+    if version not in READABLE_VERSIONS:
+        raise InputFileError(f"{path}: log format version {version}; this pushaff reads "
+                             f"versions {list(READABLE_VERSIONS)} (record it again, or use "
+                             "the pushaff that wrote it)")
+    return head
+
+
 def read_episode(path) -> Episode:
     """The episode in a log: metadata, object, goal and one Step per observation."""
     records, complete = read_records(path)
@@ -902,15 +917,7 @@ def read_episode(path) -> Episode:
             steps.append(Step(time=r.data["time"], observation=_observation(r.data)))
         elif steps:  # messages before the first observation belong to no step
             _attach(steps[-1], r.topic, r.data)
-    if head is None:
-        raise InputFileError(f"{path}: no /pushaff/metadata message; not a pushaff episode "
-                             f"log")
-    version = head.get("format_version")
-    if version not in READABLE_VERSIONS:
-        raise InputFileError(f"{path}: log format version {version}; this pushaff reads "
-                             f"versions {list(READABLE_VERSIONS)} (record it again, or use "
-                             "the pushaff that wrote it)")
-    obj = head["object"]
+    obj = check_head(path, head)["object"]
     return Episode(metadata=head["metadata"], summary=summary, object_name=obj["name"],
                    outline=_points(obj["outline"]), thickness=obj["thickness"],
                    goal=_array(head["goal"]), steps=steps, complete=complete)
@@ -947,6 +954,11 @@ def status_line(path) -> tuple[str, bool]:
             records, complete = read_records(path)
     except CorruptLogError as e:
         return f"{path}: CORRUPT  {str(e).split(': ', 1)[-1]}", False
+    except InputFileError as e:
+        return f"{path}: UNREADABLE  {str(e).split(': ', 1)[-1]}", False
+    try:
+        check_head(path, next((r.data for r in records if r.topic == "/pushaff/metadata"),
+                              None))
     except InputFileError as e:
         return f"{path}: UNREADABLE  {str(e).split(': ', 1)[-1]}", False
     times = [r.log_time for r in records]
@@ -997,6 +1009,10 @@ def main(argv: list[str] | None = None) -> int:
                 raise MissingFileError(f"no such episode log: {path} (give an .mcap file or a "
                                        f"directory of them)")
             print(describe(path))
+            line, ok = status_line(path)  # a version this pushaff does not read: status 1
+            if not ok:
+                print(line, file=sys.stderr)
+                bad += 1
     return 1 if bad else 0
 
 

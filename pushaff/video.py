@@ -51,7 +51,7 @@ import numpy as np
 
 from pushaff.errors import InputFileError, UserError
 from pushaff.geometry import pose_error, wrap
-from pushaff.logs import Plan, read_records
+from pushaff.logs import Plan, check_head, read_records
 
 # ---- colours (RGB), those of the log's scene --------------------------------------------
 GOAL = (0, 204, 51)
@@ -202,10 +202,7 @@ def load(path) -> LoggedEpisode:
                                 "path": _pts(d.get("path"))}
         elif r.topic == "/pushaff/metrics":
             steps[-1].metrics.update(d.get("values", {}))
-    if head is None:
-        raise InputFileError(f"{path}: no /pushaff/metadata message; not a pushaff episode "
-                             "log (or cut before its first message)")
-    obj = head["object"]
+    obj = check_head(path, head)["object"]
     return LoggedEpisode(path=path, metadata=head.get("metadata", {}), object_name=obj["name"],
                          outline=_pts(obj["outline"]), thickness=float(obj["thickness"]),
                          goal=_arr(head["goal"]), steps=steps, complete=complete,
