@@ -170,10 +170,59 @@ class Calibration:
         return path
 
 
+MAX_RANGE_M = 5.0  # a camera or arm base further than this from the table: not metres
+
+
+def _rigid(T: np.ndarray) -> bool:
+    R = T[:3, :3]
+    return (np.isfinite(T).all() and np.allclose(T[3], [0, 0, 0, 1])
+            and np.allclose(R.T @ R, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0)
+
+
+def check_calibration(cal: Calibration, where: str, max_reproj_px: float = 1.0,
+                      max_touch_mm: float = 2.0) -> Calibration:
+    """`cal` if it is plausible, else InputFileError starting with `where`: rigid, finite
+    transforms; the camera above the table looking down; the camera and arm within
+    MAX_RANGE_M (a hint when a value is 1000x off: millimetres); positive focal lengths;
+    the board fully seen; residuals within the limits."""
+    for name in ("camera_T_table", "arm_T_table"):
+        T = getattr(cal, name)
+        if not _rigid(T):
+            raise InputFileError(f"{where}: {name} is not a rigid transform (finite, rotation "
+                                 "orthonormal with det +1, last row 0 0 0 1): recalibrate")
+        if np.linalg.norm(T[:3, 3]) > MAX_RANGE_M:
+            raise InputFileError(f"{where}: {name} puts it {np.linalg.norm(T[:3, 3]):.4g} m "
+                                 f"from the table origin (more than {MAX_RANGE_M} m): "
+                                 "millimetres? calibration lengths are metres")
+    cam = cal.camera_T_table
+    if not (cam[2, 3] > 0 and cam[2, 2] < 0):
+        raise InputFileError(f"{where}: the camera is at z={cam[2, 3]:.3g} m, looking along "
+                             f"table z {cam[2, 2]:+.2f}: it must be above the table (z > 0) "
+                             "looking down; is the board image upside down, or K wrong?")
+    if cal.K is not None and not (np.isfinite(cal.K).all() and cal.K[0, 0] > 0
+                                  and cal.K[1, 1] > 0):
+        raise InputFileError(f"{where}: focal lengths fx={cal.K[0, 0]:.4g}, fy="
+                             f"{cal.K[1, 1]:.4g} px must be finite and > 0")
+    r = cal.residuals
+    seen, total = r.get("board_corners"), r.get("board_corners_total")
+    if seen is not None and total is not None and int(seen) < int(total):
+        raise InputFileError(f"{where}: the board was only partly seen ({int(seen)} of "
+                             f"{int(total)} corners): take an image with the whole board "
+                             "in view")
+    for key, limit, unit in (("board_reproj_px", max_reproj_px, "px"),
+                             ("touch_max_mm", max_touch_mm, "mm")):
+        if key in r and not float(r[key]) <= limit:
+            raise InputFileError(f"{where}: calibration residual {key}={float(r[key]):.3g} "
+                                 f"{unit} exceeds the limit {limit} {unit}: recalibrate "
+                                 "(python -m pushaff.calibrate) or raise the limit "
+                                 "(rig.calibration_limits)")
+    return cal
+
+
 def load_calibration(path, max_reproj_px: float = 1.0, max_touch_mm: float = 2.0
                      ) -> Calibration:
     """A calibration YAML, refused (naming the file) when missing, of another format, or
-    with residuals above the limits."""
+    implausible (`check_calibration`: residuals above the limits among them)."""
     path = Path(str(path)).expanduser()
     if not path.is_file():
         raise MissingFileError(f"calibration file not found: {path} (make one with "
@@ -190,15 +239,7 @@ def load_calibration(path, max_reproj_px: float = 1.0, max_touch_mm: float = 2.0
     except (ValueError, KeyError, TypeError, yaml.YAMLError) as e:
         raise InputFileError(f"{path}: not a pushaff calibration ({type(e).__name__}: "
                              f"{e})") from None
-    r = cal.residuals
-    for key, limit, unit in (("board_reproj_px", max_reproj_px, "px"),
-                             ("touch_max_mm", max_touch_mm, "mm")):
-        if key in r and not float(r[key]) <= limit:
-            raise InputFileError(f"{path}: calibration residual {key}={float(r[key]):.3g} "
-                                 f"{unit} exceeds the limit {limit} {unit}: recalibrate "
-                                 "(python -m pushaff.calibrate) or raise the limit "
-                                 "(rig.calibration_limits)")
-    return cal
+    return check_calibration(cal, str(path), max_reproj_px, max_touch_mm)
 
 
 def calibrate(image, K, board: Board, arm_pts=None, table_pts=None, offset=(0.0, 0.0),
@@ -206,7 +247,9 @@ def calibrate(image, K, board: Board, arm_pts=None, table_pts=None, offset=(0.0,
     """Both fits: the board image gives camera_T_table, the touch points arm_T_table
     (identity when none are given)."""
     bp = board_pose(np.asarray(image), np.asarray(K, float), board)
-    res = {"board_reproj_px": bp.reproj_rms_px, "board_corners": bp.n_corners}
+    total = (int(board.squares[0]) - 1) * (int(board.squares[1]) - 1)
+    res = {"board_reproj_px": bp.reproj_rms_px, "board_corners": bp.n_corners,
+           "board_corners_total": total}
     arm_T_table = np.eye(4)
     if arm_pts is not None:
         arm_T_table, err = fit_touch_points(arm_pts, table_pts)
@@ -216,18 +259,97 @@ def calibrate(image, K, board: Board, arm_pts=None, table_pts=None, offset=(0.0,
                        source)
 
 
+TOUCH_HEADERS = (("corner", "arm_x", "arm_y", "arm_z"),
+                 ("table_x", "table_y", "table_z", "arm_x", "arm_y", "arm_z"))
+
+
 def _read_touch(path: Path, board: Board, offset) -> tuple[np.ndarray, np.ndarray]:
     """CSV with a header: `corner,arm_x,arm_y,arm_z` (a board corner id) or
-    `table_x,table_y,table_z,arm_x,arm_y,arm_z` (metres)."""
+    `table_x,table_y,table_z,arm_x,arm_y,arm_z` (metres); InputFileError naming the file
+    and the row of a bad value."""
     import pandas as pd
 
     if not path.is_file():
         raise MissingFileError(f"touch-point file not found: {path}")
-    t = pd.read_csv(path)
-    arm = t[["arm_x", "arm_y", "arm_z"]].to_numpy(float)
-    if "corner" in t:
-        return arm, board.table_points(t.corner.to_numpy(int), offset)
-    return arm, t[["table_x", "table_y", "table_z"]].to_numpy(float)
+    try:
+        t = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
+        raise InputFileError(f"{path}: not a touch-point CSV ({type(e).__name__}: "
+                             f"{str(e).strip().splitlines()[0]})") from None
+    cols = [str(c).strip() for c in t.columns]
+    header = next((h for h in TOUCH_HEADERS if set(h) <= set(cols)), None)
+    if header is None:
+        raise InputFileError(f"{path}: header {','.join(cols)}; expected "
+                             f"{' or '.join(','.join(h) for h in TOUCH_HEADERS)}")
+    t.columns = cols
+    if not len(t):
+        raise InputFileError(f"{path}: no touch points (only a header)")
+    v = t[list(header)].apply(pd.to_numeric, errors="coerce")
+    bad = np.argwhere(~np.isfinite(v.to_numpy(float)))
+    if len(bad):
+        row, col = bad[0]
+        raise InputFileError(f"{path}: row {row + 1}, {header[col]}="
+                             f"{t[header[col]].iloc[row]!r} is not a finite number")
+    arm = v[["arm_x", "arm_y", "arm_z"]].to_numpy(float)
+    if "corner" in header:
+        ids = v.corner.to_numpy()
+        n = len(board.corners())
+        if (ids != np.round(ids)).any() or ids.min() < 0 or ids.max() >= n:
+            raise InputFileError(f"{path}: corner ids must be whole numbers 0..{n - 1} "
+                                 f"(the board's {n} chessboard corners)")
+        table = board.table_points(ids.astype(int), offset)
+    else:
+        table = v[["table_x", "table_y", "table_z"]].to_numpy(float)
+    far = float(np.abs(np.r_[arm.ravel(), table.ravel()]).max())
+    if far > MAX_RANGE_M:
+        raise InputFileError(f"{path}: a touch point {far:.4g} from the origin: coordinates "
+                             "are metres; millimetres? divide by 1000")
+    return arm, table
+
+
+def _numbers(text: str, n: int, what: str) -> list[float]:
+    """`n` finite comma-separated numbers of an argument, else ConfigError naming it."""
+    try:
+        vals = [float(v) for v in str(text).split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) != n or not all(np.isfinite(vals)):
+        raise ConfigError(f"{what}={text}: give {n} comma-separated finite numbers")
+    return vals
+
+
+def _board(a) -> Board:
+    """The board of the arguments, checked: squares AxB (>= 2 each), sides > 0 with the
+    marker inside its square, a dictionary OpenCV knows."""
+    import cv2
+
+    try:
+        squares = tuple(int(v) for v in a.squares.lower().split("x"))
+    except ValueError:
+        squares = ()
+    if len(squares) != 2 or min(squares) < 2:
+        raise ConfigError(f"--squares={a.squares}: give the board's squares as AxB, "
+                          "each >= 2 (e.g. 10x7)")
+    if not (a.square > 0 and 0 < a.marker < a.square):
+        raise ConfigError(f"--square={a.square} --marker={a.marker}: sides in metres, "
+                          "0 < marker < square (e.g. 0.03 and 0.022)")
+    if not (a.dictionary.startswith("DICT_") and hasattr(cv2.aruco, a.dictionary)):
+        known = sorted(d for d in dir(cv2.aruco) if d.startswith("DICT_"))
+        raise ConfigError(f"--dictionary={a.dictionary}: not an aruco dictionary; one of "
+                          f"{', '.join(known[:6])}, ...")
+    return Board(squares, a.square, a.marker, a.dictionary)
+
+
+def _intrinsics(text: str, shape) -> np.ndarray:
+    """K of `--K fx,fy,cx,cy`: focal lengths > 0, the principal point inside the image."""
+    fx, fy, cx, cy = _numbers(text, 4, "--K")
+    h, w = shape[:2]
+    if not (fx > 0 and fy > 0):
+        raise ConfigError(f"--K={text}: focal lengths fx, fy must be > 0 (pixels)")
+    if not (0 < cx < w and 0 < cy < h):
+        raise ConfigError(f"--K={text}: the principal point cx, cy must lie inside the "
+                          f"{w}x{h} image (the order is fx,fy,cx,cy)")
+    return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -242,23 +364,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dictionary", default="DICT_5X5_100")
     ap.add_argument("--offset", default="0,0", help="table-frame x,y of the board origin")
     ap.add_argument("--out", type=Path, default=Path("calibration.yaml"))
+    ap.add_argument("--max-reproj-px", type=float, default=1.0,
+                    help="refuse a board fit with a larger RMS reprojection error")
+    ap.add_argument("--max-touch-mm", type=float, default=2.0,
+                    help="refuse a touch-point fit with a larger residual")
     a = ap.parse_args(argv)
     import cv2
 
+    board = _board(a)
+    offset = tuple(_numbers(a.offset, 2, "--offset"))
     if not a.image.is_file():
         raise MissingFileError(f"board image not found: {a.image}")
     img = cv2.imread(str(a.image), cv2.IMREAD_GRAYSCALE)
     if img is None:
         raise InputFileError(f"{a.image}: not a readable image")
-    fx, fy, cx, cy = (float(v) for v in a.K.split(","))
-    K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]])
-    board = Board(tuple(int(v) for v in a.squares.split("x")), a.square, a.marker,
-                  a.dictionary)
-    offset = tuple(float(v) for v in a.offset.split(","))
+    K = _intrinsics(a.K, img.shape)
     arm = table = None
     if a.touch is not None:
         arm, table = _read_touch(a.touch, board, offset)
     cal = calibrate(img, K, board, arm, table, offset, source=str(a.image))
+    check_calibration(cal, f"{a.image}: not written to {a.out}", a.max_reproj_px,
+                      a.max_touch_mm)
     cal.save(a.out)
     print(f"wrote {a.out}: " + ", ".join(f"{k}={v:.3g}" for k, v in cal.residuals.items()))
     return 0

@@ -97,7 +97,7 @@ def test_yaml_roundtrip_and_refusals(tmp_path):
     back = load_calibration(path)
     np.testing.assert_array_equal(back.camera_T_table, cal.camera_T_table)
     assert back.residuals["board_reproj_px"] == pytest.approx(cal.residuals["board_reproj_px"])
-    bad = Calibration(np.eye(4), np.eye(4), residuals={"touch_max_mm": 7.5})
+    bad = Calibration(cal.camera_T_table, np.eye(4), residuals={"touch_max_mm": 7.5})
     bad.save(tmp_path / "bad.yaml")
     with pytest.raises(InputFileError, match=r"bad.yaml: calibration residual touch_max_mm"):
         load_calibration(tmp_path / "bad.yaml")
@@ -135,3 +135,97 @@ def test_cli_errors_name_the_file(tmp_path):
     cv2.imwrite(str(tmp_path / "blank.png"), np.full((720, 1280), 128, np.uint8))
     with pytest.raises(UserError, match="ChArUco board .* not found"):
         main(["--image", str(tmp_path / "blank.png"), "--K", "900,900,640,360"])
+
+
+@pytest.fixture(scope="module")
+def board_png(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cal")
+    R, t = next(poses(1, seed=4))
+    cv2.imwrite(str(d / "board.png"), synth(R, t))
+    img = synth(R, t)
+    img[:, 640:] = 128  # the right half of the board out of view
+    cv2.imwrite(str(d / "half.png"), img)
+    return d
+
+
+def _touch(d, name, text):
+    (d / name).write_text(text)
+    return ["--touch", str(d / name)]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--K", "900,900,640"], r"--K=900,900,640: give 4 comma-separated finite numbers"),
+    (["--K", "900,x,640,360"], r"--K=900,x,640,360: give 4"),
+    (["--K", "0,0,0,0"], r"focal lengths fx, fy must be > 0"),
+    (["--K", "640,360,900,900"], r"principal point cx, cy must lie inside the 1280x720"),
+    (["--K", "900,900,640,360", "--squares", "10-7"], r"--squares=10-7: give the board's"),
+    (["--K", "900,900,640,360", "--squares", "1x7"], r"each >= 2"),
+    (["--K", "900,900,640,360", "--marker", "0.05"], r"0 < marker < square"),
+    (["--K", "900,900,640,360", "--dictionary", "DICT_NOPE"], r"not an aruco dictionary"),
+    (["--K", "900,900,640,360", "--offset", "0"], r"--offset=0: give 2"),
+    (["--K", "900,1400,640,360"], r"board_reproj_px=.* exceeds the limit 1.0 px"),
+])
+def test_cli_refuses_bad_arguments_and_implausible_fits(board_png, tmp_path, args, message):
+    out = tmp_path / "cal.yaml"
+    with pytest.raises(UserError, match=message):
+        main(["--image", str(board_png / "board.png"), *args, "--out", str(out)])
+    assert not out.exists()  # nothing written that a rig could load
+
+
+@pytest.mark.parametrize("csv, message", [
+    ("corner,arm_x,arm_y,arm_z\n0,0.1,0.2,nan\n8,0.2,0.1,0\n40,0.3,0.3,0\n",
+     r"row 1, arm_z=.*nan.* is not a finite number"),
+    ("corner,arm_x,arm_y,arm_z\n0,0.1,0.2,0\n8,abc,0.1,0\n40,0.3,0.3,0\n",
+     r"row 2, arm_x='abc' is not a finite number"),
+    ("id,x,y,z\n0,0.1,0.2,0\n", r"header id,x,y,z; expected corner,arm_x,arm_y,arm_z or"),
+    ("corner,arm_x,arm_y,arm_z\n", r"no touch points \(only a header\)"),
+    ("", r"not a touch-point CSV \(EmptyDataError"),
+    ("corner,arm_x,arm_y,arm_z\n0,300,100,-20\n8,330,100,-20\n40,300,160,-20\n",
+     r"millimetres\? divide by 1000"),
+    ("corner,arm_x,arm_y,arm_z\n0,0.3,0.1,0\n99,0.3,0.2,0\n40,0.4,0.1,0\n",
+     r"corner ids must be whole numbers 0\.\.53"),
+])
+def test_cli_refuses_bad_touch_csvs(board_png, tmp_path, csv, message):
+    with pytest.raises(InputFileError, match=message):
+        main(["--image", str(board_png / "board.png"), "--K", "900,900,640,360",
+              *_touch(tmp_path, "touch.csv", csv), "--out", str(tmp_path / "cal.yaml")])
+    assert not (tmp_path / "cal.yaml").exists()
+
+
+def test_cli_refuses_a_partly_seen_board(board_png, tmp_path):
+    with pytest.raises(InputFileError, match=r"only partly seen \(\d+ of 54 corners\)"):
+        main(["--image", str(board_png / "half.png"), "--K", "900,900,640,360",
+              "--out", str(tmp_path / "cal.yaml")])
+
+
+def test_loading_checks_what_the_cli_checks(board_png, tmp_path):
+    import yaml
+
+    main(["--image", str(board_png / "board.png"), "--K", "900,900,640,360",
+          "--out", str(tmp_path / "good.yaml")])
+    good = yaml.safe_load((tmp_path / "good.yaml").read_text())
+
+    def edited(name, **changes):
+        (tmp_path / name).write_text(yaml.safe_dump({**good, **changes}))
+        return tmp_path / name
+
+    T = np.array(good["camera_T_table"])
+    below = T.copy()
+    below[:3, :3] = below[:3, :3] @ np.diag([1.0, -1.0, -1.0])  # looking up
+    below[2, 3] = -abs(below[2, 3])
+    mm = T.copy()
+    mm[:3, 3] *= 1000
+    cases = {"nan.yaml": (dict(camera_T_table=np.full((4, 4), np.nan).tolist()),
+                          r"camera_T_table is not a rigid transform"),
+             "shear.yaml": (dict(arm_T_table=(np.eye(4) * 2).tolist()),
+                            r"arm_T_table is not a rigid transform"),
+             "below.yaml": (dict(camera_T_table=below.tolist()),
+                            r"must be above the table \(z > 0\) looking down"),
+             "mm.yaml": (dict(camera_T_table=mm.tolist()), r"millimetres\?"),
+             "k.yaml": (dict(K=np.zeros((3, 3)).tolist()), r"focal lengths fx=0, fy=0"),
+             "partial.yaml": (dict(residuals={**good["residuals"], "board_corners": 30}),
+                              r"only partly seen \(30 of 54 corners\)")}
+    for name, (change, message) in cases.items():
+        with pytest.raises(InputFileError, match=rf"{name}: .*{message}"):
+            load_calibration(edited(name, **change))
+    assert load_calibration(tmp_path / "good.yaml").residuals["board_corners"] == 54
