@@ -110,9 +110,14 @@ def check_resumed(out: Path, cfg: DictConfig) -> None:
 
 
 def _write_atomic(path: Path, text: str) -> None:
+    """`text` as the file `path`, whole or not at all; a disk fault names `path`."""
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise OSError(e.errno, e.strerror, str(path)) from e

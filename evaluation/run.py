@@ -217,6 +217,12 @@ class TrialsFile:
         self.done = set(zip(old.object.astype(str), old.trial.astype(int)))
 
     def append(self, row: dict) -> None:
+        try:
+            self._append(row)
+        except OSError as e:  # a full disk: named, the rows before it are whole on disk
+            raise OSError(e.errno, e.strerror, str(self.path)) from e
+
+    def _append(self, row: dict) -> None:
         if self._file is None:
             self._file = open(self.path, "a", newline="")
             self._writer = csv.DictWriter(self._file, fieldnames=self.columns or list(row),

@@ -10,6 +10,7 @@ instead. Anything else is a bug and keeps its traceback.
 
 from __future__ import annotations
 
+import errno
 import functools
 import os
 import sys
@@ -98,10 +99,31 @@ def error_message(e: BaseException) -> str:
     return msg
 
 
+# OSErrors of the disk or the file system a user can fix: no permission, read-only, full
+# (EFBIG: a file-size limit, `ulimit -f`, as a full disk reads to the writer)
+DISK_ERRNOS = (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT,
+               errno.EFBIG, errno.ENOTDIR, errno.EEXIST, errno.ENAMETOOLONG)
+
+
+def is_disk_error(e: BaseException) -> bool:
+    return isinstance(e, OSError) and e.errno in DISK_ERRNOS
+
+
+def disk_message(e: OSError) -> str:
+    """One line naming the path and what is kept (files are written whole and renamed, so
+    what finished before the fault is on disk)."""
+    path = e.filename if e.filename is not None else "(a file in the output directory)"
+    return (f"cannot write {path}: {e.strerror or e}; what finished before is kept "
+            "(evaluation: its trials.csv rows, resume=true continues; datagen: its whole "
+            "parts, the same command continues): free space or give a writable output "
+            "directory")
+
+
 def exit_user_error(e: BaseException) -> NoReturn:
     """Print `error: <one line>` on stderr and exit with status 2."""
     sys.stdout.flush()
-    print(f"error: {error_message(e)}", file=sys.stderr)
+    msg = disk_message(e) if is_disk_error(e) else error_message(e)
+    print(f"error: {msg}", file=sys.stderr)
     sys.exit(EXIT_USER_ERROR)
 
 
@@ -110,8 +132,8 @@ def cli(main: Callable, argv=None) -> int:
     Use as `sys.exit(cli(main))` under `if __name__ == "__main__":`."""
     try:
         return main(argv) or 0
-    except user_error_types() as e:
-        if full_trace():
+    except (*user_error_types(), OSError) as e:
+        if full_trace() or (isinstance(e, OSError) and not is_disk_error(e)):
             raise
         exit_user_error(e)
 
@@ -126,8 +148,8 @@ def hydra_entry(config_name: str, run: Callable, package: str) -> Callable:
         # Hydra catches what the task raises and prints its traceback: catch user errors here
         try:
             out = run(cfg)
-        except user_error_types() as e:
-            if full_trace():
+        except (*user_error_types(), OSError) as e:
+            if full_trace() or (isinstance(e, OSError) and not is_disk_error(e)):
                 raise
             exit_user_error(e)
         if isinstance(out, str):
@@ -151,7 +173,9 @@ def hydra_entry(config_name: str, run: Callable, package: str) -> Callable:
         os.environ.update({"HYDRA_FULL_ERROR": "1", _FORCED: "1"})
         try:
             return task(*args, **kwargs)
-        except user_error_types() as e:
+        except (*user_error_types(), OSError) as e:
+            if isinstance(e, OSError) and not is_disk_error(e):
+                raise
             exit_user_error(e)
         finally:
             os.environ.pop("HYDRA_FULL_ERROR", None)
