@@ -126,8 +126,12 @@ def test_device_fault_is_a_clean_abort(butter):
         assert rig.arm.stopped
 
 
+# a camera 1 m above the table origin looking straight down (a calibration that loads)
+CAMERA_ABOVE = np.array([[1.0, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 1.0], [0, 0, 0, 1]])
+
+
 def test_calibration_file_checked_at_construction(tmp_path):
-    Calibration(np.eye(4), np.eye(4), residuals={"board_reproj_px": 3.0}).save(
+    Calibration(CAMERA_ABOVE, np.eye(4), residuals={"board_reproj_px": 3.0}).save(
         tmp_path / "cal.yaml")
     with pytest.raises(InputFileError, match="cal.yaml: calibration residual board_reproj_px"):
         make_rig(rig_cfg(f"rig.calibration={tmp_path / 'cal.yaml'}").rig)
@@ -138,7 +142,7 @@ def test_calibration_file_checked_at_construction(tmp_path):
 @pytest.mark.skipif(importlib.util.find_spec("pyrealsense2") is not None,
                     reason="pyrealsense2 installed: the missing-extra error cannot show")
 def test_missing_extra_is_named(tmp_path):
-    Calibration(np.eye(4), np.eye(4)).save(tmp_path / "cal.yaml")
+    Calibration(CAMERA_ABOVE, np.eye(4)).save(tmp_path / "cal.yaml")
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("eval", overrides=["rig=hardware", f"rig.calibration={tmp_path}/cal.yaml"])
     with pytest.raises(ConfigError, match=r"pip install -e '\.\[realsense\]'"):
