@@ -273,6 +273,13 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
 
 
 def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
+    path, resume = out / "trials.csv", bool(cfg.get("resume", False))
+    kept = finished_rows(path)
+    if kept and not resume:
+        raise ConfigError(f"{path} exists: resume=true continues that run, "
+                          "or give another hydra.run.dir")
+    if kept:  # before the kept rows are touched, or another object set is loaded
+        check_resumed(out, _with_render(cfg))
     shapes = select_shapes(cfg)
     perception = make_perception(perception_config(cfg))
     if perception is not None:
@@ -280,13 +287,6 @@ def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
             raise ConfigError(f"perception={cfg.perception.name} needs camera frames: "
                               f"rig={cfg.rig.name} has no camera (use rig=sim)")
         cfg.rig.render = True
-    path, resume = out / "trials.csv", bool(cfg.get("resume", False))
-    kept = finished_rows(path)
-    if kept and not resume:
-        raise ConfigError(f"{path} exists: resume=true continues that run, "
-                          "or give another hydra.run.dir")
-    if kept:  # before the kept rows are touched
-        check_resumed(out, cfg)
     rig = make_rig(cfg.rig)
     try:
         check_truth(cfg, rig, perception)
@@ -296,6 +296,13 @@ def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
         return _run_trials(cfg, rig, shapes, perception, TrialsFile(path, resume), out)
     finally:
         rig.close()
+
+
+def _with_render(cfg: DictConfig) -> DictConfig:
+    """`cfg` as a run saves it: rig.render on where perception is in the loop."""
+    if perception_config(cfg) is None or "render" not in cfg.rig:
+        return cfg
+    return OmegaConf.merge(cfg, {"rig": {"render": True}})
 
 
 def _run_trials(cfg, rig, shapes, perception, trials: TrialsFile, out: Path) -> pd.DataFrame:

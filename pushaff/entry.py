@@ -13,6 +13,7 @@ from __future__ import annotations
 import errno
 import functools
 import os
+import re
 import sys
 from typing import Callable, NoReturn
 
@@ -89,6 +90,8 @@ def error_message(e: BaseException) -> str:
     of a key that is not in the config: "Could not override 'x'" + "Key 'x' is not in
     struct")."""
     msg = one_line(str(e)) or type(e).__name__
+    # a user error raised in a config resolver (objects=novel's generator): its own line
+    msg = re.sub(r"^\w*Error raised while resolving interpolation: ", "", msg)
     cause = e.__cause__
     from hydra.errors import ConfigCompositionException
 

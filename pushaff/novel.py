@@ -26,6 +26,10 @@ from pushaff.shapes import Shape, ShapeError, signed_area
 PUSHER_RADIUS = 0.0047
 
 
+MAX_SHAPES = 1000  # a larger set is a mistyped count (1000 take ~8 s to draw)
+PROGRESS_FROM = 100
+
+
 @dataclass
 class NovelConfig:
     n: int = 30
@@ -44,8 +48,10 @@ class NovelConfig:
         self.aspect = tuple(float(v) for v in self.aspect)
         self.vertices = tuple(int(v) for v in self.vertices)
         where = "objects.generator"
-        if not self.n >= 1:
-            raise ConfigError(f"{where}.n={self.n}: at least one shape")
+        if not 1 <= self.n <= MAX_SHAPES:
+            raise ConfigError(f"{where}.n={self.n}: from 1 to {MAX_SHAPES} shapes (each is "
+                              "drawn, checked and evaluated: ~8 ms to draw, trials x "
+                              "seconds to run)")
         if not 0.0 <= self.concave <= 1.0:
             raise ConfigError(f"{where}.concave={self.concave}: a fraction in [0, 1]")
         lo, hi = self.area_cm2
@@ -145,8 +151,13 @@ def novel_outline(cfg: NovelConfig, i: int, tries: int = 1000) -> np.ndarray:
 
 
 def novel_shapes(cfg: NovelConfig) -> dict[str, Shape]:
+    """The set's shapes; a bar on stderr from PROGRESS_FROM shapes (a second or more)."""
+    from tqdm import tqdm
+
+    ids = tqdm(range(cfg.n), desc="drawing novel shapes", unit="shape",
+               disable=cfg.n < PROGRESS_FROM)
     return {f"novel{i:02d}": Shape(f"novel{i:02d}", novel_outline(cfg, i), cfg.thickness,
-                                   source=f"novel(seed={cfg.seed})") for i in range(cfg.n)}
+                                   source=f"novel(seed={cfg.seed})") for i in ids}
 
 
 def resolve(node) -> dict:
