@@ -55,15 +55,27 @@ def fingerprint(flat: dict) -> str:
 
 
 def differing_keys(old: dict, new: dict) -> list[str]:
-    """'key (old -> new)' for each key whose value differs or that only one side has; the
-    keys both sides have first (`estimation.name` before the fields only ekf has)."""
-    missing = "(unset)"
-    keys = [k for k in sorted(set(old) | set(new))
-            if json.dumps(old.get(k, missing), default=str)
-            != json.dumps(new.get(k, missing), default=str)]
-    keys.sort(key=lambda k: (k not in old or k not in new))
-    return [f"{k} ({_short(old.get(k, missing))} -> {_short(new.get(k, missing))})"
-            for k in keys]
+    """'key (old -> new)' for each key whose value differs, then each subtree only one side
+    has, by its top key ('objects.shapes.arrow (unset -> set)')."""
+    def same(k):
+        return json.dumps(old.get(k), default=str) == json.dumps(new.get(k), default=str)
+
+    out = [f"{k} ({_short(old[k])} -> {_short(new[k])})"
+           for k in sorted(set(old) & set(new)) if not same(k)]
+    for this, other, arrow in ((old, new, "set -> unset"), (new, old, "unset -> set")):
+        tops = {_top_missing(k, other) for k in this if k not in other}
+        out += [f"{t} ({arrow})" for t in sorted(tops)]
+    return out
+
+
+def _top_missing(key: str, other: dict) -> str:
+    """The shortest dotted prefix of `key` that `other` has no key under."""
+    parts = key.split(".")
+    for i in range(1, len(parts) + 1):
+        p = ".".join(parts[:i])
+        if not any(k == p or k.startswith(p + ".") for k in other):
+            return p
+    return key
 
 
 def _short(v) -> str:

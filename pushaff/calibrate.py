@@ -289,7 +289,7 @@ def _read_touch(path: Path, board: Board, offset) -> tuple[np.ndarray, np.ndarra
     if len(bad):
         row, col = bad[0]
         raise InputFileError(f"{path}: row {row + 1}, {header[col]}="
-                             f"{t[header[col]].iloc[row]!r} is not a finite number")
+                             f"{t[header[col]].iloc[row]} is not a finite number")
     arm = v[["arm_x", "arm_y", "arm_z"]].to_numpy(float)
     if "corner" in header:
         ids = v.corner.to_numpy()
@@ -302,7 +302,7 @@ def _read_touch(path: Path, board: Board, offset) -> tuple[np.ndarray, np.ndarra
         table = v[["table_x", "table_y", "table_z"]].to_numpy(float)
     far = float(np.abs(np.r_[arm.ravel(), table.ravel()]).max())
     if far > MAX_RANGE_M:
-        raise InputFileError(f"{path}: a touch point {far:.4g} from the origin: coordinates "
+        raise InputFileError(f"{path}: a touch-point coordinate of {far:.4g} m: coordinates "
                              "are metres; millimetres? divide by 1000")
     return arm, table
 

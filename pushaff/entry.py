@@ -112,6 +112,11 @@ def is_disk_error(e: BaseException) -> bool:
     return isinstance(e, OSError) and e.errno in DISK_ERRNOS
 
 
+def one_line_error(e: BaseException) -> bool:
+    """A user error or a disk fault (printed as one line); any other OSError is a bug."""
+    return isinstance(e, user_error_types()) or is_disk_error(e)
+
+
 def disk_message(e: OSError) -> str:
     """One line naming the path and what is kept (files are written whole and renamed, so
     what finished before the fault is on disk)."""
@@ -136,7 +141,7 @@ def cli(main: Callable, argv=None) -> int:
     try:
         return main(argv) or 0
     except (*user_error_types(), OSError) as e:
-        if full_trace() or (isinstance(e, OSError) and not is_disk_error(e)):
+        if full_trace() or not one_line_error(e):
             raise
         exit_user_error(e)
 
@@ -152,7 +157,7 @@ def hydra_entry(config_name: str, run: Callable, package: str) -> Callable:
         try:
             out = run(cfg)
         except (*user_error_types(), OSError) as e:
-            if full_trace() or (isinstance(e, OSError) and not is_disk_error(e)):
+            if full_trace() or not one_line_error(e):
                 raise
             exit_user_error(e)
         if isinstance(out, str):
@@ -177,7 +182,7 @@ def hydra_entry(config_name: str, run: Callable, package: str) -> Callable:
         try:
             return task(*args, **kwargs)
         except (*user_error_types(), OSError) as e:
-            if isinstance(e, OSError) and not is_disk_error(e):
+            if not one_line_error(e):
                 raise
             exit_user_error(e)
         finally:

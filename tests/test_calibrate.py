@@ -174,9 +174,9 @@ def test_cli_refuses_bad_arguments_and_implausible_fits(board_png, tmp_path, arg
 
 @pytest.mark.parametrize("csv, message", [
     ("corner,arm_x,arm_y,arm_z\n0,0.1,0.2,nan\n8,0.2,0.1,0\n40,0.3,0.3,0\n",
-     r"row 1, arm_z=.*nan.* is not a finite number"),
+     r"row 1, arm_z=nan is not a finite number"),
     ("corner,arm_x,arm_y,arm_z\n0,0.1,0.2,0\n8,abc,0.1,0\n40,0.3,0.3,0\n",
-     r"row 2, arm_x='abc' is not a finite number"),
+     r"row 2, arm_x=abc is not a finite number"),
     ("id,x,y,z\n0,0.1,0.2,0\n", r"header id,x,y,z; expected corner,arm_x,arm_y,arm_z or"),
     ("corner,arm_x,arm_y,arm_z\n", r"no touch points \(only a header\)"),
     ("", r"not a touch-point CSV \(EmptyDataError"),
