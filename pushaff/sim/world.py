@@ -172,11 +172,28 @@ class SimConfig:
             "depth_hole_rate", "rgb_noise_std", "rgb_gain", "lost_distance", "release",
             "rgb_gain_spread", "pressure_l_scale", "pusher_lateral_force",
             "pusher_lateral_return"))
+        self._check_camera()
         if self.pressure not in ("elastic", "mass"):
             raise ConfigError(f"rig.pressure={self.pressure!r} is not 'elastic' or 'mass'")
         if self.table_texture not in (None, "noise"):
             raise ConfigError(f"SimConfig: table_texture {self.table_texture!r} is not "
                              "None or 'noise'")
+
+    def _check_camera(self) -> None:
+        """A camera that sees the table: above it (tilt under MAX_TILT_DEG from straight
+        down), a field of view under 180 deg, and the table point it looks at between its
+        clipping planes (a camera that renders no table runs every trial blind)."""
+        if not abs(self.camera_tilt) < MAX_TILT_DEG:
+            raise ConfigError(f"rig.camera_tilt={self.camera_tilt} deg: the camera must look "
+                              f"down at the table, |tilt| < {MAX_TILT_DEG} deg")
+        if not 0 < self.camera_fov < 180:
+            raise ConfigError(f"rig.camera_fov={self.camera_fov} deg must be in (0, 180)")
+        dist = self.camera_height / math.cos(math.radians(self.camera_tilt))
+        if not 0 < self.near < dist < self.far:
+            raise ConfigError(f"rig.near={self.near} m, far={self.far} m: the table is "
+                              f"{dist:.3g} m from the camera (camera_height="
+                              f"{self.camera_height}), outside its clipping planes; "
+                              "need 0 < near < distance < far")
 
     @classmethod
     def from_config(cls, cfg=None, **overrides) -> "SimConfig":
@@ -189,6 +206,9 @@ class SimConfig:
         if unknown:
             raise TypeError(f"SimConfig: unknown keys {sorted(unknown)}")
         return cls(**d)
+
+
+MAX_TILT_DEG = 80.0  # a camera leaning further back sees the table edge-on, if at all
 
 
 @dataclass
