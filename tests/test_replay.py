@@ -124,3 +124,14 @@ def test_a_sim_real_log_replays_with_the_checkpoint_it_was_recorded_with(tmp_pat
     other, _, _ = replay(compose_cfg("replay", [f"logs={run / 'logs'}", "write_mcap=false",
                                                 "checkpoints=config"], tmp_path / "b"))
     assert (other.replay_vs_online > 0).any()
+
+
+def test_the_committed_symmetric_log_replays_to_its_online_estimates(tmp_path):
+    """The hexagon of the logged rig set (symmetric: followed through the frames of each
+    push) replays to the estimates it was recorded with; a log recorded by another version
+    of the estimator would not (make sample-logs records the set again)."""
+    log = ROOT / "pushaff/assets/logs/hardware_sim-sim/hex_real_rig_ana_k3_t000.mcap"
+    steps, _, skipped = replay(compose_cfg("replay", [f"logs={log}", "write_mcap=false"],
+                                           tmp_path))
+    assert not skipped and len(steps) >= 2
+    assert steps.replay_vs_online.max() < 1e-9
