@@ -23,7 +23,7 @@ from evaluation.resume import check_resumed, save_run
 from evaluation.trial import EpisodeResult, RecordingHook, TaskGoal, TrialMetrics
 from pushaff.agent import build_controller, run_episode
 from pushaff.agent.build import build_planner
-from pushaff.errors import ConfigError, UserError, blame
+from pushaff.errors import ConfigError, InputFileError, blame
 from pushaff.lock import OutputLock
 from pushaff.perception import make_perception
 from pushaff.rig import make_rig
@@ -324,17 +324,17 @@ def _run_trials(cfg, rig, shapes, perception, trials: TrialsFile, out: Path) -> 
 
 
 def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> dict:
-    """The trials.csv row of one trial; a trial that raises (other than a user error: a
-    config value or a file it names, which every trial would repeat, and which ends the
-    run) is a failed row with its error, and the run goes on."""
+    """The trials.csv row of one trial; a trial that raises (other than a ConfigError or
+    InputFileError: a config value or a file it names, which every trial would repeat, and
+    which ends the run) is a failed row with its error, and the run goes on."""
     row = {"object": shape.name, "task": cfg.task.name, "planner": cfg.planner.method,
            "contacts": int(cfg.contacts), "goal": cfg.goal.name,
            "estimation": cfg.estimation.name, "trial": trial}
     try:
         res, params, seed = run_trial(cfg, rig, shape, trial, perception, record, row)
         error = res.error  # "perception: ..." where a frame ended the episode
-    except UserError:  # a config value or a file it names: every trial would repeat it
-        raise
+    except (ConfigError, InputFileError):  # a config value or a file it names: every
+        raise  # trial would repeat it (a frame perception cannot read is the trial's)
     except Exception as e:  # noqa: BLE001 (recorded in the row, logged)
         log.warning("%s trial %d failed: %s: %s", shape.name, trial, type(e).__name__, e)
         _, _, params, _, seed = trial_setup(cfg, shape, trial)

@@ -64,6 +64,11 @@ CASES = [
     Case("unwritable_out", "an output directory that cannot be made",
          [*EVAL, "trials=1", "only=[hex]", "hydra.run.dir={tmp}/a_file/out"], 2,
          r"error: cannot write .*a_file/out: Not a directory; what finished before is kept"),
+    Case("trial_fault", "a frame perception cannot read (a trial-level fault: a row)",
+         [*EVAL, "trials=1", "only=[hex]", "rig=sim", "estimation=ekf", "perception=cnn",
+          "rig.camera_target=[1.0,1.0]"], 0,
+         r"warning: 1 of 1 trials failed on an error \(raised, or a frame perception could "
+         r"not read\); their errors are in the error column of trials\.csv"),
     Case("resume_task", "resume=true with another task",
          [*EVAL, *BASE, "resume=true", "task=rotation"], 2,
          r"error: resume=true: .* was run with another config; differing keys: task\.name "
@@ -113,6 +118,9 @@ CASES = [
           "--touch", "{tmp}/touch_mm.csv", "--out", "{tmp}/cal_mm.yaml"], 2,
          r"error: .*touch_mm\.csv: a touch-point coordinate of \d+ m: .*millimetres\? "
          r"divide by 1000"),
+    Case("sim_camera", "a `rig.sim` camera that renders no table",
+         [*EVAL, "trials=1", "only=[hex]", "rig=sim", "rig.camera_height=5"], 2,
+         r"error: rig\.near=0\.5 m, far=3\.0 m: the table is 5 m from the camera"),
     Case("calibration_below", "a calibration file with the camera below the table",
          [*EVAL, "trials=1", "only=[hex]", "rig=hardware_sim",
           "rig.calibration={tmp}/below.yaml"], 2,
@@ -227,6 +235,12 @@ def test_a_refused_resume_changes_nothing_and_fewer_trials_report_only_those(run
     assert pd.read_csv(fewer / "summary.csv").trials.tolist() == [1, 1]  # as asked
     assert len(pd.read_csv(fewer / "trials.csv")) == 4  # the kept rows stay
     assert (fewer / "eval_config.yaml").read_bytes() == (base / "eval_config.yaml").read_bytes()
+
+
+def test_a_trial_level_fault_is_a_row_and_the_run_goes_on(runs):
+    t = pd.read_csv(runs["trial_fault"][3] / "trials.csv")
+    assert len(t) == 1 and t.success[0] == 0
+    assert t.error[0].startswith("PerceptionError: no object found")
 
 
 def test_failed_config_writes_no_run_record(runs):
