@@ -22,6 +22,7 @@ an unfinished run (virtual datasets over its parts) for datagen.inspect.
 
 from __future__ import annotations
 
+import errno
 import json
 import logging
 import os
@@ -222,11 +223,27 @@ def _array_attrs(ds: h5py.Dataset, header: h5py.File, name: str) -> None:
             ds.attrs[k] = v
 
 
+SPACE_MARGIN = 1.1  # the joined file is about the parts' size (the same compression)
+
+
+def check_space(out: Path, parts: list[Part]) -> None:
+    """OSError(ENOSPC) naming `out` unless its file system has room for the joined file
+    (about the parts' size): a disk that fills during the join leaves HDF5 a half-written
+    file it may crash on at exit."""
+    need = sum(p.path.stat().st_size for p in parts) * SPACE_MARGIN
+    free = shutil.disk_usage(out.parent).free
+    if free < need:
+        raise OSError(errno.ENOSPC, f"{free / 1e6:.1f} MB free, the join needs about "
+                      f"{need / 1e6:.1f} MB (the parts' size); the parts in "
+                      f"{parts_dir(out)} are kept", str(out))
+
+
 def assemble(out: Path, pdir: Path, parts: list[Part], storage: dict) -> Path:
     """The final file `out` from the header and all `parts` (rows 0..n): the layout of
     pushaff.dataset with the `storage` settings (compression, compression_opts, chunk),
     splits written; atomically (a temporary, fsynced and renamed)."""
     n = parts[-1].stop if parts else 0
+    check_space(out, parts)
     header = read_header(pdir)
     if header is None:
         raise ValueError(f"datagen: {pdir / HEADER} missing")

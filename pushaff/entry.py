@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import errno
 import functools
+import logging
 import os
 import re
 import sys
@@ -120,8 +121,11 @@ def one_line_error(e: BaseException) -> bool:
 def disk_message(e: OSError) -> str:
     """One line naming the path and what is kept (files are written whole and renamed, so
     what finished before the fault is on disk)."""
-    path = e.filename if e.filename is not None else "(a file in the output directory)"
-    return (f"cannot write {path}: {e.strerror or e}; what finished before is kept "
+    why = one_line(str(e.strerror or e))
+    named = re.search(r"filename = '([^']+)'", why)  # HDF5's message names the file
+    path = e.filename or (named.group(1) if named else "(a file in the output directory)")
+    why = re.sub(r" \(file write failed:.*", "", why)  # HDF5's details: one line
+    return (f"cannot write {path}: {why}; what finished before is kept "
             "(evaluation: its trials.csv rows, resume=true continues; datagen: its whole "
             "parts, the same command continues): free space or give a writable output "
             "directory")
@@ -132,6 +136,12 @@ def exit_user_error(e: BaseException) -> NoReturn:
     sys.stdout.flush()
     msg = disk_message(e) if is_disk_error(e) else error_message(e)
     print(f"error: {msg}", file=sys.stderr)
+    if is_disk_error(e):
+        # HDF5 may still hold the half-written file it could not extend and crash on it at
+        # interpreter exit (a segfault): what is kept is on disk and closed, so leave now
+        logging.shutdown()  # the run's log file (Hydra's) complete first
+        sys.stderr.flush()
+        os._exit(EXIT_USER_ERROR)
     sys.exit(EXIT_USER_ERROR)
 
 

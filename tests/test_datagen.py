@@ -256,3 +256,23 @@ def test_submitit_local_shards_merge_equal_single_run(full, tmp_path):
     assert any((sweep / ".submitit").iterdir())  # the jobs went through submitit
     out = merge(tmp_path / "merged.h5", shards)
     assert_same(sample_arrays(full), sample_arrays(out))
+
+
+def test_a_disk_without_room_for_the_join_keeps_the_parts(full, tmp_path, monkeypatch):
+    """The join needs about the parts' size free; without it the run stops before writing
+    (ENOSPC naming the dataset), keeps its parts, and the same command then finishes."""
+    import errno
+    import shutil
+    from collections import namedtuple
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**9, 10**9 - 1000, 1000))
+    cfg = make_cfg(tmp_path)
+    with pytest.raises(OSError) as e:
+        generate(cfg)
+    assert e.value.errno == errno.ENOSPC and e.value.filename.endswith("dataset.h5")
+    assert "the parts in" in e.value.strerror and "are kept" in e.value.strerror
+    assert scan(parts_dir(tmp_path / "dataset.h5"))  # the samples are on disk
+    monkeypatch.undo()
+    path = generate(make_cfg(tmp_path))
+    assert_same(sample_arrays(full), sample_arrays(path))
