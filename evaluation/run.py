@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import io
 import logging
+import math
 import os
 import zlib
 from dataclasses import dataclass
@@ -16,12 +17,14 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
 from tqdm import tqdm
 
+from evaluation.resume import check_resumed, save_run
 from evaluation.trial import EpisodeResult, RecordingHook, TaskGoal, TrialMetrics
 from pushaff.agent import Episode, build_controller
-from pushaff.errors import ConfigError
+from pushaff.agent.build import build_planner
+from pushaff.errors import ConfigError, InputFileError, blame
 from pushaff.lock import OutputLock
 from pushaff.perception import make_perception
 from pushaff.rig import make_rig
@@ -139,6 +142,44 @@ def check_config(cfg: DictConfig) -> None:
     margin = cfg.com.get("margin", 0.0)
     if margin is not None and float(margin) < 0:
         raise ConfigError(f"com.margin={margin} must be >= 0 (m)")
+    check_task(cfg.task)
+    check_viz(cfg.get("viz") or {})
+
+
+def check_task(task) -> None:
+    """A task's translation (x, y) and rotation as finite numbers (a NaN goal would reach
+    the planner's sampling as NaN probabilities)."""
+    t, r = task.get("translation"), task.get("rotation")
+    vals = [*t, r] if isinstance(t, (list, ListConfig)) and len(t) == 2 else None
+    if vals is None or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
+        raise ConfigError(f"task.translation={t}, task.rotation={r}: the task needs a finite "
+                          "translation [x, y] (m) and rotation (rad)")
+
+
+def check_viz(viz) -> None:
+    """viz=live's port as a TCP port (0: a free one), before any trial is run."""
+    if viz.get("name") != "live":
+        return
+    port = viz.get("port")
+    if not (isinstance(port, int) and not isinstance(port, bool) and 0 <= port <= 65535):
+        raise ConfigError(f"viz.port={port} must be a TCP port 0..65535 (0: a free one)")
+
+
+def check_before_trials(cfg, shapes: dict[str, Shape], rig, perception) -> None:
+    """The controller of the first trial built once before any trial is run: a planner's
+    checkpoint that does not load (the same for every trial) ends the run here, naming
+    the override, instead of failing each trial."""
+    shape = next(iter(shapes.values()))
+    ckpt = cfg.planner.get("checkpoint")
+    what = f"planner={cfg.planner.method}" + (f" planner.checkpoint={ckpt}" if ckpt else "")
+    rng = np.random.default_rng(int(cfg.seed))
+    with blame(what):
+        build_planner(cfg, shape, rng)
+    build_controller(cfg, shape, rng, perception, truth=rig.truth, hide_truth=rig.hide_truth)
+    if cfg.get("record") or (cfg.get("viz") or {}).get("name") == "live":
+        from pushaff.logs import recorder_options
+
+        recorder_options(cfg)  # viz=live: its server is started (a taken port is refused)
 
 
 class TrialsFile:
@@ -177,6 +218,12 @@ class TrialsFile:
         self.done = set(zip(old.object.astype(str), old.trial.astype(int)))
 
     def append(self, row: dict) -> None:
+        try:
+            self._append(row)
+        except OSError as e:  # a full disk: named, the rows before it are whole on disk
+            raise OSError(e.errno, e.strerror, str(self.path)) from e
+
+    def _append(self, row: dict) -> None:
         if self._file is None:
             self._file = open(self.path, "a", newline="")
             self._writer = csv.DictWriter(self._file, fieldnames=self.columns or list(row),
@@ -188,12 +235,26 @@ class TrialsFile:
         os.fsync(self._file.fileno())
         self.rows.append(row)
 
-    def table(self) -> pd.DataFrame:
-        return pd.concat([self.old, pd.DataFrame(self.rows)], ignore_index=True)
+    def table(self, asked=None) -> pd.DataFrame:
+        """The kept and new rows; `asked`: only those of these (object, trial) pairs (a
+        resume with fewer trials, or another `only`, reports what it was asked)."""
+        t = pd.concat([self.old, pd.DataFrame(self.rows)], ignore_index=True)
+        if asked is None or not len(t):
+            return t
+        keys = zip(t.object.astype(str), t.trial.astype(int))
+        return t[[k in asked for k in keys]].reset_index(drop=True)
 
     def close(self) -> None:
         if self._file is not None:
             self._file.close()
+
+
+def finished_rows(path: Path) -> bool:
+    """Whether trials.csv at `path` holds a whole row below its header."""
+    if not path.exists():
+        return False
+    text = path.read_text()
+    return text[: text.rfind("\n") + 1].count("\n") > 1
 
 
 def _isnan(v) -> bool:
@@ -213,13 +274,36 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
 
 
 def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
+    path, resume = out / "trials.csv", bool(cfg.get("resume", False))
+    kept = finished_rows(path)
+    if kept and not resume:
+        raise ConfigError(f"{path} exists: resume=true continues that run, "
+                          "or give another hydra.run.dir")
+    if kept:  # before the kept rows are touched, or another object set is loaded
+        check_resumed(out, _with_render(cfg))
     shapes = select_shapes(cfg)
-    trials = TrialsFile(out / "trials.csv", bool(cfg.get("resume", False)))
-    jobs = [(n, t) for n in shapes for t in trial_ids(cfg) if (n, t) not in trials.done]
     perception = loop_perception(cfg)
-    OmegaConf.save(cfg, out / "eval_config.yaml", resolve=True)
     rig = make_rig(cfg.rig)
-    check_truth(cfg, rig, perception)
+    try:
+        check_truth(cfg, rig, perception)
+        check_before_trials(cfg, shapes, rig, perception)
+        if not kept:
+            save_run(out, cfg)
+        return _run_trials(cfg, rig, shapes, perception, TrialsFile(path, resume), out)
+    finally:
+        rig.close()
+
+
+def _with_render(cfg: DictConfig) -> DictConfig:
+    """`cfg` as a run saves it: rig.render on where perception is in the loop."""
+    if perception_config(cfg) is None or "render" not in cfg.rig:
+        return cfg
+    return OmegaConf.merge(cfg, {"rig": {"render": True}})
+
+
+def _run_trials(cfg, rig, shapes, perception, trials: TrialsFile, out: Path) -> pd.DataFrame:
+    asked = [(n, t) for n in shapes for t in trial_ids(cfg)]
+    jobs = [job for job in asked if job not in trials.done]
     try:
         bar = tqdm(jobs, desc=f"{cfg.planner.method} k={cfg.contacts} {cfg.task.name}",
                    disable=not cfg.progress, unit="trial")
@@ -228,9 +312,8 @@ def _evaluate(cfg: DictConfig, out: Path) -> pd.DataFrame:
             record = cfg.record and (limit is None or len(trials.rows) < limit)
             trials.append(trial_row(cfg, rig, shapes[name], trial, perception, record))
     finally:  # a crash or Ctrl-C still leaves the summary of what finished
-        rig.close()
         trials.close()
-        table = trials.table()
+        table = trials.table(set(asked))
         summary = summarise(table) if len(table) else pd.DataFrame()
         summary.to_csv(out / "summary.csv", index=False)
     return summary
@@ -248,14 +331,15 @@ def loop_perception(cfg: DictConfig):
 
 
 def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> dict:
-    """The trials.csv row of one trial; a trial that raises (other than a config error,
-    which every trial would repeat) is a failed row with its error, and the run goes on."""
+    """The trials.csv row of one trial; a trial that raises (other than a ConfigError or
+    InputFileError: a config value or a file it names, which every trial would repeat, and
+    which ends the run) is a failed row with its error, and the run goes on."""
     row = row_key(cfg, shape, trial)
     try:
         res, params, seed = run_trial(cfg, rig, shape, trial, perception, record, row)
         error = res.error  # "perception: ..." where a frame ended the episode
-    except ConfigError:
-        raise
+    except (ConfigError, InputFileError):  # a config value or a file it names: every
+        raise  # trial would repeat it (a frame perception cannot read is the trial's)
     except Exception as e:  # noqa: BLE001 (recorded in the row, logged)
         log.warning("%s trial %d failed: %s: %s", shape.name, trial, type(e).__name__, e)
         _, _, params, _, seed = trial_setup(cfg, shape, trial)

@@ -10,8 +10,11 @@ instead. Anything else is a bug and keeps its traceback.
 
 from __future__ import annotations
 
+import errno
 import functools
+import logging
 import os
+import re
 import sys
 from typing import Callable, NoReturn
 
@@ -88,6 +91,8 @@ def error_message(e: BaseException) -> str:
     of a key that is not in the config: "Could not override 'x'" + "Key 'x' is not in
     struct")."""
     msg = one_line(str(e)) or type(e).__name__
+    # a user error raised in a config resolver (objects=novel's generator): its own line
+    msg = re.sub(r"^\w*Error raised while resolving interpolation: ", "", msg)
     cause = e.__cause__
     from hydra.errors import ConfigCompositionException
 
@@ -98,10 +103,45 @@ def error_message(e: BaseException) -> str:
     return msg
 
 
+# OSErrors of the disk or the file system a user can fix: no permission, read-only, full
+# (EFBIG: a file-size limit, `ulimit -f`, as a full disk reads to the writer)
+DISK_ERRNOS = (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT,
+               errno.EFBIG, errno.ENOTDIR, errno.EEXIST, errno.ENAMETOOLONG)
+
+
+def is_disk_error(e: BaseException) -> bool:
+    return isinstance(e, OSError) and e.errno in DISK_ERRNOS
+
+
+def one_line_error(e: BaseException) -> bool:
+    """A user error or a disk fault (printed as one line); any other OSError is a bug."""
+    return isinstance(e, user_error_types()) or is_disk_error(e)
+
+
+def disk_message(e: OSError) -> str:
+    """One line naming the path and what is kept (files are written whole and renamed, so
+    what finished before the fault is on disk)."""
+    why = one_line(str(e.strerror or e))
+    named = re.search(r"filename = '([^']+)'", why)  # HDF5's message names the file
+    path = e.filename or (named.group(1) if named else "(a file in the output directory)")
+    why = re.sub(r" \(file write failed:.*", "", why)  # HDF5's details: one line
+    return (f"cannot write {path}: {why}; what finished before is kept "
+            "(evaluation: its trials.csv rows, resume=true continues; datagen: its whole "
+            "parts, the same command continues): free space or give a writable output "
+            "directory")
+
+
 def exit_user_error(e: BaseException) -> NoReturn:
     """Print `error: <one line>` on stderr and exit with status 2."""
     sys.stdout.flush()
-    print(f"error: {error_message(e)}", file=sys.stderr)
+    msg = disk_message(e) if is_disk_error(e) else error_message(e)
+    print(f"error: {msg}", file=sys.stderr)
+    if is_disk_error(e):
+        # HDF5 may still hold the half-written file it could not extend and crash on it at
+        # interpreter exit (a segfault): what is kept is on disk and closed, so leave now
+        logging.shutdown()  # the run's log file (Hydra's) complete first
+        sys.stderr.flush()
+        os._exit(EXIT_USER_ERROR)
     sys.exit(EXIT_USER_ERROR)
 
 
@@ -110,8 +150,8 @@ def cli(main: Callable, argv=None) -> int:
     Use as `sys.exit(cli(main))` under `if __name__ == "__main__":`."""
     try:
         return main(argv) or 0
-    except user_error_types() as e:
-        if full_trace():
+    except (*user_error_types(), OSError) as e:
+        if full_trace() or not one_line_error(e):
             raise
         exit_user_error(e)
 
@@ -126,8 +166,8 @@ def hydra_entry(config_name: str, run: Callable, package: str) -> Callable:
         # Hydra catches what the task raises and prints its traceback: catch user errors here
         try:
             out = run(cfg)
-        except user_error_types() as e:
-            if full_trace():
+        except (*user_error_types(), OSError) as e:
+            if full_trace() or not one_line_error(e):
                 raise
             exit_user_error(e)
         if isinstance(out, str):
@@ -151,7 +191,9 @@ def hydra_entry(config_name: str, run: Callable, package: str) -> Callable:
         os.environ.update({"HYDRA_FULL_ERROR": "1", _FORCED: "1"})
         try:
             return task(*args, **kwargs)
-        except user_error_types() as e:
+        except (*user_error_types(), OSError) as e:
+            if not one_line_error(e):
+                raise
             exit_user_error(e)
         finally:
             os.environ.pop("HYDRA_FULL_ERROR", None)
