@@ -1,7 +1,8 @@
 """The Push-Net network (about 91 k parameters): a shared CNN for the current and goal
 masks, an action embedding, an LSTM over the executed pushes (or, `memory=False`, a linear
-layer: the no-memory ablation), heads for the next-state feature and the COM, and the
-per-axis remaining error e = sigmoid(Linear(|f_pred - f(goal)|)) for (w, x, y).
+layer: the no-memory ablation), heads for the next-state feature and the COM (`com=False`:
+none, as in the authors' released no-memory net), and the per-axis remaining error
+e = sigmoid(Linear(|f_pred - f(goal)|)) for (w, x, y).
 
 Planning API (features computed once per step and shared by all candidates):
   f = net.features(images)                      (N, 1, H, W) -> (N, 128)
@@ -20,7 +21,8 @@ HIDDEN = 80
 
 
 class PushNet(nn.Module):
-    def __init__(self, memory: bool = True, channels=(16, 16, 32, 32), coords: bool = False):
+    def __init__(self, memory: bool = True, channels=(16, 16, 32, 32), coords: bool = False,
+                 com: bool = True):
         super().__init__()
         # coords: two more input channels, the pixel's normalised row and column
         # (CoordConv), so that the max-pooled features carry the mask's extent, i.e. its
@@ -36,14 +38,13 @@ class PushNet(nn.Module):
         self.cnn = nn.Sequential(*layers, nn.Flatten()).to(memory_format=torch.channels_last)
         self.memory = memory
         self.act = nn.Linear(4, 20)
-        self.fuse = nn.Linear(FEAT + 20, HIDDEN)
         if memory:
+            self.fuse = nn.Linear(FEAT + 20, HIDDEN)
             self.lstm = nn.LSTM(HIDDEN, HIDDEN, batch_first=True)
             self.next = nn.Linear(HIDDEN, FEAT)
-            self.com = nn.Linear(HIDDEN, 2)
         else:
             self.direct = nn.Linear(FEAT + 20, FEAT)
-            self.com = nn.Linear(FEAT, 2)
+        self.com = nn.Linear(HIDDEN if memory else FEAT, 2) if com else None
         self.err = nn.Linear(FEAT, 3)
 
     # ---- pieces --------------------------------------------------------------------
@@ -64,13 +65,16 @@ class PushNet(nn.Module):
         return (z, z.clone())
 
     def _predict(self, f_cur, actions, state):
-        """f_cur (B, T, 128), actions (B, T, 4) -> (f_pred, com, new state)."""
+        """f_cur (B, T, 128), actions (B, T, 4) -> (f_pred, com or None, new state)."""
         x = torch.cat([f_cur, self.act(actions)], -1)
         if not self.memory:
             f = self.direct(x)
-            return f, torch.sigmoid(self.com(f)), state
+            return f, self._com(f), state
         out, new = self.lstm(self.fuse(x), state)
-        return self.next(out), torch.sigmoid(self.com(out)), new
+        return self.next(out), self._com(out), new
+
+    def _com(self, h):
+        return None if self.com is None else torch.sigmoid(self.com(h))
 
     def error(self, f_pred, f_goal) -> torch.Tensor:
         return torch.sigmoid(self.err((f_pred - f_goal).abs()))

@@ -21,7 +21,7 @@ import torch
 from pushaff.errors import ConfigError, InputFileError
 from pushaff.geometry import wrap
 from pushaff.planning import Plan, register_planner
-from pushaff.pushnet import images
+from pushaff.pushnet import images, released
 from pushaff.pushnet.net import PushNet
 from pushaff.pushnet.sampler import sample_pushes
 from pushaff.shapes import PROJECT_ROOT
@@ -31,7 +31,8 @@ DEFAULT_CHECKPOINT = PROJECT_ROOT / "pushaff" / "assets" / "checkpoints" / "push
 
 @dataclass
 class PushNetConfig:
-    checkpoint: str | None = None  # a plain-torch export (training); None: the committed one
+    # a plain-torch export (training) or a released .pth.tar; None: the committed one
+    checkpoint: str | None = None
     candidates: int = 1000
     subgoal_pos: float = 0.05  # m, sub-goal translation step (the paper: 5 cm)
     subgoal_rot_deg: float = 10.0  # sub-goal rotation step (the paper: 10 deg)
@@ -49,17 +50,28 @@ def save_net(net: PushNet, path, **meta) -> Path:
     made)."""
     path = Path(path)
     torch.save({"state_dict": net.state_dict(), "memory": net.memory, "coords": net.coords,
-                "meta": meta}, path)
+                "com": net.com is not None, "meta": meta}, path)
     return path
 
 
 def load_net(path=None) -> PushNet:
+    """The net of a plain-torch export (save_net) or of a checkpoint the Push-Net authors
+    released (`pushaff.pushnet.released`)."""
     path = Path(path) if path else DEFAULT_CHECKPOINT
     if not path.is_file():
         raise InputFileError(f"pushnet: no checkpoint {path} (train one: python -m training "
                              "model=pushnet data=<pushnet dataset>)")
-    d = torch.load(path, map_location="cpu", weights_only=True)
-    net = PushNet(memory=bool(d["memory"]), coords=bool(d.get("coords", False)))
+    try:
+        d = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:  # the released legacy format needs its own restricted reader
+        d = released.read(path)
+    if released.is_released(d):
+        return released.load_released(path, d)
+    if not isinstance(d, dict) or "memory" not in d or "state_dict" not in d:
+        raise InputFileError(f"{path}: not a Push-Net checkpoint (neither save_net's export "
+                             "nor a released .pth.tar)")
+    net = PushNet(memory=bool(d["memory"]), coords=bool(d.get("coords", False)),
+                  com=bool(d.get("com", True)))
     net.load_state_dict(d["state_dict"])
     return net.eval()
 
