@@ -1,5 +1,6 @@
 # python -m training model=<affordance|segmentation|shape> data=<dataset.h5> [overrides]
 #   resume an interrupted run:  ... hydra.run.dir=<its output dir> resume=true
+#   train to convergence:       ... trainer.max_epochs=200 early_stop.patience=10
 #                          or:  ... ckpt_path=<a Lightning .ckpt>
 #   fine-tune (fresh optimiser and epoch count, e.g. on domain-shifted or real data):
 #                               ... finetune_from=<a .ckpt or exported .pt of the same model>
@@ -32,6 +33,9 @@ max_samples: null     # image models: at most this many samples per split (the f
 resume: false         # true: continue from ${output_dir}/checkpoints/last.ckpt
 ckpt_path: null       # or continue from this Lightning checkpoint
 finetune_from: null   # start from these weights (.ckpt or exported .pt), fresh optimiser
+early_stop:           # stop when model.monitor has not improved by min_delta for
+  patience: null      #   patience validation epochs (null: off); its count is saved in
+  min_delta: 0.0      #   last.ckpt, so a resumed run keeps counting
 export: ${output_dir}/${model.name}.pt
 
 output_dir: ${hydra:runtime.output_dir}

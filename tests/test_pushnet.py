@@ -9,6 +9,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from pushaff.affordance import State
+from pushaff.errors import ConfigError
 from pushaff.pushnet import images
 from pushaff.pushnet.net import PushNet
 from pushaff.pushnet.planner import (
@@ -261,6 +262,26 @@ def test_training_runs_and_exports(tiny, tmp_path):
     net = load_net(tmp_path / "pushnet.pt")
     assert not net.memory  # the no-memory variant, as configured
     assert (tmp_path / "pushnet.pt").stat().st_size < 1_000_000
+
+
+def _val_epochs(out) -> list[int]:
+    import pandas as pd
+    m = pd.concat(pd.read_csv(f) for f in sorted(out.glob("csv/version_*/metrics.csv")))
+    return sorted(int(e) for e in m.dropna(subset=["val/loss"]).epoch)
+
+
+def test_training_stops_early_and_resumes(tiny, tmp_path):
+    """early_stop.patience=1 with an unreachable min_delta stops after the second epoch of
+    five; resume=true then continues that run from its last epoch."""
+    from training.train import train
+    args = ["model=pushnet", f"data={tiny}", "batch_size=3", "trainer.limit_val_batches=1"]
+    train(train_cfg(tmp_path, *args, "trainer.max_epochs=5", "early_stop.patience=1",
+                    "early_stop.min_delta=1e9"))
+    assert _val_epochs(tmp_path) == [0, 1]
+    train(train_cfg(tmp_path, *args, "trainer.max_epochs=3", "resume=true"))
+    assert _val_epochs(tmp_path) == [0, 1, 2]
+    with pytest.raises(ConfigError):
+        train(train_cfg(tmp_path / "b", *args, "early_stop.patience=0"))
 
 
 def test_training_refuses_main_dataset(tmp_path):

@@ -6,7 +6,8 @@
 
 Trainer from `cfg.trainer`, CSV + TensorBoard loggers in the output dir, ModelCheckpoint on
 the model's monitor (`model.monitor`, `model.monitor_mode` min | max; best + last),
-resume from the last checkpoint (`resume=true`, or `ckpt_path=<file>`). The best weights
+resume from the last checkpoint (`resume=true`, or `ckpt_path=<file>`), early stopping on
+the monitor (`early_stop.patience`). The best weights
 are exported at the end as the model's plain torch file (`cfg.export`): for
 model=affordance the file of pushaff.learned_affordance, for model=segmentation | shape the
 file of pushaff.nets.load_net.
@@ -26,7 +27,7 @@ from pathlib import Path
 
 import lightning as L
 import torch
-from lightning.pytorch.callbacks import Callback, ModelCheckpoint
+from lightning.pytorch.callbacks import Callback, EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
@@ -196,6 +197,17 @@ class SaveLast(Callback):
         trainer.save_checkpoint(self.path)
 
 
+def early_stop(cfg: DictConfig, monitor: str, mode: str) -> list:
+    """[EarlyStopping on the model's monitor] when `early_stop.patience` is set, else []."""
+    es = cfg.get("early_stop") or {}
+    if es.get("patience") is None:
+        return []
+    if int(es.patience) < 1:
+        raise ConfigError(f"early_stop.patience={es.patience}: must be >= 1 (or null: off)")
+    return [EarlyStopping(monitor=monitor, mode=mode, patience=int(es.patience),
+                          min_delta=float(es.get("min_delta", 0.0)))]
+
+
 def _resume_path(cfg: DictConfig, out: Path) -> str | None:
     if cfg.get("ckpt_path"):
         p = Path(str(cfg.ckpt_path)).expanduser()
@@ -233,8 +245,9 @@ def train(cfg: DictConfig) -> Path:
                               auto_insert_metric_name=False)
     # csv/version_<n>/metrics.csv, tb/version_<n>: a resumed run gets the next version
     loggers = [CSVLogger(str(out), name="csv"), TensorBoardLogger(str(out), name="tb")]
-    trainer = L.Trainer(logger=loggers, callbacks=[ckpt_cb, SaveLast(out / "checkpoints")],
-                        default_root_dir=str(out), **trainer_kwargs(cfg))
+    callbacks = [ckpt_cb, SaveLast(out / "checkpoints"), *early_stop(cfg, monitor, mode)]
+    trainer = L.Trainer(logger=loggers, callbacks=callbacks, default_root_dir=str(out),
+                        **trainer_kwargs(cfg))
     t0 = time.perf_counter()
     trainer.fit(module, datamodule=data, ckpt_path=_resume_path(cfg, out))
     log.info("fit: %.1f s, %d epochs, %d steps", time.perf_counter() - t0,
