@@ -284,6 +284,48 @@ def test_training_stops_early_and_resumes(tiny, tmp_path):
         train(train_cfg(tmp_path / "b", *args, "early_stop.patience=0"))
 
 
+def test_scale_measurement_redraws_the_stored_pushes(tiny):
+    """evaluation.pushnet_scale's pushes, redrawn at the set's own scale, are the stored
+    masks and pixels; at half that scale the mask has about 4x the area; the goal AUC
+    counts one pair per push and other outcome."""
+    from evaluation.pushnet_scale import goal_auc, read_pushes
+    seqs = read_pushes(tiny, "train")
+    with h5py.File(tiny, "r") as f:
+        rows = f["splits/train"][:]
+        masks = f["samples/pushnet/masks"][:][rows]
+        starts = f["samples/pushnet/starts"][:][rows]
+    for i, s in enumerate(seqs):
+        for t, pose in enumerate(s["before"]):
+            m, c = images.mask_of(s["shape"], pose)
+            assert (m & masks[i, t]).sum() / (m | masks[i, t]).sum() > 0.95
+            assert np.allclose(images.world_to_px(s["start"][t], c), starts[i, t], atol=1e-3)
+            m2, _ = images.mask_of(s["shape"], pose, images.RES / 2)
+            assert 3.3 < m2.sum() / m.sum() < 4.7
+    r = goal_auc(PushNet().eval(), seqs, images.RES, others=2)
+    assert r["n"] == 2 * sum(len(s["before"]) for s in seqs) and 0 <= r["auc"] <= 1
+
+
+def test_px_size_keeps_pushes_on_the_object(test_shapes):
+    """planner.px_size: at the default scale and at half of it, every planned push ends
+    inside the object and starts outside it (mask, pixels and world share the scale);
+    a non-positive scale is refused."""
+    import cv2
+    shape = test_shapes["butter"]
+    state = State(np.zeros(3), shape.centroid, 0.05, 0.3)
+    poly = shape.outline.astype(np.float32)
+    for res in (images.RES, images.RES / 2):
+        p = PushNetPlanner(shape, PushNet().eval(), PushNetConfig(px_size=res),
+                           np.random.default_rng(3))
+        for goal in ([0.1, 0.0, 0.0], [0.0, -0.1, 0.5]):
+            plan = p.plan(state, np.array(goal))
+            start = plan.contact - p.cfg.pusher_radius * plan.normal
+            for q, inside in ((start, False), (start + plan.push, True)):
+                d = cv2.pointPolygonTest(poly, (float(q[0]), float(q[1])), True)
+                assert (d > -0.002) if inside else (d < 0), (res, goal, d)
+    with pytest.raises(ConfigError):
+        PushNetConfig(px_size=0.0)
+
+
 def test_training_refuses_main_dataset(tmp_path):
     from pushaff.errors import InputFileError
     from training.train import train

@@ -1,8 +1,10 @@
 # Push-Net (pushaff.pushnet.planner): 1000 sampled pushes per step on the learned net;
-# checkpoint null: pushaff/assets/checkpoints/pushnet.pt (a smoke-test net: docs/pushnet.md)
+# checkpoint null: pushaff/assets/checkpoints/pushnet.pt (the net trained here: docs/pushnet.md);
+# or the authors' released push_net.pth.tar (GPL-3.0, kept outside the repository)
 kind: pushnet
 method: pushnet
 checkpoint: null
 candidates: 1000
 subgoal_pos: 0.05      # m, sub-goal translation step (the paper: 5 cm)
 subgoal_rot_deg: 10.0  # sub-goal rotation step (the paper: 10 deg)
+px_size: null         # m per pixel of the 106 x 128 mask frame; null: 0.3 m / 42.4 px

@@ -1,8 +1,8 @@
 """Push-Net's image frame: a 106 x 128 binary top-down mask of the object, re-centred on its
-centroid every frame, at 0.3 m / 42.4 px (about 7.1 mm per pixel, the released code's
-scale). Image axes: column = -y_world, row = -x_world (a true top-down view: x up, y left,
-counter-clockwise positive). Pixels are (column, row) floats, the centre (W/2, H/2) is the
-object's area centroid.
+centroid every frame, at 0.3 m / 42.4 px (about 7.1 mm per pixel) unless `res` (m per
+pixel, `planner.px_size`) says otherwise. Image axes: column = -y_world, row = -x_world (a
+true top-down view: x up, y left, counter-clockwise positive). Pixels are (column, row)
+floats, the centre (W/2, H/2) is the object's area centroid.
 """
 
 from __future__ import annotations
@@ -24,28 +24,28 @@ def centroid_world(shape, pose) -> np.ndarray:
     return to_world(np.asarray(pose, float), np.asarray(shape.centroid, float)[None])[0]
 
 
-def world_to_px(xy, centre_world) -> np.ndarray:
+def world_to_px(xy, centre_world, res: float = RES) -> np.ndarray:
     """World points (..., 2) -> pixels (column, row) of the image centred at `centre_world`."""
     d = np.asarray(xy, float) - np.asarray(centre_world, float)
-    return np.stack([CENTRE[0] - d[..., 1] / RES, CENTRE[1] - d[..., 0] / RES], -1)
+    return np.stack([CENTRE[0] - d[..., 1] / res, CENTRE[1] - d[..., 0] / res], -1)
 
 
-def px_to_world(px, centre_world) -> np.ndarray:
+def px_to_world(px, centre_world, res: float = RES) -> np.ndarray:
     px = np.asarray(px, float)
-    return np.stack([(CENTRE[1] - px[..., 1]) * RES, (CENTRE[0] - px[..., 0]) * RES],
+    return np.stack([(CENTRE[1] - px[..., 1]) * res, (CENTRE[0] - px[..., 0]) * res],
                     -1) + np.asarray(centre_world, float)
 
 
-def mask_of(shape, pose) -> tuple[np.ndarray, np.ndarray]:
+def mask_of(shape, pose, res: float = RES) -> tuple[np.ndarray, np.ndarray]:
     """(the centred (H, W) bool mask of `shape` at `pose`, the centroid in world metres)."""
     c = centroid_world(shape, pose)
-    px = world_to_px(to_world(np.asarray(pose, float), shape.outline), c)
+    px = world_to_px(to_world(np.asarray(pose, float), shape.outline), c, res)
     img = np.zeros((H, W), np.uint8)
     cv2.fillPoly(img, [np.round(px * 8).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=3)
     return img.astype(bool), c
 
 
-def mask_from_view(view: np.ndarray, extent: float) -> np.ndarray:
+def mask_from_view(view: np.ndarray, extent: float, res: float = RES) -> np.ndarray:
     """Push-Net's centred (H, W) bool mask from a top-down view centred on the object's
     centroid (perception's: (size, size) soft mask covering `extent` m, row 0 the largest
     world y, columns along world x): the view resampled at this frame's pixels, outside it
@@ -53,7 +53,7 @@ def mask_from_view(view: np.ndarray, extent: float) -> np.ndarray:
     size = view.shape[0]
     px = extent / size
     cols, rows = np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float))
-    d = px_to_world(np.stack([cols, rows], -1), np.zeros(2))  # world offsets (H, W, 2)
+    d = px_to_world(np.stack([cols, rows], -1), np.zeros(2), res)  # world offsets (H, W, 2)
     u = ((d[..., 0] + extent / 2) / px - 0.5).astype(np.float32)  # view column (x)
     v = ((extent / 2 - d[..., 1]) / px - 0.5).astype(np.float32)  # view row (-y)
     out = cv2.remap(np.asarray(view, np.float32), u, v, cv2.INTER_LINEAR,
@@ -61,12 +61,12 @@ def mask_from_view(view: np.ndarray, extent: float) -> np.ndarray:
     return out >= 0.5
 
 
-def goal_image(mask: np.ndarray, dtheta: float, dxy_world) -> np.ndarray:
+def goal_image(mask: np.ndarray, dtheta: float, dxy_world, res: float = RES) -> np.ndarray:
     """The sub-goal image: `mask` rotated by `dtheta` (rad, counter-clockwise) about the
     image centre, then shifted by the world displacement `dxy_world` (m)."""
     m = cv2.getRotationMatrix2D((float(CENTRE[0]), float(CENTRE[1])), math.degrees(dtheta), 1.0)
-    m[0, 2] -= float(dxy_world[1]) / RES
-    m[1, 2] -= float(dxy_world[0]) / RES
+    m[0, 2] -= float(dxy_world[1]) / res
+    m[1, 2] -= float(dxy_world[0]) / res
     out = cv2.warpAffine(mask.astype(np.float32), m, (W, H), flags=cv2.INTER_LINEAR)
     return out > 0.5
 

@@ -37,10 +37,13 @@ class PushNetConfig:
     subgoal_pos: float = 0.05  # m, sub-goal translation step (the paper: 5 cm)
     subgoal_rot_deg: float = 10.0  # sub-goal rotation step (the paper: 10 deg)
     pusher_radius: float = 0.0047
+    px_size: float = images.RES  # m per pixel of the mask frame (docs/pushnet.md)
 
     def __post_init__(self):
         if int(self.candidates) < 1:
             raise ConfigError(f"planner.candidates={self.candidates}: must be >= 1")
+        if not self.px_size > 0:
+            raise ConfigError(f"planner.px_size={self.px_size}: must be > 0 (m per pixel)")
         if self.subgoal_pos <= 0 or self.subgoal_rot_deg <= 0:
             raise ConfigError("planner.subgoal_pos and subgoal_rot_deg must be > 0")
 
@@ -116,10 +119,10 @@ class PushNetPlanner:
         rasterised at its pose."""
         view = getattr(state, "view", None)
         if view is not None:
-            mask = images.mask_from_view(view, float(state.view_extent))
+            mask = images.mask_from_view(view, float(state.view_extent), self.cfg.px_size)
             if mask.any():
                 return mask, np.asarray(state.view_centre, float)
-        return images.mask_of(self.shape, np.asarray(state.pose, float))
+        return images.mask_of(self.shape, np.asarray(state.pose, float), self.cfg.px_size)
 
     def plan(self, state, goal) -> Plan:
         t0 = time.perf_counter()
@@ -127,7 +130,8 @@ class PushNetPlanner:
         mask, c = self.current_mask(state)
         d, w = subgoal(images.centroid_world(self.shape, goal) - c, wrap(goal[2] - pose[2]),
                        self.cfg.subgoal_pos, np.radians(self.cfg.subgoal_rot_deg))
-        gmask = images.goal_image(mask, w, d)
+        res = self.cfg.px_size
+        gmask = images.goal_image(mask, w, d, res)
         starts, ends = sample_pushes(mask, int(self.cfg.candidates), self.rng)
         f = self._features(mask, gmask)
         cost = self._costs(f, starts, ends)
@@ -135,13 +139,13 @@ class PushNetPlanner:
         if self.memory is not None:  # the executed push: one step from the saved memory
             a = torch.from_numpy(images.action_vector(starts[i:i + 1], ends[i:i + 1]))
             self.memory = self.net.step(f[:1], a, self.memory)
-        s, e = images.px_to_world(starts[i], c), images.px_to_world(ends[i], c)
+        s, e = images.px_to_world(starts[i], c, res), images.px_to_world(ends[i], c, res)
         u = e - s
         n = u / max(float(np.linalg.norm(u)), 1e-9)
         # the rig starts a push at contact - r n - clearance n: contact = start + r n
         contact = s + self.cfg.pusher_radius * n
         return Plan(contact, n, u, float(cost[i]), np.array([*d, w]),
-                    images.px_to_world(ends, c), cost, (time.perf_counter() - t0) * 1e3)
+                    images.px_to_world(ends, c, res), cost, (time.perf_counter() - t0) * 1e3)
 
 
 @register_planner("pushnet")
@@ -150,5 +154,6 @@ def pushnet(planner_cfg, pcfg, shape, rng) -> PushNetPlanner:
                         candidates=int(planner_cfg.get("candidates", 1000)),
                         subgoal_pos=float(planner_cfg.get("subgoal_pos", 0.05)),
                         subgoal_rot_deg=float(planner_cfg.get("subgoal_rot_deg", 10.0)),
-                        pusher_radius=pcfg.pusher_radius)
+                        pusher_radius=pcfg.pusher_radius,
+                        px_size=float(planner_cfg.get("px_size") or images.RES))
     return PushNetPlanner(shape, load_net(cfg.checkpoint), cfg, rng)
