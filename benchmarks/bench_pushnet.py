@@ -1,13 +1,14 @@
-"""Push-Net's planning step on one core against the issue-17 target (0.5 s for 1000
-candidates; the released code recomputes the CNN per candidate: about 24 s on a CPU).
+"""Push-Net's planning step on one core against the target of a median <= 5 ms for 1000
+candidates (the released code recomputes the CNN per candidate: seconds on a CPU).
 
-python benchmarks/bench_pushnet.py [--repeats N] [--candidates N] [--checkpoint PT]
+python benchmarks/bench_pushnet.py [--repeats N] [--candidates N] [--checkpoint PT ...]
 
 Times `PushNetPlanner.plan` (mask, sub-goal image, sampling, the two image features once,
 1000 candidates scored, the memory stepped) on the test objects, and for reference the
 naive scoring that runs the CNN on the current and goal image for every candidate (on 50
-candidates, scaled to the count). Without a checkpoint: a randomly initialised net (the
-time does not depend on the weights).
+candidates, scaled to the count). Without a checkpoint: the committed net and, where the
+shared data has it, the authors' released push_net.pth.tar (the same layers, so the same
+time up to noise).
 """
 
 from __future__ import annotations
@@ -25,10 +26,16 @@ from omegaconf import OmegaConf  # noqa: E402
 from pushaff.affordance import State  # noqa: E402
 from pushaff.pushnet import images  # noqa: E402
 from pushaff.pushnet.net import PushNet  # noqa: E402
-from pushaff.pushnet.planner import PushNetConfig, PushNetPlanner, load_net  # noqa: E402
+from pushaff.pushnet.planner import (  # noqa: E402
+    DEFAULT_CHECKPOINT,
+    PushNetConfig,
+    PushNetPlanner,
+    load_net,
+)
+from pushaff.pushnet.released import RELEASED_DIR  # noqa: E402
 from pushaff.shapes import PROJECT_ROOT, load_object_set  # noqa: E402
 
-TARGET_MS = 500.0
+TARGET_MS = 5.0  # median
 
 
 def naive_ms(net: PushNet, mask, n: int) -> float:
@@ -46,15 +53,24 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--candidates", type=int, default=1000)
-    ap.add_argument("--checkpoint", default=None)
+    ap.add_argument("--checkpoint", action="append", default=None,
+                    help="a Push-Net checkpoint (repeatable; default: see above)")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
-    net = load_net(args.checkpoint) if args.checkpoint else PushNet().eval()
+    ckpts = args.checkpoint or [c for c in (DEFAULT_CHECKPOINT, RELEASED_DIR / "push_net.pth.tar")
+                                if c.is_file()]
+    worst = max([bench(load_net(c), str(c), args) for c in ckpts]
+                or [bench(PushNet().eval(), "random weights", args)])
+    print(f"worst median {worst:.1f} ms: {'within' if worst <= TARGET_MS else 'OVER'} the "
+          f"{TARGET_MS:.0f} ms target")
+    return 0
+
+
+def bench(net: PushNet, what: str, args) -> float:
+    """Prints the per-object times of `net`; returns the worst median (ms)."""
     shapes = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)
-    print(f"Push-Net planning step, {args.candidates} candidates, 1 thread "
-          f"({'checkpoint ' + args.checkpoint if args.checkpoint else 'random weights'})")
-    print(f"{'object':8s} {'median':>8s} {'p90':>8s} {'naive (est.)':>13s}  ms; target "
-          f"{TARGET_MS:.0f}")
+    print(f"Push-Net planning step, {args.candidates} candidates, 1 thread ({what})")
+    print(f"{'object':8s} {'median':>8s} {'p90':>8s} {'naive (est.)':>13s}  ms")
     worst = 0.0
     for name, shape in shapes.items():
         p = PushNetPlanner(shape, net, PushNetConfig(candidates=args.candidates),
@@ -70,11 +86,9 @@ def main(argv=None) -> int:
         mask, _ = images.mask_of(shape, st.pose)
         naive = naive_ms(net, mask, 50) * args.candidates / 50
         med, p90 = np.median(t), np.percentile(t, 90)
-        worst = max(worst, p90)
+        worst = max(worst, med)
         print(f"{name:8s} {med:8.1f} {p90:8.1f} {naive:13.0f}")
-    print(f"worst p90 {worst:.1f} ms: {'within' if worst <= TARGET_MS else 'OVER'} the "
-          f"{TARGET_MS:.0f} ms target")
-    return 0
+    return worst
 
 
 if __name__ == "__main__":
