@@ -21,7 +21,7 @@ import torch
 from pushaff.errors import ConfigError, InputFileError
 from pushaff.geometry import wrap
 from pushaff.planning import Plan, register_planner
-from pushaff.pushnet import images
+from pushaff.pushnet import images, released
 from pushaff.pushnet.net import PushNet
 from pushaff.pushnet.sampler import sample_pushes
 from pushaff.shapes import PROJECT_ROOT
@@ -31,15 +31,19 @@ DEFAULT_CHECKPOINT = PROJECT_ROOT / "pushaff" / "assets" / "checkpoints" / "push
 
 @dataclass
 class PushNetConfig:
-    checkpoint: str | None = None  # a plain-torch export (training); None: the committed one
+    # a plain-torch export (training) or a released .pth.tar; None: the committed one
+    checkpoint: str | None = None
     candidates: int = 1000
     subgoal_pos: float = 0.05  # m, sub-goal translation step (the paper: 5 cm)
     subgoal_rot_deg: float = 10.0  # sub-goal rotation step (the paper: 10 deg)
     pusher_radius: float = 0.0047
+    px_size: float = images.RES  # m per pixel of the mask frame (docs/pushnet.md)
 
     def __post_init__(self):
         if int(self.candidates) < 1:
             raise ConfigError(f"planner.candidates={self.candidates}: must be >= 1")
+        if not self.px_size > 0:
+            raise ConfigError(f"planner.px_size={self.px_size}: must be > 0 (m per pixel)")
         if self.subgoal_pos <= 0 or self.subgoal_rot_deg <= 0:
             raise ConfigError("planner.subgoal_pos and subgoal_rot_deg must be > 0")
 
@@ -49,26 +53,34 @@ def save_net(net: PushNet, path, **meta) -> Path:
     made)."""
     path = Path(path)
     torch.save({"state_dict": net.state_dict(), "memory": net.memory, "coords": net.coords,
-                "meta": meta}, path)
+                "com": net.com is not None, "meta": meta}, path)
     return path
 
 
 def load_net(path=None) -> PushNet:
-    """The Push-Net of a `save_net` file (None: the committed one); another kind of file,
-    or weights of another layout, an InputFileError naming it."""
-    from pushaff.nets import checkpoint_kind, first_sentence, torch_load
+    """The net of a plain-torch export (save_net; None: the committed one) or of a
+    checkpoint the Push-Net authors released (`pushaff.pushnet.released`); another kind of
+    file, or weights of another layout, an InputFileError naming it."""
+    from pushaff.nets import checkpoint_kind, first_sentence
 
     path = Path(path) if path else DEFAULT_CHECKPOINT
     hint = "train one: python -m training model=pushnet data=<pushnet dataset>"
     if not path.is_file():
         raise InputFileError(f"pushnet: no checkpoint {path} ({hint})")
-    d = torch_load(path, "Push-Net checkpoint")
+    try:
+        d = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:  # the released legacy format needs its own restricted reader
+        d = released.read(path)
+    if released.is_released(d):
+        return released.load_released(path, d)
     if not isinstance(d, dict) or "state_dict" not in d or "memory" not in d:
         raise InputFileError(f"pushnet: {path} is not a Push-Net checkpoint "
                              f"({checkpoint_kind(d)}; expected the state_dict and memory flag "
-                             f"that training model=pushnet exports); {hint}")
+                             f"that training model=pushnet exports, or a released .pth.tar); "
+                             f"{hint}")
     try:
-        net = PushNet(memory=bool(d["memory"]), coords=bool(d.get("coords", False)))
+        net = PushNet(memory=bool(d["memory"]), coords=bool(d.get("coords", False)),
+                      com=bool(d.get("com", True)))
         net.load_state_dict(d["state_dict"])
     except (TypeError, RuntimeError, KeyError) as e:
         raise InputFileError(f"pushnet: {path}: its weights do not fit Push-Net "
@@ -116,10 +128,10 @@ class PushNetPlanner:
         rasterised at its pose."""
         view = getattr(state, "view", None)
         if view is not None:
-            mask = images.mask_from_view(view, float(state.view_extent))
+            mask = images.mask_from_view(view, float(state.view_extent), self.cfg.px_size)
             if mask.any():
                 return mask, np.asarray(state.view_centre, float)
-        return images.mask_of(self.shape, np.asarray(state.pose, float))
+        return images.mask_of(self.shape, np.asarray(state.pose, float), self.cfg.px_size)
 
     def plan(self, state, goal) -> Plan:
         t0 = time.perf_counter()
@@ -127,7 +139,8 @@ class PushNetPlanner:
         mask, c = self.current_mask(state)
         d, w = subgoal(images.centroid_world(self.shape, goal) - c, wrap(goal[2] - pose[2]),
                        self.cfg.subgoal_pos, np.radians(self.cfg.subgoal_rot_deg))
-        gmask = images.goal_image(mask, w, d)
+        res = self.cfg.px_size
+        gmask = images.goal_image(mask, w, d, res)
         starts, ends = sample_pushes(mask, int(self.cfg.candidates), self.rng)
         f = self._features(mask, gmask)
         cost = self._costs(f, starts, ends)
@@ -135,13 +148,13 @@ class PushNetPlanner:
         if self.memory is not None:  # the executed push: one step from the saved memory
             a = torch.from_numpy(images.action_vector(starts[i:i + 1], ends[i:i + 1]))
             self.memory = self.net.step(f[:1], a, self.memory)
-        s, e = images.px_to_world(starts[i], c), images.px_to_world(ends[i], c)
+        s, e = images.px_to_world(starts[i], c, res), images.px_to_world(ends[i], c, res)
         u = e - s
         n = u / max(float(np.linalg.norm(u)), 1e-9)
         # the rig starts a push at contact - r n - clearance n: contact = start + r n
         contact = s + self.cfg.pusher_radius * n
         return Plan(contact, n, u, float(cost[i]), np.array([*d, w]),
-                    images.px_to_world(ends, c), cost, (time.perf_counter() - t0) * 1e3)
+                    images.px_to_world(ends, c, res), cost, (time.perf_counter() - t0) * 1e3)
 
 
 @register_planner("pushnet")
@@ -150,5 +163,6 @@ def pushnet(planner_cfg, pcfg, shape, rng) -> PushNetPlanner:
                         candidates=int(planner_cfg.get("candidates", 1000)),
                         subgoal_pos=float(planner_cfg.get("subgoal_pos", 0.05)),
                         subgoal_rot_deg=float(planner_cfg.get("subgoal_rot_deg", 10.0)),
-                        pusher_radius=pcfg.pusher_radius)
+                        pusher_radius=pcfg.pusher_radius,
+                        px_size=float(planner_cfg.get("px_size") or images.RES))
     return PushNetPlanner(shape, load_net(cfg.checkpoint), cfg, rng)
