@@ -2,7 +2,7 @@
 
 python benchmarks/bench_datagen.py [--samples N] [--contacts K] [--cores C] [overrides]
 
-(overrides: datagen config, e.g. sim.push_speed=0.02 for the default before #18)
+(overrides: datagen config, e.g. sim.push_speed=0.02 for the sim rig's slower push speed)
 
 Generates N full samples (K contacts x 5 pybullet pushes of 5 cm each, render, top-down
 encoding, HDF5 write) with the datagen config into a temporary directory and prints

@@ -37,7 +37,7 @@ VARIANTS = {  # overrides of the datagen default (40 mm/s, 120 Hz, 12 feet, 20 i
     "default": [],
     # push speed: kinetic energy 1/2 m v^2 against the friction work mu_s m g per mm
     # (mu_s >= 0.15): v^2 / (2 mu_s g) = 0.14 mm of coasting at 20 mm/s, 0.54 at 40, 1.2 at 60
-    "speed20": ["sim.push_speed=0.02"],  # the default before #18 (the sim rig's)
+    "speed20": ["sim.push_speed=0.02"],  # the sim rig's slower push speed
     "speed30": ["sim.push_speed=0.03"],
     "speed45": ["sim.push_speed=0.045"],
     "speed50": ["sim.push_speed=0.05"],

@@ -1,7 +1,7 @@
 """`python -m evaluation.affordance_eval <dataset.h5> [--checkpoint affordance.pt]
 [--split test] [--out DIR] [--figure-only] [--rollout]`
 
-Affordance model quality (issue 6, "Must show"):
+Affordance model quality:
 
 (a) per-push prediction error against pybullet on a dataset split (default: test, the
     held-out test objects) of the analytical one-step model (`ana`: push_motion with the

@@ -1,5 +1,5 @@
-"""COM error after a few pushes, EKF vs MHE, open loop (issue 15's "COM error after 5
-pushes"): for each test object, COMs drawn as com=random does (uniform, 4 mm inside),
+"""COM error after a few pushes, EKF vs MHE, open loop (the COM error after 5
+pushes): for each test object, COMs drawn as com=random does (uniform, 4 mm inside),
 the same random pushes (contact, angle +-0.5 rad, 3 cm) fed to both filters with the
 pose observed with Gaussian noise; the true motion is the analytical model at a 1 mm
 substep (the filters' is 5 mm), l the uniform-pressure value, mu 0.5.

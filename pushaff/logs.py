@@ -62,7 +62,7 @@ from pushaff.errors import ConfigError, InputFileError, MissingFileError
 from pushaff.rig.base import Observation, PushResult
 from pushaff.shapes import Shape
 
-FORMAT_VERSION = 2  # 1: Foxglove's schemas as JSON (written by pushaff < #16), still read
+FORMAT_VERSION = 2  # 1: Foxglove's schemas as JSON (the first log writer), still read
 READABLE_VERSIONS = (1, 2)
 WORLD = "world"
 STATE_NAMES = ("px", "py", "theta", "cx", "cy", "l", "mu")

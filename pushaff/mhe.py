@@ -1,4 +1,4 @@
-"""Moving-horizon estimation of the object's parameters (estimation=mhe, issue 15).
+"""Moving-horizon estimation of the object's parameters (estimation=mhe).
 
 The EKF (pushaff.estimation) corrects c, l and mu by one linearised step per push and can
 diverge when the COM is far from where it starts (45-92 mm COM errors at extreme COMs).

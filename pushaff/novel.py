@@ -1,4 +1,4 @@
-"""Novel shapes nobody chose (issue 15): a seeded generator of random simple polygons,
+"""Novel shapes nobody chose: a seeded generator of random simple polygons,
 convex and concave, with the areas, sizes and aspect ratios of the test objects.
 
 A shape is a star-shaped polygon about the origin (vertices at sorted random angles and

@@ -24,7 +24,7 @@ all minima within `symmetry_tol` of the best are kept and the one nearest the pr
 previous estimate or the EKF's prediction) wins, so the estimate follows the object
 continuously instead of jumping between symmetric poses. The first view's symmetry order
 is detected (`symmetry_order`); with continuous symmetry (a disc) the orientation is
-unobservable and is not measured at all (issue 15).
+unobservable and is not measured at all.
 """
 
 from __future__ import annotations

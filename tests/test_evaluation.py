@@ -192,7 +192,7 @@ def test_perception_in_the_loop_plans_in_the_perceived_frame(tmp_path):
     # the perceived frame correctly (a wrong mapping leaves the true pose centimetres off)
     assert t.success.mean() == 1.0 and t.true_success.mean() >= 2 / 3
     assert (t.end_pos_err_mm < 12).all()
-    # the perception spec (issue 5): position within 3 mm, orientation within 2 deg
+    # the perception spec: position within 3 mm, orientation within 2 deg
     assert (t.perc_pos_err_mm < 3.0).all() and (t.perc_rot_err_deg < 2.0).all()
     # perception's time is counted apart from the EKF's, and both within the step
     assert (t.perceive_ms > 0).all() and (t.estimate_ms > 0).all()
@@ -216,7 +216,7 @@ def test_full_system_with_the_committed_perception_checkpoints(tmp_path):
     evaluate(cfg)
     t = pd.read_csv(tmp_path / "run/trials.csv")
     assert (t.perception == "cnn").all() and t.success.all()
-    # the perception spec (issue 5): position within 3 mm, orientation within 2 deg
+    # the perception spec: position within 3 mm, orientation within 2 deg
     assert (t.perc_pos_err_mm < 3.0).all() and (t.perc_rot_err_deg < 2.0).all()
     # perception's time is counted apart from the EKF's, and both within the step
     assert (t.perceive_ms > 0).all() and (t.estimate_ms > 0).all()

@@ -1,5 +1,5 @@
 """Rotational symmetry from the first view (pushaff.perception.symmetry_order) and the
-position-only task of an object whose orientation cannot be seen (issue 15)."""
+position-only task of an object whose orientation cannot be seen."""
 
 import numpy as np
 import pandas as pd

@@ -1,4 +1,4 @@
-# Moving-horizon estimation (pushaff.mhe, issue 15): after every push c, l, mu are re-fitted
+# Moving-horizon estimation (pushaff.mhe): after every push c, l, mu are re-fitted
 # to all pushes so far (the substep rollout predicting each observed pose from the one
 # before), from the previous solution and the best of a COM grid inside the outline, with
 # outlier pushes gated out and the COM kept inside. The pose: the rollout's prediction

@@ -1,5 +1,5 @@
-# Perception's pose of each frame and the perceived outline, no filter (pushaff.agent.perceived,
-# issue 17): what Push-Net plans from (experiment=goal_sizes). COM, l and mu are nominal (the
+# Perception's pose of each frame and the perceived outline, no filter (pushaff.agent.perceived):
+# what Push-Net plans from (experiment=goal_sizes). COM, l and mu are nominal (the
 # outline's centroid, its uniform-pressure l, mu below); nothing is estimated across frames.
 # Needs perception in the loop (rig=sim, perception=auto|cnn|oracle). Success is judged on
 # the perceived pose, as the EKF's runs are on the estimate.

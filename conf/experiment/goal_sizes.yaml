@@ -32,7 +32,7 @@ hydra:
 
 progress: false
 # the paper's controller for ana and lrn: no replanning of weak plans, no avoided contacts
-# (issue 15's recovery, docs/robustness.md; the runs in docs/goal_sizes.md had neither)
+# (the controller's stall recovery, docs/robustness.md; the runs in docs/goal_sizes.md had neither)
 stall:
   replan: false
   avoid: false

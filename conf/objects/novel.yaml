@@ -1,4 +1,4 @@
-# Novel shapes nobody chose (issue 15): random simple polygons, convex and concave, drawn
+# Novel shapes nobody chose: random simple polygons, convex and concave, drawn
 # by a seeded generator (pushaff.novel); shape i depends only on (seed, i).
 #   python -m evaluation objects=novel objects.generator.n=30 objects.generator.seed=1 ...
 generator:            # pushaff.novel.NovelConfig fields

@@ -1,4 +1,4 @@
-# Rotationally symmetric objects (issue 15): a disc (continuous symmetry: its orientation
+# Rotationally symmetric objects: a disc (continuous symmetry: its orientation
 # cannot be seen in a mask, so the task is position-only for perception, `rot_observable`
 # in trials.csv), an equilateral triangle (order 3) and a square (order 4).
 shapes:

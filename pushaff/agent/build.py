@@ -89,7 +89,7 @@ def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None
             raise ConfigError("estimation=tracker reads the rig's pose sensor (an external "
                               "tracker), not perception: use perception=none")
         return Tracker(shape, float(est_cfg.mu))
-    if name == "perceived":  # perception's pose of each frame, no filter (issue 17)
+    if name == "perceived":  # perception's pose of each frame, no filter
         if perception is None:
             raise ConfigError("estimation=perceived is perception's pose of each frame: it "
                               "needs perception in the loop (a camera rig, rig=sim, with "
@@ -97,7 +97,7 @@ def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None
         from pushaff.agent.perceived import PerceivedPose
 
         return PerceivedPose(perception, float(est_cfg.mu))
-    if name == "mhe":  # moving-horizon fit of c, l, mu (pushaff.mhe, issue 15)
+    if name == "mhe":  # moving-horizon fit of c, l, mu (pushaff.mhe)
         from pushaff.agent.mhe_estimators import PerceivedMHE, PoseSensorMHE
         from pushaff.mhe import MHEConfig
 

@@ -1,4 +1,4 @@
-"""`estimation=perceived`: perception's pose of each frame, no filter (issue 17).
+"""`estimation=perceived`: perception's pose of each frame, no filter.
 
 What an image-based planner such as Push-Net works from: the pose perception gives for the
 latest frame (position from the mask's top-face centroid, orientation from registering the

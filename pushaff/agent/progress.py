@@ -1,4 +1,4 @@
-"""No-progress detection and recovery for the controller (issue 15).
+"""No-progress detection and recovery for the controller.
 
 Three rules, each with its own switch:
 - `replan` (on): a plan predicted to gain less than `min_gain` of the goal error is drawn
