@@ -493,3 +493,56 @@ def test_hardware_sim_over_sim_real_applies_the_knobs_as_sim_real_does(test_shap
     assert np.abs(late.depth - fresh.depth).max() > 0.005  # the scene moved
     # the same stale frame as on rig=sim_real (but the last bits of the push)
     assert np.mean(np.abs(late.depth - late_sr.depth) > 0.002) < 0.002
+
+
+# ---- the residual model error and the calibrated magnitudes -----------------------------
+def test_residual_draws_grow_with_the_square_root_of_the_travel():
+    r = Realism(only("residual"))
+    d = r.draw(0, "sq")
+    assert np.array_equal(r.residual(d, 0.0), np.zeros(3))  # no travel, no error
+    devs = np.array([r.residual(d, 0.04) for _ in range(4000)])  # 4 cm: x 2 per cm's
+    np.testing.assert_allclose(devs[:, :2].std(axis=0), 2 * 0.0009, rtol=0.06)
+    assert math.degrees(devs[:, 2].std()) == pytest.approx(2 * 1.1, rel=0.06)
+    assert np.abs(devs.mean(axis=0)[:2]).max() < 1e-4
+    assert Realism(only("none")).residual(d, 0.04) is None
+
+
+def test_residual_moves_the_rest_pose_about_the_com_by_the_draw():
+    from pushaff.geometry import to_world
+
+    shape = Shape("sq", SQUARE)
+    com = shape.centroid + np.array([0.01, 0.005])
+    out = {}
+    for knob in ("none", "residual"):
+        with SimRig(realism=only(knob), render=False) as rig:
+            rig.reset(Placement(shape, np.zeros(3), ObjectParams(com), seed=3))
+            before = rig.truth().pose
+            rig.push(np.array([-0.04, 0.01]), np.array([1.0, 0.0]), np.array([0.02, 0.0]))
+            out[knob] = rig.truth().pose
+    plain, moved = out["none"], out["residual"]
+    travel = np.linalg.norm(to_world(plain, com) - to_world(before, com))
+    assert travel > 0.01  # the push moved the object
+    r = Realism(only("residual"))
+    dev = r.residual(r.draw(3, "sq"), travel)  # the draw the rig made
+    assert np.linalg.norm(dev[:2]) > 2e-4
+    np.testing.assert_allclose(to_world(moved, com), to_world(plain, com) + dev[:2],
+                               atol=2e-5)
+    assert moved[2] == pytest.approx(plain[2] + dev[2], abs=1e-4)
+    with pytest.raises(ConfigError, match="residual needs rig.retract=true"):
+        SimRig(realism=only("residual"), retract=False, render=False)
+
+
+def test_sim_real_v1_keeps_the_guessed_magnitudes_and_both_take_scale_2():
+    v1 = OmegaConf.to_container(OmegaConf.load(PROJECT_ROOT / "conf/rig/sim_real_v1.yaml"))
+    cal, old = Realism(OmegaConf.to_container(REAL)), Realism(v1["realism"])
+    measured = {"pressure", "pusher_friction", "residual"}  # set by the real pushes
+    assert set(old.values) == set(cal.values) - {"residual"}
+    for knob in set(old.values) - measured:
+        assert old.values[knob] == cal.values[knob]
+    assert old.get("pressure", "l_spread") == 0.15 < cal.get("pressure", "l_spread")
+    assert old.get("pusher_friction", "spread") == 0.2 < cal.get("pusher_friction", "spread")
+    for realism in (OmegaConf.to_container(REAL), v1["realism"]):  # every knob x 2 builds
+        for knob in KNOBS:
+            if isinstance(realism.get(knob), dict):
+                realism[knob]["scale"] = 2.0
+        assert set(Realism(realism).values) >= set(cal.values) - {"residual"}

@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from pushaff.hardware.devices import Arm, Camera, DeviceError, Frame, Move, Operator, Tracker
-from pushaff.rig.sim_rig import latency_taker
+from pushaff.rig.sim_rig import add_residual, latency_taker
 from pushaff.sim import SimConfig, SimWorld
 from pushaff.sim.realism import Realism
 
@@ -43,6 +43,7 @@ class SimBench:
         self.time = 0.0
         self.yaw_offset = 0.0  # the turn of the frame the world runs the push in, if any
         self.stale = None  # (object pose, pusher xy) the next frame shows (realism.latency)
+        self.before = None  # the object's pose before the push not yet retracted from
         self.params = None
         self._loaded = None
         self._l = None
@@ -136,6 +137,7 @@ class SimArm(Arm):
                 on_progress(steps[0] * step_len)
 
         nominal, c.push_speed = c.push_speed, pushed_at
+        before = w.object_pose()
         try:
             for _ in range(_RETRIES):
                 steps[0] = 0
@@ -157,6 +159,7 @@ class SimArm(Arm):
             w.park_pusher()
             return Move(start3, start3, 0.0, start3[None], contact_lost=True)
         self.bench.time += res.duration
+        self.bench.before = before
         self.bench.stale = None if lag[0] is None else lag[0].state
         z = start3[2]
         path = np.column_stack([res.path, np.full(len(res.path), z)])
@@ -171,6 +174,10 @@ class SimArm(Arm):
         # world steps exactly as the sim rig's does
         if not self.is_retracted():
             self.bench.world.park_pusher()
+        b = self.bench
+        if b.before is not None:  # realism.residual: the object moved as the arm leaves
+            add_residual(b.realism, b.draws, b.world, b.params.com, b.before)
+            b.before = None
 
     def is_retracted(self) -> bool:
         return self.bench.world.pusher_parked()

@@ -19,7 +19,7 @@ def make_rig(cfg) -> Rig:
         from pushaff.rig.analytic import AnalyticRig
 
         return AnalyticRig(**kwargs)
-    if cfg.name in ("sim", "sim_real"):
+    if cfg.name in ("sim", "sim_real", "sim_real_v1"):
         from pushaff.rig.sim_rig import SimRig
 
         return SimRig(**kwargs)
@@ -28,7 +28,8 @@ def make_rig(cfg) -> Rig:
 
         return make_hardware_rig(cfg)
     raise ValueError(
-        f"rig '{cfg.name}' unknown; one of analytic, sim, sim_real, hardware, hardware_sim")
+        f"rig '{cfg.name}' unknown; one of analytic, sim, sim_real, sim_real_v1, hardware, "
+        "hardware_sim")
 
 
 __all__ = ["ObjectParams", "Observation", "Placement", "PoseSensor", "PushResult", "Rig",

@@ -158,6 +158,9 @@ def _sim_bench(cfg):
     if realism.on("latency") and not cfg.get("retract", True):
         raise ConfigError("rig.sim.realism.latency needs rig.retract=true (the stale frame "
                           "is rendered with the pusher parked)")
+    if realism.on("residual") and not cfg.get("retract", True):
+        raise ConfigError("rig.sim.realism.residual needs rig.retract=true (the object is "
+                          "moved with the pusher parked)")
     sim.update(realism.sim_fields())
     sim.update(push_speed=float(cfg.push_speed), pusher_radius=float(cfg.pusher_radius))
     return SimBench(SimConfig.from_config(sim), realism)

@@ -17,6 +17,7 @@ from collections import deque
 import numpy as np
 
 from pushaff.errors import ConfigError
+from pushaff.geometry import rotate, to_world
 from pushaff.push import approach, back_off
 from pushaff.rig.base import Observation, Placement, PoseSensor, PushResult, Rig, Truth
 from pushaff.sim import SimConfig, SimPushResult, SimWorld
@@ -49,6 +50,9 @@ class SimRig(Rig):
         if self.realism.on("latency") and not retract:
             raise ConfigError("rig.realism.latency needs rig.retract=true (the stale frame "
                               "is rendered with the pusher parked)")
+        if self.realism.on("residual") and not retract:
+            raise ConfigError("rig.realism.residual needs rig.retract=true (the object is "
+                              "moved with the pusher parked)")
         sim.update(self.realism.sim_fields())
         base = {} if cfg is None else dataclasses.asdict(cfg)
         self.cfg = SimConfig.from_config(base, **sim) if (sim or cfg is None) else cfg
@@ -140,6 +144,7 @@ class SimRig(Rig):
         # a real arm's speed varies per push
         self.world.cfg.push_speed = self.realism.push_speed(self.draws, speed)
         self._set_table_friction(d)
+        before = self.world.object_pose()
         try:
             for _ in range(_RETRIES):
                 frames.clear()
@@ -163,6 +168,7 @@ class SimRig(Rig):
             return PushResult(start=start, end=start, duration=0.0, contact_lost=True)
         if self.retract:
             self.world.park_pusher()
+            add_residual(self.realism, self.draws, self.world, self.params.com, before)
         if seen is not None and self.render:  # the next observation's frame is stale
             self._stale = seen.state
         self.time += res.duration
@@ -214,6 +220,21 @@ class SimRig(Rig):
         if getattr(self, "world", None) is not None:
             self.world.close()
             self.world = None
+
+
+def add_residual(realism: Realism, draws, world: SimWorld, com, before: np.ndarray) -> None:
+    """The model error the real pushes leave after identification (realism.residual): the
+    rest pose moved about the COM by a draw that grows with the COM's travel since
+    `before` (the pose before the push). The pusher must be parked."""
+    com = np.asarray(com, float)
+    after = world.object_pose()
+    travel = float(np.linalg.norm(to_world(after, com) - to_world(before, com)))
+    dev = realism.residual(draws, travel)
+    if dev is None:
+        return
+    theta = after[2] + dev[2]
+    xy = to_world(after, com) + dev[:2] - rotate(com, theta)
+    world.set_object_pose([xy[0], xy[1], theta])
 
 
 def latency_taker(realism: Realism, world: SimWorld, start: np.ndarray, move: np.ndarray):

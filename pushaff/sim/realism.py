@@ -37,6 +37,9 @@ KNOBS: dict[str, dict[str, tuple[float, float]]] = {
     "extrinsics": {"pos": (0.002, 0.02), "rot_deg": (0.5, 5.0)},  # calibration error
     "exposure": {"spread": (0.15, 0.9)},  # rgb gain x (1 + U(-s, s)) per frame
     "latency": {"seconds": (0.066, 0.2)},  # age of the frame seen as a push ends
+    # the model error left after identification: the object's rest pose after a push off
+    # by N(0, std) per axis (m) and in yaw (deg), std x sqrt(COM travel / 1 cm)
+    "residual": {"pos_std": (0.0009, 0.01), "rot_deg": (1.1, 10.0)},
 }
 MAX_SCALE = 3.0
 
@@ -51,6 +54,9 @@ class Draws:
     patch: float = 0.05
     grain: float = 0.0  # rad, the object's friction axis in its frame
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    # the residual knob's own stream, so switching it leaves the other knobs' draws alone
+    residual_rng: np.random.Generator = field(
+        default_factory=lambda: np.random.default_rng(1))
 
 
 class Realism:
@@ -128,7 +134,8 @@ class Realism:
         """A trial's draws, from (realism seed, trial seed, object name)."""
         rng = np.random.default_rng([self.seed, int(trial_seed) & 0x7FFFFFFF,
                                      zlib.crc32(name.encode())])
-        d = Draws(rng=rng)
+        d = Draws(rng=rng, residual_rng=np.random.default_rng(
+            [self.seed, int(trial_seed) & 0x7FFFFFFF, zlib.crc32(name.encode()), 5]))
         d.l_scale = 1.0 + self.get("pressure", "l_spread") * rng.uniform(-1, 1)
         d.mu_pusher_scale = 1.0 + self.get("pusher_friction", "spread") * rng.uniform(-1, 1)
         if self.on("table_friction"):
@@ -148,6 +155,17 @@ class Realism:
             return start, end
         end = end + d.rng.normal(0.0, std, 2)
         return start + d.rng.normal(0.0, std, 2), end
+
+    def residual(self, d: Draws, travel: float) -> np.ndarray | None:
+        """(dx, dy, dtheta) added to the object's rest pose (about its COM) after a push
+        that moved the COM `travel` m; None with the knob off. The std grows with the
+        square root of the travel, as the real pushes' error does along the push."""
+        if not self.on("residual"):
+            return None
+        k = math.sqrt(max(travel, 0.0) / RESIDUAL_UNIT)
+        xy = d.residual_rng.normal(0.0, self.get("residual", "pos_std") * k, 2)
+        th = d.residual_rng.normal(0.0, math.radians(self.get("residual", "rot_deg")) * k)
+        return np.array([xy[0], xy[1], th])
 
     def push_speed(self, d: Draws, speed: float) -> float:
         """This push's speed (x (1 + U(-s, s))). Draws even with the knob off (s = 0), so
@@ -181,6 +199,7 @@ class Realism:
         return mu * f
 
 
+RESIDUAL_UNIT = 0.01  # m of COM travel the residual's std is given for
 PATCH_EXTENT = 0.6  # m: the patch grid covers this square about the origin (the workspace)
 
 
