@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -541,6 +542,9 @@ def rasterise(shape: Shape, size: int = 100, extent: float = 0.2, theta: float =
 
 # ---- object sets ----------------------------------------------------------------------
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
+# the data shared beside a checkout (real pushes, the Push-Net authors' weights): never in
+# the repository; PUSHAFF_SHARED_DATA names another place
+SHARED_DATA = Path(os.environ.get("PUSHAFF_SHARED_DATA", PROJECT_ROOT.parent / "shared" / "data"))
 
 
 def read_outline_csv(path: Path, name: str) -> np.ndarray:

@@ -23,11 +23,10 @@ from evaluation.real_pushes import errors
 from pushaff.errors import ConfigError
 from pushaff.mitpush import TIP_RADIUS, mit_shapes, read_pushes
 from pushaff.physics import rollout
+from pushaff.shapes import SHARED_DATA
 
 ROOT = Path(__file__).resolve().parent.parent
-DATA = Path(__file__).resolve().parents[2] / "shared/data/mit_push_real"
-if not DATA.is_dir():
-    DATA = Path("/work/shared/data/mit_push_real")
+DATA = SHARED_DATA / "mit_push_real"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")
 
 

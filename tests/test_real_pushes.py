@@ -20,10 +20,9 @@ from pushaff.mitpush import (
     read_streams,
 )
 from pushaff.mitpush.sync import motion_lag
+from pushaff.shapes import SHARED_DATA
 
-DATA = Path(__file__).resolve().parents[2] / "shared/data/mit_push_real"
-if not DATA.is_dir():
-    DATA = Path("/work/shared/data/mit_push_real")
+DATA = SHARED_DATA / "mit_push_real"
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")
 
 BUTTER = "abs/butter/motion_surface=abs_shape=butter_a=0_v={}_i=0.000_s={}_t={}.h5"

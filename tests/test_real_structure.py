@@ -20,11 +20,10 @@ from evaluation.real_structure import (
 )
 from pushaff.errors import ConfigError
 from pushaff.mitpush import mit_shapes, read_pushes
+from pushaff.shapes import SHARED_DATA
 
 ROOT = Path(__file__).resolve().parent.parent
-DATA = Path(__file__).resolve().parents[2] / "shared/data/mit_push_real"
-if not DATA.is_dir():
-    DATA = Path("/work/shared/data/mit_push_real")
+DATA = SHARED_DATA / "mit_push_real"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")
 RECT1 = "plywood/rect1/motion_surface=plywood_shape=rect1_a=0_v=100_i={}_s={}_t={}.json"
 

@@ -20,10 +20,10 @@ import torch
 
 from pushaff.errors import ConfigError, InputFileError
 from pushaff.pushnet.net import PushNet
-from pushaff.shapes import PROJECT_ROOT
+from pushaff.shapes import SHARED_DATA
 
 # where the project's shared data keeps the three released nets (not in the repository)
-RELEASED_DIR = PROJECT_ROOT.parent / "shared" / "data" / "pushnet_original"
+RELEASED_DIR = SHARED_DATA / "pushnet_original"
 
 # the legacy format is a protocol-2 pickle that torch's weights_only reader refuses; this
 # reader resolves only what a state-dict checkpoint needs, so a file cannot run code
