@@ -1,5 +1,5 @@
 # @package _global_
-# Issue 17: Push-Net against ana and lrn over the three goal sizes (small 0.75 cm / 5 deg,
+# Push-Net against ana and lrn over the three goal sizes (small 0.75 cm / 5 deg,
 # medium 2.5 cm / 7.5 deg, large 5 cm / 10 deg: Push-Net's own tolerance), random COM,
 # pybullet with perception in the loop; 60 trials per object x task at scale=paper.
 # One sweep, each planner with its estimator: ana and lrn the full system (perception + EKF,

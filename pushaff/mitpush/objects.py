@@ -7,7 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
+from pushaff.errors import InputFileError
 from pushaff.shapes import PROJECT_ROOT, Shape, load_object_set
+
+
+class RealPushError(InputFileError):
+    """A per-push file that cannot be read or scored; the message names the file."""
+
 
 OBJECT_SET = PROJECT_ROOT / "conf/objects/mit_push.yaml"
 # objects whose name gives the contact as a fraction of the perimeter (side 0), not a
@@ -40,8 +46,6 @@ def named_contact(shape: Shape, side: int, s: float, path: Path | str = "?"
     """(contact point, inward unit normal), object frame, of a push's `i` and `s`: on a
     polygon, at s along the side from vertex i to i + 1; on an ellipse or butter (i = 0),
     at fraction s of the perimeter."""
-    from pushaff.mitpush.reader import RealPushError
-
     if shape.name in CURVED:
         if side != 0:
             raise RealPushError(f"{path}: side i={side} of '{shape.name}' must be 0 (s is "

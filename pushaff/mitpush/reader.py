@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pushaff.errors import InputFileError
 from pushaff.geometry import rotate, to_object
+from pushaff.mitpush.objects import RealPushError, named_contact
 from pushaff.shapes import Shape
 
 STREAMS = ("tip_pose", "object_pose", "ft_wrench")
@@ -37,10 +37,6 @@ _NUM = r"[-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?"
 NAME_RE = re.compile(
     rf"motion_surface=(?P<surface>[A-Za-z0-9]+)_shape=(?P<object>[A-Za-z0-9]+)"
     rf"_a=(?P<a>{_NUM})_v=(?P<v>{_NUM})_i=(?P<i>{_NUM})_s=(?P<s>{_NUM})_t=(?P<t>{_NUM})$")
-
-
-class RealPushError(InputFileError):
-    """A per-push file that cannot be read or scored; the message names the file."""
 
 
 @dataclass(frozen=True)
@@ -220,7 +216,6 @@ def read_push(path: str | Path, shapes: dict[str, Shape],
     """One push on one clock, checked against its name, or RealPushError naming the file
     and the reason (unreadable, unknown object, a dropout too long, a tip that does not
     start where the name says)."""
-    from pushaff.mitpush.objects import named_contact
 
     path = Path(path)
     name = parse_name(path)
