@@ -16,7 +16,9 @@ import pytest
 from mcap.reader import make_reader
 
 from pushaff import logs
+from pushaff.errors import ConfigError, InputFileError
 from pushaff.logs import EpisodeRecorder, read_episode, read_records
+from pushaff.logs.__main__ import main as logs_main
 from pushaff.rig.base import Observation, PushResult
 from pushaff.shapes import Shape
 
@@ -253,10 +255,10 @@ def test_depth_16uc1_and_push_frames(tmp_path, shape):
 
 
 def test_other_format_version_is_refused(tmp_path, shape, monkeypatch):
-    monkeypatch.setattr(logs, "FORMAT_VERSION", 99)
+    monkeypatch.setattr(logs.recorder, "FORMAT_VERSION", 99)
     with EpisodeRecorder(tmp_path / "v99.mcap", {}, shape, GOAL) as rec:
         rec.observation(make_obs(0, np.random.default_rng(0)))
-    with pytest.raises(logs.InputFileError, match=r"v99.mcap: log format version 99"):
+    with pytest.raises(InputFileError, match=r"v99.mcap: log format version 99"):
         read_episode(tmp_path / "v99.mcap")
 
 
@@ -285,7 +287,7 @@ def test_live_view_serves_on_loopback(tmp_path, shape):
                 data += chunk
             assert b'"op":"serverInfo"' in data and b'"op":"advertise"' in data
             assert b'"topic":"/camera/rgb"' in data and b'"foxglove.RawImage"' in data
-        with pytest.raises(logs.ConfigError, match=f"cannot serve on 127.0.0.1:{live.port}"):
+        with pytest.raises(ConfigError, match=f"cannot serve on 127.0.0.1:{live.port}"):
             logs.LiveView(port=live.port)  # the port is taken
     finally:
         live.close()
@@ -414,7 +416,7 @@ for i in range(10):
     rec.metrics(float(i), {{"i": i}})
 os._exit(1)
 """
-    env = {**os.environ, "PYTHONPATH": str(Path(logs.__file__).resolve().parents[1])}
+    env = {**os.environ, "PYTHONPATH": str(Path(logs.__file__).resolve().parents[2])}
     subprocess.run([sys.executable, "-c", script], env=env, check=False, timeout=60)
     with pytest.warns(UserWarning, match="unfinished"):
         ep = read_episode(path)
@@ -446,10 +448,10 @@ def test_cli(tmp_path, shape, capsys):
     write_episode(path, shape, n=2)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert logs.main([str(path)]) == 0
+        assert logs_main([str(path)]) == 0
     out = capsys.readouterr().out
     assert "/camera/rgb" in out and "foxglove.RawImage" in out
     assert "duration:  5.000 s" in out  # metadata at 0 s to the last push ending at 5 s
     assert '"object": "box"' in out and "UNFINISHED" not in out
     with pytest.raises(FileNotFoundError, match="missing.mcap"):
-        logs.main([str(tmp_path / "missing.mcap")])
+        logs_main([str(tmp_path / "missing.mcap")])

@@ -142,6 +142,7 @@ def _make_inputs(tmp: Path) -> None:
 
     from pushaff import logs
     from pushaff.calibrate import Board, Calibration
+    from pushaff.rig.base import Observation
     from pushaff.shapes import Shape
     from tests.test_calibrate import poses, synth
 
@@ -153,13 +154,13 @@ def _make_inputs(tmp: Path) -> None:
     (tmp / "bad_logs/empty.mcap").write_bytes(b"")
     (tmp / "v7").mkdir()
     shape = Shape("box", [[-0.05, -0.03], [0.05, -0.03], [0.05, 0.03], [-0.05, 0.03]])
-    version = logs.FORMAT_VERSION
-    logs.FORMAT_VERSION = 7
+    version = logs.recorder.FORMAT_VERSION
+    logs.recorder.FORMAT_VERSION = 7
     try:
         with logs.EpisodeRecorder(tmp / "v7/v7.mcap", {}, shape, np.zeros(3)) as rec:
-            rec.observation(logs.Observation(time=0.0, pose=np.zeros(3)))
+            rec.observation(Observation(time=0.0, pose=np.zeros(3)))
     finally:
-        logs.FORMAT_VERSION = version
+        logs.recorder.FORMAT_VERSION = version
     R, t = next(poses(1, seed=4))
     cv2.imwrite(str(tmp / "board.png"), synth(R, t))
     ids, header = [0, 8, 40], "corner,arm_x,arm_y,arm_z\n"

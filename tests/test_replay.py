@@ -13,6 +13,7 @@ from evaluation.replay import replay
 from evaluation.run import evaluate
 from pushaff import logs
 from pushaff.logs import read_episode
+from pushaff.rig.base import Observation
 from tests.conftest import ROOT
 
 
@@ -71,10 +72,10 @@ def test_bad_logs_are_named_and_skipped(sim_logs, tmp_path, test_shapes, monkeyp
     (bad / "random.mcap").write_bytes(np.random.default_rng(0).bytes(2000))
     shape = test_shapes["hex"]
     with logs.EpisodeRecorder(bad / "noframes.mcap", {}, shape, np.zeros(3)) as rec:
-        rec.observation(logs.Observation(time=0.0, pose=np.zeros(3)))  # no images, no sensor
-    monkeypatch.setattr(logs, "FORMAT_VERSION", 7)
+        rec.observation(Observation(time=0.0, pose=np.zeros(3)))  # no images, no sensor
+    monkeypatch.setattr(logs.recorder, "FORMAT_VERSION", 7)
     with logs.EpisodeRecorder(bad / "v7.mcap", {}, shape, np.zeros(3)) as rec:
-        rec.observation(logs.Observation(time=0.0, pose=np.zeros(3)))
+        rec.observation(Observation(time=0.0, pose=np.zeros(3)))
     monkeypatch.undo()
     steps, episodes, skipped = replay(compose_cfg(
         "replay", [f"logs=[{good},{bad}]", "write_mcap=false"], tmp_path / "out"))

@@ -5,9 +5,6 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-# the one cycle left: the logs CLI hands `render` to pushaff.video, which reads logs through
-# pushaff.logs; one logs package removes it. Any other cycle fails
-KNOWN = {frozenset({"pushaff.logs", "pushaff.video"})}
 
 
 def module_name(path: Path) -> str:
@@ -71,5 +68,5 @@ def test_cycle_finder_sees_a_function_level_cycle():
     assert cycles({"a": {"b"}, "b": set()}) == set()
 
 
-def test_no_import_cycle_in_pushaff_beyond_the_known_one():
-    assert cycles(graph()) <= KNOWN, cycles(graph()) - KNOWN
+def test_no_import_cycle_in_pushaff():
+    assert cycles(graph()) == set()

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from pushaff import logs
 from pushaff.dataset import DatasetError
 from pushaff.entry import one_line
 from pushaff.errors import ConfigError, InputFileError, UserError
 from pushaff.learned_affordance import CHECKPOINT_FORMAT, load_checkpoint
 from pushaff.logs import CorruptLogError, read_records
+from pushaff.logs.__main__ import main as logs_main
 from pushaff.nets import load_net
 from pushaff.perception import Perception, PerceptionError, check_rgb
 from pushaff.shapes import Shape, ShapeError, shape_from_config
@@ -177,13 +177,13 @@ def test_mcap_cut_random_and_corrupt(bad):
 
 
 def test_logs_cli_summarises_a_directory(bad, capsys):
-    assert logs.main([str(bad["logs"])]) == 1  # some are corrupt
+    assert logs_main([str(bad["logs"])]) == 1  # some are corrupt
     out = capsys.readouterr().out.splitlines()
     status = {Path(line.split(":")[0]).name: line.split(": ")[1].split(",")[0].split()[0]
               for line in out}
     assert status == {"cut.mcap": "UNFINISHED", "flipped.mcap": "CORRUPT",
                       "good.mcap": "OK", "random.mcap": "UNREADABLE"}
-    assert logs.main([str(bad["good.mcap"])]) == 0
+    assert logs_main([str(bad["good.mcap"])]) == 0
 
 
 # ---- 3. confident wrong results ----------------------------------------------------------
