@@ -31,8 +31,8 @@ def worker(steps: int, name: str) -> None:
 
     from pushaff.affordance import State
     from pushaff.learned_affordance import LearnedAffordance
+    from pushaff.object_sets import PROJECT_ROOT, load_object_set
     from pushaff.planning import Planner, PlannerConfig
-    from pushaff.shapes import PROJECT_ROOT, load_object_set
 
     shape = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)[name]
     planner = Planner(PlannerConfig(method="lrn", contacts=3), shape, LearnedAffordance(shape),

@@ -20,11 +20,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # budgets are per core
 import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
+from pushaff.object_sets import PROJECT_ROOT, load_object_set
 from pushaff.onnx_runtime import RUNTIMES, use_runtime  # noqa: E402
 from pushaff.perception import Perception, PerceptionConfig, locate, match_rotation  # noqa: E402
 from pushaff.rig.base import ObjectParams, Placement  # noqa: E402
 from pushaff.rig.sim_rig import SimRig  # noqa: E402
-from pushaff.shapes import PROJECT_ROOT, load_object_set  # noqa: E402
 
 DEFAULT = PROJECT_ROOT / "pushaff/assets/checkpoints"
 

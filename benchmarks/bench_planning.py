@@ -65,8 +65,8 @@ def measure(repeats: int) -> list[dict]:
     from pushaff.affordance import AnalyticalAffordance, State
     from pushaff.estimation import EKFConfig, PushEKF
     from pushaff.learned_affordance import LearnedAffordance
+    from pushaff.object_sets import PROJECT_ROOT, load_object_set
     from pushaff.planning import Planner, PlannerConfig
-    from pushaff.shapes import PROJECT_ROOT, load_object_set
 
     rows, fresh = [], itertools.count(1)
     shapes = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)

@@ -24,6 +24,7 @@ import torch  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
 from pushaff.affordance import State  # noqa: E402
+from pushaff.object_sets import PROJECT_ROOT, load_object_set
 from pushaff.pushnet import images  # noqa: E402
 from pushaff.pushnet.net import PushNet  # noqa: E402
 from pushaff.pushnet.planner import (  # noqa: E402
@@ -33,7 +34,6 @@ from pushaff.pushnet.planner import (  # noqa: E402
     load_net,
 )
 from pushaff.pushnet.released import RELEASED_DIR  # noqa: E402
-from pushaff.shapes import PROJECT_ROOT, load_object_set  # noqa: E402
 
 TARGET_MS = 5.0  # median
 

@@ -22,8 +22,8 @@ import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
 from pushaff.logs import EpisodeRecorder  # noqa: E402
+from pushaff.object_sets import PROJECT_ROOT, load_object_set
 from pushaff.rig.base import Observation, PushResult  # noqa: E402
-from pushaff.shapes import PROJECT_ROOT, load_object_set  # noqa: E402
 from pushaff.video import Composition, load, write_video  # noqa: E402
 
 cv2.setNumThreads(1)

@@ -58,9 +58,10 @@ from pushaff.dataset import FORMAT_VERSION
 from pushaff.errors import ConfigError, InputFileError
 from pushaff.geometry import wrap
 from pushaff.lock import OutputLock
+from pushaff.object_sets import PROJECT_ROOT, load_object_set
 from pushaff.push import approach_start, back_off
 from pushaff.rig.base import ObjectParams
-from pushaff.shapes import ENCODING_CHANNELS, PROJECT_ROOT, Shape, load_object_set, rasterise
+from pushaff.shapes import ENCODING_CHANNELS, Shape, rasterise
 from pushaff.sim import SimConfig, SimWorld
 from pushaff.sim.realism import Realism
 

@@ -66,8 +66,9 @@ from pushaff.learned_affordance import (
     load_checkpoint,
     origin_motion_from_centroid,
 )
+from pushaff.object_sets import PROJECT_ROOT, load_object_set
 from pushaff.physics import push_motion, rollout
-from pushaff.shapes import PROJECT_ROOT, Shape, load_object_set, rasterise
+from pushaff.shapes import Shape, rasterise
 
 LENGTH_LABELS = tuple(f"{round(x * 100)} cm" for x in LENGTHS)  # ("1 cm", "5 cm")
 CONTACT_LABELS = ("kept", "lost", "all")

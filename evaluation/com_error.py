@@ -20,8 +20,8 @@ from evaluation.run import random_com
 from pushaff.estimation import EKFConfig, PushEKF
 from pushaff.geometry import rotate, to_world
 from pushaff.mhe import MHEConfig, PushMHE
+from pushaff.object_sets import PROJECT_ROOT, load_object_set
 from pushaff.physics import rollout
-from pushaff.shapes import PROJECT_ROOT, load_object_set
 
 
 def random_push(shape, pose, rng, radius=0.0047, length=0.03):

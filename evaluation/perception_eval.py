@@ -27,8 +27,9 @@ from tqdm import tqdm
 from evaluation.report import md_table
 from pushaff.errors import check_hdf5
 from pushaff.nets import load_net
+from pushaff.object_sets import PROJECT_ROOT
 from pushaff.perception import encoding_inputs, largest_component, locate
-from pushaff.shapes import PROJECT_ROOT, Shape
+from pushaff.shapes import Shape
 
 CKPT = PROJECT_ROOT / "pushaff/assets/checkpoints"
 

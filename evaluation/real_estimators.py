@@ -37,7 +37,8 @@ from pushaff.estimation import EKFConfig, PushEKF
 from pushaff.geometry import pose_mul, wrap
 from pushaff.mhe import MHEConfig, PushMHE
 from pushaff.mitpush import TIP_RADIUS
-from pushaff.shapes import PROJECT_ROOT, Shape
+from pushaff.object_sets import PROJECT_ROOT
+from pushaff.shapes import Shape
 from pushaff.threads import limit_threads
 
 log = logging.getLogger("evaluation.real_estimators")

@@ -17,8 +17,8 @@ import numpy as np
 from pushaff.affordance import ANGLES_DEG, LENGTHS, State, origin_motion
 from pushaff.geometry import cross, dot, pose_mul, rotate, to_object
 from pushaff.mitpush import TIP_RADIUS, ReaderConfig, RealPush, read_pushes
+from pushaff.object_sets import load_object_set, resolve_path
 from pushaff.physics import push_motion, rollout
-from pushaff.shapes import load_object_set, resolve_path
 
 MARK = 0.01  # m of pusher travel between compared poses
 

@@ -26,10 +26,11 @@ from pushaff.agent import Episode, build_controller
 from pushaff.agent.build import build_planner
 from pushaff.errors import ConfigError, InputFileError, blame
 from pushaff.lock import OutputLock
+from pushaff.object_sets import load_object_set
 from pushaff.perception import make_perception
 from pushaff.rig import make_rig
 from pushaff.rig.base import ObjectParams, Placement
-from pushaff.shapes import Shape, load_object_set
+from pushaff.shapes import Shape
 from pushaff.threads import limit_threads
 
 log = logging.getLogger(__name__)

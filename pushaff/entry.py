@@ -19,7 +19,7 @@ import sys
 from typing import Callable, NoReturn
 
 from pushaff.errors import UserError
-from pushaff.shapes import PROJECT_ROOT
+from pushaff.object_sets import PROJECT_ROOT
 
 CONF_DIR = PROJECT_ROOT / "conf"
 EXIT_USER_ERROR = 2

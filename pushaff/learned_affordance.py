@@ -33,7 +33,8 @@ from pushaff.affordance import (
 from pushaff.errors import InputFileError, MissingFileError
 from pushaff.geometry import rotate
 from pushaff.nets import AffordanceNet, checkpoint_kind, first_sentence, torch_load
-from pushaff.shapes import PROJECT_ROOT, Shape, rasterise
+from pushaff.object_sets import PROJECT_ROOT
+from pushaff.shapes import Shape, rasterise
 
 DEFAULT_CHECKPOINT = PROJECT_ROOT / "pushaff/assets/checkpoints/affordance.pt"
 CHECKPOINT_FORMAT = "pushaff.affordance_net/1"

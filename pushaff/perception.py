@@ -560,7 +560,7 @@ def make_perception(cfg) -> Perception | None:
 
 def _load(path, expected: str, runtime: str = "torch"):
     from pushaff.nets import load_net  # torch only when a net is used
+    from pushaff.object_sets import resolve_path
     from pushaff.onnx_runtime import use_runtime
-    from pushaff.shapes import resolve_path
 
     return use_runtime(load_net(resolve_path(str(path)), expected=expected), runtime)

@@ -4,7 +4,8 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from pushaff.shapes import Shape, load_object_set
+from pushaff.object_sets import load_object_set
+from pushaff.shapes import Shape
 
 ROOT = Path(__file__).resolve().parent.parent
 

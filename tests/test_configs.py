@@ -185,7 +185,7 @@ class Datagen:
 
     @staticmethod
     def build_objects(cfg, node):
-        from pushaff.shapes import PROJECT_ROOT, load_object_set
+        from pushaff.object_sets import PROJECT_ROOT, load_object_set
 
         assert load_object_set(node.shapes, PROJECT_ROOT)
 
@@ -223,7 +223,7 @@ test_datagen = config_test("datagen", Datagen)
 
 # ---- eval.yaml ----------------------------------------------------------------------------
 def eval_shape(cfg):
-    from pushaff.shapes import load_object_set
+    from pushaff.object_sets import load_object_set
 
     shapes = load_object_set(cfg.objects.shapes)
     return shapes.get("tri1", next(iter(shapes.values())))
@@ -245,7 +245,7 @@ class Eval:
 
     @staticmethod
     def build_objects(cfg, node):
-        from pushaff.shapes import load_object_set
+        from pushaff.object_sets import load_object_set
 
         assert load_object_set(node.shapes)
 

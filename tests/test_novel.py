@@ -6,7 +6,8 @@ from hydra import compose, initialize_config_dir
 
 from pushaff.errors import ConfigError
 from pushaff.novel import NovelConfig, _corner_angles, novel_outline, novel_shapes
-from pushaff.shapes import load_object_set, signed_area
+from pushaff.object_sets import load_object_set
+from pushaff.shapes import signed_area
 from tests.conftest import ROOT
 
 

@@ -248,7 +248,7 @@ def test_a_hexagon_orientation_averaged_over_its_copies(world, test_shapes):
 
 def test_segmentation_crop_around_the_last_mask_gives_the_whole_frames_mask(world, test_shapes):
     from pushaff.nets import load_net
-    from pushaff.shapes import PROJECT_ROOT
+    from pushaff.object_sets import PROJECT_ROOT
 
     net = load_net(PROJECT_ROOT / "pushaff/assets/checkpoints/segmentation.pt",
                    expected="segmentation")

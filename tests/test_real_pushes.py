@@ -20,7 +20,7 @@ from pushaff.mitpush import (
     read_streams,
 )
 from pushaff.mitpush.sync import motion_lag
-from pushaff.shapes import SHARED_DATA
+from pushaff.object_sets import SHARED_DATA
 
 DATA = SHARED_DATA / "mit_push_real"
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")

@@ -20,7 +20,7 @@ from evaluation.real_structure import (
 )
 from pushaff.errors import ConfigError
 from pushaff.mitpush import mit_shapes, read_pushes
-from pushaff.shapes import SHARED_DATA
+from pushaff.object_sets import SHARED_DATA
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = SHARED_DATA / "mit_push_real"

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from pushaff.shapes import Shape, ShapeError, foot_loads, load_object_set, rasterise
+from pushaff.object_sets import load_object_set
+from pushaff.shapes import Shape, ShapeError, foot_loads, rasterise
 from tests.conftest import ROOT
 
 

@@ -15,10 +15,11 @@ import pybullet as p
 import pytest
 from omegaconf import OmegaConf
 
+from pushaff.object_sets import PROJECT_ROOT, load_object_set
 from pushaff.rig.analytic import AnalyticRig
 from pushaff.rig.base import ObjectParams, Observation, Placement, PushResult
 from pushaff.rig.sim_rig import SimRig
-from pushaff.shapes import PROJECT_ROOT, Shape, load_object_set, signed_area
+from pushaff.shapes import Shape, signed_area
 from pushaff.sim import (
     SimConfig,
     SimWorld,

@@ -11,9 +11,10 @@ import pytest
 from omegaconf import OmegaConf
 
 from pushaff.errors import ConfigError
+from pushaff.object_sets import PROJECT_ROOT, load_object_set
 from pushaff.rig.base import ObjectParams, Placement
 from pushaff.rig.sim_rig import SimRig
-from pushaff.shapes import PROJECT_ROOT, Shape, ShapeError, foot_loads, load_object_set
+from pushaff.shapes import Shape, ShapeError, foot_loads
 from pushaff.sim import SimConfig, SimWorld, friction_torque_ratio, sliding_friction_ratio
 from pushaff.sim.realism import KNOBS, Realism
 from tests.test_evaluation import cfg_for

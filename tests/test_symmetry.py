@@ -7,8 +7,9 @@ import pytest
 from omegaconf import OmegaConf
 
 from pushaff.agent.controller import Region
+from pushaff.object_sets import load_object_set
 from pushaff.perception import PerceptionConfig, symmetry_order
-from pushaff.shapes import Shape, load_object_set, rasterise
+from pushaff.shapes import Shape, rasterise
 from tests.conftest import ROOT
 
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from pushaff.errors import ConfigError
-from pushaff.shapes import PROJECT_ROOT
+from pushaff.object_sets import PROJECT_ROOT
 from pushaff.threads import ENV, limit_threads
 
 

@@ -21,8 +21,9 @@ from pushaff.learned_affordance import CHECKPOINT_FORMAT, load_checkpoint
 from pushaff.logs import CorruptLogError, read_records
 from pushaff.logs.__main__ import main as logs_main
 from pushaff.nets import load_net
+from pushaff.object_sets import shape_from_config
 from pushaff.perception import Perception, PerceptionError, check_rgb
-from pushaff.shapes import Shape, ShapeError, shape_from_config
+from pushaff.shapes import Shape, ShapeError
 
 ROOT = Path(__file__).resolve().parent.parent
 CKPT = ROOT / "pushaff/assets/checkpoints"

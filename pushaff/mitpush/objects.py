@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from pushaff.errors import InputFileError
-from pushaff.shapes import PROJECT_ROOT, Shape, load_object_set
+from pushaff.object_sets import PROJECT_ROOT, load_object_set
+from pushaff.shapes import Shape
 
 
 class RealPushError(InputFileError):

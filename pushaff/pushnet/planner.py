@@ -20,11 +20,11 @@ import torch
 
 from pushaff.errors import ConfigError, InputFileError
 from pushaff.geometry import wrap
+from pushaff.object_sets import PROJECT_ROOT
 from pushaff.planning import Plan, register_planner
 from pushaff.pushnet import images, released
 from pushaff.pushnet.net import PushNet
 from pushaff.pushnet.sampler import sample_pushes
-from pushaff.shapes import PROJECT_ROOT
 
 DEFAULT_CHECKPOINT = PROJECT_ROOT / "pushaff" / "assets" / "checkpoints" / "pushnet.pt"
 

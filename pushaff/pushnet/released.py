@@ -19,8 +19,8 @@ from pathlib import Path
 import torch
 
 from pushaff.errors import ConfigError, InputFileError
+from pushaff.object_sets import SHARED_DATA
 from pushaff.pushnet.net import PushNet
-from pushaff.shapes import SHARED_DATA
 
 # where the project's shared data keeps the three released nets (not in the repository)
 RELEASED_DIR = SHARED_DATA / "pushnet_original"
