@@ -29,10 +29,11 @@ def worker(steps: int, name: str) -> None:
     import numpy as np
     from omegaconf import OmegaConf
 
-    from pushaff.affordance import State
-    from pushaff.learned_affordance import LearnedAffordance
-    from pushaff.object_sets import PROJECT_ROOT, load_object_set
-    from pushaff.planning import Planner, PlannerConfig
+    from pushaff.core.paths import PROJECT_ROOT
+    from pushaff.dynamics.affordance import State
+    from pushaff.objects.sets import load_object_set
+    from pushaff.planning.learned import LearnedAffordance
+    from pushaff.planning.planner import Planner, PlannerConfig
 
     shape = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)[name]
     planner = Planner(PlannerConfig(method="lrn", contacts=3), shape, LearnedAffordance(shape),

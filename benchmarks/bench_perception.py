@@ -20,10 +20,12 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # budgets are per core
 import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
-from pushaff.object_sets import PROJECT_ROOT, load_object_set
-from pushaff.onnx_runtime import RUNTIMES, use_runtime  # noqa: E402
-from pushaff.perception import Perception, PerceptionConfig, locate, match_rotation  # noqa: E402
-from pushaff.rig.base import ObjectParams, Placement  # noqa: E402
+from pushaff.core.paths import PROJECT_ROOT
+from pushaff.objects.params import ObjectParams
+from pushaff.objects.sets import load_object_set
+from pushaff.perception.pipeline import Perception, PerceptionConfig, locate, match_rotation
+from pushaff.perception.runtime import RUNTIMES, use_runtime
+from pushaff.rig.base import Placement
 from pushaff.rig.sim_rig import SimRig  # noqa: E402
 
 DEFAULT = PROJECT_ROOT / "pushaff/assets/checkpoints"
@@ -61,7 +63,7 @@ def bench_object(rig, shape, seg, shp, repeats: int, pcfg: PerceptionConfig) -> 
 
 
 def load(path, expected: str, runtime: str):
-    from pushaff.nets import load_net
+    from pushaff.perception.nets import load_net
 
     return use_runtime(load_net(path, expected=expected), runtime)
 

@@ -62,11 +62,12 @@ def measure(repeats: int) -> list[dict]:
     """[{what, object, ms}] for the code on sys.path (this checkout or --base's)."""
     from omegaconf import OmegaConf
 
-    from pushaff.affordance import AnalyticalAffordance, State
-    from pushaff.estimation import EKFConfig, PushEKF
-    from pushaff.learned_affordance import LearnedAffordance
-    from pushaff.object_sets import PROJECT_ROOT, load_object_set
-    from pushaff.planning import Planner, PlannerConfig
+    from pushaff.core.paths import PROJECT_ROOT
+    from pushaff.dynamics.affordance import AnalyticalAffordance, State
+    from pushaff.estimation.ekf import EKFConfig, PushEKF
+    from pushaff.objects.sets import load_object_set
+    from pushaff.planning.learned import LearnedAffordance
+    from pushaff.planning.planner import Planner, PlannerConfig
 
     rows, fresh = [], itertools.count(1)
     shapes = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)
@@ -135,7 +136,7 @@ def main(argv=None):
         sys.path.insert(0, str(ROOT))  # this checkout's pushaff, whatever is installed
         now, base = median_rows([measure(args.repeats)]), None
     else:
-        if not (args.base / "pushaff/planning.py").is_file():
+        if not (args.base / "pushaff/planning/planner.py").is_file():
             sys.exit(f"error: --base {args.base} is not a pushaff checkout")
         runs_now, runs_base = [], []
         for r in range(args.rounds):  # alternate, so that a load change hits both

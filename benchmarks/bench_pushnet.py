@@ -23,17 +23,18 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
-from pushaff.affordance import State  # noqa: E402
-from pushaff.object_sets import PROJECT_ROOT, load_object_set
-from pushaff.pushnet import images  # noqa: E402
-from pushaff.pushnet.net import PushNet  # noqa: E402
-from pushaff.pushnet.planner import (  # noqa: E402
+from pushaff.core.paths import PROJECT_ROOT
+from pushaff.dynamics.affordance import State
+from pushaff.objects.sets import load_object_set
+from pushaff.planning.pushnet import images
+from pushaff.planning.pushnet.net import PushNet
+from pushaff.planning.pushnet.planner import (
     DEFAULT_CHECKPOINT,
     PushNetConfig,
     PushNetPlanner,
     load_net,
 )
-from pushaff.pushnet.released import RELEASED_DIR  # noqa: E402
+from pushaff.planning.pushnet.released import RELEASED_DIR
 
 TARGET_MS = 5.0  # median
 

@@ -20,8 +20,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
-from pushaff.object_sets import PROJECT_ROOT, load_object_set
-from pushaff.rig.base import ObjectParams  # noqa: E402
+from pushaff.core.paths import PROJECT_ROOT
+from pushaff.objects.params import ObjectParams
+from pushaff.objects.sets import load_object_set
 from pushaff.sim import (  # noqa: E402
     SimConfig,
     SimWorld,

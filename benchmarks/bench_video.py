@@ -1,4 +1,4 @@
-"""Rendering time of episode-log frames (pushaff.video) against the 20 ms target (one core).
+"""Rendering time of episode-log frames (pushaff.logs.render) against the 20 ms target (one core).
 
 python benchmarks/bench_video.py [--size 512] [--repeats N]
 
@@ -21,10 +21,11 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
+from pushaff.core.paths import PROJECT_ROOT
 from pushaff.logs import EpisodeRecorder  # noqa: E402
-from pushaff.object_sets import PROJECT_ROOT, load_object_set
+from pushaff.logs.render import Composition, load, write_video
+from pushaff.objects.sets import load_object_set
 from pushaff.rig.base import Observation, PushResult  # noqa: E402
-from pushaff.video import Composition, load, write_video  # noqa: E402
 
 cv2.setNumThreads(1)
 

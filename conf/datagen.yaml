@@ -49,7 +49,7 @@ contacts:
                      # collision hull is within ~0.5 mm of the outline)
 
 topdown:
-  size: 100          # pixels; channels pushaff.shapes.ENCODING_CHANNELS
+  size: 100          # pixels; channels pushaff.objects.shape.ENCODING_CHANNELS
   extent: 0.2        # m covered around the object's area centroid
 
 storage:

@@ -27,7 +27,7 @@ mhe:
     window: 60            # observations in the fit: every push so far (10 pushes of 5 cm,
                           # observed every 1 cm, are 50; the controller's 30 is its
                           # longest episode of one observation per push)
-reader:                   # pushaff.mitpush.ReaderConfig
+reader:                   # pushaff.data.mitpush.ReaderConfig
   rate: 250.0
   max_gap_mm: 10.0
   margin: 0.05

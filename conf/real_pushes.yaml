@@ -11,7 +11,7 @@ data: ???                 # a directory of per-push files (any depth) or one fil
 fit: none                 # none | cv: identify mu, l scale, COM per object x surface
                           # and calibrate pybullet, each push scored held out
 identifier: direct        # fit=cv: direct (the rollout's poses, Nelder-Mead) | mhe
-                          # (pushaff.mhe's fit, as the controller runs it online)
+                          # (pushaff.estimation.mhe's fit, as the controller runs it online)
 pool: object              # object: fit per object x surface | surface: one mu and l
                           # scale per surface, each COM at its centroid (direct only)
 folds: 5                  # k of the k-fold cross-validation (fewer pushes: one per fold)
@@ -34,7 +34,7 @@ pybullet:
     l_scale: [0.85, 1.0, 1.15, 1.3]   # SimConfig.pressure_l_scale: the support's spread
 sim:                      # datagen's settings of the world (conf/datagen.yaml)
   push_speed: 0.04
-reader:                   # pushaff.mitpush.ReaderConfig
+reader:                   # pushaff.data.mitpush.ReaderConfig
   rate: 250.0             # Hz of the common clock
   max_gap_mm: 10.0        # longest stream dropout bridged, in pusher travel
   margin: 0.05            # s of clock before and after the motion

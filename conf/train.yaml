@@ -12,7 +12,7 @@
 # tb/version_<n> (TensorBoard; a resumed run logs into the next version)
 # and <model.name>.pt, the plain torch file of the best weights: affordance.pt for
 # LearnedAffordance (copy it to pushaff/assets/checkpoints/affordance.pt to make it the
-# default), segmentation.pt / shape.pt for pushaff.nets.load_net.
+# default), segmentation.pt / shape.pt for pushaff.perception.nets.load_net.
 defaults:
   - _self_
   - model: affordance

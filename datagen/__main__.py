@@ -8,7 +8,7 @@ hydra/launcher=joblib` (or `hydra/launcher=submitit_slurm` on a cluster), then
 
 from datagen.generate import generate
 from datagen.parts import parts_dir
-from pushaff.entry import hydra_entry
+from pushaff.core.entry import hydra_entry
 
 
 def _generate(cfg) -> str:

@@ -18,7 +18,7 @@ the sim rig (`pushaff.rig.sim_rig`): the pusher centre at
 `contact - r n - clearance d` and moved by `u + clearance d`, so it touches the contact
 after `clearance` of travel and then moves exactly `u`. Motions are the displacement of the
 object origin and the rotation, in the object frame at the push start (as
-`pushaff.affordance.origin_motion`).
+`pushaff.dynamics.affordance.origin_motion`).
 
 Crash safety and resumability (datagen.parts): HDF5 is not crash-safe, so no file is ever
 modified in place. Every `flush_every` samples the rows go to a new, complete part file
@@ -29,7 +29,7 @@ loses at most the unflushed samples; rerunning the same command removes temporar
 continues after the parts it finds (the configuration fingerprint must match) and
 regenerates the lost samples identically, so the final file equals an uninterrupted run's.
 The final file exists only once the shard is complete; `datagen.inspect --partial` reads
-the parts of an unfinished run. One writer per output directory: `pushaff.lock.OutputLock`
+the parts of an unfinished run. One writer per output directory: `pushaff.core.lock.OutputLock`
 (`<dir>/.lock`) refuses a second one.
 """
 
@@ -52,16 +52,17 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from datagen import parts
-from pushaff import dataset
-from pushaff.affordance import N_PUSHES, pusher_fits, representative_pushes
-from pushaff.dataset import FORMAT_VERSION
-from pushaff.errors import ConfigError, InputFileError
-from pushaff.geometry import wrap
-from pushaff.lock import OutputLock
-from pushaff.object_sets import PROJECT_ROOT, load_object_set
-from pushaff.push import approach_start, back_off
-from pushaff.rig.base import ObjectParams
-from pushaff.shapes import ENCODING_CHANNELS, Shape, rasterise
+from pushaff.core.errors import ConfigError, InputFileError
+from pushaff.core.geometry import wrap
+from pushaff.core.lock import OutputLock
+from pushaff.core.paths import PROJECT_ROOT
+from pushaff.data import dataset
+from pushaff.data.dataset import FORMAT_VERSION
+from pushaff.dynamics.affordance import N_PUSHES, pusher_fits, representative_pushes
+from pushaff.dynamics.push_path import approach_start, back_off
+from pushaff.objects.params import ObjectParams
+from pushaff.objects.sets import load_object_set
+from pushaff.objects.shape import ENCODING_CHANNELS, Shape, rasterise
 from pushaff.sim import SimConfig, SimWorld
 from pushaff.sim.realism import Realism
 
@@ -222,7 +223,7 @@ def feasible_contacts(shape: Shape, radius: float, clearance: float, min_gap: fl
 
 def push_starts(shape: Shape, point, normal, u, radius, clearance, min_gap):
     """Sim-rig starts (object frame) of pushes (..., 2) into the surface, placed as every
-    rig places them (pushaff.push): (start, move, distance behind the contact)."""
+    rig places them (pushaff.dynamics.push_path): (start, move, distance behind the contact)."""
     d = u / np.linalg.norm(u, axis=-1, keepdims=True)
     start, move = approach_start(point, normal, d, radius, clearance), u + clearance * d
     start, move, back = back_off(
@@ -341,7 +342,7 @@ def image_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
         motion=np.zeros((0, N_PUSHES, 3)), lost=np.zeros((0, N_PUSHES), bool))
 
 
-# ---- file layout (pushaff.dataset) ------------------------------------------------------
+# ---- file layout (pushaff.data.dataset) ------------------------------------------------------
 def layout(cfg) -> dict[str, tuple[tuple, str]]:
     """Per-sample datasets of `cfg`: name -> (shape without the sample axis, dtype)."""
     return dataset.layout(height=int(cfg.sim.image_height), width=int(cfg.sim.image_width),

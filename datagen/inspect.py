@@ -25,8 +25,10 @@ import h5py
 import numpy as np
 
 from datagen.parts import HEADER, open_partial, parts_dir
-from pushaff.affordance import origin_motion, representative_pushes
-from pushaff.dataset import (
+from pushaff.core.entry import cli
+from pushaff.core.figures import save_figure
+from pushaff.core.geometry import wrap
+from pushaff.data.dataset import (
     FORMAT_VERSION,
     PER_SAMPLE,
     ROOT_ATTRS,
@@ -34,11 +36,9 @@ from pushaff.dataset import (
     layout_errors,
     object_names,
 )
-from pushaff.entry import cli
-from pushaff.figures import save_figure
-from pushaff.geometry import wrap
-from pushaff.physics import push_motion, rollout
-from pushaff.shapes import Shape
+from pushaff.dynamics.affordance import origin_motion, representative_pushes
+from pushaff.dynamics.quasistatic import push_motion, rollout
+from pushaff.objects.shape import Shape
 
 ON_OUTLINE_TOL = 1e-6  # m
 UNIT_TOL = 1e-6

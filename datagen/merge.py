@@ -15,9 +15,9 @@ import h5py
 import numpy as np
 
 from datagen.parts import atomic_h5
-from pushaff.dataset import copy_array, write_splits
-from pushaff.entry import cli
-from pushaff.errors import InputFileError, check_hdf5
+from pushaff.core.entry import cli
+from pushaff.core.errors import InputFileError, check_hdf5
+from pushaff.data.dataset import copy_array, write_splits
 
 
 class MergeError(InputFileError):

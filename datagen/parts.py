@@ -14,7 +14,7 @@ Every file is written under a temporary name (`*.tmp`), fsynced and renamed (os.
 then the directory fsynced: a name `header.h5` or `part_*.h5` always holds a complete file,
 and a kill at any moment loses at most the samples not yet flushed. `scan` (at resume)
 removes temporaries and keeps the contiguous run of readable parts from row 0. Once all rows
-are there, `assemble` joins the parts into the final file (the layout of pushaff.dataset,
+are there, `assemble` joins the parts into the final file (the layout of pushaff.data.dataset,
 written to `<file>.tmp` and renamed), and only then are the parts removed; a kill during
 the join leaves the parts, and the rerun joins again. `open_partial` is a read-only view of
 an unfinished run (virtual datasets over its parts) for datagen.inspect.
@@ -35,7 +35,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from pushaff import dataset
+from pushaff.data import dataset
 
 log = logging.getLogger("datagen")
 
@@ -240,7 +240,7 @@ def check_space(out: Path, parts: list[Part]) -> None:
 
 def assemble(out: Path, pdir: Path, parts: list[Part], storage: dict) -> Path:
     """The final file `out` from the header and all `parts` (rows 0..n): the layout of
-    pushaff.dataset with the `storage` settings (compression, compression_opts, chunk),
+    pushaff.data.dataset with the `storage` settings (compression, compression_opts, chunk),
     splits written; atomically (a temporary, fsynced and renamed)."""
     n = parts[-1].stop if parts else 0
     check_space(out, parts)

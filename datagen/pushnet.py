@@ -3,8 +3,8 @@
 Same pybullet world, objects (train / test sets, split as `datagen.generate.split_of`),
 random COMs, mass and frictions as the main dataset (`datagen.generate.draw_params`); per
 sample a sequence of `pushnet.steps` pushes drawn by Push-Net's own sampler
-(pushaff.pushnet.sampler: start in the ring 1.4x-2.0x the mask, end inside the mask shrunk
-to 0.9x) on the centred top-down mask of the object (pushaff.pushnet.images). Per push:
+(pushaff.planning.pushnet.sampler: start in the ring 1.4x-2.0x the mask, end inside the mask shrunk
+to 0.9x) on the centred top-down mask of the object (pushaff.planning.pushnet.images). Per push:
 the mask before it, start and end pixels, the poses before and after, the COM label.
 An object that drifts `pushnet.recentre` from the camera target is re-placed at the target
 with its orientation before the next push: the centred mask and the push's effect do not
@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from datagen import generate as g
-from pushaff import dataset
-from pushaff.lock import OutputLock
-from pushaff.pushnet import images
-from pushaff.pushnet.sampler import sample_pushes
+from pushaff.core.lock import OutputLock
+from pushaff.data import dataset
+from pushaff.planning.pushnet import images
+from pushaff.planning.pushnet.sampler import sample_pushes
 from pushaff.sim import SimWorld
 
 log = logging.getLogger("datagen")

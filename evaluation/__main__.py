@@ -4,7 +4,7 @@ import logging
 import sys
 
 from evaluation.run import evaluate, format_summary
-from pushaff.entry import hydra_entry
+from pushaff.core.entry import hydra_entry
 
 log = logging.getLogger("evaluation")
 

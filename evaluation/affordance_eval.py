@@ -12,7 +12,8 @@ Affordance model quality:
     in degrees; median and 90th percentile by push length (1 cm / 5 cm / all) and by whether
     the pusher lost contact in pybullet (kept / lost / all). Written as
     `affordance_errors.md` and `affordance_errors.csv` in --out and printed. `--rollout` adds
-    the substep rollout of pushaff.physics (datagen.inspect.predictions) as a third model.
+    the substep rollout of pushaff.dynamics.quasistatic (datagen.inspect.predictions) as a third
+    model.
 (b) `affordance_figure.png`: like the paper's affordance figure, the predicted translation
     magnitude (of the COM) of the 5 cm push along the normal and at 60 degrees over the
     outline of the three test objects, ana beside lrn (3 rows x 4 columns), centred COM,
@@ -26,9 +27,10 @@ Affordance model quality:
     the one-step model with the world's own l (its support) and mu of each push.
 
 Frames: the dataset's contacts/motion and AffordanceMap.motion are both the motion of the
-object-frame origin in the object frame at push start (pushaff.affordance); the net works in
+object-frame origin in the object frame at push start (pushaff.dynamics.affordance); the net works
+in
 the image frame rotated by the sample's theta around the centroid, converted back with
-pushaff.learned_affordance.origin_motion_from_centroid.
+pushaff.planning.learned.origin_motion_from_centroid.
 """
 
 from __future__ import annotations
@@ -45,7 +47,12 @@ import numpy as np
 import torch
 
 from datagen.inspect import predictions, shapes_of
-from pushaff.affordance import (
+from pushaff.core.errors import InputFileError, check_hdf5
+from pushaff.core.figures import save_figure
+from pushaff.core.geometry import rotate, wrap
+from pushaff.core.paths import PROJECT_ROOT
+from pushaff.data.dataset import SPLITS
+from pushaff.dynamics.affordance import (
     ANGLES_DEG,
     LENGTHS,
     AnalyticalAffordance,
@@ -53,11 +60,10 @@ from pushaff.affordance import (
     origin_motion,
     representative_pushes,
 )
-from pushaff.dataset import SPLITS
-from pushaff.errors import InputFileError, check_hdf5
-from pushaff.figures import save_figure
-from pushaff.geometry import rotate, wrap
-from pushaff.learned_affordance import (
+from pushaff.dynamics.quasistatic import push_motion, rollout
+from pushaff.objects.sets import load_object_set
+from pushaff.objects.shape import Shape, rasterise
+from pushaff.planning.learned import (
     DEFAULT_CHECKPOINT,
     LearnedAffordance,
     com_image,
@@ -66,9 +72,6 @@ from pushaff.learned_affordance import (
     load_checkpoint,
     origin_motion_from_centroid,
 )
-from pushaff.object_sets import PROJECT_ROOT, load_object_set
-from pushaff.physics import push_motion, rollout
-from pushaff.shapes import Shape, rasterise
 
 LENGTH_LABELS = tuple(f"{round(x * 100)} cm" for x in LENGTHS)  # ("1 cm", "5 cm")
 CONTACT_LABELS = ("kept", "lost", "all")
@@ -176,8 +179,9 @@ def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: 
     from tqdm import tqdm
 
     from datagen.generate import feasible_contacts
-    from pushaff.rig import make_rig
-    from pushaff.rig.base import ObjectParams, Placement
+    from pushaff.agent.build import make_rig
+    from pushaff.objects.params import ObjectParams
+    from pushaff.rig.base import Placement
 
     rng = np.random.default_rng(seed)
     names = list(shapes)
@@ -227,7 +231,7 @@ def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: 
 
 
 def rollout_motion(p: Pushes, radius: float = 0.0047, substep: float = 0.005) -> np.ndarray:
-    """(R, K, 10, 3) substep rollout (pushaff.physics.rollout) of every push, with the
+    """(R, K, 10, 3) substep rollout (pushaff.dynamics.quasistatic.rollout) of every push, with the
     Pushes' COM, l and mu (as datagen.inspect.predictions does for a dataset)."""
     out = np.empty(p.motion.shape)
     for i in range(len(p.rows)):
@@ -490,6 +494,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from pushaff.entry import cli
+    from pushaff.core.entry import cli
 
     sys.exit(cli(main))

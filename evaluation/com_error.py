@@ -17,11 +17,12 @@ from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from evaluation.run import random_com
-from pushaff.estimation import EKFConfig, PushEKF
-from pushaff.geometry import rotate, to_world
-from pushaff.mhe import MHEConfig, PushMHE
-from pushaff.object_sets import PROJECT_ROOT, load_object_set
-from pushaff.physics import rollout
+from pushaff.core.geometry import rotate, to_world
+from pushaff.core.paths import PROJECT_ROOT
+from pushaff.dynamics.quasistatic import rollout
+from pushaff.estimation.ekf import EKFConfig, PushEKF
+from pushaff.estimation.mhe import MHEConfig, PushMHE
+from pushaff.objects.sets import load_object_set
 
 
 def random_push(shape, pose, rng, radius=0.0047, length=0.03):

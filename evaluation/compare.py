@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from pushaff.errors import InputFileError
+from pushaff.core.errors import InputFileError
 
 COLUMNS = ("success", "steps", "true_success", "contacts_lost", "end_pos_err_mm",
            "end_rot_err_deg", "com_err_mm", "est_pos_err_mm", "perc_pos_err_mm",
@@ -71,6 +71,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from pushaff.entry import cli
+    from pushaff.core.entry import cli
 
     sys.exit(cli(main))

@@ -67,7 +67,7 @@ def main(argv=None):
         print(f"  MCAP log:  {log} (open in Foxglove, or python -m pushaff.logs <file>)")
     full = [log for log in logs if "full_system" in str(log)]
     if full:
-        from pushaff.video import main as render
+        from pushaff.logs.render import main as render
 
         video = out / "full_system_episode.mp4"
         if render([str(full[0]), "--out", str(video), "--no-progress"]) == 0:
@@ -76,6 +76,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from pushaff.entry import cli
+    from pushaff.core.entry import cli
 
     sys.exit(cli(main))

@@ -25,11 +25,11 @@ import pandas as pd
 from tqdm import tqdm
 
 from evaluation.report import md_table
-from pushaff.errors import check_hdf5
-from pushaff.nets import load_net
-from pushaff.object_sets import PROJECT_ROOT
-from pushaff.perception import encoding_inputs, largest_component, locate
-from pushaff.shapes import Shape
+from pushaff.core.errors import check_hdf5
+from pushaff.core.paths import PROJECT_ROOT
+from pushaff.objects.shape import Shape
+from pushaff.perception.nets import load_net
+from pushaff.perception.pipeline import encoding_inputs, largest_component, locate
 
 CKPT = PROJECT_ROOT / "pushaff/assets/checkpoints"
 
@@ -130,6 +130,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from pushaff.entry import cli
+    from pushaff.core.entry import cli
 
     sys.exit(cli(main))

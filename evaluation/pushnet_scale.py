@@ -20,11 +20,11 @@ import h5py
 import numpy as np
 import torch
 
-from pushaff.errors import UserError
-from pushaff.geometry import wrap
-from pushaff.pushnet import images
-from pushaff.pushnet.planner import load_net
-from pushaff.shapes import Shape
+from pushaff.core.errors import UserError
+from pushaff.core.geometry import wrap
+from pushaff.objects.shape import Shape
+from pushaff.planning.pushnet import images
+from pushaff.planning.pushnet.planner import load_net
 
 
 def read_pushes(path, split: str = "test") -> list[dict]:
@@ -102,6 +102,6 @@ def main(argv=None) -> None:
 if __name__ == "__main__":
     import sys
 
-    from pushaff.entry import cli
+    from pushaff.core.entry import cli
 
     sys.exit(cli(main))

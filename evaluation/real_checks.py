@@ -14,10 +14,10 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from evaluation.real_models import Case, Params, make_case, rollout_many
-from pushaff.geometry import rotate, to_object, wrap
-from pushaff.mitpush import TIP_RADIUS, mit_shapes, read_pushes
-from pushaff.mitpush.sync import motion_lag
-from pushaff.physics import rollout
+from pushaff.core.geometry import rotate, to_object, wrap
+from pushaff.data.mitpush import TIP_RADIUS, mit_shapes, read_pushes
+from pushaff.data.mitpush.sync import motion_lag
+from pushaff.dynamics.quasistatic import rollout
 
 
 def end_errors(cases: list[Case], params: Params, radius: float = TIP_RADIUS,
@@ -83,7 +83,7 @@ def table_friction(cases: list[Case], mass: float) -> tuple[float, int]:
 def report(root) -> str:
     from omegaconf import OmegaConf
 
-    from pushaff.mitpush import OBJECT_SET
+    from pushaff.data.mitpush import OBJECT_SET
 
     masses = {k: float(v.mass) for k, v in OmegaConf.load(OBJECT_SET).shapes.items()
               if "mass" in v}

@@ -31,15 +31,15 @@ from omegaconf import OmegaConf
 from evaluation.real_fit import segments
 from evaluation.real_models import Case, Params, by_object, load_cases, predict_rollout
 from evaluation.real_pushes import errors
-from pushaff.entry import hydra_entry
-from pushaff.errors import ConfigError
-from pushaff.estimation import EKFConfig, PushEKF
-from pushaff.geometry import pose_mul, wrap
-from pushaff.mhe import MHEConfig, PushMHE
-from pushaff.mitpush import TIP_RADIUS
-from pushaff.object_sets import PROJECT_ROOT
-from pushaff.shapes import Shape
-from pushaff.threads import limit_threads
+from pushaff.core.entry import hydra_entry
+from pushaff.core.errors import ConfigError
+from pushaff.core.geometry import pose_mul, wrap
+from pushaff.core.paths import PROJECT_ROOT
+from pushaff.core.threads import limit_threads
+from pushaff.data.mitpush import TIP_RADIUS
+from pushaff.estimation.ekf import EKFConfig, PushEKF
+from pushaff.estimation.mhe import MHEConfig, PushMHE
+from pushaff.objects.shape import Shape
 
 log = logging.getLogger("evaluation.real_estimators")
 ESTIMATORS = ("ekf", "mhe")
@@ -243,7 +243,7 @@ def write_figure(table: pd.DataFrame, out: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pushaff.figures import save_figure
+    from pushaff.core.figures import save_figure
 
     t = table[np.hypot(table.prior_dx_mm, table.prior_dy_mm) > 0]
     noises = sorted(t.noise.unique())

@@ -9,8 +9,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from evaluation.real_models import Case, Params, rollout_many
-from pushaff.geometry import wrap
-from pushaff.mitpush import TIP_RADIUS
+from pushaff.core.geometry import wrap
+from pushaff.data.mitpush import TIP_RADIUS
 
 BOUNDS = {"mu": (0.02, 1.5), "l_scale": (0.3, 1.6)}
 DEG_PER_MM = 1.0  # the loss weighs 1 deg of rotation error as 1 mm of position error
@@ -69,9 +69,9 @@ def segments(case: Case) -> list[tuple]:
 
 
 def fit_params_mhe(cases: list[Case], start: Params, mhe_cfg: dict) -> Params:
-    """pushaff.mhe's fit of (COM, l, mu) over every 1 cm segment of the pushes (the
+    """pushaff.estimation.mhe's fit of (COM, l, mu) over every 1 cm segment of the pushes (the
     controller's online estimator, its window holding them all), its prior at `start`."""
-    from pushaff.mhe import MHEConfig, PushMHE
+    from pushaff.estimation.mhe import MHEConfig, PushMHE
 
     shape = cases[0].shape
     history = [s for c in cases for s in segments(c)]

@@ -14,11 +14,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pushaff.affordance import ANGLES_DEG, LENGTHS, State, origin_motion
-from pushaff.geometry import cross, dot, pose_mul, rotate, to_object
-from pushaff.mitpush import TIP_RADIUS, ReaderConfig, RealPush, read_pushes
-from pushaff.object_sets import load_object_set, resolve_path
-from pushaff.physics import push_motion, rollout
+from pushaff.core.geometry import cross, dot, pose_mul, rotate, to_object
+from pushaff.core.paths import resolve_path
+from pushaff.data.mitpush import TIP_RADIUS, ReaderConfig, RealPush, read_pushes
+from pushaff.dynamics.affordance import ANGLES_DEG, LENGTHS, State, origin_motion
+from pushaff.dynamics.quasistatic import push_motion, rollout
+from pushaff.objects.sets import load_object_set
 
 MARK = 0.01  # m of pusher travel between compared poses
 
@@ -84,7 +85,7 @@ def by_object(cases: list[Case]) -> dict[tuple[str, str], list[Case]]:
 
 
 def predict_rollout(case: Case, params: Params, substep: float = 0.001) -> np.ndarray:
-    """pushaff.physics.rollout along the measured tip line, poses at `case.marks`."""
+    """pushaff.dynamics.quasistatic.rollout along the measured tip line, poses at `case.marks`."""
     return rollout_many([case], params, substep)[0]
 
 
@@ -153,7 +154,7 @@ class LearnedModel:
         self._nets: dict[str, object] = {}
 
     def _net(self, shape):
-        from pushaff.learned_affordance import LearnedAffordance
+        from pushaff.planning.learned import LearnedAffordance
 
         if shape.name not in self._nets:
             self._nets[shape.name] = LearnedAffordance(shape, self.checkpoint,

@@ -2,7 +2,7 @@
 the push models against real pushes of the MIT Push Dataset -> pushes.csv, report.md and
 a figure (docs/real_pushes.md).
 
-Every push is read with pushaff.mitpush (a file it refuses is a row with the reason in
+Every push is read with pushaff.data.mitpush (a file it refuses is a row with the reason in
 `error`). Each model predicts the object pose at every 1 cm of pusher travel and at the
 end from the measured start pose and tip path (evaluation.real_models). `fit=cv`
 identifies mu, an l scale and the COM per object x surface (evaluation.real_fit) by
@@ -34,11 +34,11 @@ from evaluation.real_models import (
     predict_static,
 )
 from evaluation.real_sim_fit import SimPoint
-from pushaff.entry import hydra_entry
-from pushaff.errors import ConfigError
-from pushaff.geometry import wrap
-from pushaff.mitpush.sync import motion_lag
-from pushaff.threads import limit_threads
+from pushaff.core.entry import hydra_entry
+from pushaff.core.errors import ConfigError
+from pushaff.core.geometry import wrap
+from pushaff.core.threads import limit_threads
+from pushaff.data.mitpush.sync import motion_lag
 
 log = logging.getLogger("evaluation.real_pushes")
 COLUMNS = ["file", "object", "surface", "model", "params", "end_pos_err_mm",
@@ -113,7 +113,7 @@ POOLS = ("object", "surface")
 def fitter(cfg):
     """fit(cases, start) -> Params of `identifier` and `pool`: `direct` fits the rollout's
     poses (evaluation.real_fit, per object: mu, l scale, COM; per surface: one mu and l
-    scale, each COM at its centroid); `mhe` is pushaff.mhe's fit (per object)."""
+    scale, each COM at its centroid); `mhe` is pushaff.estimation.mhe's fit (per object)."""
     if cfg.pool == "surface":
         return lambda cases, start: fit_shared(cases, start, cfg.fit_substep)
     if cfg.identifier == "mhe":

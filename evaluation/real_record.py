@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from evaluation.real_models import Case
-from pushaff.geometry import dot, wrap
+from pushaff.core.geometry import dot, wrap
 from pushaff.logs import EpisodeRecorder
 from pushaff.rig.base import Observation
 

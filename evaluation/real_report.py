@@ -82,7 +82,7 @@ def write_figure(table: pd.DataFrame, cases, models, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     from evaluation.real_models import Params
-    from pushaff.figures import save_figure
+    from pushaff.core.figures import save_figure
 
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.5))
     ok = table[(table.error.fillna("") == "") & (table.params == "nominal")]

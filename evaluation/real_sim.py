@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from evaluation.real_models import Case, Params, contact_at_rest
-from pushaff.geometry import dot, to_object
-from pushaff.mitpush import TIP_RADIUS
-from pushaff.rig.base import ObjectParams
+from pushaff.core.geometry import dot, to_object
+from pushaff.data.mitpush import TIP_RADIUS
+from pushaff.objects.params import ObjectParams
 
 BACK_OFF = 0.0005  # m of gap the simulated tip starts with (pybullet refuses an overlap)
 

@@ -27,13 +27,13 @@ from scipy.optimize import minimize
 from evaluation.real_fit import BOUNDS, DEG_PER_MM
 from evaluation.real_models import Case, Params, by_object, load_cases, rollout_many
 from evaluation.real_pushes import errors, is_holdout
-from pushaff.entry import hydra_entry
-from pushaff.errors import ConfigError
-from pushaff.geometry import to_object
-from pushaff.mitpush import TIP_RADIUS
-from pushaff.physics import rollout
-from pushaff.shapes import Shape
-from pushaff.threads import limit_threads
+from pushaff.core.entry import hydra_entry
+from pushaff.core.errors import ConfigError
+from pushaff.core.geometry import to_object
+from pushaff.core.threads import limit_threads
+from pushaff.data.mitpush import TIP_RADIUS
+from pushaff.dynamics.quasistatic import rollout
+from pushaff.objects.shape import Shape
 
 PRESSURES = ("uniform", "rim")
 ROLLOUT_KEYS = ("radius", "contact_tol")

@@ -33,14 +33,14 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from evaluation.report import md_table
-from pushaff.affordance import State, origin_motion
 from pushaff.agent.build import build_estimator, build_planner
-from pushaff.errors import ConfigError, InputFileError, MissingFileError, UserError, blame
-from pushaff.geometry import pose_between, pose_error, pose_mul, rotate, to_object, wrap
-from pushaff.lock import OutputLock
+from pushaff.core.errors import ConfigError, InputFileError, MissingFileError, UserError, blame
+from pushaff.core.geometry import pose_between, pose_error, pose_mul, rotate, to_object, wrap
+from pushaff.core.lock import OutputLock
+from pushaff.dynamics.affordance import State, origin_motion
+from pushaff.dynamics.quasistatic import push_motion, rollout
 from pushaff.logs import EpisodeRecorder, read_episode
-from pushaff.perception import make_perception
-from pushaff.physics import push_motion, rollout
+from pushaff.perception.pipeline import make_perception
 
 log = logging.getLogger(__name__)
 MODELS = ("one_step", "rollout", "lrn")
@@ -89,7 +89,7 @@ def _push(plan, action, approach: float):
 
 def predict_one_step(state: State, contact, normal, touch) -> np.ndarray:
     """World (dx, dy, dtheta) of the estimator's frame by the one-step model (eq. of
-    pushaff.physics.push_motion) at the contact, over the whole push."""
+    pushaff.dynamics.quasistatic.push_motion) at the contact, over the whole push."""
     th = float(state.pose[2])
     c_o = to_object(state.pose, contact)
     n_o, u_o = rotate(np.asarray(normal, float), -th), rotate(np.asarray(touch, float), -th)
@@ -108,7 +108,7 @@ def predict_rollout(shape, state: State, start, move, substep: float, radius: fl
 def predict_lrn(aff, state: State, contact, normal, touch) -> np.ndarray:
     """The affordance net's motions at the outline point nearest the contact, interpolated
     in the push angle and scaled to its length (as the direct optimiser does)."""
-    from pushaff.affordance import ANGLES_DEG, LENGTHS
+    from pushaff.dynamics.affordance import ANGLES_DEG, LENGTHS
 
     amap = aff.predict(state)
     th = float(state.pose[2])
@@ -277,7 +277,7 @@ class EpisodeReplay:
     def _lrn(self, shape):
         key = id(shape)
         if key not in self.lrn_cache:
-            from pushaff.learned_affordance import LearnedAffordance
+            from pushaff.planning.learned import LearnedAffordance
 
             self.lrn_cache.clear()  # one shape at a time
             ckpt = self.cfg.get("lrn_checkpoint")
@@ -362,7 +362,7 @@ class NothingReplayed(UserError):
 
 def replay(cfg: DictConfig) -> tuple[pd.DataFrame, pd.DataFrame, list[str]]:
     """Replay every log; returns (steps, episodes, skipped lines) and writes the outputs.
-    One replay per output directory at a time (pushaff.lock); a config error (a bad
+    One replay per output directory at a time (pushaff.core.lock); a config error (a bad
     override) ends the run, a bad log is skipped; NothingReplayed if every log was."""
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -439,7 +439,7 @@ def _figure(out: Path, steps: pd.DataFrame, models) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pushaff.figures import save_figure
+    from pushaff.core.figures import save_figure
 
     fig, ax = plt.subplots(1, 3, figsize=(12, 3.4))
     for m in models:
@@ -477,6 +477,6 @@ def _main(cfg: DictConfig) -> str:
 
 
 if __name__ == "__main__":
-    from pushaff.entry import hydra_entry
+    from pushaff.core.entry import hydra_entry
 
     hydra_entry("replay", _main, "evaluation")()

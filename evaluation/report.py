@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from pushaff.errors import MissingFileError, UserError  # noqa: E402
+from pushaff.core.errors import MissingFileError, UserError
 
 METHOD_ORDER = ["rdn", "geo", "ana", "lrn", "ana_direct", "lrn_direct", "pushnet"]
 TASK_ORDER = ["translation", "rotation", "mixed", "real_rig"]
@@ -174,6 +174,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from pushaff.entry import cli
+    from pushaff.core.entry import cli
 
     sys.exit(cli(main))

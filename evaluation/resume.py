@@ -18,7 +18,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from pushaff.errors import ConfigError
+from pushaff.core.errors import ConfigError
 
 FINGERPRINT_FILE = "run_fingerprint.json"
 CONFIG_FILE = "eval_config.yaml"

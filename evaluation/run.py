@@ -23,15 +23,15 @@ from tqdm import tqdm
 from evaluation.resume import check_resumed, save_run
 from evaluation.trial import EpisodeResult, RecordingHook, TaskGoal, TrialMetrics
 from pushaff.agent import Episode, build_controller
-from pushaff.agent.build import build_planner
-from pushaff.errors import ConfigError, InputFileError, blame
-from pushaff.lock import OutputLock
-from pushaff.object_sets import load_object_set
-from pushaff.perception import make_perception
-from pushaff.rig import make_rig
-from pushaff.rig.base import ObjectParams, Placement
-from pushaff.shapes import Shape
-from pushaff.threads import limit_threads
+from pushaff.agent.build import build_planner, make_rig
+from pushaff.core.errors import ConfigError, InputFileError, blame
+from pushaff.core.lock import OutputLock
+from pushaff.core.threads import limit_threads
+from pushaff.objects.params import ObjectParams
+from pushaff.objects.sets import load_object_set
+from pushaff.objects.shape import Shape
+from pushaff.perception.pipeline import make_perception
+from pushaff.rig.base import Placement
 
 log = logging.getLogger(__name__)
 GROUP = ["object", "task", "planner", "contacts", "goal", "estimation"]
@@ -264,7 +264,7 @@ def _isnan(v) -> bool:
 
 def evaluate(cfg: DictConfig) -> pd.DataFrame:
     """Run all trials; returns the summary table (also written to disk). One run per
-    output directory at a time (pushaff.lock)."""
+    output directory at a time (pushaff.core.lock)."""
     pair_estimation(cfg)
     check_config(cfg)
     limit_threads(cfg.get("threads", 1))

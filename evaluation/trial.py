@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pushaff.agent.episode import Hook
-from pushaff.geometry import pose_between, pose_error, pose_mul, rotate, to_object
+from pushaff.core.geometry import pose_between, pose_error, pose_mul, rotate, to_object
 
 
 @dataclass

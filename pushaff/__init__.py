@@ -3,14 +3,14 @@
 
 def _register_resolvers() -> None:
     """Config resolvers any entry point may meet: `${novel_shapes:...}` (objects=novel,
-    pushaff.novel), registered here so that every config user has it, imported lazily."""
+    pushaff.objects.novel), registered here so that every config user has it, imported lazily."""
     try:
         from omegaconf import OmegaConf
     except ImportError:  # pragma: no cover (a dependency)
         return
     if not OmegaConf.has_resolver("novel_shapes"):
         def novel_shapes(node):
-            from pushaff.novel import resolve
+            from pushaff.objects.novel import resolve
 
             return resolve(node)
 

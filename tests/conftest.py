@@ -4,8 +4,8 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from pushaff.object_sets import load_object_set
-from pushaff.shapes import Shape
+from pushaff.objects.sets import load_object_set
+from pushaff.objects.shape import Shape
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -17,11 +17,11 @@ from evaluation.affordance_eval import (
     load_pushes,
     main,
 )
-from pushaff.affordance import State
-from pushaff.geometry import rotate
-from pushaff.learned_affordance import LearnedAffordance
-from pushaff.nets import AffordanceNet
-from pushaff.physics import pose_compose, push_motion, to_world
+from pushaff.core.geometry import rotate
+from pushaff.dynamics.affordance import State
+from pushaff.dynamics.quasistatic import pose_compose, push_motion, to_world
+from pushaff.perception.nets import AffordanceNet
+from pushaff.planning.learned import LearnedAffordance
 from tests.conftest import train_cfg
 from training.train import train
 

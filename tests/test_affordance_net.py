@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-from pushaff.affordance import N_PUSHES, State
-from pushaff.learned_affordance import (
+from pushaff.dynamics.affordance import N_PUSHES, State
+from pushaff.objects.shape import Shape
+from pushaff.perception.nets import AffordanceNet, count_parameters
+from pushaff.planning.learned import (
     LearnedAffordance,
     centroid_motion_from_origin,
     com_image,
@@ -20,8 +22,6 @@ from pushaff.learned_affordance import (
     load_checkpoint,
     origin_motion_from_centroid,
 )
-from pushaff.nets import AffordanceNet, count_parameters
-from pushaff.shapes import Shape
 from tests.conftest import train_cfg
 from training.data import AffordanceDataset, DataError
 from training.train import train

@@ -5,10 +5,11 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from pushaff.agent import Controller, Goal, Hook, Region, build_controller, run_episode
-from pushaff.agent.estimators import PoseSensorEKF
-from pushaff.estimation import EKFConfig
-from pushaff.planning import PLANNERS, Planner, PlannerConfig, register_planner
-from pushaff.rig import ObjectParams, Placement
+from pushaff.estimation.ekf import EKFConfig
+from pushaff.estimation.estimators import PoseSensorEKF
+from pushaff.objects.params import ObjectParams
+from pushaff.planning.planner import PLANNERS, Planner, PlannerConfig, register_planner
+from pushaff.rig import Placement
 from pushaff.rig.analytic import AnalyticRig
 from tests.conftest import ROOT
 
@@ -43,7 +44,7 @@ class Seen(Hook):
 
 
 def blind_controller(shape, rng):
-    from pushaff.affordance import AnalyticalAffordance
+    from pushaff.dynamics.affordance import AnalyticalAffordance
 
     est = PoseSensorEKF(shape, EKFConfig(), 0.0047)
     planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
@@ -130,8 +131,8 @@ def test_a_new_planner_kind_is_one_registration_and_one_config(test_shapes):
 
 
 def _plan_along_x(shape, state):
-    from pushaff.geometry import to_world
-    from pushaff.planning import Plan
+    from pushaff.core.geometry import to_world
+    from pushaff.planning.planner import Plan
 
     pts, nrm = shape.points, shape.normals
     i = int(np.argmax(nrm[:, 0] - 0.01 * np.abs(pts[:, 1])))  # the face whose normal is +x
@@ -151,8 +152,8 @@ def test_unknown_proposal_or_method_is_refused():
 def test_stop_sd_stops_only_well_inside_the_region(test_shapes):
     """stop_sd=2: the episode ends with the estimate two standard deviations (of its
     covariance) inside the region's edge; stop_sd=0 is the paper's rule."""
-    from pushaff.affordance import AnalyticalAffordance
-    from pushaff.geometry import pose_error
+    from pushaff.core.geometry import pose_error
+    from pushaff.dynamics.affordance import AnalyticalAffordance
 
     shape = test_shapes["tri1"]
     for seed in range(2):

@@ -7,7 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from pushaff.calibrate import (
+from pushaff.core.errors import ConfigError, InputFileError, MissingFileError, UserError
+from pushaff.hardware.calibration import (
     Board,
     Calibration,
     board_pose,
@@ -16,7 +17,6 @@ from pushaff.calibrate import (
     load_calibration,
     main,
 )
-from pushaff.errors import ConfigError, InputFileError, MissingFileError, UserError
 
 BOARD = Board()
 K = np.array([[900.0, 0, 640], [0, 900, 360], [0, 0, 1]])
@@ -127,7 +127,7 @@ def test_cli_writes_the_yaml_the_rig_loads(tmp_path):
 
 
 def test_cli_errors_name_the_file(tmp_path):
-    from pushaff.entry import cli
+    from pushaff.core.entry import cli
 
     with pytest.raises(SystemExit) as e:
         cli(main, ["--image", str(tmp_path / "none.png"), "--K", "900,900,640,360"])

@@ -19,7 +19,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from pushaff.errors import ConfigError
+from pushaff.core.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
 CONF = ROOT / "conf"
@@ -110,7 +110,7 @@ def tiny_batch(name: str, b: int = 2, s: int = 32) -> dict:
     if name == "shape":
         return dict(encoding=torch.rand(b, s, s, 3, generator=g),
                     target=torch.rand(b, 3, s, s, generator=g))
-    if name == "pushnet":  # 2 sequences of 2 pushes of 106 x 128 masks (pushaff.pushnet)
+    if name == "pushnet":  # 2 sequences of 2 pushes of 106 x 128 masks (pushaff.planning.pushnet)
         t = 2
         img = (torch.rand(b, t, 1, 106, 128, generator=g) > 0.9).float()
         return dict(cur=img, goal=img.flip(-1), action=torch.rand(b, t, 4, generator=g),
@@ -185,7 +185,8 @@ class Datagen:
 
     @staticmethod
     def build_objects(cfg, node):
-        from pushaff.object_sets import PROJECT_ROOT, load_object_set
+        from pushaff.core.paths import PROJECT_ROOT
+        from pushaff.objects.sets import load_object_set
 
         assert load_object_set(node.shapes, PROJECT_ROOT)
 
@@ -223,7 +224,7 @@ test_datagen = config_test("datagen", Datagen)
 
 # ---- eval.yaml ----------------------------------------------------------------------------
 def eval_shape(cfg):
-    from pushaff.object_sets import load_object_set
+    from pushaff.objects.sets import load_object_set
 
     shapes = load_object_set(cfg.objects.shapes)
     return shapes.get("tri1", next(iter(shapes.values())))
@@ -231,7 +232,8 @@ def eval_shape(cfg):
 
 def placed_rig(cfg, shape):
     """An analytic rig (cheap) holding `shape`, for builders that need the truth."""
-    from pushaff.rig import ObjectParams, Placement
+    from pushaff.objects.params import ObjectParams
+    from pushaff.rig import Placement
     from pushaff.rig.analytic import AnalyticRig
 
     rig = AnalyticRig()
@@ -245,14 +247,14 @@ class Eval:
 
     @staticmethod
     def build_objects(cfg, node):
-        from pushaff.object_sets import load_object_set
+        from pushaff.objects.sets import load_object_set
 
         assert load_object_set(node.shapes)
 
     @staticmethod
     def build_planner(cfg, node):
-        from pushaff.affordance import State
         from pushaff.agent import build_planner
+        from pushaff.dynamics.affordance import State
 
         shape = eval_shape(cfg)
         planner = build_planner(cfg, shape, np.random.default_rng(0))
@@ -288,7 +290,7 @@ class Eval:
     @staticmethod
     def build_perception(cfg, node):
         from evaluation.run import perception_config
-        from pushaff.perception import Perception, make_perception
+        from pushaff.perception.pipeline import Perception, make_perception
 
         per = make_perception(perception_config(cfg))
         # auto resolves to none with the default ground-truth estimation
@@ -305,7 +307,9 @@ class Eval:
 
     @staticmethod
     def build_rig(cfg, node):
-        from pushaff.rig import ObjectParams, Placement, make_rig
+        from pushaff.agent.build import make_rig
+        from pushaff.objects.params import ObjectParams
+        from pushaff.rig import Placement
 
         shape = eval_shape(cfg)
         with make_rig(node) as rig:

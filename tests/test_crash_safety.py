@@ -19,7 +19,7 @@ from hydra import compose, initialize_config_dir
 from datagen import inspect as dg_inspect
 from datagen.generate import generate
 from datagen.parts import parts_dir, scan
-from pushaff.dataset import SPLITS
+from pushaff.data.dataset import SPLITS
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = ["progress=false", "sim.image_width=32", "sim.image_height=32", "topdown.size=32"]
@@ -182,7 +182,7 @@ def test_two_writers_one_output(tmp_path_factory):
     second = start(out, args)
     _, err2 = second.communicate(timeout=120)
     assert first.poll() is None, "the first writer ended before the second was refused"
-    assert second.returncode == 2  # a user error (pushaff.entry)
+    assert second.returncode == 2  # a user error (pushaff.core.entry)
     line = err2.strip().splitlines()[-1]
     assert line.startswith(f"error: datagen: {out} is in use by another writer: pid {first.pid} "
                            "on host "), err2
@@ -256,7 +256,7 @@ def test_unreadable_part_regenerated(tmp_path, tiny_ref):
 
 
 def test_bad_counts_refused(tmp_path):
-    from pushaff.errors import ConfigError
+    from pushaff.core.errors import ConfigError
 
     for extra, key in ((["n_train=-5"], "n_train=-5"), (["flush_every=0"], "flush_every=0"),
                        (["contacts.n=-1"], "contacts.n=-1"),

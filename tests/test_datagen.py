@@ -14,9 +14,10 @@ from datagen import inspect as dg_inspect
 from datagen.generate import generate, split_table
 from datagen.merge import MergeError, merge
 from datagen.parts import open_partial, part_name, parts_dir, scan
-from pushaff.dataset import SPLITS
-from pushaff.shapes import Shape
-from pushaff.sim import area_samples, pressure_limit_surface_ratio
+from pushaff.data.dataset import SPLITS
+from pushaff.objects.polygon import area_samples
+from pushaff.objects.shape import Shape
+from pushaff.sim import pressure_limit_surface_ratio
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["progress=false", "n_train=3", "n_val=1", "n_test=2", "contacts.n=4",
@@ -205,7 +206,7 @@ def test_inspect_png(full, tmp_path):
 
 def test_feasible_contacts_avoid_inner_corners(ushape):
     from datagen.generate import feasible_contacts, push_starts
-    from pushaff.affordance import representative_pushes
+    from pushaff.dynamics.affordance import representative_pushes
 
     ok = feasible_contacts(ushape, 0.0047, 0.002, 0.001)
     assert 0 < ok.sum() < len(ok)

@@ -1,4 +1,5 @@
-"""pushaff.dataset: the layout datagen writes is the schema; the reader's errors name the file."""
+"""pushaff.data.dataset: the layout datagen writes is the schema; the reader's errors name the
+file."""
 
 import pickle
 import shutil
@@ -10,7 +11,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from datagen.generate import generate
-from pushaff.dataset import (
+from pushaff.data.dataset import (
     FORMAT_VERSION,
     PER_SAMPLE,
     SPLITS,

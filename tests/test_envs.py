@@ -9,8 +9,8 @@ from gymnasium.utils.env_checker import check_env
 import pushaff.envs  # noqa: F401 (registers pushaff/Push-v0)
 from evaluation.report import report
 from evaluation.run import evaluate
+from pushaff.core.geometry import to_object
 from pushaff.envs import ActionError, PlannerPolicy, PushEnv, RandomPolicy, actions
-from pushaff.geometry import to_object
 from tests.test_evaluation import cfg_for
 
 ROW_COLS = ["success", "steps", "end_pos_err_mm", "end_rot_err_deg", "seed", "true_success"]

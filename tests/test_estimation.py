@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from pushaff.estimation import EKFConfig, PushEKF
-from pushaff.geometry import wrap
-from pushaff.physics import rollout, to_world
+from pushaff.core.geometry import wrap
+from pushaff.dynamics.quasistatic import rollout, to_world
+from pushaff.estimation.ekf import EKFConfig, PushEKF
 
 
 def push_at(shape, pose, i, angle=0.0, length=0.03, radius=0.0047):

@@ -311,7 +311,7 @@ def test_resume_drops_a_row_cut_mid_write(tmp_path):
 
 
 def test_a_second_evaluation_on_the_same_output_is_refused(tmp_path):
-    from pushaff.lock import OutputLock
+    from pushaff.core.lock import OutputLock
 
     cfg = cfg_for(tmp_path, ["trials=1", "only=[hex]"])
     with OutputLock(tmp_path / "run", what="evaluation"):  # another run holds it

@@ -1,11 +1,11 @@
-"""pushaff.geometry: properties of the planar helpers every module shares."""
+"""pushaff.core.geometry: properties of the planar helpers every module shares."""
 
 import math
 
 import numpy as np
 import pytest
 
-from pushaff.geometry import (
+from pushaff.core.geometry import (
     cross,
     dot,
     pair,

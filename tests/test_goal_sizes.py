@@ -13,15 +13,16 @@ from evaluation.report import main as report_main
 from evaluation.report import report, x_values
 from evaluation.run import evaluate, pair_estimation
 from pushaff.agent import build_controller, build_estimator
-from pushaff.agent.estimators import PerceivedEKF
-from pushaff.agent.perceived import PerceivedPose, PerceivedState
-from pushaff.errors import ConfigError, UserError
-from pushaff.geometry import to_object
-from pushaff.perception import Perception, PerceptionConfig, view_grid
-from pushaff.pushnet import images
-from pushaff.pushnet.net import PushNet
-from pushaff.pushnet.planner import PushNetConfig, PushNetPlanner, save_net
-from pushaff.rig import ObjectParams, Placement
+from pushaff.core.errors import ConfigError, UserError
+from pushaff.core.geometry import to_object
+from pushaff.estimation.estimators import PerceivedEKF
+from pushaff.estimation.perceived import PerceivedPose, PerceivedState
+from pushaff.objects.params import ObjectParams
+from pushaff.perception.pipeline import Perception, PerceptionConfig, view_grid
+from pushaff.planning.pushnet import images
+from pushaff.planning.pushnet.net import PushNet
+from pushaff.planning.pushnet.planner import PushNetConfig, PushNetPlanner, save_net
+from pushaff.rig import Placement
 from pushaff.rig.sim_rig import SimRig
 from tests.conftest import ROOT
 from tests.test_evaluation import cfg_for

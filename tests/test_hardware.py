@@ -12,13 +12,14 @@ from hydra import compose, initialize_config_dir
 from omegaconf import open_dict
 
 from pushaff.agent import Goal, build_controller, run_episode
-from pushaff.calibrate import Calibration, load_calibration
-from pushaff.errors import ConfigError, InputFileError
+from pushaff.agent.build import make_rig
+from pushaff.core.errors import ConfigError, InputFileError
 from pushaff.hardware import DeviceError, SafetyError
+from pushaff.hardware.calibration import Calibration, load_calibration
 from pushaff.hardware.sim_devices import SimArm
-from pushaff.perception import make_perception
-from pushaff.rig import make_rig
-from pushaff.rig.base import ObjectParams, Placement
+from pushaff.objects.params import ObjectParams
+from pushaff.perception.pipeline import make_perception
+from pushaff.rig.base import Placement
 from tests.conftest import ROOT
 
 

@@ -1,4 +1,4 @@
-"""pushaff.lock.OutputLock: one writer per output directory, stale locks taken over."""
+"""pushaff.core.lock.OutputLock: one writer per output directory, stale locks taken over."""
 
 import json
 import os
@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from pushaff.errors import UserError
-from pushaff.lock import LockedError, OutputLock, holder_info, is_stale, read_lock
+from pushaff.core.errors import UserError
+from pushaff.core.lock import LockedError, OutputLock, holder_info, is_stale, read_lock
 
 
 def dead_pid() -> int:

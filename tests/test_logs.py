@@ -16,11 +16,11 @@ import pytest
 from mcap.reader import make_reader
 
 from pushaff import logs
-from pushaff.errors import ConfigError, InputFileError
+from pushaff.core.errors import ConfigError, InputFileError
 from pushaff.logs import EpisodeRecorder, read_episode, read_records
 from pushaff.logs.__main__ import main as logs_main
+from pushaff.objects.shape import Shape
 from pushaff.rig.base import Observation, PushResult
-from pushaff.shapes import Shape
 
 H, W = 24, 32
 GOAL = np.array([0.1, 0.05, 0.5])
@@ -408,7 +408,7 @@ def test_killed_process_leaves_a_readable_file(tmp_path):
 import os, numpy as np
 from pushaff.logs import EpisodeRecorder
 from pushaff.rig.base import Observation
-from pushaff.shapes import Shape
+from pushaff.objects.shape import Shape
 shape = Shape("tri", [[0, 0], [0.1, 0], [0, 0.1]])
 rec = EpisodeRecorder({str(path)!r}, {{"run": "killed"}}, shape, np.zeros(3), flush_every=4)
 for i in range(10):

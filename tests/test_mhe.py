@@ -1,14 +1,14 @@
-"""The moving-horizon estimator (pushaff.mhe): recovers off-centre COMs where the EKF
+"""The moving-horizon estimator (pushaff.estimation.mhe): recovers off-centre COMs where the EKF
 lags, gates outlier frames, keeps the COM inside the outline."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from pushaff.errors import ConfigError
-from pushaff.estimation import EKFConfig, PushEKF
-from pushaff.mhe import MHEConfig, PushMHE
-from pushaff.physics import rollout
+from pushaff.core.errors import ConfigError
+from pushaff.dynamics.quasistatic import rollout
+from pushaff.estimation.ekf import EKFConfig, PushEKF
+from pushaff.estimation.mhe import MHEConfig, PushMHE
 from tests.test_estimation import push_at
 
 NOISE = (0.002, 0.002, np.radians(1.0))

@@ -1,13 +1,13 @@
-"""The novel-shape generator (pushaff.novel, objects=novel)."""
+"""The novel-shape generator (pushaff.objects.novel, objects=novel)."""
 
 import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 
-from pushaff.errors import ConfigError
-from pushaff.novel import NovelConfig, _corner_angles, novel_outline, novel_shapes
-from pushaff.object_sets import load_object_set
-from pushaff.shapes import signed_area
+from pushaff.core.errors import ConfigError
+from pushaff.objects.novel import NovelConfig, _corner_angles, novel_outline, novel_shapes
+from pushaff.objects.polygon import signed_area
+from pushaff.objects.sets import load_object_set
 from tests.conftest import ROOT
 
 

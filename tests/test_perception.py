@@ -6,7 +6,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pushaff.perception import (
+from pushaff.objects.shape import rasterise
+from pushaff.perception.pipeline import (
     Perception,
     PerceptionConfig,
     PerceptionError,
@@ -16,7 +17,6 @@ from pushaff.perception import (
     project,
     shape_from_encoding,
 )
-from pushaff.shapes import rasterise
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +29,8 @@ def world():
 
 
 def frame(world, shape, pose):
-    from pushaff.rig.base import ObjectParams, Observation
+    from pushaff.objects.params import ObjectParams
+    from pushaff.rig.base import Observation
 
     world.load_object(shape, ObjectParams(com=shape.centroid))
     world.set_object_pose(pose)
@@ -88,7 +89,7 @@ def test_match_rotation_recovers_a_rotation(ushape):
 
 
 def test_kept_rotated_views_give_the_same_bits_with_fewer_warps(ushape, monkeypatch):
-    import pushaff.perception as perception
+    import pushaff.perception.pipeline as perception
 
     ref = rasterise(ushape, theta=0.4)[..., 0]
     frames = [rasterise(ushape, theta=0.4 + d)[..., 0] for d in (0.3, -1.1, 0.31, 2.5)]
@@ -151,7 +152,8 @@ def test_perception_eval_on_a_dataset(tiny_dataset):
 
 
 def test_sim_rig_takes_frames_during_a_push(test_shapes):
-    from pushaff.rig.base import ObjectParams, Placement
+    from pushaff.objects.params import ObjectParams
+    from pushaff.rig.base import Placement
     from pushaff.rig.sim_rig import SimRig
 
     hexagon = test_shapes["hex"]
@@ -190,8 +192,8 @@ def test_hexagon_turned_55_deg_in_one_push_is_tracked(world, test_shapes):
     the last estimate (a 60 deg jump)."""
     from dataclasses import replace
 
-    from pushaff.agent.estimators import PerceivedEKF
-    from pushaff.estimation import EKFConfig
+    from pushaff.estimation.ekf import EKFConfig
+    from pushaff.estimation.estimators import PerceivedEKF
 
     hexagon = test_shapes["hex"]
     est = PerceivedEKF(Perception(), EKFConfig(), radius=0.005)
@@ -247,8 +249,8 @@ def test_a_hexagon_orientation_averaged_over_its_copies(world, test_shapes):
 
 
 def test_segmentation_crop_around_the_last_mask_gives_the_whole_frames_mask(world, test_shapes):
-    from pushaff.nets import load_net
-    from pushaff.object_sets import PROJECT_ROOT
+    from pushaff.core.paths import PROJECT_ROOT
+    from pushaff.perception.nets import load_net
 
     net = load_net(PROJECT_ROOT / "pushaff/assets/checkpoints/segmentation.pt",
                    expected="segmentation")
@@ -274,7 +276,7 @@ def test_segmentation_crop_around_the_last_mask_gives_the_whole_frames_mask(worl
 
 
 def test_a_crop_the_object_reaches_the_edge_of_falls_back_to_the_whole_frame():
-    from pushaff.perception import crop_window, inside_window
+    from pushaff.perception.pipeline import crop_window, inside_window
 
     cfg = PerceptionConfig(crop=80, crop_margin=12)
     assert crop_window(None, (128, 128), cfg) is None  # no last mask: the whole frame

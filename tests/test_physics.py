@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from pushaff.physics import push_motion, rollout, sticks
+from pushaff.dynamics.quasistatic import push_motion, rollout, sticks
 
 L, MU = 0.035, 0.5
 

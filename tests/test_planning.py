@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from pushaff.affordance import (
+from pushaff.dynamics.affordance import (
     ANGLES_DEG,
     N_PUSHES,
     AnalyticalAffordance,
@@ -9,8 +9,8 @@ from pushaff.affordance import (
     origin_motion,
     representative_pushes,
 )
-from pushaff.physics import push_motion, rollout
-from pushaff.planning import Planner, PlannerConfig, Scorer
+from pushaff.dynamics.quasistatic import push_motion, rollout
+from pushaff.planning.planner import Planner, PlannerConfig, Scorer
 
 
 def state_of(shape, pose=(0, 0, 0), mu=0.5):

@@ -3,14 +3,15 @@
 import numpy as np
 import pytest
 
-from pushaff.affordance import AnalyticalAffordance
 from pushaff.agent import Controller, Goal, Region
-from pushaff.agent.estimators import PoseSensorEKF
 from pushaff.agent.progress import ProgressConfig, ProgressMonitor
-from pushaff.errors import ConfigError
-from pushaff.estimation import EKFConfig
-from pushaff.planning import Planner, PlannerConfig
-from pushaff.rig import ObjectParams, Placement
+from pushaff.core.errors import ConfigError
+from pushaff.dynamics.affordance import AnalyticalAffordance
+from pushaff.estimation.ekf import EKFConfig
+from pushaff.estimation.estimators import PoseSensorEKF
+from pushaff.objects.params import ObjectParams
+from pushaff.planning.planner import Planner, PlannerConfig
+from pushaff.rig import Placement
 from pushaff.rig.analytic import AnalyticRig
 
 
@@ -129,7 +130,7 @@ def test_the_planner_leaves_avoided_contacts_out(test_shapes):
     rng = np.random.default_rng(0)
     planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
                       AnalyticalAffordance(shape), rng)
-    from pushaff.affordance import State
+    from pushaff.dynamics.affordance import State
 
     state = State(np.zeros(3), shape.centroid, shape.limit_surface_ratio(shape.centroid), 0.5)
     goal = np.array([0.06, 0.0, 0.0])

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from pushaff.physics import rollout
-from pushaff.push import approach, approach_start, back_off
-from pushaff.rig import ObjectParams, Placement
+from pushaff.dynamics.push_path import approach, approach_start, back_off
+from pushaff.dynamics.quasistatic import rollout
+from pushaff.objects.params import ObjectParams
+from pushaff.rig import Placement
 from pushaff.rig.analytic import AnalyticRig
 from pushaff.rig.sim_rig import SimRig
 
@@ -45,8 +46,8 @@ def test_back_off_keeps_the_end_point_for_one_push_and_a_batch():
 
 
 def test_planner_rollouts_start_where_the_rig_starts(square):
-    from pushaff.affordance import AnalyticalAffordance
-    from pushaff.planning import Planner, PlannerConfig
+    from pushaff.dynamics.affordance import AnalyticalAffordance
+    from pushaff.planning.planner import Planner, PlannerConfig
 
     p = Planner(PlannerConfig(approach=CLR), square, AnalyticalAffordance(square), None)
     contact, n = np.array([-0.045, 0.01]), np.array([1.0, 0.0])

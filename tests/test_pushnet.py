@@ -1,4 +1,4 @@
-"""Push-Net baseline (pushaff.pushnet, datagen.pushnet, training model=pushnet)."""
+"""Push-Net baseline (pushaff.planning.pushnet, datagen.pushnet, training model=pushnet)."""
 
 import os
 
@@ -8,18 +8,18 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from pushaff.affordance import State
-from pushaff.errors import ConfigError
-from pushaff.pushnet import images
-from pushaff.pushnet.net import PushNet
-from pushaff.pushnet.planner import (
+from pushaff.core.errors import ConfigError
+from pushaff.dynamics.affordance import State
+from pushaff.planning.pushnet import images
+from pushaff.planning.pushnet.net import PushNet
+from pushaff.planning.pushnet.planner import (
     DEFAULT_CHECKPOINT,
     PushNetConfig,
     PushNetPlanner,
     load_net,
     subgoal,
 )
-from pushaff.pushnet.sampler import sample_pushes
+from pushaff.planning.pushnet.sampler import sample_pushes
 from tests.conftest import ROOT, train_cfg
 
 TINY = ["dataset=pushnet", "progress=false", "n_train=6", "n_val=2", "n_test=1",
@@ -78,7 +78,7 @@ def test_sampler_starts_outside_ends_inside(test_shapes, name, theta):
     assert mask[e[:, 1], e[:, 0]].all()
     # and in the world: starts off the outline (pusher clear), ends inside it
     shape = test_shapes[name]
-    from pushaff.geometry import to_world
+    from pushaff.core.geometry import to_world
     inv = lambda p: to_world(np.array([0, 0, -theta]), p)  # noqa: E731
     assert (shape.signed_distance(inv(images.px_to_world(starts, c))) > 0).all()
     assert (shape.signed_distance(inv(images.px_to_world(ends, c))) < 0.005).all()
@@ -136,7 +136,7 @@ def test_no_memory_variant_has_no_state():
 def test_coords_variant_round_trips(tmp_path):
     """The CoordConv variant's export loads as that variant with the same features, and
     a mask shifted by 2 px has features of its own."""
-    from pushaff.pushnet.planner import save_net
+    from pushaff.planning.pushnet.planner import save_net
     torch.manual_seed(0)
     net = PushNet(coords=True).eval()
     net2 = load_net(save_net(net, tmp_path / "c.pt"))
@@ -182,7 +182,7 @@ def test_push_toward_goal_scores_better(test_shapes, name):
 
 
 def test_missing_checkpoint_is_a_clear_error(tmp_path):
-    from pushaff.errors import InputFileError
+    from pushaff.core.errors import InputFileError
     with pytest.raises(InputFileError):
         load_net(tmp_path / "none.pt")
 
@@ -200,7 +200,7 @@ def test_datagen_valid_and_consistent(tiny):
         # a step's mask is the object at its pose before the push
         names = [n.decode() for n in f["objects/names"][:]]
         oid = f["samples/object_id"][:]
-        from pushaff.shapes import Shape
+        from pushaff.objects.shape import Shape
         sh = Shape(names[oid[0]], f[f"objects/outlines/{names[oid[0]]}"][:])
         assert np.array_equal(images.mask_of(sh, b[0, 1])[0], m[0, 1])
 
@@ -327,7 +327,7 @@ def test_px_size_keeps_pushes_on_the_object(test_shapes):
 
 
 def test_training_refuses_main_dataset(tmp_path):
-    from pushaff.errors import InputFileError
+    from pushaff.core.errors import InputFileError
     from training.train import train
     f = tmp_path / "x.h5"
     with h5py.File(f, "w") as h:
@@ -343,7 +343,7 @@ def test_pushnet_in_the_harness(tmp_path):
     import pandas as pd
 
     from evaluation.run import evaluate
-    from pushaff.pushnet.planner import save_net
+    from pushaff.planning.pushnet.planner import save_net
     from tests.test_evaluation import cfg_for
     ckpt = save_net(PushNet(), tmp_path / "pushnet.pt", note="untrained, test")
     cfg = cfg_for(tmp_path, ["planner=pushnet", f"planner.checkpoint={ckpt}", "trials=2",
@@ -356,7 +356,7 @@ def test_pushnet_in_the_harness(tmp_path):
 
 def test_pushnet_missing_checkpoint_refused_by_build(tmp_path, test_shapes):
     from pushaff.agent.build import build_planner
-    from pushaff.errors import InputFileError
+    from pushaff.core.errors import InputFileError
     from tests.test_evaluation import cfg_for
     cfg = cfg_for(tmp_path, ["planner=pushnet", f"planner.checkpoint={tmp_path}/no.pt"])
     with pytest.raises(InputFileError):

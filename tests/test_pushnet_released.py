@@ -1,4 +1,5 @@
-"""The Push-Net authors' released checkpoints (pushaff.pushnet.released) through load_net."""
+"""The Push-Net authors' released checkpoints (pushaff.planning.pushnet.released) through
+load_net."""
 
 import json
 import pickle
@@ -8,11 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from pushaff.errors import ConfigError, InputFileError
-from pushaff.pushnet import images
-from pushaff.pushnet.net import PushNet
-from pushaff.pushnet.planner import PushNetConfig, PushNetPlanner, load_net
-from pushaff.pushnet.released import RELEASED_DIR
+from pushaff.core.errors import ConfigError, InputFileError
+from pushaff.planning.pushnet import images
+from pushaff.planning.pushnet.net import PushNet
+from pushaff.planning.pushnet.planner import PushNetConfig, PushNetPlanner, load_net
+from pushaff.planning.pushnet.released import RELEASED_DIR
 
 VARIANTS = {"push_net": ("memory+com", 91145), "push_net_sim": ("memory", 91145),
             "push_net_nomem": ("nomem", 35927)}

@@ -20,10 +20,10 @@ from evaluation.real_estimators import (
 )
 from evaluation.real_models import Params, make_case, predict_rollout
 from evaluation.real_pushes import errors
-from pushaff.errors import ConfigError
-from pushaff.mitpush import TIP_RADIUS, mit_shapes, read_pushes
-from pushaff.object_sets import SHARED_DATA
-from pushaff.physics import rollout
+from pushaff.core.errors import ConfigError
+from pushaff.core.paths import SHARED_DATA
+from pushaff.data.mitpush import TIP_RADIUS, mit_shapes, read_pushes
+from pushaff.dynamics.quasistatic import rollout
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = SHARED_DATA / "mit_push_real"

@@ -1,4 +1,4 @@
-"""The MIT Push Dataset reader (pushaff.mitpush) on the shared real pushes: each real
+"""The MIT Push Dataset reader (pushaff.data.mitpush) on the shared real pushes: each real
 fault of the files, the frames, and bad files named and skipped."""
 
 import json
@@ -9,8 +9,9 @@ import h5py
 import numpy as np
 import pytest
 
-from pushaff.geometry import rotate
-from pushaff.mitpush import (
+from pushaff.core.geometry import rotate
+from pushaff.core.paths import SHARED_DATA
+from pushaff.data.mitpush import (
     TIP_RADIUS,
     RealPushError,
     mit_shapes,
@@ -19,8 +20,7 @@ from pushaff.mitpush import (
     read_pushes,
     read_streams,
 )
-from pushaff.mitpush.sync import motion_lag
-from pushaff.object_sets import SHARED_DATA
+from pushaff.data.mitpush.sync import motion_lag
 
 DATA = SHARED_DATA / "mit_push_real"
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")

@@ -14,7 +14,7 @@ from omegaconf import open_dict
 from evaluation.real_fit import fit_params, trajectory_loss
 from evaluation.real_models import Params, make_case, rollout_many
 from evaluation.real_pushes import COLUMNS, run
-from pushaff.mitpush import mit_shapes, read_pushes
+from pushaff.data.mitpush import mit_shapes, read_pushes
 from tests.test_real_pushes import DATA, JSON_PUSH
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -88,7 +88,7 @@ def test_bad_files_are_named_in_the_error_column(tmp_path):
 
 
 def test_mhe_identifier_recovers_known_parameters():
-    """pushaff.mhe's fit over the 1 cm segments of real starts and tip paths whose poses
+    """pushaff.estimation.mhe's fit over the 1 cm segments of real starts and tip paths whose poses
     are the rollout's under known parameters."""
     from omegaconf import OmegaConf
 
@@ -176,7 +176,7 @@ def test_identified_rollout_is_no_worse_than_its_figure(tmp_path):
     (["identifier=mhe", "pool=surface"], "one object at a time"),
 ])
 def test_unknown_identifier_or_pool_is_a_config_error(tmp_path, overrides, match):
-    from pushaff.errors import ConfigError
+    from pushaff.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match=match):
         run(stage_cfg(tmp_path, [f"data={DATA}", "fit=cv", *overrides]))

@@ -18,9 +18,9 @@ from evaluation.real_structure import (
     score_group,
     variant_parts,
 )
-from pushaff.errors import ConfigError
-from pushaff.mitpush import mit_shapes, read_pushes
-from pushaff.object_sets import SHARED_DATA
+from pushaff.core.errors import ConfigError
+from pushaff.core.paths import SHARED_DATA
+from pushaff.data.mitpush import mit_shapes, read_pushes
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = SHARED_DATA / "mit_push_real"

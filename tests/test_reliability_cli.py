@@ -106,18 +106,21 @@ CASES = [
     Case("render_version", "`python -m pushaff.logs render` of a log of another format version",
          ["-m", "pushaff.logs", "render", "{tmp}/v7/v7.mcap", "--out", "{tmp}/v7.gif"], 2,
          r"error: .*v7\.mcap: log format version 7; this pushaff reads versions \[1, 2\]"),
-    Case("calibrate_K", "`pushaff.calibrate` with a malformed --K",
-         ["-m", "pushaff.calibrate", "--image", "{tmp}/board.png", "--K", "900,900"], 2,
+    Case("calibrate_K", "`pushaff.hardware.calibration` with a malformed --K",
+         ["-m", "pushaff.hardware.calibration", "--image", "{tmp}/board.png", "--K", "900,900"], 2,
          r"error: --K=900,900: give 4 comma-separated finite numbers"),
-    Case("calibrate_swapped_K", "`pushaff.calibrate` with fx,fy and cx,cy swapped",
-         ["-m", "pushaff.calibrate", "--image", "{tmp}/board.png", "--K", "640,360,900,900"],
+    Case("calibrate_swapped_K", "`pushaff.hardware.calibration` with fx,fy and cx,cy swapped",
+         ["-m", "pushaff.hardware.calibration",
+          "--image", "{tmp}/board.png", "--K", "640,360,900,900"],
          2, r"error: --K=640,360,900,900: the principal point cx, cy must lie inside"),
-    Case("calibrate_nan_touch", "`pushaff.calibrate` with NaN in the touch CSV",
-         ["-m", "pushaff.calibrate", "--image", "{tmp}/board.png", "--K", "900,900,640,360",
+    Case("calibrate_nan_touch", "`pushaff.hardware.calibration` with NaN in the touch CSV",
+         ["-m", "pushaff.hardware.calibration",
+          "--image", "{tmp}/board.png", "--K", "900,900,640,360",
           "--touch", "{tmp}/touch_nan.csv", "--out", "{tmp}/cal_nan.yaml"], 2,
          r"error: .*touch_nan\.csv: row 2, arm_y=.*nan.* is not a finite number"),
-    Case("calibrate_mm_touch", "`pushaff.calibrate` with touch points in millimetres",
-         ["-m", "pushaff.calibrate", "--image", "{tmp}/board.png", "--K", "900,900,640,360",
+    Case("calibrate_mm_touch", "`pushaff.hardware.calibration` with touch points in millimetres",
+         ["-m", "pushaff.hardware.calibration",
+          "--image", "{tmp}/board.png", "--K", "900,900,640,360",
           "--touch", "{tmp}/touch_mm.csv", "--out", "{tmp}/cal_mm.yaml"], 2,
          r"error: .*touch_mm\.csv: a touch-point coordinate of \d+ m: .*millimetres\? "
          r"divide by 1000"),
@@ -141,9 +144,9 @@ def _make_inputs(tmp: Path) -> None:
     import cv2
 
     from pushaff import logs
-    from pushaff.calibrate import Board, Calibration
+    from pushaff.hardware.calibration import Board, Calibration
+    from pushaff.objects.shape import Shape
     from pushaff.rig.base import Observation
-    from pushaff.shapes import Shape
     from tests.test_calibrate import poses, synth
 
     (tmp / "a_file").write_text("not a directory\n")

@@ -11,8 +11,8 @@ from hydra import compose, initialize_config_dir
 from datagen import inspect as dg_inspect
 from datagen.generate import generate, sim_config
 from datagen.merge import merge
-from pushaff.rig.base import ObjectParams
-from pushaff.shapes import Shape
+from pushaff.objects.params import ObjectParams
+from pushaff.objects.shape import Shape
 from pushaff.sim import SimConfig, SimWorld, depth_sensor_model, rgb_sensor_model
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from pushaff.geometry import rotate, to_world
-from pushaff.physics import rollout, rollout_reference
+from pushaff.core.geometry import rotate, to_world
+from pushaff.dynamics.quasistatic import rollout, rollout_reference
 
 
 def random_pushes(shape, rng, b=48):
@@ -50,9 +50,9 @@ def test_compiled_rollout_broadcasts_like_the_reference(square):
 CACHE_PROBE = """
 import json
 import numpy as np
-from pushaff.physics import rollout
-from pushaff.rollout_numba import rollout_kernel, warm
-from pushaff.shapes import Shape
+from pushaff.dynamics.quasistatic import rollout
+from pushaff.dynamics.rollout_numba import rollout_kernel, warm
+from pushaff.objects.shape import Shape
 
 warm()
 sq = Shape("sq", np.array([[-0.03, -0.03], [0.03, -0.03], [0.03, 0.03], [-0.03, 0.03]]))

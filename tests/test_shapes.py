@@ -2,8 +2,9 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from pushaff.object_sets import load_object_set
-from pushaff.shapes import Shape, ShapeError, foot_loads, rasterise
+from pushaff.objects.polygon import ShapeError, foot_loads
+from pushaff.objects.sets import load_object_set
+from pushaff.objects.shape import Shape, rasterise
 from tests.conftest import ROOT
 
 

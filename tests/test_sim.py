@@ -15,23 +15,23 @@ import pybullet as p
 import pytest
 from omegaconf import OmegaConf
 
-from pushaff.object_sets import PROJECT_ROOT, load_object_set
+from pushaff.core.paths import PROJECT_ROOT
+from pushaff.objects.params import ObjectParams
+from pushaff.objects.polygon import foot_loads, signed_area, simplify_outline, triangulate
+from pushaff.objects.sets import load_object_set
+from pushaff.objects.shape import Shape
 from pushaff.rig.analytic import AnalyticRig
-from pushaff.rig.base import ObjectParams, Observation, Placement, PushResult
+from pushaff.rig.base import Observation, Placement, PushResult
 from pushaff.rig.sim_rig import SimRig
-from pushaff.shapes import Shape, signed_area
 from pushaff.sim import (
     SimConfig,
     SimWorld,
     convex_decomposition,
     convex_pieces,
-    foot_loads,
     friction_torque_ratio,
     pressure_limit_surface_ratio,
-    simplify_outline,
     sliding_friction_ratio,
     support_margin,
-    triangulate,
 )
 
 R = 0.0047
@@ -456,8 +456,8 @@ def test_sim_config_from_hydra_style_mapping():
         assert rig.push_speed == 0.04 and not rig.retract and not rig.render
     finally:
         rig.close()
-    # the way pushaff.rig.make_rig builds it: the group's keys as keyword arguments
-    from pushaff.rig import make_rig
+    # the way pushaff.agent.build.make_rig builds it: the group's keys as keyword arguments
+    from pushaff.agent.build import make_rig
     with make_rig(OmegaConf.create({"name": "sim", "clearance": 0.003,
                                     "image_width": 32})) as rig:
         assert rig.cfg.clearance == 0.003 and rig.cfg.image_width == 32

@@ -10,11 +10,14 @@ import pybullet as p
 import pytest
 from omegaconf import OmegaConf
 
-from pushaff.errors import ConfigError
-from pushaff.object_sets import PROJECT_ROOT, load_object_set
-from pushaff.rig.base import ObjectParams, Placement
+from pushaff.core.errors import ConfigError
+from pushaff.core.paths import PROJECT_ROOT
+from pushaff.objects.params import ObjectParams
+from pushaff.objects.polygon import ShapeError, foot_loads
+from pushaff.objects.sets import load_object_set
+from pushaff.objects.shape import Shape
+from pushaff.rig.base import Placement
 from pushaff.rig.sim_rig import SimRig
-from pushaff.shapes import Shape, ShapeError, foot_loads
 from pushaff.sim import SimConfig, SimWorld, friction_torque_ratio, sliding_friction_ratio
 from pushaff.sim.realism import KNOBS, Realism
 from tests.test_evaluation import cfg_for
@@ -275,7 +278,7 @@ def test_exposure_varies_per_frame():
 
 # ---- the tracker estimator and perception failures in evaluation ------------------------
 def test_tracker_knows_the_object_not_the_world(real_rig):
-    from pushaff.agent.estimators import Tracker
+    from pushaff.estimation.estimators import Tracker
     from pushaff.rig.base import Observation
 
     o = real_rig["omnipush"]
@@ -335,7 +338,7 @@ def test_an_unreadable_frame_ends_the_trial_not_the_run(tmp_path, monkeypatch):
 def test_the_fine_tuned_segmentation_reads_the_sim_real_look(real_rig):
     """The committed sim_real checkpoint segments the rig's frames; the default one, made
     on the plain look, does not (why it is fine-tuned)."""
-    from pushaff.perception import _load
+    from pushaff.perception.pipeline import _load
 
     rig_cfg = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim_real.yaml")
     shifted = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim_shifted.yaml")
@@ -383,7 +386,7 @@ def test_a_start_goal_cancels_a_perception_bias_fixed_in_the_world():
     from types import SimpleNamespace
 
     from evaluation.trial import TaskGoal
-    from pushaff.geometry import rotate
+    from pushaff.core.geometry import rotate
     from pushaff.rig.analytic import AnalyticRig
 
     shape = Shape("tri", [[0.045, 0.045], [-0.0809, 0.045], [0.045, -0.08087]])
@@ -460,7 +463,7 @@ def _two_pushes(test_shapes, *over):
     pose, the truth's pusher mu and the first frame after them."""
     from hydra import compose, initialize_config_dir
 
-    from pushaff.rig import make_rig
+    from pushaff.agent.build import make_rig
 
     with initialize_config_dir(config_dir=str(PROJECT_ROOT / "conf"), version_base="1.3"):
         cfg = compose("eval", overrides=list(over)).rig
@@ -509,7 +512,7 @@ def test_residual_draws_grow_with_the_square_root_of_the_travel():
 
 
 def test_residual_moves_the_rest_pose_about_the_com_by_the_draw():
-    from pushaff.geometry import to_world
+    from pushaff.core.geometry import to_world
 
     shape = Shape("sq", SQUARE)
     com = shape.centroid + np.array([0.01, 0.005])

@@ -70,3 +70,42 @@ def test_cycle_finder_sees_a_function_level_cycle():
 
 def test_no_import_cycle_in_pushaff():
     assert cycles(graph()) == set()
+
+
+# The packages from the bottom layer up (docs/reference/design.md draws them): a module may
+# import its own package and those below it, never one above.
+LAYERS = ["core", "objects", "dynamics", "perception", "data", "estimation", "planning", "sim",
+          "rig", "hardware", "agent", "logs", "envs"]
+
+
+def package(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def upward_imports(g: dict[str, set[str]]) -> list[tuple[str, str]]:
+    """Each import of a higher layer (a module outside the layers is itself an error)."""
+    rank = {p: i for i, p in enumerate(LAYERS)}
+    bad = []
+    for a, targets in g.items():
+        if package(a) == "":
+            continue  # pushaff/__init__: registers the config resolvers, imports lazily
+        for b in targets:
+            pa, pb = package(a), package(b)
+            if pa not in rank or pb not in rank or rank[pb] > rank[pa]:
+                bad.append((a, b))
+    return sorted(bad)
+
+
+def test_layer_check_sees_an_upward_import():
+    g = {"pushaff.core.errors": {"pushaff.objects.shape"}, "pushaff.objects.shape": set(),
+         "pushaff.agent.build": {"pushaff.core.errors"}, "pushaff.stray": set()}
+    assert upward_imports(g) == [("pushaff.core.errors", "pushaff.objects.shape")]
+    assert upward_imports({"pushaff.stray": {"pushaff.core.errors"}}) == [
+        ("pushaff.stray", "pushaff.core.errors")]
+
+
+def test_every_module_in_a_layered_package_and_no_import_goes_up():
+    flat = [m for m in graph() if m.count(".") == 1 and package(m) not in LAYERS]
+    assert flat == []
+    assert upward_imports(graph()) == []

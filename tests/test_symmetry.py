@@ -1,4 +1,4 @@
-"""Rotational symmetry from the first view (pushaff.perception.symmetry_order) and the
+"""Rotational symmetry from the first view (pushaff.perception.pipeline.symmetry_order) and the
 position-only task of an object whose orientation cannot be seen."""
 
 import numpy as np
@@ -7,9 +7,9 @@ import pytest
 from omegaconf import OmegaConf
 
 from pushaff.agent.controller import Region
-from pushaff.object_sets import load_object_set
-from pushaff.perception import PerceptionConfig, symmetry_order
-from pushaff.shapes import Shape, rasterise
+from pushaff.objects.sets import load_object_set
+from pushaff.objects.shape import Shape, rasterise
+from pushaff.perception.pipeline import PerceptionConfig, symmetry_order
 from tests.conftest import ROOT
 
 

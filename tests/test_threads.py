@@ -1,4 +1,4 @@
-"""Thread pinning per process (pushaff.threads; conf/eval.yaml `threads`)."""
+"""Thread pinning per process (pushaff.core.threads; conf/eval.yaml `threads`)."""
 
 import os
 import subprocess
@@ -7,9 +7,9 @@ import sys
 import pytest
 import torch
 
-from pushaff.errors import ConfigError
-from pushaff.object_sets import PROJECT_ROOT
-from pushaff.threads import ENV, limit_threads
+from pushaff.core.errors import ConfigError
+from pushaff.core.paths import PROJECT_ROOT
+from pushaff.core.threads import ENV, limit_threads
 
 
 def test_limit_threads_sets_the_pools_of_later_and_loaded_libraries(monkeypatch):
@@ -27,7 +27,7 @@ def test_limit_threads_sets_the_pools_of_later_and_loaded_libraries(monkeypatch)
 def test_limit_threads_reaches_torch_imported_afterwards():
     """As in an evaluation: numpy loaded, then the limit, then torch (lrn, perception)."""
     code = ("import os; [os.environ.pop(v, None) for v in ('OMP_NUM_THREADS', "
-            "'MKL_NUM_THREADS')]; import numpy; from pushaff.threads import limit_threads; "
+            "'MKL_NUM_THREADS')]; import numpy; from pushaff.core.threads import limit_threads; "
             "limit_threads(1); import torch; print(torch.get_num_threads())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=PROJECT_ROOT)

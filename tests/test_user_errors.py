@@ -1,5 +1,5 @@
 """Bad inputs a user can fix end in one line that names the file or value and what to do:
-the error types (pushaff.errors.UserError), their messages, the output directories, and the
+the error types (pushaff.core.errors.UserError), their messages, the output directories, and the
 entry points (exit status 2, one `error:` line on stderr, no traceback)."""
 
 import datetime
@@ -14,16 +14,17 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from pushaff.dataset import DatasetError
-from pushaff.entry import one_line
-from pushaff.errors import ConfigError, InputFileError, UserError
-from pushaff.learned_affordance import CHECKPOINT_FORMAT, load_checkpoint
+from pushaff.core.entry import one_line
+from pushaff.core.errors import ConfigError, InputFileError, UserError
+from pushaff.data.dataset import DatasetError
 from pushaff.logs import CorruptLogError, read_records
 from pushaff.logs.__main__ import main as logs_main
-from pushaff.nets import load_net
-from pushaff.object_sets import shape_from_config
-from pushaff.perception import Perception, PerceptionError, check_rgb
-from pushaff.shapes import Shape, ShapeError
+from pushaff.objects.polygon import ShapeError
+from pushaff.objects.sets import shape_from_config
+from pushaff.objects.shape import Shape
+from pushaff.perception.nets import load_net
+from pushaff.perception.pipeline import Perception, PerceptionError, check_rgb
+from pushaff.planning.learned import CHECKPOINT_FORMAT, load_checkpoint
 
 ROOT = Path(__file__).resolve().parent.parent
 CKPT = ROOT / "pushaff/assets/checkpoints"
@@ -92,7 +93,7 @@ def test_dataset_error_is_a_user_error():
 
 
 def test_bad_config_values_are_config_errors():
-    from pushaff.perception import make_perception
+    from pushaff.perception.pipeline import make_perception
     from pushaff.sim.world import SimConfig
 
     with pytest.raises(ConfigError, match="unknown keys.*'nope'"):
@@ -144,7 +145,7 @@ def test_unreadable_checkpoints_name_the_file(bad, name):
 
 
 def test_wrong_model_checkpoint_checked_before_constructing(monkeypatch):
-    import pushaff.learned_affordance as la
+    import pushaff.planning.learned as la
 
     def never(*a, **k):
         raise AssertionError("constructed before the format check")
@@ -304,9 +305,9 @@ def test_trace_variable_shows_the_traceback(entry_runs):
 
 
 @pytest.mark.parametrize("target, kwargs, key", [
-    ("pushaff.estimation:EKFConfig", {"substep": 0}, "estimation.ekf.substep"),
-    ("pushaff.estimation:EKFConfig", {"l_range": (0.1, 0.01)}, "estimation.ekf.l_range"),
-    ("pushaff.perception:PerceptionConfig", {"size": 0}, "perception.size"),
+    ("pushaff.estimation.ekf:EKFConfig", {"substep": 0}, "estimation.ekf.substep"),
+    ("pushaff.estimation.ekf:EKFConfig", {"l_range": (0.1, 0.01)}, "estimation.ekf.l_range"),
+    ("pushaff.perception.pipeline:PerceptionConfig", {"size": 0}, "perception.size"),
     ("pushaff.sim:SimConfig", {"time_step": 0}, "rig.time_step"),
     ("pushaff.sim:SimConfig", {"push_speed": -0.02}, "rig.push_speed"),
     ("pushaff.rig.analytic:AnalyticRig", {"substep": 0}, "rig.substep"),
@@ -315,7 +316,7 @@ def test_trace_variable_shows_the_traceback(entry_runs):
 def test_config_values_that_divide_or_sample_are_checked_at_load(target, kwargs, key):
     import importlib
 
-    from pushaff.errors import ConfigError
+    from pushaff.core.errors import ConfigError
 
     module, name = target.split(":")
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):

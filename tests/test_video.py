@@ -1,4 +1,4 @@
-"""Rendering episode logs (pushaff.video): frames, sizes, where things are drawn, writers."""
+"""Rendering episode logs (pushaff.logs.render): frames, sizes, where things are drawn, writers."""
 
 from __future__ import annotations
 
@@ -9,11 +9,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pushaff import video
 from pushaff.logs import EpisodeRecorder
-from pushaff.rig.base import Observation, PushResult
-from pushaff.shapes import Shape
-from pushaff.video import (
+from pushaff.logs import render as video
+from pushaff.logs.render import (
     ESTIMATE,
     GOAL,
     PUSHER,
@@ -26,6 +24,8 @@ from pushaff.video import (
     load,
     main,
 )
+from pushaff.objects.shape import Shape
+from pushaff.rig.base import Observation, PushResult
 
 SQUARE = Shape("sq", [[-0.03, -0.03], [0.03, -0.03], [0.03, 0.03], [-0.03, 0.03]])
 GOAL_POSE = np.array([0.15, 0.06, 0.4])

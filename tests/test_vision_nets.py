@@ -8,10 +8,10 @@ import pytest
 import torch
 
 from pushaff.logs import EpisodeRecorder
-from pushaff.nets import SegmentationNet, ShapeNet, count_parameters, load_net, save_net
-from pushaff.perception import encoding_inputs, mask_centroid, top_height, topdown_view
+from pushaff.objects.shape import Shape
+from pushaff.perception.nets import SegmentationNet, ShapeNet, count_parameters, load_net, save_net
+from pushaff.perception.pipeline import encoding_inputs, mask_centroid, top_height, topdown_view
 from pushaff.rig.base import Observation
-from pushaff.shapes import Shape
 from tests.conftest import train_cfg
 from training.data import DataError
 from training.image_data import (
@@ -202,7 +202,7 @@ def test_missing_image_data_is_a_clear_error(tmp_path):
 
 
 def test_onnx_runtime_predicts_as_torch_and_reuses_its_export(tmp_path, monkeypatch):
-    import pushaff.onnx_runtime as ort_run
+    import pushaff.perception.runtime as ort_run
 
     monkeypatch.setenv("PUSHAFF_CACHE_DIR", str(tmp_path))
     rng = np.random.default_rng(1)

@@ -1,4 +1,4 @@
-"""LightningModule for the learned affordance model (pushaff.nets.AffordanceNet).
+"""LightningModule for the learned affordance model (pushaff.perception.nets.AffordanceNet).
 
 Loss only at the annotated contact pixels: Huber (or MSE) on the scaled targets
 (translation / trans_scale, rotation / rot_scale), over every push of every valid contact.
@@ -11,8 +11,8 @@ from __future__ import annotations
 import torch
 from torch.nn import functional as F
 
-from pushaff.errors import ConfigError
-from pushaff.nets import AffordanceNet
+from pushaff.core.errors import ConfigError
+from pushaff.perception.nets import AffordanceNet
 from training.module import NetModule
 
 
@@ -70,7 +70,7 @@ class AffordanceModule(NetModule):
                 self.log(f"val/rot_deg_median_{name}", e[sel, 1].median())
 
     def export(self, path, **meta) -> None:
-        """The plain torch file that pushaff.learned_affordance.LearnedAffordance loads."""
-        from pushaff.learned_affordance import CHECKPOINT_FORMAT
+        """The plain torch file that pushaff.planning.learned.LearnedAffordance loads."""
+        from pushaff.planning.learned import CHECKPOINT_FORMAT
         torch.save(dict(format=CHECKPOINT_FORMAT, state_dict=self.net.state_dict(),
                         hparams=self.net.hparams, **meta), path)

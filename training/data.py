@@ -1,13 +1,13 @@
 """LightningDataModule over the HDF5 dataset (docs/design.md §5) for the learned affordance model.
 
-The file is read through pushaff.dataset.DatasetReader: opened lazily in each process that
+The file is read through pushaff.data.dataset.DatasetReader: opened lazily in each process that
 reads (first __getitem__ in a DataLoader worker), so workers do not share a file handle. The
 topdown images are gzip-chunked along the sample axis; the train sampler shuffles whole
 chunks and then the samples inside them, and the file is opened with a chunk cache that holds
 a few chunks, so each chunk is decompressed about once per epoch instead of once per sample.
 
 Per sample (all torch tensors):
-  encoding (5, H, W)  outline, x, y, normal_x, normal_y  (pushaff.nets.ENCODING)
+  encoding (5, H, W)  outline, x, y, normal_x, normal_y  (pushaff.perception.nets.ENCODING)
   com (2,)            image frame, relative to the raster centre, metres
   rows, cols (K,)     pixels of the annotated contacts (clipped into the image)
   target (K, 10, 3)   centroid motion in the image frame, metres / radians
@@ -24,20 +24,20 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
-from pushaff.dataset import DatasetError, DatasetReader, object_names
-from pushaff.errors import InputFileError, check_hdf5
-from pushaff.learned_affordance import (
+from pushaff.core.errors import InputFileError, check_hdf5
+from pushaff.data.dataset import DatasetError, DatasetReader, object_names
+from pushaff.objects.shape import Shape
+from pushaff.planning.learned import (
     centroid_motion_from_origin,
     com_image,
     contact_pixels,
     encoding_channels,
 )
-from pushaff.shapes import Shape
 
 
 class DataError(DatasetError, InputFileError):
-    """A missing or unusable dataset (the message names it): a pushaff.dataset.DatasetError
-    and a pushaff.errors.InputFileError."""
+    """A missing or unusable dataset (the message names it): a pushaff.data.dataset.DatasetError
+    and a pushaff.core.errors.InputFileError."""
 
 
 def probe_hdf5(p: Path) -> None:
@@ -49,7 +49,7 @@ def probe_hdf5(p: Path) -> None:
 
 
 def as_data_errors(fn):
-    """`fn` with pushaff.dataset's DatasetError (a missing array or split, another format
+    """`fn` with pushaff.data.dataset's DatasetError (a missing array or split, another format
     version) raised as a DataError (training's data errors, UserErrors)."""
     import functools
 
@@ -66,7 +66,7 @@ def as_data_errors(fn):
 
 
 def open_reader(path, required=(), chunk_cache_mb: int = 64) -> DatasetReader:
-    """pushaff.dataset.DatasetReader, its DatasetError (a missing array, another format
+    """pushaff.data.dataset.DatasetReader, its DatasetError (a missing array, another format
     version) as a DataError."""
     try:
         return DatasetReader(path, required, chunk_cache_mb)

@@ -1,4 +1,4 @@
-"""Datasets and LightningDataModules of the vision nets (pushaff.nets.SegmentationNet,
+"""Datasets and LightningDataModules of the vision nets (pushaff.perception.nets.SegmentationNet,
 ShapeNet), over any pushaff HDF5 dataset (docs/design.md §5) with samples/rgb, depth, mask (and
 calibration + topdown for the shape net); contacts are not needed, so images-only and
 domain-shifted datasets work too. The segmentation net can also train on the frames of MCAP
@@ -10,7 +10,7 @@ recursively for *.mcap) or a list of those. HDF5 splits come from /splits/{train
 episode i goes to val when i % val_every == val_every - 1 (with fewer than `val_every`
 logs but at least two: the last one), so no episode is in both.
 
-HDF5 access follows training.data (pushaff.dataset.DatasetReader): the file is opened
+HDF5 access follows training.data (pushaff.data.dataset.DatasetReader): the file is opened
 lazily in each reading process, the train sampler shuffles whole chunks then the samples
 inside them (ChunkShuffleSampler), and the chunk cache holds a few chunks of every image
 array.
@@ -23,7 +23,7 @@ by AugmentSampler from (seed, epoch), so a run is reproducible with any number o
 
 Shape item: encoding (S, S, 3) = encoding_inputs(topdown_view(mask, ...)) (mask, x, y in
 metres; ShapeNet.inputs scales it on the batch): exactly what the net sees at run time in
-pushaff.perception (the camera mask resampled on the top face around the perceived
+pushaff.perception.pipeline (the camera mask resampled on the top face around the perceived
 centroid), computed per item (about 1 ms); target (3, S, S)
 = the dataset's topdown outline, normal_x, normal_y (rasterised around the true centroid;
 the perceived one is within a fraction of a millimetre, far below the 2 mm pixel).
@@ -39,8 +39,8 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from pushaff.dataset import IMAGE_ARRAYS
-from pushaff.perception import encoding_inputs, locate
+from pushaff.data.dataset import IMAGE_ARRAYS
+from pushaff.perception.pipeline import encoding_inputs, locate
 from training.data import (
     ChunkShuffleSampler,
     DataError,
@@ -118,7 +118,7 @@ def _augment(arrays: list[np.ndarray], k: int) -> list[np.ndarray]:
 
 
 class _H5Images(Dataset):
-    """One split of an HDF5 dataset, read through pushaff.dataset.DatasetReader (see the
+    """One split of an HDF5 dataset, read through pushaff.data.dataset.DatasetReader (see the
     module doc)."""
 
     keys: tuple[str, ...] = SEG_KEYS
@@ -195,7 +195,7 @@ class ShapeDataset(_H5Images):
         self._views: dict[int, np.ndarray] = {}  # sample -> thresholded top-down view
 
     def encoding(self, n: int) -> np.ndarray:
-        """(S, S, 3) shape-net inputs of sample n, as pushaff.perception computes them."""
+        """(S, S, 3) shape-net inputs of sample n, as pushaff.perception.pipeline computes them."""
         if n not in self._views:  # the same every epoch: resampled once, kept as a bit mask
             mask = self.reader.read("mask", n).astype(bool)
             if not mask.any():

@@ -52,7 +52,7 @@ class NetModule(L.LightningModule):
                                                 h.get("weight_decay")), self.parameters())
 
     def export(self, path, **meta) -> None:
-        """The plain torch file pushaff.nets.load_net(path, <net name>) reads."""
-        from pushaff.nets import save_net
+        """The plain torch file pushaff.perception.nets.load_net(path, <net name>) reads."""
+        from pushaff.perception.nets import save_net
 
         save_net(path, self.net, **meta)

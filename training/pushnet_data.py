@@ -5,7 +5,7 @@ and its target, the remaining error after the push towards that goal per axis (w
 `[|wrap(dtheta - w_g)| / rot_scale, |dx - dx_g| / pos_scale, |dy - dy_g| / pos_scale]`
 clipped to [0, 1], where (dx, dy, dtheta) is the push's outcome (centroid displacement in
 the world / image axes, rotation) and the goal (dx_g, dy_g, w_g) the current mask rotated
-and shifted (pushaff.pushnet.images.goal_image). Goals are drawn (docs/pushnet.md) half
+and shifted (pushaff.planning.pushnet.images.goal_image). Goals are drawn (docs/pushnet.md) half
 uniformly in the planner's sub-goal range (+-goal_pos per axis, +-goal_rot_deg) and half
 near the outcome (so small errors are labelled); validation goals are fixed per sequence,
 training goals are redrawn at every visit (seeded by `seed`, the index and the visit).
@@ -19,10 +19,10 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from pushaff.errors import InputFileError
-from pushaff.geometry import wrap
-from pushaff.pushnet import images
-from pushaff.shapes import Shape
+from pushaff.core.errors import InputFileError
+from pushaff.core.geometry import wrap
+from pushaff.objects.shape import Shape
+from pushaff.planning.pushnet import images
 
 NEAR_STD = (0.01, 0.01, np.radians(3.0))  # m, m, rad: goals near the outcome
 
@@ -157,7 +157,7 @@ if __name__ == "__main__":
     # predictor's errors on val, or a trained net's on `split` (default test)
     import sys
 
-    from pushaff.pushnet.planner import load_net
+    from pushaff.planning.pushnet.planner import load_net
 
     args = sys.argv[1:]
     if len(args) == 1:

@@ -1,4 +1,4 @@
-"""LightningModule of Push-Net (pushaff.pushnet.net): loss err_weight * MSE of the per-axis
+"""LightningModule of Push-Net (pushaff.planning.pushnet.net): loss err_weight * MSE of the per-axis
 remaining error + com_weight * MSE of the COM (normalised pixels), over every push of every
 sequence. Validation logs the error head's mean absolute error per axis in its units
 (deg, mm: the target scales of training.pushnet_data) and the COM error in mm."""
@@ -8,8 +8,8 @@ from __future__ import annotations
 import torch
 from torch.nn import functional as F
 
-from pushaff.pushnet import images
-from pushaff.pushnet.net import PushNet
+from pushaff.planning.pushnet import images
+from pushaff.planning.pushnet.net import PushNet
 from training.module import NetModule
 
 
@@ -46,7 +46,7 @@ class PushNetModule(NetModule):
         self.log("val/com_mm", px.norm(dim=-1).mean() * images.RES * 1000, batch_size=n)
 
     def export(self, path, **meta) -> None:
-        """The plain torch file pushaff.pushnet.planner.load_net reads."""
-        from pushaff.pushnet.planner import save_net
+        """The plain torch file pushaff.planning.pushnet.planner.load_net reads."""
+        from pushaff.planning.pushnet.planner import save_net
 
         save_net(self.net, path, **{k: v for k, v in meta.items() if v is not None})

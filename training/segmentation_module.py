@@ -1,4 +1,4 @@
-"""LightningModule for the segmentation net (pushaff.nets.SegmentationNet).
+"""LightningModule for the segmentation net (pushaff.perception.nets.SegmentationNet).
 
 Loss: binary cross-entropy on the per-pixel logits (`pos_weight` for the object pixels,
 which are a few percent of the frame) plus `dice_weight` x soft dice loss. Validation logs
@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch.nn import functional as F
 
-from pushaff.nets import SegmentationNet
+from pushaff.perception.nets import SegmentationNet
 from training.module import NetModule
 
 

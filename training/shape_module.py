@@ -1,4 +1,4 @@
-"""LightningModule for the shape-encoding net (pushaff.nets.ShapeNet).
+"""LightningModule for the shape-encoding net (pushaff.perception.nets.ShapeNet).
 
 Loss: binary cross-entropy on the outline logit (`pos_weight` for the thin outline ring,
 about 3 % of the pixels) + `normal_weight` x (1 - cosine) between the predicted and the
@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 from torch.nn import functional as F
 
-from pushaff.nets import ShapeNet
+from pushaff.perception.nets import ShapeNet
 from training.module import NetModule
 
 

@@ -9,8 +9,8 @@ the model's monitor (`model.monitor`, `model.monitor_mode` min | max; best + las
 resume from the last checkpoint (`resume=true`, or `ckpt_path=<file>`), early stopping on
 the monitor (`early_stop.patience`). The best weights
 are exported at the end as the model's plain torch file (`cfg.export`): for
-model=affordance the file of pushaff.learned_affordance, for model=segmentation | shape the
-file of pushaff.nets.load_net.
+model=affordance the file of pushaff.planning.learned, for model=segmentation | shape the
+file of pushaff.perception.nets.load_net.
 
 `finetune_from=<file>` (a Lightning .ckpt of the same model, or its exported .pt) loads
 those weights before fitting; unlike resume, the optimiser and the epoch / step counts
@@ -31,7 +31,7 @@ from lightning.pytorch.callbacks import Callback, EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
-from pushaff.errors import ConfigError, InputFileError, MissingFileError
+from pushaff.core.errors import ConfigError, InputFileError, MissingFileError
 from training.data import check_dataset
 
 log = logging.getLogger("training")
@@ -143,7 +143,7 @@ def _check_data(cfg: DictConfig) -> None:
 def finetune(module: L.LightningModule, path, name: str) -> None:
     """Load the weights of a Lightning .ckpt or an exported .pt of model `name` into
     `module` (strict: the architectures must match)."""
-    from pushaff.nets import checkpoint_kind, first_sentence, torch_load
+    from pushaff.perception.nets import checkpoint_kind, first_sentence, torch_load
 
     p = Path(str(path)).expanduser()
     if not p.is_file():
@@ -161,9 +161,9 @@ def finetune(module: L.LightningModule, path, name: str) -> None:
     else:
         fmt = ckpt.get("format")
         if name == "affordance":
-            from pushaff.learned_affordance import CHECKPOINT_FORMAT as expected
+            from pushaff.planning.learned import CHECKPOINT_FORMAT as expected
         else:
-            from pushaff.nets import net_format
+            from pushaff.perception.nets import net_format
             expected = net_format(name)
         if fmt != expected:
             raise InputFileError(f"finetune_from={p}: an exported {fmt!r} checkpoint, but "

@@ -1,9 +1,9 @@
-# EKF over (p, theta, c, l, mu) with the rollout as process model (pushaff.estimation).
+# EKF over (p, theta, c, l, mu) with the rollout as process model (pushaff.estimation.ekf).
 # The planner uses the estimate; success is judged on it (as the paper); the true end-pose
 # error is reported too. Observed poses: perception's (perception=cnn), or without a camera
 # the rig's pose sensor (rig.pose_sensor: the true pose plus Gaussian noise).
 name: ekf
-ekf:                    # pushaff.estimation.EKFConfig fields
+ekf:                    # pushaff.estimation.ekf.EKFConfig fields
   estimate_com: true
   l0: null              # null: the shape's uniform-pressure value about its origin
   mu0: 0.4

@@ -1,10 +1,10 @@
-# Moving-horizon estimation (pushaff.mhe): after every push c, l, mu are re-fitted
+# Moving-horizon estimation (pushaff.estimation.mhe): after every push c, l, mu are re-fitted
 # to all pushes so far (the substep rollout predicting each observed pose from the one
 # before), from the previous solution and the best of a COM grid inside the outline, with
 # outlier pushes gated out and the COM kept inside. The pose: the rollout's prediction
 # corrected by the observation. The same observations as estimation=ekf.
 name: mhe
-mhe:                    # pushaff.mhe.MHEConfig fields
+mhe:                    # pushaff.estimation.mhe.MHEConfig fields
   window: 30            # pushes in the fit
   l0: null              # prior l; null: the shape's uniform-pressure value about its origin
   mu0: 0.4

@@ -1,4 +1,4 @@
-# Learned affordance model (paper: "Affordances from a Learned Model"): pushaff.nets.AffordanceNet
+# Learned affordance model (paper: "Affordances from a Learned Model"): pushaff.perception.nets.AffordanceNet
 name: affordance
 net:
   enc_channels: [16, 32, 32]   # shape CNN: 3 x (conv k, ReLU, max-pool 2)

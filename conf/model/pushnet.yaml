@@ -1,4 +1,4 @@
-# Push-Net (pushaff.pushnet.net) on a Push-Net sequence set (python -m datagen dataset=pushnet)
+# Push-Net (pushaff.planning.pushnet.net) on a Push-Net sequence set (python -m datagen dataset=pushnet)
 name: pushnet
 net:
   memory: true          # false: the no-memory ablation (a linear layer in place of the LSTM)

@@ -1,4 +1,4 @@
-# Object segmentation (paper: "Perception"): pushaff.nets.SegmentationNet, a small U-Net on
+# Object segmentation (paper: "Perception"): pushaff.perception.nets.SegmentationNet, a small U-Net on
 # the RGB-D frame (inputs: rgb / 255, (median depth - depth) / depth_scale, depth validity)
 name: segmentation
 net:

@@ -1,5 +1,5 @@
-# Shape-encoding CNN (paper: "Perception"): pushaff.nets.ShapeNet turns the top-down mask +
-# coordinates (pushaff.perception.encoding_inputs) into the outline and its inward normals
+# Shape-encoding CNN (paper: "Perception"): pushaff.perception.nets.ShapeNet turns the top-down mask +
+# coordinates (pushaff.perception.pipeline.encoding_inputs) into the outline and its inward normals
 name: shape
 net:
   channels: [12, 24, 48, 96]   # U-Net widths per level (3 max-pools); ~275k parameters

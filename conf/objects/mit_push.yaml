@@ -5,7 +5,7 @@
 # 0.004 mm of the true curve). The marker frame is not the centroid: compute the COM from
 # the outline. `mass` (kg) is the dataset's shape table where it gives one; the solid
 # aluminium objects have a uniform mass distribution.
-# Read real pushes of these objects with pushaff.mitpush (docs/real_pushes.md).
+# Read real pushes of these objects with pushaff.data.mitpush (docs/real_pushes.md).
 shapes:
   tri1:
     outline: pushaff/assets/objects/tri1.csv

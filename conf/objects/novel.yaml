@@ -1,7 +1,7 @@
 # Novel shapes nobody chose: random simple polygons, convex and concave, drawn
-# by a seeded generator (pushaff.novel); shape i depends only on (seed, i).
+# by a seeded generator (pushaff.objects.novel); shape i depends only on (seed, i).
 #   python -m evaluation objects=novel objects.generator.n=30 objects.generator.seed=1 ...
-generator:            # pushaff.novel.NovelConfig fields
+generator:            # pushaff.objects.novel.NovelConfig fields
   n: 30
   seed: ${seed}
   concave: 0.5        # fraction of concave shapes

@@ -4,7 +4,7 @@
 name: oracle
 segmentation: null
 shape: null
-size: 100             # top-down view, pixels (pushaff.perception.PerceptionConfig)
+size: 100             # top-down view, pixels (pushaff.perception.pipeline.PerceptionConfig)
 extent: 0.2           # m
 min_pixels: 20
 coarse_step_deg: 4.0

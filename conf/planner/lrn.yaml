@@ -1,5 +1,5 @@
-# Learned affordances (pushaff.learned_affordance); checkpoint null: the committed one
-# kind: the planner builder (pushaff.planning.PLANNERS); a contact-reasoning planner is a
+# Learned affordances (pushaff.planning.learned); checkpoint null: the committed one
+# kind: the planner builder (pushaff.planning.planner.PLANNERS); a contact-reasoning planner is a
 # contact proposal (eq1 | random | geometric) x a push optimiser (rollout | direct) on an
 # affordance model (analytic | learned)
 kind: contact_reasoning

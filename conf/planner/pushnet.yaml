@@ -1,4 +1,4 @@
-# Push-Net (pushaff.pushnet.planner): 1000 sampled pushes per step on the learned net;
+# Push-Net (pushaff.planning.pushnet.planner): 1000 sampled pushes per step on the learned net;
 # checkpoint null: pushaff/assets/checkpoints/pushnet.pt (the net trained here: docs/pushnet.md);
 # or the authors' released push_net.pth.tar (GPL-3.0, kept outside the repository)
 kind: pushnet

@@ -1,5 +1,5 @@
-# The real rig (pushaff.rig.hardware): a RealSense camera and a UR arm (pip install -e
-# '.[realsense,ur]'), a calibration from `python -m pushaff.calibrate`, safety limits and an
+# The real rig (pushaff.hardware.rig): a RealSense camera and a UR arm (pip install -e
+# '.[realsense,ur]'), a calibration from `python -m pushaff.hardware.calibration`, safety limits and an
 # operator who places the object. docs/hardware.md. Table (world) frame: the calibration's.
 name: hardware
 render: true            # a camera rig: perception is in the loop

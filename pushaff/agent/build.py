@@ -6,12 +6,13 @@ from __future__ import annotations
 import importlib
 
 from pushaff.agent.controller import Controller, Region
-from pushaff.agent.estimators import GroundTruth, PerceivedEKF, PoseSensorEKF, Tracker
 from pushaff.agent.progress import ProgressConfig
-from pushaff.errors import ConfigError
-from pushaff.estimation import EKFConfig
-from pushaff.planning import PLANNERS, Planner, PlannerConfig, register_planner
-from pushaff.shapes import Shape
+from pushaff.core.errors import ConfigError
+from pushaff.estimation.ekf import EKFConfig
+from pushaff.estimation.estimators import GroundTruth, PerceivedEKF, PoseSensorEKF, Tracker
+from pushaff.objects.shape import Shape
+from pushaff.planning.planner import PLANNERS, Planner, PlannerConfig, register_planner
+from pushaff.rig.base import Rig
 
 ESTIMATORS = ("ground_truth", "ekf", "fixed_com", "tracker", "mhe", "perceived")
 
@@ -21,12 +22,12 @@ def build_affordance(planner_cfg, shape: Shape, radius: float):
     kind = planner_cfg.get("affordance") or (
         "learned" if str(planner_cfg.method).startswith("lrn") else "analytic")
     if kind == "learned":
-        from pushaff.learned_affordance import LearnedAffordance  # torch only when needed
+        from pushaff.planning.learned import LearnedAffordance
 
         return LearnedAffordance(shape, planner_cfg.get("checkpoint"), pusher_radius=radius)
     if kind != "analytic":
         raise ConfigError(f"planner.affordance '{kind}' unknown; one of analytic, learned")
-    from pushaff.affordance import AnalyticalAffordance
+    from pushaff.dynamics.affordance import AnalyticalAffordance
 
     return AnalyticalAffordance(shape, radius)
 
@@ -47,7 +48,7 @@ def planner_config(cfg) -> PlannerConfig:
 
 # planner kinds registered on import of their module (kept out of the import of this one:
 # torch)
-LAZY_PLANNERS = {"pushnet": "pushaff.pushnet.planner", "policy": "pushaff.envs.harness"}
+LAZY_PLANNERS = {"pushnet": "pushaff.planning.pushnet.planner", "policy": "pushaff.envs.harness"}
 
 
 def build_planner(cfg, shape: Shape, rng):
@@ -94,12 +95,12 @@ def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None
             raise ConfigError("estimation=perceived is perception's pose of each frame: it "
                               "needs perception in the loop (a camera rig, rig=sim, with "
                               "perception=auto|cnn|oracle)")
-        from pushaff.agent.perceived import PerceivedPose
+        from pushaff.estimation.perceived import PerceivedPose
 
         return PerceivedPose(perception, float(est_cfg.mu))
-    if name == "mhe":  # moving-horizon fit of c, l, mu (pushaff.mhe)
-        from pushaff.agent.mhe_estimators import PerceivedMHE, PoseSensorMHE
-        from pushaff.mhe import MHEConfig
+    if name == "mhe":  # moving-horizon fit of c, l, mu (pushaff.estimation.mhe)
+        from pushaff.estimation.mhe import MHEConfig
+        from pushaff.estimation.mhe_estimators import PerceivedMHE, PoseSensorMHE
 
         mhe = MHEConfig(**dict(est_cfg.mhe))
         if perception is not None:
@@ -123,3 +124,24 @@ def build_controller(cfg, shape: Shape | None, rng, perception=None, truth=None,
     return Controller(est, planner, Region(float(cfg.goal.pos), float(cfg.goal.rot_deg)),
                       stop_sd=float(cfg.get("stop_sd", 0.0)),
                       progress=ProgressConfig(**dict(cfg.get("stall") or {})))
+
+
+def make_rig(cfg) -> Rig:
+    """Build the rig named by the `rig` config group (`name` plus backend kwargs; the
+    hardware rigs read their nested groups themselves)."""
+    kwargs = {k: v for k, v in dict(cfg).items() if k != "name"}
+    if cfg.name == "analytic":
+        from pushaff.rig.analytic import AnalyticRig
+
+        return AnalyticRig(**kwargs)
+    if cfg.name in ("sim", "sim_real", "sim_real_v1"):
+        from pushaff.rig.sim_rig import SimRig
+
+        return SimRig(**kwargs)
+    if cfg.name in ("hardware", "hardware_sim"):
+        from pushaff.hardware.rig import make_hardware_rig
+
+        return make_hardware_rig(cfg)
+    raise ValueError(
+        f"rig '{cfg.name}' unknown; one of analytic, sim, sim_real, sim_real_v1, hardware, "
+        "hardware_sim")

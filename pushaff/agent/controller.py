@@ -13,8 +13,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pushaff.agent.progress import ProgressConfig, ProgressMonitor
-from pushaff.errors import ConfigError
-from pushaff.geometry import pose_error
+from pushaff.core.errors import ConfigError
+from pushaff.core.geometry import pose_error
 
 log = logging.getLogger(__name__)
 
@@ -148,7 +148,7 @@ class Controller:
         cfg = getattr(self.planner, "cfg", None)
         if not hasattr(cfg, "lam") or not hasattr(cfg, "translation_unit"):
             return None
-        from pushaff.planning import Scorer
+        from pushaff.planning.planner import Scorer
 
         pose = np.asarray(state.pose, float)
         th_d = float(np.remainder(goal[2] - pose[2] + np.pi, 2 * np.pi) - np.pi)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-from pushaff.perception import PerceptionError
+from pushaff.perception.pipeline import PerceptionError
 
 
 class Hook:

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushaff.errors import ConfigError
-from pushaff.geometry import to_object, wrap
+from pushaff.core.errors import ConfigError
+from pushaff.core.geometry import to_object, wrap
 
 
 @dataclass

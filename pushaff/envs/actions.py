@@ -3,7 +3,7 @@
 `(fraction, angle, length)`: the contact at `fraction` of the outline's perimeter from its
 first vertex, counter-clockwise (0 and 1 are the same point); the push direction `angle`
 radians from the inward normal there, counter-clockwise positive, within the span of the
-representative pushes (+-60 degrees, pushaff.affordance.ANGLES_DEG); the pusher travel
+representative pushes (+-60 degrees, pushaff.dynamics.affordance.ANGLES_DEG); the pusher travel
 `length` metres within planning.min_length..max_length. The outline and pose are those
 the controller knows (its estimate), as for the built-in planners.
 
@@ -19,11 +19,11 @@ import math
 import numpy as np
 from gymnasium import spaces
 
-from pushaff.affordance import ANGLES_DEG
-from pushaff.errors import UserError
-from pushaff.geometry import rotate, to_object, to_world
-from pushaff.planning import Plan
-from pushaff.shapes import Shape
+from pushaff.core.errors import UserError
+from pushaff.core.geometry import rotate, to_object, to_world
+from pushaff.dynamics.affordance import ANGLES_DEG
+from pushaff.objects.shape import Shape
+from pushaff.planning.planner import Plan
 
 MAX_ANGLE = math.radians(max(abs(a) for a in ANGLES_DEG))
 

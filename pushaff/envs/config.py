@@ -7,8 +7,8 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, open_dict
 
-from pushaff.entry import CONF_DIR
-from pushaff.errors import ConfigError
+from pushaff.core.entry import CONF_DIR
+from pushaff.core.errors import ConfigError
 
 
 def compose_eval(overrides) -> DictConfig:

@@ -13,10 +13,10 @@ from __future__ import annotations
 import importlib
 import time
 
+from pushaff.core.errors import ConfigError
 from pushaff.envs import actions
 from pushaff.envs.observations import state_observation
-from pushaff.errors import ConfigError
-from pushaff.planning import register_planner
+from pushaff.planning.planner import register_planner
 
 
 def load_target(target: str):

@@ -6,7 +6,7 @@
   metres, "pusher": (2,) where the pusher last stopped (0, 0 before the first
   push; the rig parks it out of view between pushes, unless overrides=["rig.retract=false"]),
   "goal": as in state}.
-- `mask`: Push-Net's top-down frame (pushaff.pushnet.images: 106 x 128, re-centred on the
+- `mask`: Push-Net's top-down frame (pushaff.planning.pushnet.images: 106 x 128, re-centred on the
   object's centroid, ~7.1 mm per pixel), {"mask": the object, "goal": the object moved to
   the goal}, uint8 0/1, from the estimate (or the true pose with `privileged`).
 """
@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from pushaff.geometry import wrap
-from pushaff.pushnet import images
+from pushaff.core.geometry import wrap
+from pushaff.planning.pushnet import images
 
 MODES = ("state", "pixels", "mask")
 

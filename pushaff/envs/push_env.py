@@ -30,12 +30,12 @@ from evaluation.run import (
     trial_episode,
 )
 from pushaff.agent import build_estimator
+from pushaff.agent.build import make_rig
+from pushaff.core.errors import ConfigError
+from pushaff.core.geometry import pose_error
 from pushaff.envs import actions, observations
 from pushaff.envs.config import compose_eval, env_overrides
 from pushaff.envs.rendering import EpisodeFrames
-from pushaff.errors import ConfigError
-from pushaff.geometry import pose_error
-from pushaff.rig import make_rig
 
 
 class PushEnv(gym.Env):

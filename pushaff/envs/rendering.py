@@ -1,4 +1,4 @@
-"""`PushEnv.render()`: the episode so far drawn by the video renderer (pushaff.video), as
+"""`PushEnv.render()`: the episode so far drawn by the video renderer (pushaff.logs.render), as
 an episode log would be: the true outline, the goal, the estimate and the last push."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pushaff.geometry import to_world
-from pushaff.video import FrameSpec, LoggedEpisode, LogStep, Renderer, WorldView, transform
+from pushaff.core.geometry import to_world
+from pushaff.logs.render import FrameSpec, LoggedEpisode, LogStep, Renderer, WorldView, transform
 
 
 class EpisodeFrames:

@@ -2,7 +2,7 @@
 
 A `Camera` gives timestamped RGB-D frames with their intrinsics and depth scale; an `Arm`
 moves the pusher tip along a straight line at a set speed and height and reports where it
-went. `pushaff.rig.hardware.HardwareRig` composes one of each with a calibration, safety
+went. `pushaff.hardware.rig.HardwareRig` composes one of each with a calibration, safety
 limits, an `Operator` (who places the object) and optionally a `Tracker` (motion capture,
 ground truth for evaluation only). Vendor adapters (`realsense`, `ur`) and the pybullet
 devices (`sim_devices`) implement these; another arm implements `Arm` the same way
@@ -17,7 +17,7 @@ from typing import Callable
 
 import numpy as np
 
-from pushaff.errors import UserError
+from pushaff.core.errors import UserError
 
 
 class DeviceError(UserError):
@@ -138,7 +138,7 @@ class Tracker(ABC):
         """(3,) the object's outline-frame pose (x, y, theta) on the table, or None."""
 
     def params(self):
-        """The object's physical parameters where known (pushaff.rig.base.ObjectParams)."""
+        """The object's physical parameters where known (pushaff.objects.params.ObjectParams)."""
         return None
 
     def limit_surface_ratio(self) -> float | None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib
 
-from pushaff.errors import ConfigError
+from pushaff.core.errors import ConfigError
 
 EXTRAS = {"pyrealsense2": "realsense", "rtde_control": "ur", "rtde_receive": "ur"}
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushaff.errors import ConfigError
+from pushaff.core.errors import ConfigError
 from pushaff.hardware.devices import Arm, Move, SafetyError
 
 

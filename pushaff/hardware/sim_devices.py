@@ -33,7 +33,7 @@ _RETRIES = 10  # backing off 2 mm each, as SimRig does
 class SimBench:
     """The simulated table: a `SimWorld`, the rig clock, the loaded object and the
     realism knobs (`realism`: a `Realism`; None: none; its SimConfig fields are the
-    caller's to merge into `cfg`, as `pushaff.rig.hardware` does)."""
+    caller's to merge into `cfg`, as `pushaff.hardware.rig` does)."""
 
     def __init__(self, cfg: SimConfig, realism: Realism | None = None):
         self.cfg = cfg

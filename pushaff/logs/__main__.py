@@ -8,7 +8,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from pushaff.errors import InputFileError, MissingFileError
+from pushaff.core.errors import InputFileError, MissingFileError
 from pushaff.logs.reader import CorruptLogError, check_head, read_records  # noqa: F401
 
 
@@ -65,10 +65,10 @@ def status_line(path) -> tuple[str, bool]:
 def main(argv: list[str] | None = None) -> int:
     """A file: its description (a corrupt or unreadable one is an error). A directory: one
     line per .mcap log under it (recursively); status 1 if any is corrupt or unreadable.
-    `render ...`: an episode video (pushaff.video)."""
+    `render ...`: an episode video (pushaff.logs.render)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["render"]:
-        from pushaff.video import main as render
+        from pushaff.logs.render import main as render
 
         return render(argv[1:])
     ap = argparse.ArgumentParser(prog="python -m pushaff.logs", description=describe.__doc__)
@@ -106,6 +106,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    from pushaff.entry import cli
+    from pushaff.core.entry import cli
 
     sys.exit(cli(main))

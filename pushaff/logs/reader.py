@@ -13,10 +13,10 @@ import numpy as np
 from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
 
-from pushaff.errors import InputFileError, MissingFileError
+from pushaff.core.errors import InputFileError, MissingFileError
 from pushaff.logs.schema import READABLE_VERSIONS, _array, _decode_image, _depth_m, _points  # noqa: F401
+from pushaff.objects.shape import Shape
 from pushaff.rig.base import Observation, PushResult
-from pushaff.shapes import Shape
 
 
 # ---- reader -----------------------------------------------------------------------------
@@ -253,7 +253,7 @@ def _attach(step: Step, topic: str, msg: dict) -> None:
 def check_head(path, head: dict | None) -> dict:
     """A log's /pushaff/metadata message, if there is one and its format version is one
     this pushaff reads; else InputFileError naming the file. The one check of every reader
-    (read_episode, pushaff.video.load, the status lines of `python -m pushaff.logs`)."""
+    (read_episode, pushaff.logs.render.load, the status lines of `python -m pushaff.logs`)."""
     if head is None:
         raise InputFileError(f"{path}: no /pushaff/metadata message; not a pushaff episode "
                              "log (or cut before its first message)")

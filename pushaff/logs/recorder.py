@@ -12,7 +12,7 @@ import numpy as np
 from foxglove import messages as fm
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
-from pushaff.errors import ConfigError
+from pushaff.core.errors import ConfigError
 from pushaff.logs.schema import (  # noqa: F401 (the message helpers this module builds with)
     _FREE,
     _NUM,
@@ -48,8 +48,8 @@ from pushaff.logs.schema import (  # noqa: F401 (the message helpers this module
     depth_image,
     topic_schema,
 )
+from pushaff.objects.shape import Shape
 from pushaff.rig.base import Observation, PushResult
-from pushaff.shapes import Shape
 
 
 # ---- live view ----------------------------------------------------------------------------

@@ -4,16 +4,16 @@ Fast and deterministic: closed-loop planner runs without a simulator. The world 
 out in finer substeps (default 1 mm) than the planner's 5 mm, with the object's true
 centre of mass and limit surface (of a rigid object on an elastic table, as in
 pybullet), so the planner still plans with an approximate model. Pushes start as every
-rig starts them (pushaff.push).
+rig starts them (pushaff.dynamics.push_path).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from pushaff.errors import require
-from pushaff.physics import rollout
-from pushaff.push import approach, back_off, gap_clear
+from pushaff.core.errors import require
+from pushaff.dynamics.push_path import approach, back_off, gap_clear
+from pushaff.dynamics.quasistatic import rollout
 from pushaff.rig.base import Observation, Placement, PoseSensor, PushResult, Rig, Truth
 
 

@@ -15,18 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pushaff.errors import require
-from pushaff.shapes import Shape
-
-
-@dataclass
-class ObjectParams:
-    """Physical properties of the object on the rig (SI units)."""
-
-    com: np.ndarray  # (2,) centre of mass in the object (outline) frame, metres
-    mass: float = 0.5  # kg
-    mu_surface: float = 0.3  # object-table friction coefficient
-    mu_pusher: float = 0.5  # pusher-object friction coefficient
+from pushaff.core.errors import require
+from pushaff.objects.params import ObjectParams
+from pushaff.objects.shape import Shape
 
 
 @dataclass

@@ -1,6 +1,7 @@
 """The simulated rig: a `Rig` backed by the pybullet `SimWorld`.
 
-Pushes start as every rig starts them (pushaff.push): behind the contact along the push
+Pushes start as every rig starts them (pushaff.dynamics.push_path): behind the contact along the
+push
 line, backed off while the start would overlap the object at its true pose. On a flat or
 convex edge at the true pose the pusher therefore touches exactly at `contact` and is then
 displaced by exactly `u` (minus the soft contact's ≈0.2 mm compression). When Bullet's
@@ -16,9 +17,9 @@ from collections import deque
 
 import numpy as np
 
-from pushaff.errors import ConfigError
-from pushaff.geometry import rotate, to_world
-from pushaff.push import approach, back_off
+from pushaff.core.errors import ConfigError
+from pushaff.core.geometry import rotate, to_world
+from pushaff.dynamics.push_path import approach, back_off
 from pushaff.rig.base import Observation, Placement, PoseSensor, PushResult, Rig, Truth
 from pushaff.sim import SimConfig, SimPushResult, SimWorld
 from pushaff.sim.realism import Realism
@@ -38,7 +39,7 @@ class SimRig(Rig):
     contact caches survive a reset of the pose: the same push then ends ~5e-8 rad off;
     ~50 ms a reset; pushaff.envs sets it, `+rig.reload=true` in the harness). Other
     keyword arguments are `SimConfig` fields (overriding `cfg`), so
-    `pushaff.rig.make_rig` can pass a `rig` config group straight through:
+    `pushaff.agent.build.make_rig` can pass a `rig` config group straight through:
     `SimRig(clearance=0.002, push_speed=0.02, ...)`.
     """
 
@@ -121,7 +122,7 @@ class SimRig(Rig):
 
     def plan_start(self, contact: np.ndarray, normal: np.ndarray,
                    u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(pusher start, pusher displacement) of a push (pushaff.push)."""
+        """(pusher start, pusher displacement) of a push (pushaff.dynamics.push_path)."""
         start, move, d = approach(contact, normal, u, self.cfg.pusher_radius,
                                   self.cfg.clearance)
         start, move, _ = back_off(start, move, d, lambda s: self._gap(s) >= self.min_gap)

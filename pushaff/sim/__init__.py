@@ -4,19 +4,9 @@
 a private DIRECT client); `bodies` turns an outline into collision prisms, support feet
 and URDF text (pure numpy); `camera` holds the rendering-side sensor models and the table
 texture (pure numpy); `probes` measures a loaded world's friction (tests, benchmarks).
-The names below are those callers import from `pushaff.sim`; triangulation, the area
-sampler and the outline helpers are `pushaff.shapes`'s, re-exported here as before.
+The outline helpers these build on live in `pushaff.objects.polygon`.
 """
 
-from pushaff.rig.base import ObjectParams
-from pushaff.shapes import (
-    Shape,
-    area_samples,
-    foot_loads,
-    signed_area,
-    simplify_outline,
-    triangulate,
-)
 from pushaff.sim.bodies import (
     base_feet,
     centre_feet,
@@ -42,12 +32,12 @@ from pushaff.sim.probes import friction_torque_ratio, sliding_friction_ratio
 from pushaff.sim.world import SimConfig, SimPushResult, SimWorld
 
 __all__ = [
-    "ObjectParams", "Shape", "SimConfig", "SimPushResult", "SimWorld", "area_samples",
+    "SimConfig", "SimPushResult", "SimWorld", "area_samples",
     "base_feet", "centre_feet", "clip_halfplane", "convex_decomposition", "convex_hull",
     "convex_pieces", "depth_sensor_model", "extrusion_obj", "farthest_points", "foot_loads",
     "friction_torque_ratio", "hull_foot_sites", "kmeans", "limit_surface_ratio",
     "pressure_limit_surface_ratio", "prism_obj", "rgb_sensor_model", "shrink_piece",
-    "signed_area", "simplify_outline", "slab_inertia", "sliding_friction_ratio",
+    "slab_inertia", "sliding_friction_ratio",
     "spread_feet", "support_feet", "support_margin", "table_texture", "triangulate",
     "write_png",
 ]

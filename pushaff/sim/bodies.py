@@ -6,7 +6,7 @@ stands on small sphere feet (`support_feet`: convex-hull sites and k-means cells
 on the COM with equal loads and spread to the friction torque of a rigid object on an
 elastic table, `pressure_limit_surface_ratio`); and the generated URDF's mesh and inertia
 text (`prism_obj`, `extrusion_obj`, `slab_inertia`). Triangulation and the area sampler
-live in `pushaff.shapes` (`triangulate`, `area_samples`). `pushaff.sim.world` assembles
+live in `pushaff.objects.shape` (`triangulate`, `area_samples`). `pushaff.sim.world` assembles
 these into a body.
 """
 
@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from pushaff.geometry import turn
-from pushaff.shapes import Shape, foot_loads, simplify_outline, triangulate
+from pushaff.core.geometry import turn
+from pushaff.objects.polygon import foot_loads, simplify_outline, triangulate
+from pushaff.objects.shape import Shape
 
 # ==== convex decomposition ==================================================================
 

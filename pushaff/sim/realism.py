@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pushaff.errors import ConfigError
+from pushaff.core.errors import ConfigError
 
 # knob -> {magnitude field: (default, largest allowed value at scale 1)}
 KNOBS: dict[str, dict[str, tuple[float, float]]] = {

@@ -48,17 +48,17 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-from pushaff.errors import ConfigError, require
-from pushaff.geometry import rotate_cs, wrap
-from pushaff.rig.base import ObjectParams
-from pushaff.shapes import (
-    Shape,
+from pushaff.core.errors import ConfigError, require
+from pushaff.core.geometry import rotate_cs, wrap
+from pushaff.objects.params import ObjectParams
+from pushaff.objects.polygon import (
     ShapeError,
     area_samples,
     signed_area,
     simplify_outline,
     triangulate,
 )
+from pushaff.objects.shape import Shape
 from pushaff.sim.bodies import (
     _origin,
     base_feet,

@@ -1,0 +1,73 @@
+"""From config to object, the one way: a config node with `_target_` names the class or
+function that takes its keys (Hydra's `instantiate`). `check_targets` runs when the
+config is composed, before any work, so a mistyped key fails then, naming the key."""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+import inspect
+from typing import Any
+
+from pushaff.core.errors import ConfigError
+
+# keys Hydra's instantiate reads itself
+HYDRA_KEYS = {"_target_", "_partial_", "_recursive_", "_convert_", "_args_"}
+
+
+def locate(path: str) -> Any:
+    """The object a `_target_` string names (module.attr or module.Class.attr)."""
+    parts = path.split(".")
+    for cut in range(len(parts) - 1, 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ModuleNotFoundError:
+            continue
+        try:
+            for name in parts[cut:]:
+                obj = getattr(obj, name)
+        except AttributeError:
+            break
+        return obj
+    raise ConfigError(f"_target_ '{path}' names nothing importable")
+
+
+def accepted_keys(target: Any) -> set[str] | None:
+    """The keyword arguments `target` takes (None: any: it has **kwargs, or no signature
+    Python can read, as some builtins)."""
+    try:
+        params = inspect.signature(target).parameters.values()
+    except (TypeError, ValueError):
+        return None
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        return None
+    return {p.name for p in params if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                                                  inspect.Parameter.KEYWORD_ONLY)}
+
+
+def check_targets(cfg: Any, where: str = "") -> None:
+    """Every `_target_` node's keys against its target's arguments, recursively; raises
+    ConfigError naming the first unknown key (with the closest known one)."""
+    from omegaconf import DictConfig, ListConfig
+
+    if isinstance(cfg, ListConfig):
+        for i, item in enumerate(cfg):
+            check_targets(item, f"{where}[{i}]")
+        return
+    if not isinstance(cfg, DictConfig):
+        return
+    keys = [str(k) for k in cfg.keys()]
+    if "_target_" in keys:
+        target = str(cfg._target_)
+        known = accepted_keys(locate(target))
+        if known is not None:
+            for key in keys:
+                if key not in known and key not in HYDRA_KEYS:
+                    near = difflib.get_close_matches(key, sorted(known), n=1)
+                    hint = f"; did you mean '{near[0]}'?" if near else ""
+                    raise ConfigError(f"{where + '.' if where else ''}{key}: not a key of "
+                                      f"{target} (one of {', '.join(sorted(known))}){hint}")
+    for key in keys:
+        if key.startswith("_") or cfg._get_node(key)._is_interpolation():
+            continue
+        check_targets(cfg[key], f"{where}.{key}" if where else key)

@@ -1,0 +1,26 @@
+"""Package exports resolved on first use (PEP 562), so that importing one light module of
+a package (`pushaff.estimation.ekf`) does not import its heavy siblings (torch)."""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any, Callable
+
+
+def exports(package: str, where: dict[str, str]) -> tuple[Callable[[str], Any],
+                                                          Callable[[], list[str]]]:
+    """`__getattr__` and `__dir__` for `package`, whose public name N lives in its
+    submodule `where[N]`."""
+
+    def __getattr__(name: str) -> Any:
+        if name not in where:
+            raise AttributeError(f"module '{package}' has no attribute '{name}'")
+        value = getattr(importlib.import_module(f"{package}.{where[name]}"), name)
+        globals_of_package = importlib.import_module(package).__dict__
+        globals_of_package[name] = value  # later lookups skip this function
+        return value
+
+    def __dir__() -> list[str]:
+        return sorted(where)
+
+    return __getattr__, __dir__

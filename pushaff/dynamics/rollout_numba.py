@@ -1,0 +1,154 @@
+"""The substep rollout of pushaff.dynamics.quasistatic compiled with numba (docs/design.md §8).
+
+`rollout_reference` in pushaff.dynamics.quasistatic is the readable numpy version; this kernel
+performs
+the same floating-point operations in the same order per push, so it returns the same bits
+(tests/test_rollout_numba.py checks it on random pushes). Two things stay in numpy, outside
+the kernel, because numpy's vectorised arctan differs from libm's in the last bit: the
+friction-cone half-angle arctan(mu) and its cosine and sine are passed in. The one libm
+call left whose last bit may differ from numpy's is arctan2 in choosing the motion-cone
+edge to slide along; it decides only between two edges at practically equal angles.
+
+The numpy version costs O(B V) array operations per substep (B pushes, V outline vertices)
+plus some forty numpy calls' overhead; here a substep of one push is a loop over the
+outline's edges, with no temporaries.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _closest(qx, qy, ax, ay, ex, ey, ee):
+    """Closest outline point to (qx, qy): (px, py, squared distance) as Shape.closest_point."""
+    best, bx, by = np.inf, 0.0, 0.0
+    for v in range(len(ax)):
+        dx, dy = qx - ax[v], qy - ay[v]
+        t = (dx * ex[v] + dy * ey[v]) / ee[v]
+        t = min(max(t, 0.0), 1.0)
+        px, py = ax[v] + t * ex[v], ay[v] + t * ey[v]
+        wx, wy = qx - px, qy - py
+        d2 = wx * wx + wy * wy
+        if d2 < best:  # strict: the first minimum, as np.argmin
+            best, bx, by = d2, px, py
+    return bx, by, best
+
+
+@njit(cache=True)
+def _contains(qx, qy, ax, ay, by, dx, dy):
+    """Crossing rule, as Shape.contains."""
+    count = 0
+    for v in range(len(ax)):
+        if (ay[v] > qy) != (by[v] > qy):
+            if qx < ax[v] + (qy - ay[v]) * dx[v] / dy[v]:
+                count += 1
+    return count % 2 == 1
+
+
+@njit(cache=True)
+def _contact_map(rx, ry, l2, fx, fy):
+    """A f (physics._contact_map)."""
+    px, py = -ry, rx
+    k = (px * fx + py * fy) / l2
+    return fx + px * k, fy + py * k
+
+
+@njit(cache=True)
+def _push_motion(rx, ry, nx, ny, ux, uy, l, ca, sa, car, sar):
+    """physics.push_motion for one push; (ca, sa), (car, sar): cos, sin of +-arctan(mu)."""
+    l2 = l * l
+    vlx, vly = _contact_map(rx, ry, l2, ca * nx - sa * ny, sa * nx + ca * ny)
+    vrx, vry = _contact_map(rx, ry, l2, car * nx - sar * ny, sar * nx + car * ny)
+    inside = (vrx * uy - vry * ux >= 0) and (ux * vly - uy * vlx >= 0)
+    ang_l = math.atan2(abs(vlx * uy - vly * ux), vlx * ux + vly * uy)
+    ang_r = math.atan2(abs(vrx * uy - vry * ux), vrx * ux + vry * uy)
+    bx, by = (vlx, vly) if ang_l <= ang_r else (vrx, vry)
+    vb_n = bx * nx + by * ny
+    u_n = ux * nx + uy * ny
+    scale = u_n / vb_n if vb_n > 1e-12 else 0.0
+    if not u_n > 0:
+        vx, vy = 0.0, 0.0
+    elif inside:
+        vx, vy = ux, uy
+    else:
+        vx, vy = bx * scale, by * scale
+    px, py = -ry, rx
+    k = (px * vx + py * vy) / (l2 + (rx * rx + ry * ry))
+    fx, fy = vx - px * k, vy - py * k
+    return fx, fy, (rx * fy - ry * fx) / l2
+
+
+@njit(cache=True)
+def rollout_kernel(outline, edges, ee, crossing, pose, com, l, cone, start, du, radius,
+                   contact_tol, poses, lost, pusher):
+    """Fill poses (B, S+1, 3), lost (B, S), pusher (B, S+1, 2) as physics.rollout_reference.
+
+    outline (V, 2), edges (V, 2) and ee (V,): Shape._edges; crossing (5, V):
+    Shape._crossing_terms; pose (B, 3), com (B, 2), l (B,), cone (B, 4): cos, sin of
+    arctan(mu) and of -arctan(mu); start, du (B, 2).
+    """
+    ax, ay, ex, ey = outline[:, 0], outline[:, 1], edges[:, 0], edges[:, 1]
+    cax, cay, cby, cdx, cdy = crossing[0], crossing[1], crossing[2], crossing[3], crossing[4]
+    n_steps = lost.shape[1]
+    for b in range(pose.shape[0]):
+        x, y, th = pose[b, 0], pose[b, 1], pose[b, 2]
+        qx, qy = start[b, 0], start[b, 1]
+        dux, duy = du[b, 0], du[b, 1]
+        cx, cy = com[b, 0], com[b, 1]
+        gone, touched = False, False
+        poses[b, 0, 0], poses[b, 0, 1], poses[b, 0, 2] = x, y, th
+        pusher[b, 0, 0], pusher[b, 0, 1] = qx, qy
+        for k in range(n_steps):
+            c, s = math.cos(-th), math.sin(-th)  # into the object frame
+            rx, ry = qx - x, qy - y
+            ox, oy = c * rx - s * ry, s * rx + c * ry
+            px, py, d2 = _closest(ox, oy, ax, ay, ex, ey, ee)
+            dist = math.sqrt(d2)
+            inside = _contains(ox, oy, cax, cay, cby, cdx, cdy)
+            gap = (-dist if inside else dist) - radius
+            gone = gone or (touched and gap > contact_tol)
+            touched = touched or gap <= contact_tol
+            dx, dy = px - ox, py - oy
+            nd = max(math.sqrt(dx * dx + dy * dy), 1e-12)
+            if inside:
+                dx, dy = -dx, -dy
+            nx, ny = dx / nd, dy / nd
+            uox, uoy = c * dux - s * duy, s * dux + c * duy
+            frac = 1.0 - max(gap, 0.0) / max(uox * nx + uoy * ny, 1e-12)
+            frac = min(max(frac, 0.0), 1.0)
+            push = max(-gap, 0.0)
+            ux, uy = uox * frac + push * nx, uoy * frac + push * ny
+            if touched and not gone:
+                fx, fy, dth = _push_motion(px - cx, py - cy, nx, ny, ux, uy, l[b],
+                                           cone[b, 0], cone[b, 1], cone[b, 2], cone[b, 3])
+                cw, sw = math.cos(th), math.sin(th)
+                # pose_compose(pose, rotate(f, th), dth, com)
+                wx, wy = cw * fx - sw * fy, sw * fx + cw * fy
+                comx, comy = cw * cx - sw * cy + x, sw * cx + cw * cy + y
+                th_new = th + dth
+                cn, sn = math.cos(th_new), math.sin(th_new)
+                x = comx + wx - (cn * cx - sn * cy)
+                y = comy + wy - (sn * cx + cn * cy)
+                th = th_new
+            qx, qy = qx + dux, qy + duy
+            poses[b, k + 1, 0], poses[b, k + 1, 1], poses[b, k + 1, 2] = x, y, th
+            pusher[b, k + 1, 0], pusher[b, k + 1, 1] = qx, qy
+            lost[b, k] = gone or not touched
+
+
+def warm() -> None:
+    """Load the kernel now (from numba's on-disk cache; compiled on a cold cache), so that
+    the first planning step of a process does not pay for it. physics.rollout passes every
+    array C-contiguous and writable, so this call's types are the ones every call has and
+    one cached overload serves them all (docs/performance.md, first step)."""
+    tri = np.array([[0.0, 0.0], [0.02, 0.0], [0.0, 0.02]])
+    edges = np.roll(tri, -1, axis=0) - tri
+    crossing = np.ones((5, 3))
+    rollout_kernel(tri, edges, np.einsum("ij,ij->i", edges, edges), crossing,
+                   np.zeros((1, 3)), np.zeros((1, 2)), np.full(1, 0.01), np.ones((1, 4)),
+                   np.zeros((1, 2)), np.zeros((1, 2)), 0.005, 0.001, np.empty((1, 2, 3)),
+                   np.empty((1, 1), np.bool_), np.empty((1, 2, 2)))

@@ -1,0 +1,176 @@
+"""Estimators: what the controller believes about the object (docs/design.md §1).
+
+An estimator tracks the object in its own frame: the outline frame of a known shape
+(`frame = "outline"`), or the frame perception defines at the first image
+(`frame = "perceived"`: origin at the top face's centroid, axes the world's). It reads
+only what an Observation offers a controller: images, the pusher and `measured_pose`.
+`GroundTruth` is the one exception, an oracle for the paper's experiments 2 and 3 that
+is handed the rig's truth accessor; it is refused where the rig hides the truth.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pushaff.core.errors import ConfigError
+from pushaff.dynamics.affordance import State
+from pushaff.estimation.ekf import EKFConfig, PushEKF
+from pushaff.objects.shape import Shape
+from pushaff.perception.pipeline import PerceptionError
+
+
+class Estimator:
+    """What the controller asks of an estimator."""
+
+    shape: Shape  # the outline it knows, in its own frame
+    frame = "outline"
+    first_pose: np.ndarray | None = None  # its first estimate (defines a perceived frame)
+    measurement: np.ndarray | None = None  # the pose it measured from the latest frame
+    frames_every = 0.0  # m of pusher travel between camera frames it wants during a push
+    covariance = None
+
+    def start(self, obs) -> None:
+        raise NotImplementedError
+
+    def step(self, result, obs) -> None:
+        raise NotImplementedError
+
+    @property
+    def state(self) -> State:
+        raise NotImplementedError
+
+    @property
+    def rot_observable(self) -> bool:
+        """False where perception cannot see the orientation (continuous symmetry)."""
+        perception = getattr(self, "perception", None)
+        return perception is None or perception.rot_observable
+
+
+class GroundTruth(Estimator):
+    """The true state (an oracle for the paper's experiments 2 and 3): pose, COM, l and mu
+    read from `truth`, the rig's truth accessor (`Rig.truth`), never from observations."""
+
+    def __init__(self, shape: Shape, truth):
+        self.shape, self.truth = shape, truth
+
+    def start(self, obs) -> None:
+        t = self.truth()
+        self.com, self.mu = t.params.com, t.params.mu_pusher
+        self.l = t.l if t.l is not None else self.shape.limit_surface_ratio(self.com)
+        self.pose = self.first_pose = t.pose
+
+    def step(self, result, obs) -> None:
+        self.pose = self.truth().pose
+
+    @property
+    def state(self) -> State:
+        return State(self.pose, self.com, self.l, self.mu)
+
+
+class Tracker(Estimator):
+    """An external tracker's state, as on the paper's real rig: the pose is the rig's pose
+    sensor (`measured_pose`: the true pose plus the tracker's noise, `rig.pose_sensor`),
+    the object is known (COM from its mass data, `Shape.mass_properties`), and l and mu
+    are the model's: uniform pressure about that COM and the nominal `mu`. Nothing is
+    read from the rig's truth, so it runs where the rig hides it."""
+
+    def __init__(self, shape: Shape, mu: float):
+        self.shape, self.mu = shape, float(mu)
+        self.com = shape.mass_properties()[1] if shape.is_weighted else shape.centroid
+        self.l = shape.limit_surface_ratio(self.com)
+
+    def start(self, obs) -> None:
+        self.pose = self.measurement = self.first_pose = PoseSensorEKF._measure(obs)
+
+    def step(self, result, obs) -> None:
+        self.pose = self.measurement = PoseSensorEKF._measure(obs)
+
+    @property
+    def state(self) -> State:
+        return State(self.pose, self.com, self.l, self.mu)
+
+
+class PoseSensorEKF(Estimator):
+    """The EKF fed by the executed pushes and the rig's pose sensor (no camera)."""
+
+    def __init__(self, shape: Shape, ekf: EKFConfig, radius: float):
+        self.shape, self.ekf_cfg, self.radius = shape, ekf, radius
+
+    @staticmethod
+    def _measure(obs) -> np.ndarray:
+        if obs.measured_pose is None:
+            raise ConfigError("estimation=ekf without perception observes the rig's pose "
+                             "sensor, and this observation has no measured_pose (a camera "
+                             "rig needs perception=cnn)")
+        return obs.measured_pose
+
+    def start(self, obs) -> None:
+        self.measurement = self.first_pose = self._measure(obs)
+        self.ekf = PushEKF(self.shape, self.ekf_cfg, self.measurement, self.radius)
+
+    def step(self, result, obs) -> None:
+        self.ekf.predict(result.start, result.end - result.start)
+        self.measurement = self._measure(obs)
+        self.ekf.update(self.measurement)
+
+    @property
+    def state(self) -> State:
+        return self.ekf.state
+
+    @property
+    def covariance(self):
+        return self.ekf.P
+
+
+class PerceivedEKF(PoseSensorEKF):
+    """Perception in the loop (the paper's full system). The object is unknown: the shape
+    comes from perception's first frame, in the perceived frame, and the EKF tracks that
+    frame from the perceived poses; its observation noise is perception's accuracy."""
+
+    frame = "perceived"
+
+    def __init__(self, perception, ekf: EKFConfig, radius: float):
+        self.perception, self.radius = perception, radius
+        pc = perception.cfg
+        self.ekf_cfg = EKFConfig(**{**ekf.__dict__, "r_pos": pc.pos_std,
+                                    "r_rot_deg": pc.rot_std_deg})
+
+    def start(self, obs) -> None:
+        p = self.perception.reset(obs)
+        self.shape = self.perception.shape
+        # a symmetric object is followed through frames during each push (its orientation
+        # would otherwise rest on the model's prediction to pick among equivalent ones)
+        self.frames_every = self.perception.frames_every
+        self.measurement = self.first_pose = p.pose
+        self.ekf = PushEKF(self.shape, self.ekf_cfg, p.pose, self.radius)
+
+    def step(self, result, obs) -> None:
+        self.ekf.predict(result.start, result.end - result.start)
+        pred = float(self.ekf.state.pose[2])
+        p = self.perception.observe(obs, prior_theta=self._symmetric_prior(result, pred))
+        self.measurement = p.pose
+        self.ekf.update(self.measurement)
+
+    def _symmetric_prior(self, result, pred: float) -> float:
+        """The orientation that picks among a symmetric object's equivalent ones: the
+        frames taken during the push, followed from the last one seen; the model's
+        prediction when there are none or none could be read (not the orientation before
+        the push, 60 deg off after a push that turned a hexagon by more than 30 deg)."""
+        prior, seen = follow_frames(self.perception, result.frames)
+        return prior if seen else pred
+
+
+def follow_frames(perception, frames) -> tuple[float, int]:
+    """A symmetric object's orientation followed through the frames taken during a push
+    from the last one seen, and how many frames could be read (a frame the pusher hides
+    too much is skipped)."""
+    prior, seen = perception.last_theta, 0
+    for f in frames:
+        try:
+            q = perception.observe(f, prior_theta=prior - f.yaw_offset, copies=False)
+        except PerceptionError:
+            continue
+        prior, seen = math.remainder(q.theta + f.yaw_offset, 2 * math.pi), seen + 1
+    return prior, seen

@@ -1,0 +1,17 @@
+"""An object's physical properties: centre of mass, mass and friction."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class ObjectParams:
+    """Physical properties of the object on the rig (SI units)."""
+
+    com: np.ndarray  # (2,) centre of mass in the object (outline) frame, metres
+    mass: float = 0.5  # kg
+    mu_surface: float = 0.3  # object-table friction coefficient
+    mu_pusher: float = 0.5  # pusher-object friction coefficient

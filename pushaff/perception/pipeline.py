@@ -1,0 +1,567 @@
+"""Perception: RGB-D frame + calibration -> object mask, position, orientation, shape.
+
+The perceived object frame. An unknown object has no outline frame of its own, so
+perception defines one at the first frame of an episode: its origin is the area centroid
+of the object's top face (from the mask and depth), its axes are the world axes at that
+frame. Later frames give the centroid again (position) and the rotation of the current
+top-down view against the first one (orientation relative to the first frame). The
+outline and normals (the shape encoding) are computed once, at the first frame, in this
+frame.
+
+Geometry. The camera is calibrated (K, camera_T_world in the OpenCV convention, as
+`pushaff.sim.SimWorld.camera`). The object's top face is a plane z = h, h from the median
+depth of the mask; the 100x100 object-centric top-down view is that plane resampled on a
+grid of `extent` metres around the centroid (row 0 is the largest y, as
+`pushaff.objects.shape.rasterise`): the mask is sampled bilinearly, so the view is a soft mask
+with sub-pixel edges.
+
+Orientation. The current view is compared with the first view rotated by candidate angles
+(mean squared difference of the soft masks): every `coarse_step_deg` over the full circle,
+then finer steps around the chosen minimum. A symmetric object (the hexagon: every 60
+degrees) has several minima of almost equal score (measured on the dataset: symmetric copies
+within 0.005 of the best, as a fraction of the object's area, other minima 0.28 and more);
+all minima within `symmetry_tol` of the best are kept and the one nearest the prior (the
+previous estimate or the EKF's prediction) wins, so the estimate follows the object
+continuously instead of jumping between symmetric poses. The first view's symmetry order
+is detected (`symmetry_order`); with continuous symmetry (a disc) the orientation is
+unobservable and is not measured at all.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from pushaff.core.errors import ConfigError, UserError, require
+from pushaff.core.geometry import wrap
+from pushaff.objects.polygon import ShapeError
+from pushaff.objects.shape import Shape
+
+
+class PerceptionError(UserError):
+    """A frame perception cannot use (no object, bad depth); the message says why."""
+
+
+@dataclass
+class PerceptionConfig:
+    size: int = 100  # pixels of the top-down view (the shape-encoding size)
+    extent: float = 0.2  # m covered by the top-down view
+    min_pixels: int = 20  # fewer mask pixels than this: no object in the frame
+    mask_threshold: float = 0.5  # segmentation probability -> mask
+    depth_range: tuple[float, float] = (0.2, 5.0)  # m of plausible depths (units check)
+    coarse_step_deg: float = 4.0
+    fine_steps_deg: tuple[float, ...] = (1.0, 0.25, 0.05)
+    symmetry_tol: float = 0.05  # minima within best + tol (area fraction) are symmetric
+    continuous_tol: float = 0.035  # a first view matching itself this well at every angle
+    # has continuous symmetry (a disc: 0.014 from pixelisation; an octagon 0.075, hex 0.14)
+    max_order: int = 12  # highest discrete symmetry order looked for
+    crop: int = 0  # px: segment a crop x crop window around the last frame's mask (the
+    # object and `crop_margin` around it inside; else the whole frame); 0: whole frames
+    crop_margin: int = 12
+    simplify_px: float = 0.7  # polygon approximation tolerance of the outline, pixels
+    pos_std: float = 0.0005  # m, rad: the observation noise the EKF assumes for perceived
+    rot_std_deg: float = 0.5  # poses (measured: 0.2 mm, 0.2 deg median; tails larger)
+    track_every: float = 0.01  # m of pusher travel between frames taken during a push of
+    # a symmetric object, so the orientation is followed in steps below the symmetry
+    # angle (0: off; only the frame after each push); at most this, and less where
+    track_spin_deg: float = 40.0  # a spin at this rate (degrees per cm of travel; the
+    # fastest measured, docs/robustness.md) would turn it by more than a third of its
+    # symmetry angle between frames (hexagon: 5 mm)
+
+    def __post_init__(self):
+        self.depth_range = tuple(float(v) for v in self.depth_range)
+        self.fine_steps_deg = tuple(float(v) for v in self.fine_steps_deg)
+        require(self, "perception", non_negative=("crop", "crop_margin"))
+        require(self, "perception", positive=("size", "extent", "min_pixels",
+                                              "coarse_step_deg", "pos_std", "rot_std_deg",
+                                              "track_spin_deg"),
+                non_negative=("symmetry_tol", "simplify_px", "track_every",
+                                                "continuous_tol", "max_order"))
+        if self.size < 16:
+            raise ConfigError(f"perception.size={self.size}: at least 16 pixels")
+
+
+# ---- camera geometry -------------------------------------------------------------------
+def pixel_rays(uv: np.ndarray, K: np.ndarray, cam_T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(origin (3,), directions (N, 3)) in the world of pixels (N, 2) = (col, row)."""
+    uv = np.asarray(uv, float)
+    d_cam = np.stack([(uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1],
+                      np.ones(len(uv))], axis=-1)
+    return cam_T[:3, 3], d_cam @ cam_T[:3, :3].T
+
+
+def backproject(uv: np.ndarray, z: np.ndarray, K: np.ndarray, cam_T: np.ndarray) -> np.ndarray:
+    """World points (N, 3) of pixels (N, 2) at optical-axis depths z (N,)."""
+    o, d = pixel_rays(uv, K, cam_T)
+    return o + d * np.asarray(z, float)[:, None]
+
+
+def plane_points(uv: np.ndarray, height: float, K: np.ndarray, cam_T: np.ndarray) -> np.ndarray:
+    """World xy (N, 2) where the rays of pixels (N, 2) meet the plane z = height."""
+    o, d = pixel_rays(uv, K, cam_T)
+    t = (height - o[2]) / d[:, 2]
+    return (o + d * t[:, None])[:, :2]
+
+
+def project(xyz: np.ndarray, K: np.ndarray, cam_T: np.ndarray) -> np.ndarray:
+    """Pixels (N, 2) = (col, row) of world points (N, 3)."""
+    world_T_cam = np.linalg.inv(cam_T)
+    p = np.asarray(xyz, float) @ world_T_cam[:3, :3].T + world_T_cam[:3, 3]
+    return np.stack([K[0, 0] * p[:, 0] / p[:, 2] + K[0, 2],
+                     K[1, 1] * p[:, 1] / p[:, 2] + K[1, 2]], axis=-1)
+
+
+def view_grid(centre, size: int, extent: float) -> tuple[np.ndarray, np.ndarray]:
+    """World x, y (size, size) of the top-down view's pixel centres around `centre`."""
+    px = extent / size
+    coords = (np.arange(size) + 0.5) * px - extent / 2
+    gx, gy = np.meshgrid(coords, coords[::-1])
+    return gx + centre[0], gy + centre[1]
+
+
+def check_rgb(rgb) -> np.ndarray:
+    """The colour image as (H, W, 3) uint8 0..255, or PerceptionError naming its dtype and
+    range: a float 0..1 image would read as almost black, and segment as one whole-image
+    mask (a pose about 10 cm off) instead of failing."""
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise PerceptionError(f"colour image of shape {rgb.shape}: perception needs (H, W, 3) "
+                              "uint8 RGB")
+    if rgb.dtype != np.uint8:
+        lo, hi = (float(np.nanmin(rgb)), float(np.nanmax(rgb))) if rgb.size else (0.0, 0.0)
+        hint = ("(rgb * 255).round().astype(np.uint8)" if hi <= 1.0 else
+                "rgb.astype(np.uint8)" if lo >= 0 and hi <= 255 else "uint8 0..255 values")
+        raise PerceptionError(f"colour image is {rgb.dtype} with values {lo:.3g}..{hi:.3g}; "
+                              f"perception needs uint8 0..255 RGB (convert with {hint})")
+    return rgb
+
+
+def check_frame(depth: np.ndarray, shape_hw: tuple[int, int], cfg: PerceptionConfig) -> None:
+    if depth is None:
+        raise PerceptionError("no depth image: perception needs RGB-D frames")
+    if depth.shape != tuple(shape_hw):
+        raise PerceptionError(f"depth image of size {depth.shape} does not match the colour "
+                              f"image {tuple(shape_hw)}")
+    valid = depth[np.isfinite(depth) & (depth > 0)]
+    if valid.size == 0:
+        raise PerceptionError("depth image has no valid pixels")
+    med = float(np.median(valid))
+    lo, hi = cfg.depth_range
+    if not lo <= med <= hi:
+        hint = " (millimetres? depth must be in metres)" if med > hi else ""
+        raise PerceptionError(f"median depth {med:.3g} outside the plausible range "
+                              f"{lo}-{hi} m{hint}")
+
+
+def top_height(mask: np.ndarray, depth: np.ndarray, K, cam_T) -> float:
+    """World z of the object's top face: median over mask pixels with valid depth."""
+    rows, cols = np.nonzero(mask & np.isfinite(depth) & (depth > 0))
+    if len(rows) == 0:
+        return 0.0  # no depth on the object (holes): assume a flat object on the table
+    pts = backproject(np.stack([cols, rows], -1), depth[rows, cols], K, cam_T)
+    return float(np.median(pts[:, 2]))
+
+
+def mask_centroid(mask: np.ndarray, height: float, K, cam_T) -> np.ndarray:
+    """World xy of the mask's area centroid on the plane z = height."""
+    rows, cols = np.nonzero(mask)
+    return plane_points(np.stack([cols, rows], -1), height, K, cam_T).mean(axis=0)
+
+
+def topdown_view(prob: np.ndarray, height: float, centre, K, cam_T, size: int = 100,
+                 extent: float = 0.2) -> np.ndarray:
+    """(size, size) float32 top-down view of the image-space map `prob` (mask or
+    probability), resampled bilinearly on the plane z = height around `centre`."""
+    gx, gy = view_grid(centre, size, extent)
+    xyz = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, height)], -1)
+    uv = project(xyz, K, cam_T).astype(np.float32).reshape(size, size, 2)
+    return cv2.remap(np.asarray(prob, np.float32), uv[..., 0], uv[..., 1], cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+
+
+def locate(mask: np.ndarray, depth: np.ndarray, K, cam_T, size: int = 100,
+           extent: float = 0.2) -> tuple[float, np.ndarray, np.ndarray]:
+    """(top-face height, world xy of its centroid, top-down view around it) of a mask."""
+    h = top_height(mask, depth, K, cam_T)
+    centre = mask_centroid(mask, h, K, cam_T)
+    return h, centre, topdown_view(mask.astype(np.float32), h, centre, K, cam_T, size, extent)
+
+
+def encoding_inputs(view: np.ndarray, extent: float = 0.2, threshold: float = 0.5) -> np.ndarray:
+    """(size, size, 3) float32 shape-CNN inputs mask, x, y (ENCODING_CHANNELS[:3]) of a
+    top-down view, x and y in metres relative to the view centre (as rasterise)."""
+    size = view.shape[0]
+    gx, gy = view_grid((0.0, 0.0), size, extent)
+    m = (view >= threshold).astype(np.float32)
+    return np.stack([m, gx * m, gy * m], -1).astype(np.float32)
+
+
+# ---- orientation -----------------------------------------------------------------------
+def rotate_view(view: np.ndarray, angle: float) -> np.ndarray:
+    """The view rotated counter-clockwise (world frame, row 0 = largest y) by `angle` rad
+    about its centre."""
+    size = view.shape[0]
+    c = (size - 1) / 2.0
+    m = cv2.getRotationMatrix2D((c, c), math.degrees(angle), 1.0)
+    return cv2.warpAffine(view, m, (size, size), flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+
+
+class RotatedViews:
+    """`rotate_view(ref, a)` for a fixed reference view, kept for up to `limit` angles (the
+    coarse search's angles are the same every frame, and so are many of the first fine
+    step's): the same arrays, without their warps (~90 of a frame's 120 for an
+    asymmetric object)."""
+
+    def __init__(self, ref: np.ndarray, limit: int = 512):
+        self.ref, self.limit, self.views = ref, limit, {}
+
+    def __call__(self, angle: float) -> np.ndarray:
+        v = self.views.get(angle)
+        if v is None:
+            v = rotate_view(self.ref, angle)
+            if len(self.views) < self.limit:
+                self.views[angle] = v
+        return v
+
+
+def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray,
+            views: RotatedViews | None = None) -> np.ndarray:
+    """Squared mismatch of the rotated reference and the current view, as a fraction of
+    the current view's area (0: identical; ~0.01 from pixelisation; a wrong pose: 0.3+).
+    `views`: `ref`'s RotatedViews."""
+    area = max(float(cur.sum()), 1e-9)
+    rot = views or (lambda a: rotate_view(ref, a))
+    return np.array([float(np.sum((rot(float(a)) - cur) ** 2)) / area for a in angles])
+
+
+def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
+                   cfg: PerceptionConfig | None = None, views: RotatedViews | None = None
+                   ) -> tuple[float, float, int]:
+    """Rotation (rad, in (-pi, pi]) that maps the view `ref` onto `cur`, its score and the
+    number of near-equal (symmetric) minima found by the coarse search (`views`: `ref`'s
+    RotatedViews, if kept)."""
+    cfg = cfg or PerceptionConfig()
+    step = math.radians(cfg.coarse_step_deg)
+    angles = np.arange(-math.pi, math.pi, step)
+    s = _scores(ref, cur, angles, views)
+    # local minima of the circular score curve, and those as good as the best
+    is_min = (s <= np.roll(s, 1)) & (s <= np.roll(s, -1))
+    cand = np.flatnonzero(is_min)
+    best = s[cand].min()
+    near = cand[s[cand] <= best + cfg.symmetry_tol]
+    if prior is None:
+        pick = near[np.argmin(s[near])]
+    else:
+        pick = near[np.argmin(np.abs(wrap(angles[near] - prior)))]
+    a = refine_rotation(ref, cur, float(angles[pick]), step, cfg, views)
+    return float(wrap(a)), float(_scores(ref, cur, np.array([a]), views)[0]), int(len(near))
+
+
+def refine_rotation(ref: np.ndarray, cur: np.ndarray, a: float, width: float,
+                    cfg: PerceptionConfig, views: RotatedViews | None = None) -> float:
+    """The score minimum within `width` rad of `a`, by the finer steps of `fine_steps_deg`
+    (each with a parabola through the minimum and its neighbours)."""
+    for fine in cfg.fine_steps_deg:
+        f = math.radians(fine)
+        trial = a + np.arange(-width, width + f / 2, f)
+        ts = _scores(ref, cur, trial, views)
+        i = int(np.argmin(ts))
+        if 0 < i < len(ts) - 1:
+            den = ts[i - 1] - 2 * ts[i] + ts[i + 1]
+            off = 0.5 * (ts[i - 1] - ts[i + 1]) / den if den > 0 else 0.0
+            a = float(trial[i] + np.clip(off, -0.5, 0.5) * f)
+        else:
+            a = float(trial[i])
+        width = f
+    return a
+
+
+def symmetry_order(view: np.ndarray, cfg: PerceptionConfig | None = None) -> int:
+    """Rotational symmetry of a top-down view: 0 for continuous symmetry (a disc: its
+    orientation cannot be seen in a mask), else the largest order n <= max_order whose
+    rotations by 2 pi k / n all map the view onto itself within `symmetry_tol` (hexagon
+    6, equilateral triangle 3, rectangle 2, no symmetry 1)."""
+    cfg = cfg or PerceptionConfig()
+    every = np.radians(np.arange(cfg.coarse_step_deg, 360.0, cfg.coarse_step_deg))
+    if _scores(view, view, every).max() <= cfg.continuous_tol:
+        return 0
+    for n in range(cfg.max_order, 1, -1):
+        if _scores(view, view, 2 * np.pi * np.arange(1, n) / n).max() <= cfg.symmetry_tol:
+            return n
+    return 1
+
+
+# ---- the outline from a shape encoding -------------------------------------------------
+def shape_from_encoding(outline: np.ndarray, mask: np.ndarray | None = None,
+                        extent: float = 0.2, name: str = "perceived", thickness: float = 0.0127,
+                        simplify_px: float = 0.7) -> Shape:
+    """A polygon Shape (metres, the view's frame) from the outline map of a shape encoding
+    (and the view's mask, which fills the inside of an outline ring that is not closed)."""
+    size = outline.shape[0]
+    region = (outline >= 0.5)
+    if mask is not None:
+        region |= mask >= 0.5
+    region = region.astype(np.uint8)
+    contours, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        raise PerceptionError("the shape encoding has no outline")
+    c = max(contours, key=cv2.contourArea)
+    c = cv2.approxPolyDP(c, simplify_px, True)[:, 0, :].astype(float)  # (V, 2) col, row
+    if len(c) < 3:
+        raise PerceptionError(f"the perceived outline is degenerate ({len(c)} vertices)")
+    px = extent / size
+    pts = np.stack([(c[:, 0] + 0.5) * px - extent / 2, extent / 2 - (c[:, 1] + 0.5) * px], -1)
+    area = 0.5 * np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1])
+    if area < 0:
+        pts = pts[::-1]
+    try:
+        return Shape(name, pts, thickness, source="perception")
+    except ShapeError as e:
+        raise PerceptionError(f"the perceived outline is not a simple polygon: {e}") from e
+
+
+# ---- the perception object -------------------------------------------------------------
+@dataclass
+class Percept:
+    """What one frame gives: mask, top-down view and the perceived pose."""
+
+    mask: np.ndarray  # (H, W) bool
+    view: np.ndarray  # (size, size) float32 soft top-down mask around `centre`
+    centre: np.ndarray  # (2,) world xy of the top face's area centroid
+    height: float  # world z of the top face
+    theta: float  # rotation since the first frame, rad
+    symmetric_minima: int = 1
+    pose: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (x, y, theta) world
+
+
+def timed(method):
+    """Adds the method's wall time to the instance's `busy_ms` (the harness's perceive_ms
+    column: pushaff.agent.episode), whether it returns or raises."""
+    @functools.wraps(method)
+    def run(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            self.busy_ms = getattr(self, "busy_ms", 0.0) + (time.perf_counter() - t0) * 1e3
+    return run
+
+
+class Perception:
+    """mask -> pose of the perceived frame; the shape encoding at the first frame.
+
+    segmenter: callable (rgb, depth) -> (H, W) object probability, or None to use the
+    frame's ground-truth mask (simulation only). shape_net: callable (size, size, 3) shape-
+    CNN inputs -> (size, size, 3) outline probability, normal x, normal y; or None: the
+    outline is taken from the top-down mask itself.
+    """
+
+    def __init__(self, cfg: PerceptionConfig | None = None, segmenter=None, shape_net=None):
+        self.cfg = cfg or PerceptionConfig()
+        self.segmenter, self.shape_net = segmenter, shape_net
+        self.ref: Percept | None = None
+        self.encoding = self.shape = None
+        self.symmetries = 1  # equivalent orientations of the first view (hexagon: 6)
+        self.order = 1  # its rotational symmetry order (0: continuous, symmetry_order)
+        self.last_theta = 0.0  # the last orientation observed
+        self.copy_angles = np.zeros(1)  # rotations mapping the first view onto itself
+        self.busy_ms = 0.0  # time spent in reset() and observe(), over the object's life
+        self.ref_views: RotatedViews | None = None  # the first view's, rotated
+        self.last_box = None  # the last mask's rows and columns (row0, row1, col0, col1)
+
+    def segment(self, obs) -> np.ndarray:
+        if obs.rgb is None:
+            raise PerceptionError("the frame has no colour image: is the rig rendering? "
+                                  "(rig.render=true)")
+        check_rgb(obs.rgb)
+        check_frame(obs.depth, obs.rgb.shape[:2], self.cfg)
+        if self.segmenter is None:
+            if obs.mask is None:
+                raise PerceptionError("no segmenter and no ground-truth mask in the frame")
+            mask = np.asarray(obs.mask, bool)
+        else:
+            mask = self._segment_cnn(obs)
+        n = int(mask.sum())
+        if n < self.cfg.min_pixels:
+            self.last_box = None
+            raise PerceptionError(f"no object found: {n} mask pixels (< min_pixels="
+                                  f"{self.cfg.min_pixels})")
+        mask = largest_component(mask)
+        rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+        self.last_box = (rows[0], rows[-1] + 1, cols[0], cols[-1] + 1)
+        return mask
+
+    def _segment_cnn(self, obs) -> np.ndarray:
+        """The segmenter's mask, of the `crop` window around the last frame's mask where
+        the object lies well inside it, else of the whole frame."""
+        thr, win = self.cfg.mask_threshold, crop_window(self.last_box, obs.rgb.shape[:2],
+                                                       self.cfg)
+        if win is not None:
+            mask = np.asarray(self.segmenter(obs.rgb, obs.depth, window=win)) >= thr
+            if inside_window(mask, win, obs.rgb.shape[:2], self.cfg.crop_margin):
+                return mask
+        return np.asarray(self.segmenter(obs.rgb, obs.depth)) >= thr
+
+    def _percept(self, obs) -> Percept:
+        c = self.cfg
+        mask = self.segment(obs)
+        h, centre, view = locate(mask, obs.depth, obs.camera_K, obs.camera_T_world, c.size,
+                                 c.extent)
+        return Percept(mask, view, centre, h, 0.0)
+
+    @timed
+    def reset(self, obs) -> Percept:
+        """First frame of an episode: defines the perceived frame, computes the shape."""
+        self.last_box = None  # a new episode: the whole frame first
+        p = self._percept(obs)
+        p.pose = np.array([*p.centre, 0.0])
+        self.ref, self.last_theta = p, 0.0
+        self.ref_views = RotatedViews(p.view)
+        self.symmetries = match_rotation(p.view, p.view, 0.0, self.cfg, self.ref_views)[2]
+        self.order = symmetry_order(p.view, self.cfg)
+        self.copy_angles = self._copy_angles(p.view)
+        inputs = encoding_inputs(p.view, self.cfg.extent)
+        if self.shape_net is None:
+            self.encoding = None
+            outline = inputs[..., 0]
+        else:
+            self.encoding = np.asarray(self.shape_net(inputs), np.float32)
+            outline = self.encoding[..., 0]
+        self.shape = shape_from_encoding(outline, inputs[..., 0], self.cfg.extent,
+                                         simplify_px=self.cfg.simplify_px)
+        return p
+
+    @property
+    def frames_every(self) -> float:
+        """m of pusher travel between frames during a push (0: none, not symmetric): the
+        orientation is followed from frame to frame, which picks the right symmetric copy
+        while the object turns by less than half the symmetry angle between frames."""
+        c = self.cfg
+        if self.symmetries <= 1 or c.track_every <= 0:
+            return 0.0
+        third = 360.0 / self.symmetries / 3.0
+        return min(c.track_every, 0.01 * third / c.track_spin_deg)
+
+    def _copy_angles(self, view: np.ndarray) -> np.ndarray:
+        """The rotations (rad) that map the first view onto itself, one per symmetric copy
+        (0 first; 2 pi k / order plus the view's own small asymmetry)."""
+        n = self.order if self.order > 1 else 1
+        step = math.radians(self.cfg.coarse_step_deg)
+        views = self.ref_views if getattr(self.ref_views, "ref", None) is view else None
+        return np.array([0.0] + [refine_rotation(view, view, 2 * math.pi * k / n, step, self.cfg,
+                                                 views) for k in range(1, n)])
+
+    def average_copies(self, view: np.ndarray, theta: float) -> float:
+        """The orientation `theta` of a symmetric object averaged over its symmetric
+        copies: each copy's score minimum (found near theta + its copy angle) is an
+        estimate of theta from other edges of the outline, so their mean is less noisy."""
+        step = math.radians(self.cfg.coarse_step_deg)
+        est = [refine_rotation(self.ref.view, view, theta + c, step, self.cfg,
+                               self.ref_views) - c for c in self.copy_angles]
+        return float(wrap(theta + np.mean(wrap(np.array(est) - theta))))
+
+    @property
+    def rot_observable(self) -> bool:
+        """Whether the orientation can be seen at all (not for continuous symmetry)."""
+        return self.order != 0
+
+    @timed
+    def observe(self, obs, prior_theta: float | None = None, copies: bool = True) -> Percept:
+        """Pose of the perceived frame in this frame; prior_theta (the predicted rotation
+        since the first frame) picks among symmetric orientations, and with `copies` the
+        orientation is averaged over them (`average_copies`). With continuous symmetry
+        (`rot_observable` false) the orientation is the prior: nothing in the mask
+        measures it."""
+        if self.ref is None:
+            raise PerceptionError("observe() before reset(): call reset on the first frame")
+        p = self._percept(obs)
+        prior = self.last_theta if prior_theta is None else prior_theta
+        if not self.rot_observable:  # any angle matches: report the prior, not noise
+            p.theta, p.symmetric_minima = float(wrap(prior)), 0
+            p.pose = np.array([*p.centre, p.theta])
+            self.last_theta = p.theta
+            return p
+        p.theta, _, p.symmetric_minima = match_rotation(self.ref.view, p.view, prior, self.cfg,
+                                                        self.ref_views)
+        if copies and len(self.copy_angles) > 1:
+            p.theta = self.average_copies(p.view, p.theta)
+        p.pose = np.array([*p.centre, p.theta])
+        self.last_theta = p.theta
+        return p
+
+
+def crop_window(box, shape_hw, cfg: PerceptionConfig):
+    """(row0, row1, col0, col1) of the `cfg.crop` window centred on `box`, its corner on
+    a multiple of 4 (the segmentation U-Net's two poolings see the same pixel grid as in
+    the whole frame), inside the frame; None without a box or crop, or where the box and
+    its margin do not fit."""
+    if box is None or not cfg.crop or cfg.crop >= min(shape_hw):
+        return None
+    size, m = int(cfg.crop), int(cfg.crop_margin)
+    r0, r1, c0, c1 = box
+    if max(r1 - r0, c1 - c0) + 2 * m > size:
+        return None
+    corner = []
+    for lo, hi, n in ((r0, r1, shape_hw[0]), (c0, c1, shape_hw[1])):
+        start = int(round(((lo + hi) / 2 - size / 2) / 4)) * 4
+        corner.append(min(max(start, 0), (n - size) // 4 * 4))
+    (a, b) = corner
+    return a, a + size, b, b + size
+
+
+def inside_window(mask: np.ndarray, win, shape_hw, margin: int) -> bool:
+    """Whether the mask keeps `margin` pixels from every window edge that is not the
+    frame's own edge (an object reaching closer may go on outside the window)."""
+    rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+    if not len(rows):
+        return False
+    r0, r1, c0, c1 = win
+    return ((r0 == 0 or rows[0] >= r0 + margin) and (r1 == shape_hw[0] or rows[-1] < r1 - margin)
+            and (c0 == 0 or cols[0] >= c0 + margin)
+            and (c1 == shape_hw[1] or cols[-1] < c1 - margin))
+
+
+def largest_component(mask: np.ndarray) -> np.ndarray:
+    """The largest 8-connected component of a boolean mask (drops speckle)."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+    if n <= 2:
+        return mask.astype(bool)
+    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    return labels == k
+
+
+def make_perception(cfg) -> Perception | None:
+    """From the `perception` config group: name none | oracle | cnn; `segmentation` and
+    `shape`: checkpoint paths (pushaff.perception.nets.save_net files) or null; `runtime`: what runs
+    the nets, onnxruntime (the default) or torch (pushaff.perception.runtime); the rest are
+    PerceptionConfig fields."""
+    if cfg is None or cfg.get("name", "none") == "none":
+        return None
+    own = ("name", "segmentation", "shape", "runtime")
+    d = {k: v for k, v in dict(cfg).items() if k not in own}
+    names = {f.name for f in PerceptionConfig.__dataclass_fields__.values()}
+    unknown = set(d) - names
+    if unknown:
+        raise ConfigError(f"perception: unknown keys {sorted(unknown)} (known: "
+                         f"{', '.join(own[1:])}, {', '.join(sorted(names))})")
+    runtime = str(cfg.get("runtime") or "onnxruntime")
+    seg = shape = None
+    if cfg.get("segmentation"):
+        seg = _load(cfg.segmentation, "segmentation", runtime).predict
+    if cfg.get("shape"):
+        shape = _load(cfg.shape, "shape", runtime).predict
+    return Perception(PerceptionConfig(**d), seg, shape)
+
+
+def _load(path, expected: str, runtime: str = "torch"):
+    from pushaff.core.paths import resolve_path
+    from pushaff.perception.nets import load_net
+    from pushaff.perception.runtime import use_runtime
+
+    return use_runtime(load_net(resolve_path(str(path)), expected=expected), runtime)

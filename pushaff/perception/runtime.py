@@ -1,0 +1,108 @@
+"""The vision nets run by ONNX Runtime instead of torch's eager mode (perception.runtime).
+
+A net is exported to ONNX in memory when it is loaded (about 1 s) and run by a
+single-threaded ONNX Runtime session: the same convolutions, with BatchNorm folded into
+them and fused kernels, 1.6-2x faster than eager torch on one core for the 128 x 128
+segmentation frame (docs/performance.md, perception). Its outputs differ from torch's in
+the last bits (1e-7 of probabilities); on the frames measured no mask pixel changed.
+
+The exported model is kept on disk, keyed by the net's weights and torch's version, so a
+new process reads it instead of exporting again: in `$PUSHAFF_CACHE_DIR`, else
+`$XDG_CACHE_HOME/pushaff` (default `~/.cache/pushaff`), as numba keeps its compiled
+kernels beside an installed package or in the user's cache (docs/performance.md). A
+cache that cannot be written is skipped (the model is exported in memory each time).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pushaff.core.errors import ConfigError
+
+RUNTIMES = ("onnxruntime", "torch")
+
+
+class OnnxRunner:
+    """net(x) for (B, C, H, W) float32 tensors of any size, by ONNX Runtime."""
+
+    def __init__(self, net: torch.nn.Module, channels: int, threads: int = 1):
+        try:
+            import onnxruntime as ort
+        except ImportError as e:
+            raise ConfigError("perception.runtime=onnxruntime needs the onnxruntime package "
+                              "(pip install onnxruntime), or use perception.runtime=torch"
+                              ) from e
+        so = ort.SessionOptions()
+        so.intra_op_num_threads, so.inter_op_num_threads = int(threads), 1
+        so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        self.session = ort.InferenceSession(onnx_model(net, channels), so,
+                                            providers=["CPUExecutionProvider"])
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        x = np.ascontiguousarray(x.detach().cpu().numpy(), np.float32)
+        return torch.from_numpy(self.session.run(None, {"x": x})[0])
+
+
+OPSET = 17
+
+
+def cache_dir() -> Path:
+    env = os.environ.get("PUSHAFF_CACHE_DIR")
+    if env:
+        return Path(env)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "pushaff"
+
+
+def weights_key(net: torch.nn.Module) -> str:
+    """A digest of the net's class, hyperparameters and weights, torch's version and the
+    opset: what the exported model depends on."""
+    h = hashlib.sha256(f"{type(net).__name__} {getattr(net, 'hparams', {})} "
+                       f"{torch.__version__} {OPSET}".encode())
+    for name, t in sorted(net.state_dict().items()):
+        h.update(name.encode())
+        h.update(t.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()[:32]
+
+
+def export(net: torch.nn.Module, channels: int) -> bytes:
+    buf = io.BytesIO()
+    axes = {0: "batch", 2: "height", 3: "width"}
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
+        torch.onnx.export(net.eval(), (torch.zeros(1, channels, 64, 64),), buf,
+                          input_names=["x"], output_names=["y"],
+                          dynamic_axes={"x": axes, "y": axes}, dynamo=False,
+                          opset_version=OPSET)
+    return buf.getvalue()
+
+
+def onnx_model(net: torch.nn.Module, channels: int) -> bytes:
+    """The net as ONNX bytes, from the disk cache or exported (and then cached)."""
+    path = cache_dir() / "onnx" / f"{getattr(net, 'NAME', 'net')}-{weights_key(net)}.onnx"
+    if path.is_file():
+        return path.read_bytes()
+    model = export(net, channels)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(model)
+        os.replace(tmp, path)  # a concurrent process writes the same bytes
+    except OSError:
+        pass  # a read-only cache: export again next time
+    return model
+
+
+def use_runtime(net, runtime: str):
+    """`net` with its forward pass run by `runtime` (RUNTIMES) in its `predict`."""
+    if runtime not in RUNTIMES:
+        raise ConfigError(f"perception.runtime={runtime} unknown; one of {', '.join(RUNTIMES)}")
+    if runtime == "onnxruntime":
+        net.runtime = OnnxRunner(net, net.IN_CHANNELS, torch.get_num_threads())
+    return net

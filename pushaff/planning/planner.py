@@ -1,0 +1,341 @@
+"""Greedy push planning: contact proposal (eq. 1 + softmax, rdn, geo) and push optimisation.
+
+A planner method is a contact proposal composed with a push optimiser (and, outside this
+module, an affordance model): `METHODS` names the paper's, and `PROPOSALS`/`OPTIMISERS`
+hold the parts, so a new method is a new entry or a new part. A planner of another kind
+(a learned baseline) registers itself in `PLANNERS` (docs/design.md §2). Scores are costs
+(lower is better): eq. 1 with translation error in `translation_unit` and rotation error
+in degrees weighted by lambda.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pushaff.core.errors import ConfigError
+from pushaff.core.geometry import cross as _cross
+from pushaff.core.geometry import rotate as _rotate
+from pushaff.core.geometry import to_world, wrap
+from pushaff.dynamics.affordance import ANGLES_DEG, LENGTHS, AffordanceMap, State
+from pushaff.dynamics.push_path import approach_start
+from pushaff.dynamics.quasistatic import rollout
+from pushaff.objects.shape import Shape
+
+UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
+# method -> (contact proposal, push optimiser); ana*/rdn/geo on analytical affordances,
+# lrn* on learned ones (pushaff.agent.build)
+METHODS = {"ana": ("eq1", "rollout"), "ana_direct": ("eq1", "direct"),
+           "lrn": ("eq1", "rollout"), "lrn_direct": ("eq1", "direct"),
+           "rdn": ("random", "rollout"), "geo": ("geometric", "rollout")}
+
+
+@dataclass
+class PlannerConfig:
+    method: str = "ana"  # the name in tables; sets proposal and optimiser unless given
+    contacts: int = 1  # k candidate contact points per step
+    proposal: str | None = None  # eq1 | random | geometric (PROPOSALS)
+    optimiser: str | None = None  # rollout | direct (OPTIMISERS)
+    lam: float = 2.0  # eq. 1 weight of the rotation error (degrees)
+    # Eq. 1 mixes a length and degrees and the paper leaves the length unit open; with
+    # millimetres, lambda = 2 weighs 1 degree as 2 mm, "stronger" than translation as the
+    # paper says. Centimetres (1 degree = 2 cm) make the planner so averse to rotation that
+    # it creeps along in short pushes (tri1 translation, 60 trials: 23 % success, 22.5 steps;
+    # `python -m evaluation planning.translation_unit=cm only=[tri1]`).
+    translation_unit: str = "mm"
+    # Softmax temperature in score units (mm-equivalents); the paper leaves it open. 2 keeps
+    # the best points likely while still sampling their neighbours.
+    temperature: float = 2.0
+    substep: float = 0.005  # rollout substep (paper: 0.5 cm)
+    max_length: float = 0.05  # longest push (paper: 5 cm)
+    min_length: float = 0.01  # shortest push (paper: 1 cm)
+    # The desired motion of one step is the whole remaining pose error: the score of a push
+    # is how close it brings the object to the goal itself (greedy, as the paper).
+    geo_rotation_deg: float = 2.0  # geo: below this rotation, stay near the line m
+    geo_band: float = 0.02  # geo: half-width of the band around m (2 cm)
+    geo_min_translation: float = 0.005  # geo: below this, select by torque sign only
+    pusher_radius: float = 0.0047
+    # The rig's approach (its `clearance`): a push into the surface starts this far back
+    # along the push line. The rollouts start there too, so they predict the push the rig
+    # executes: at an acute corner, a pusher that approaches along a line close to the
+    # adjacent edge touches that edge first and slides along it, where a rollout started at
+    # the corner (touching, normal = the bisector) predicts a full push. Planning at 0 on
+    # the sim rig (clearance 2 mm) repeated such a push for 30 steps (tri1 translation).
+    approach: float = 0.0
+
+    def __post_init__(self):
+        if self.method in METHODS:
+            p, o = METHODS[self.method]
+            self.proposal, self.optimiser = self.proposal or p, self.optimiser or o
+        elif self.proposal is None or self.optimiser is None:
+            raise ConfigError(f"planner method '{self.method}' unknown; one of "
+                             f"{list(METHODS)}, or give planner.proposal and optimiser")
+        if self.proposal not in PROPOSALS:
+            raise ConfigError(f"proposal '{self.proposal}' unknown; one of {list(PROPOSALS)}")
+        if self.optimiser not in OPTIMISERS:
+            raise ConfigError(f"optimiser '{self.optimiser}' unknown; one of "
+                             f"{list(OPTIMISERS)}")
+        if self.translation_unit not in UNITS:
+            raise ConfigError(f"translation_unit must be one of {list(UNITS)}")
+        if self.contacts < 1:
+            raise ConfigError("contacts (k) must be >= 1")
+        if self.approach < 0:
+            raise ConfigError(f"approach={self.approach} must be >= 0 (m)")
+        for key in ("substep", "temperature", "min_length", "max_length", "pusher_radius"):
+            if not getattr(self, key) > 0:
+                raise ConfigError(f"planning.{key}={getattr(self, key)} must be > 0")
+        if self.min_length > self.max_length:
+            raise ConfigError(f"planning.min_length={self.min_length} > max_length="
+                              f"{self.max_length}: the shortest push must not be longer "
+                              "than the longest")
+        if self.lam < 0:
+            raise ConfigError(f"planning.lam={self.lam} must be >= 0")
+
+
+@dataclass
+class Plan:
+    contact: np.ndarray  # (2,) world
+    normal: np.ndarray  # (2,) world, inward
+    push: np.ndarray  # (2,) world displacement of the pusher
+    score: float
+    predicted: np.ndarray  # (3,) predicted pose change dx, dy (world), dtheta
+    candidates: np.ndarray  # (k, 2) world contact candidates
+    candidate_scores: np.ndarray  # (k,) optimised score of each candidate
+    plan_ms: float = 0.0
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+class Scorer:
+    """Eq. 1 for a fixed desired motion (v_d in some frame, theta_d)."""
+
+    def __init__(self, v_d, th_d, lam, unit):
+        self.v_d, self.th_d, self.lam, self.k = np.asarray(v_d, float), th_d, lam, UNITS[unit]
+
+    def __call__(self, v_p, th_p):
+        trans = np.linalg.norm(self.v_d - v_p, axis=-1) * self.k
+        return trans + self.lam * np.degrees(np.abs(self.th_d - th_p))
+
+
+def _parabola_min(x, y):
+    """Minimiser of the parabola through three points, clamped to their range."""
+    (x0, x1, x2), (y0, y1, y2) = x, y
+    den = (x0 - x1) * (x0 - x2) * (x1 - x2)
+    a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / den
+    b = (x2**2 * (y0 - y1) + x1**2 * (y2 - y0) + x0**2 * (y1 - y2)) / den
+    best = x[int(np.argmin(y))]
+    if not np.isfinite(a) or a <= 1e-12:
+        return best
+    return float(np.clip(-b / (2 * a), min(x), max(x)))
+
+
+class Planner:
+    def __init__(self, cfg: PlannerConfig, shape: Shape, affordance, rng: np.random.Generator):
+        self.cfg, self.shape, self.affordance, self.rng = cfg, shape, affordance, rng
+        self.angles = np.radians(ANGLES_DEG)
+        if cfg.optimiser == "rollout":  # the compiled rollout loaded now, not in a step
+            from pushaff.dynamics.rollout_numba import warm
+
+            warm()
+        # optional: object-frame points (M, 2) -> (M,) bool, contacts to leave out (the
+        # controller's mispredicted contacts, pushaff.agent.progress)
+        self.avoid = None
+
+    def _without_avoided(self, amap: AffordanceMap) -> AffordanceMap:
+        """The map with the avoided contacts infeasible, while k feasible ones remain."""
+        if self.avoid is None:
+            return amap
+        keep = amap.feasible & ~np.asarray(self.avoid(amap.points), bool)
+        if keep.sum() < self.cfg.contacts:
+            return amap
+        return replace(amap, feasible=keep)
+
+    # ---- contact proposal -------------------------------------------------------------
+    def propose(self, amap: AffordanceMap, scorer: Scorer, state: State, goal) -> np.ndarray:
+        """Indices of k candidate outline points (the configured proposal)."""
+        return PROPOSALS[self.cfg.proposal](self, amap, scorer, state, goal)
+
+    def propose_eq1(self, amap: AffordanceMap, scorer: Scorer, state: State, goal):
+        """Sample k points by the softmax of their eq. 1 scores (the paper's method)."""
+        scores = self.contact_scores(amap, scorer)
+        p = np.exp(-(scores - scores.min()) / self.cfg.temperature)
+        p = np.where(amap.feasible, p, 0.0)
+        n_ok = np.count_nonzero(p)
+        return self.rng.choice(len(p), size=min(self.cfg.contacts, n_ok), replace=False,
+                               p=p / p.sum())
+
+    def propose_random(self, amap: AffordanceMap, scorer, state, goal, pool=None):
+        """rdn: k feasible points uniformly at random (from `pool` if given)."""
+        pool = np.flatnonzero(amap.feasible) if pool is None else pool
+        return self.rng.choice(pool, size=min(self.cfg.contacts, len(pool)), replace=False)
+
+    def propose_geometric(self, amap: AffordanceMap, scorer, state, goal):
+        """geo: k random points among those the geometric heuristic allows."""
+        feas = amap.feasible
+        sel = np.flatnonzero(feas & self.geo_mask(amap, state, goal))
+        return self.propose_random(amap, scorer, state, goal,
+                                   sel if len(sel) else np.flatnonzero(feas))
+
+    @staticmethod
+    def contact_scores(amap: AffordanceMap, scorer: Scorer) -> np.ndarray:
+        """Eq. 1: best score over the representative pushes at each point (object frame)."""
+        s = scorer(amap.motion[..., :2], amap.motion[..., 2])
+        s = s.min(axis=1)
+        return np.where(amap.feasible, s, np.inf)
+
+    def geo_mask(self, amap: AffordanceMap, state: State, goal) -> np.ndarray:
+        """The paper's geometric heuristic (its baseline figure), in the world frame."""
+        cfg = self.cfg
+        pts = to_world(np.asarray(state.pose), amap.points)
+        p, d = state.pose[:2], np.asarray(goal[:2], float)
+        th_d = float(wrap(goal[2] - state.pose[2]))
+        dist = np.linalg.norm(d - p)
+        if dist < cfg.geo_min_translation:
+            # Pure rotation: the line m is undefined; take points whose normal push turns
+            # the object the desired way.
+            com_w = to_world(np.asarray(state.pose), state.com)
+            nw = _rotate(amap.normals, state.pose[2])
+            torque = _cross(pts - com_w, nw)
+            return np.sign(torque) == np.sign(th_d)
+        m = (d - p) / dist
+        rel = pts - p
+        behind = rel @ m < 0  # the far side of n from the goal affords pushing towards it
+        side = _cross(m, rel)  # > 0 left of m
+        if abs(np.degrees(th_d)) < cfg.geo_rotation_deg:
+            rot = np.abs(side) < cfg.geo_band
+        else:
+            rot = side < 0 if th_d > 0 else side > 0  # right of m turns counter-clockwise
+        return behind & rot
+
+    # ---- push optimisation ------------------------------------------------------------
+    def _rollout_scores(self, state, starts, pushes, scorer, n_steps=None):
+        """Score every substep prefix of straight pushes (world frame); (B, S) scores."""
+        ro = rollout(self.shape, state.pose, state.com, state.l, state.mu, starts, pushes,
+                     substep=self.cfg.substep, radius=self.cfg.pusher_radius,
+                     n_steps=n_steps)
+        d = ro.poses[:, 1:] - ro.poses[:, :1]
+        return scorer(d[..., :2], d[..., 2]), d
+
+    def _truncate(self, scores, n_sub):
+        """Best prefix of each push, no shorter than min_length (of the push after the
+        approach: prefix j ends (j + 1) / n_sub of the way through approach + max_length)."""
+        cfg = self.cfg
+        travel = cfg.max_length + cfg.approach
+        first = max(0, int(np.ceil((cfg.min_length + cfg.approach) / travel * n_sub - 1e-9))
+                    - 1)
+        best = first + np.argmin(scores[:, first:], axis=1)
+        return best, scores[np.arange(len(scores)), best]
+
+    def _approach_starts(self, pts_w, nrm_w, dirs):
+        """Pusher starts of pushes along `dirs` (..., 2) at the contacts: touching along
+        the normal, then backed off by the approach along the push as the rig does."""
+        return approach_start(pts_w, nrm_w, dirs, self.cfg.pusher_radius, self.cfg.approach)
+
+    def optimise(self, state: State, pts_w, nrm_w, scorer: Scorer):
+        """The paper's five steps at each candidate (vectorised over candidates)."""
+        cfg = self.cfg
+        k = len(pts_w)
+        nb = len(self.angles)
+        dirs = _rotate(np.repeat(nrm_w[:, None], nb, axis=1), self.angles)  # (k, 5, 2)
+        starts = self._approach_starts(pts_w[:, None], nrm_w[:, None], dirs)
+        travel = cfg.max_length + cfg.approach
+        n_sub = int(round(cfg.max_length / cfg.substep)) + int(np.ceil(
+            cfg.approach / cfg.substep - 1e-9))
+        s, _ = self._rollout_scores(state, starts.reshape(-1, 2),
+                                    dirs.reshape(-1, 2) * travel, scorer, n_sub)
+        _, sbar = self._truncate(s, n_sub)
+        sbar = sbar.reshape(k, nb)
+        # Step 4: interpolate the direction between the best base push and its neighbours.
+        ang = np.array([self._interp_angle(row) for row in sbar])
+        u_dir = _rotate(nrm_w, ang)
+        # Step 5: optimise the length of that direction like steps 1-3.
+        s2, d2 = self._rollout_scores(state, self._approach_starts(pts_w, nrm_w, u_dir),
+                                      u_dir * travel, scorer, n_sub)
+        best, s_star = self._truncate(s2, n_sub)
+        length = (best + 1) * travel / n_sub - cfg.approach
+        pushes = u_dir * length[:, None]
+        predicted = d2[np.arange(k), best]
+        return pushes, s_star, predicted
+
+    def _interp_angle(self, sbar_row):
+        b = int(np.argmin(sbar_row))
+        idx = np.clip([b - 1, b, b + 1], 0, len(self.angles) - 1)
+        if idx[0] == idx[1]:
+            idx = np.array([0, 1, 2])
+        elif idx[1] == idx[2]:
+            idx = idx[-1] - np.array([2, 1, 0])
+        return _parabola_min(self.angles[idx], sbar_row[idx])
+
+    def direct(self, amap: AffordanceMap, cand, scorer: Scorer):
+        """Direct variant: the affordance predictions of the 5 directions, linearly rescaled
+        to the desired motion instead of rolled out (directions interpolated linearly)."""
+        cfg = self.cfg
+        long_i = np.arange(len(ANGLES_DEG)) * len(LENGTHS) + LENGTHS.index(cfg.max_length)
+        m = amap.motion[cand][:, long_i]  # (k, 5, 3) object frame, for max_length pushes
+        alpha = np.linspace(cfg.min_length / cfg.max_length, 1.0, 41)
+        s = scorer(alpha[:, None, None, None] * m[None, ..., :2],
+                   alpha[:, None, None] * m[None, ..., 2])
+        sbar = s.min(axis=0)  # (k, 5)
+        pushes, s_star, pred = [], [], []
+        for i, row in enumerate(sbar):
+            a = self._interp_angle(row)
+            j = np.clip(np.searchsorted(self.angles, a) - 1, 0, len(self.angles) - 2)
+            w = (a - self.angles[j]) / (self.angles[j + 1] - self.angles[j])
+            mi = (1 - w) * m[i, j] + w * m[i, j + 1]
+            si = scorer(alpha[:, None] * mi[:2], alpha * mi[2])
+            bi = int(np.argmin(si))
+            nrm = amap.normals[cand[i]]
+            pushes.append(_rotate(nrm, a) * cfg.max_length * alpha[bi])
+            s_star.append(si[bi])
+            pred.append(alpha[bi] * mi)
+        return np.array(pushes), np.array(s_star), np.array(pred)
+
+    def optimise_rollout(self, state, amap, cand, pts_w, nrm_w, obj_scorer, v_d_world, th_d):
+        """The paper's push optimisation, scored in the world frame."""
+        world_scorer = Scorer(v_d_world, th_d, self.cfg.lam, self.cfg.translation_unit)
+        return self.optimise(state, pts_w, nrm_w, world_scorer)
+
+    def optimise_direct(self, state, amap, cand, pts_w, nrm_w, obj_scorer, v_d_world, th_d):
+        """The direct variant, in the object frame, then turned into the world."""
+        pose = np.asarray(state.pose, float)
+        pushes_o, s_star, pred_o = self.direct(amap, cand, obj_scorer)
+        pred = np.concatenate([_rotate(pred_o[:, :2], pose[2]), pred_o[:, 2:]], axis=1)
+        return _rotate(pushes_o, pose[2]), s_star, pred
+
+    # ---- one planning step ------------------------------------------------------------
+    def plan(self, state: State, goal) -> Plan:
+        t0 = time.perf_counter()
+        pose = np.asarray(state.pose, float)
+        goal = np.asarray(goal, float)
+        th_d = float(wrap(goal[2] - pose[2]))
+        v_d_world = goal[:2] - pose[:2]
+        amap = self._without_avoided(self.affordance.predict(state))
+        obj_scorer = Scorer(_rotate(v_d_world, -pose[2]), th_d, self.cfg.lam,
+                            self.cfg.translation_unit)
+        cand = self.propose(amap, obj_scorer, state, goal)
+        pts_w = to_world(pose, amap.points[cand])
+        nrm_w = _rotate(amap.normals[cand], pose[2])
+        pushes, s_star, pred = OPTIMISERS[self.cfg.optimiser](
+            self, state, amap, cand, pts_w, nrm_w, obj_scorer, v_d_world, th_d)
+        i = int(np.argmin(s_star))
+        return Plan(pts_w[i], nrm_w[i], pushes[i], float(s_star[i]), pred[i], pts_w, s_star,
+                    (time.perf_counter() - t0) * 1e3)
+
+
+PROPOSALS = {"eq1": Planner.propose_eq1, "random": Planner.propose_random,
+             "geometric": Planner.propose_geometric}
+OPTIMISERS = {"rollout": Planner.optimise_rollout, "direct": Planner.optimise_direct}
+# planner kinds: a builder (planner config group, PlannerConfig, shape, rng) -> an object
+# with plan(state, goal) -> Plan; "contact_reasoning" is this module's (pushaff.agent.build)
+PLANNERS: dict = {}
+
+
+def register_planner(kind: str):
+    """Decorator: register a planner builder under `kind` (conf/planner/*.yaml `kind:`)."""
+    def add(builder):
+        PLANNERS[kind] = builder
+        return builder
+    return add
