@@ -1,6 +1,6 @@
-"""The input classes of docs/reliability.md's command-line table, run as a user runs them:
+"""The input classes of docs/guide/reliability.md's command-line table, run as a user runs them:
 each case's exit status and the line it prints. The table between the `cli-table` markers
-of docs/reliability.md is these runs' output (`PUSHAFF_WRITE_TABLE=1` rewrites it); a test
+of docs/guide/reliability.md is these runs' output (`PUSHAFF_WRITE_TABLE=1` rewrites it); a test
 fails when the doc and the commands disagree.
 
 Cheap by design: rig=analytic, one trial per object, the committed sample logs; the
@@ -23,7 +23,7 @@ import pandas as pd
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-DOC = ROOT / "docs/reliability.md"
+DOC = ROOT / "docs/guide/reliability.md"
 PY = sys.executable
 LOG = "pushaff/assets/logs/hardware_sim-sim/tri1_real_rig_ana_k3_t000.mcap"
 SEG = "pushaff/assets/checkpoints/segmentation.pt"
@@ -35,7 +35,7 @@ BASE = ["trials=2", "only=[hex,tri1]"]  # the run the resume cases continue
 @dataclass
 class Case:
     id: str
-    input: str  # the input class, as docs/reliability.md names it
+    input: str  # the input class, as docs/guide/reliability.md names it
     args: list  # after `python`; {tmp} is the module's directory
     rc: int
     line: str  # a regex the last line of stderr (or stdout, `stream`) must match

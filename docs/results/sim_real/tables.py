@@ -1,6 +1,6 @@
-"""Tables and figures of docs/sim_real.md from the run directories of its commands.
+"""Tables and figures of docs/results/sim_real.md from the run directories of its commands.
 
-    python docs/sim_real/tables.py <runs dir> [out dir]     # default out: docs/sim_real
+    python docs/results/sim_real/tables.py <runs dir> [out dir]   # out: docs/results/sim_real
 
 <runs dir> holds fs_sim_real, fs_sim_real_noft, fs_sim (python -m evaluation
 experiment=real_rig_full_system [...] hydra.run.dir=<runs dir>/<name>), aff_sim_real,

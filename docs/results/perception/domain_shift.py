@@ -1,7 +1,7 @@
-"""Writes docs/perception/domain_shift.png: two scenes rendered by the default sim rig and
+"""Writes docs/results/perception/domain_shift.png: two scenes rendered by the default sim rig and
 by `rig@sim=sim_shifted` (rgb and depth; white depth = missing).
 
-    python docs/perception/domain_shift.py [out.png]
+    python docs/results/perception/domain_shift.py [out.png]
 """
 
 import sys
@@ -67,4 +67,4 @@ def main(out: Path) -> None:
 
 if __name__ == "__main__":
     main(Path(sys.argv[1]) if len(sys.argv) > 1
-         else PROJECT_ROOT / "docs" / "perception" / "domain_shift.png")
+         else PROJECT_ROOT / "docs" / "results" / "perception" / "domain_shift.png")
