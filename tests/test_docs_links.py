@@ -1,4 +1,4 @@
-"""Every relative link and image of README.md and docs/**/*.md names a file or folder that
+"""Every relative link and image of README.md, CHANGELOG.md and docs/**/*.md names a file or
 exists, and every #anchor into a Markdown page names one of its headings."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ FENCE = re.compile(r"^(```|~~~)")
 
 
 def pages() -> list[Path]:
-    return [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    return [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").rglob("*.md"))]
 
 
 def prose(text: str, inline_code: bool = False) -> str:
