@@ -1,4 +1,5 @@
-"""Dataset generation: layout of docs/design.md §5, resumability, sharding + merge, inspect."""
+"""Dataset generation: layout of docs/reference/dataset_format.md, resumability, sharding +
+merge, inspect."""
 
 import os
 import subprocess

@@ -1,5 +1,5 @@
-"""Every relative link and image of README.md, CHANGELOG.md and docs/**/*.md names a file or folder that
-exists, and every #anchor into a Markdown page names one of its headings."""
+"""Every relative link and image of README.md, CHANGELOG.md and docs/**/*.md names a file or
+folder that exists, and every #anchor into a Markdown page names one of its headings."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The vendor adapters on real devices. Skipped unless the SDK is installed (pip install -e
 '.[realsense,ur]') *and* an environment variable names the device:
 PUSHAFF_REALSENSE=<serial or "any">, PUSHAFF_UR_HOST=<ip>. Never run in CI; nothing here
-has run on hardware in this repository's history (docs/hardware.md)."""
+has run on hardware in this repository's history (docs/guide/hardware.md)."""
 
 from __future__ import annotations
 

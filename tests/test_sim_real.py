@@ -1,5 +1,5 @@
 """rig=sim_real: weighted objects (point masses, hollows) and the realism knobs, each
-asserted to do what it says (docs/sim_real.md); all knobs off is the plain sim rig."""
+asserted to do what it says (docs/results/sim_real.md); all knobs off is the plain sim rig."""
 
 from __future__ import annotations
 
