@@ -1,17 +1,19 @@
 # python -m evaluation [overrides]: closed-loop pushing trials -> trials.csv, summary.csv
 defaults:
-  - _self_  # first, so that scale and experiment files can set top-level values
+  - _self_  # first, so that scale, system and experiment files can set top-level values
   - objects: test
   - planner: ana
   - task: translation
   - goal: small
   - estimation: ground_truth
-  - perception: auto     # auto | none | oracle | cnn (cnn/oracle need rig=sim, estimation=ekf)
+  - perception: auto     # auto | none | oracle | cnn (cnn/oracle: a camera rig, an estimator)
   - com: centred
   - rig: analytic
   - viz: none            # none | live (Foxglove's WebSocket server; records too)
   - scale: paper
-  - optional experiment: null
+  - system: null      # paper | best: the full system's presets (conf/system/)
+  - experiment: null  # after system: its values win and its sweep picks systems
+  # (system and experiment not `optional`: a name with no file fails, naming the options)
 
 contacts: 1          # k contact candidates per step
 trials: 60           # per object x task; trial i: orientation i mod 20, seed index i // 20
@@ -30,18 +32,22 @@ goal_frame: outline  # start: the task as a real rig states it, relative to the 
 stop_sd: 0.0         # stop once the estimate is this many standard deviations inside the
                      # goal region's edge (0: as soon as it is inside, the paper's rule)
 stall:               # no-progress detection and recovery (pushaff.agent.progress)
-  replan: true       # a plan predicted to gain < min_gain of the goal error: redrawn with
-  replan_contacts: 300  # this many candidates (~ every feasible point), the better one executed
-  avoid: true        # a contact where `strikes` pushes (within avoid_radius) missed their
-  miss_frac: 0.5     # prediction by more than miss_frac of the predicted motion and
-  miss_floor: 10.0   # miss_floor (mm + lam * deg) is left out of the planner's candidates
-  strikes: 2
-  avoid_radius: 0.01
-  enabled: false     # a stall seen in the outcome (goal error not down by min_gain over
-  patience: 3        # patience pushes, or lost_in_row contact losses): plans with
-  min_gain: 0.1      # contacts x boost candidates until progress resumes
-  lost_in_row: 2
-  boost: 3
+  replan: true       # a plan predicted to gain < min_gain of the goal error is drawn again
+                     # with replan_contacts candidates; the better of the two is executed
+  replan_contacts: 300  # candidates of a redrawn plan (~ every feasible contact point)
+  avoid: true        # a contact that missed its prediction on `strikes` pushes is left out
+                     # of the planner's candidates while k feasible ones remain
+  miss_frac: 0.5     # a miss: observed motion off the predicted one by more than this
+                     # fraction of the predicted motion ...
+  miss_floor: 10.0   # ... and by more than this (mm + lam * deg)
+  strikes: 2         # misses near an outline point that leave it out
+  avoid_radius: 0.01 # m (object frame): how near a missed push's contact counts as near
+  enabled: false     # boost on a stall seen in the outcome: plans with contacts x boost
+                     # candidates until progress resumes
+  patience: 3        # a stall: the goal error not down by min_gain over this many pushes ...
+  min_gain: 0.1      # fraction of the goal error a push (or a plan, for replan) must gain
+  lost_in_row: 2     # ... or this many contact losses in a row
+  boost: 3           # factor on contacts while a stall lasts
 resume: false        # true: keep the trials in <output_dir>/trials.csv and run only the rest
 
 # Physical properties of the evaluated objects (the analytical world derives l from the
