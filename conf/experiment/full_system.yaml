@@ -1,27 +1,28 @@
 # @package _global_
-# Paper experiment 4, first part: the full system on objects with a centred COM, k = 3,
-# ground-truth state vs the EKF (observed poses noisy until perception is in the loop).
-#   python -m evaluation experiment=full_system [rig=sim] [scale=demo]
-#   python -m evaluation.report <sweep dir> --bars estimation
+# Paper experiment 4, first part: the full system in pybullet on objects with a centred COM,
+# the three tasks, as the paper ran it (system=paper: perception + EKF + ana, k = 3) and as
+# this project recommends it (system=best: the MHE, stop_sd=2, stall replan and avoid);
+# the presets are conf/system/. One job per system x task, under <system>_<task>.
+#   python -m evaluation experiment=full_system [scale=demo]
+#   python -m evaluation experiment=full_system system=best               # one system
+#   python -m evaluation experiment=full_system system=paper estimation=ground_truth \
+#       perception=auto 'hydra.sweep.subdir=ground_truth_${task.name}'    # the true state
+#   python -m evaluation.report <sweep dir> --bars estimation   # a row and a bar per system
 defaults:
   - override /hydra/launcher: joblib
+  - override /rig: sim
+  - override /system: paper   # outside the sweep (--cfg job, hydra.mode=RUN)
 
-contacts: 3
 hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      estimation: ground_truth,ekf
+      system: paper,best
       task: translation,rotation,mixed
   sweep:
     dir: multirun/full_system/${now:%Y-%m-%d_%H-%M-%S.%f}
-    subdir: ${estimation.name}_${task.name}
+    subdir: ${hydra:runtime.choices.system}_${task.name}
   launcher:
     n_jobs: 2
 
 progress: false
-# the paper's controller: no replanning of weak plans (it would draw ~300 contacts and wash
-# out the k of the ablation) and no avoided contacts (the controller's stall recovery, docs/robustness.md)
-stall:
-  replan: false
-  avoid: false
