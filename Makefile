@@ -39,11 +39,11 @@ bench: setup  ## timings against the budgets of docs/design.md §8 (BASE=<checko
 	$(PYTHON) benchmarks/bench_video.py
 	$(PYTHON) benchmarks/bench_env.py
 
-demo: setup  ## small closed-loop evaluation; prints the table and where outputs are
+demo: setup  ## small closed-loop evaluation, the full system as system=best; prints the table
 	$(PYTHON) -m evaluation.demo $(ARGS)
 
-eval: setup  ## default evaluation at paper scale (60 trials per object x task)
-	$(PYTHON) -m evaluation scale=paper $(ARGS)
+eval: setup  ## the recommended full system (system=best) on rig=sim at paper scale (60 trials)
+	$(PYTHON) -m evaluation system=best rig=sim scale=paper $(ARGS)
 
 datagen: setup  ## the annotated pybullet dataset at paper scale, 2 shards in parallel, merged
 	$(PYTHON) -m datagen -m scale=paper shard=0,1 num_shards=2 hydra/launcher=joblib $(ARGS)
