@@ -19,7 +19,7 @@ defaults:
 # Datagen pushes at 40 mm/s, the sim rig at 20: 1.7-1.9x the pushes per CPU-second, and
 # 5 cm outcomes closer to the 960 Hz reference (p90 1.9 mm / 1.5 deg against 3.3 / 2.4;
 # 1 cm: 0.67 / 0.73 against 0.62 / 0.46). Table: README "Benchmarks";
-# sim.push_speed=0.02 for the datasets made before (docs/performance.md).
+# sim.push_speed=0.02 reproduces datasets made at 20 mm/s (docs/performance.md).
 sim:
   push_speed: 0.04
 

@@ -14,8 +14,8 @@ logs: pushaff/assets/logs   # a directory (searched recursively) or a list of .m
 contacts: null       # k of the planner; null: the log's own
 orientations: 20     # trial layout of logs that do not say (evaluation writes it)
 seed: 0
-checkpoints: log     # log: perception's checkpoints as the log names them (its metadata:
-                     # those it was recorded with), else perception's; config: perception's
+checkpoints: log     # log: perception's checkpoints as the log's metadata names them (the
+                     # recording run's), else perception's; config: perception's
 lrn_checkpoint: null # the affordance net of the lrn prediction (null: the committed one)
 write_mcap: true     # a <episode>.replay.mcap per log
 progress: true

@@ -14,7 +14,7 @@ defaults:
   - _self_
 
 name: sim_real
-# perception=cnn|auto on this rig: segmentation fine-tuned on its look (how it was made:
+# perception=cnn|auto on this rig: segmentation fine-tuned on its look (its recipe:
 # pushaff/assets/checkpoints/README.md); ...checkpoints/segmentation.pt: not fine-tuned
 segmentation: pushaff/assets/checkpoints/segmentation_sim_real.pt
 hide_truth: true        # a real rig has no true pose, mask or parameters to show

@@ -1,5 +1,5 @@
-# rig=sim_real with the magnitudes each knob had before real pushes measured any of them:
-# every figure below is a typical real rig's, none from the MIT pushes (docs/sim_real.md
+# rig=sim_real with each knob at a typical real rig's magnitude, none measured from the
+# MIT pushes: every figure below is a typical real rig's (docs/sim_real.md
 # has the knob table beside rig=sim_real's). No `residual` knob: the world's rest pose is
 # the physics' own. The same keys and overrides as sim_real (rig.realism.<knob>.scale=...).
 defaults:
@@ -7,7 +7,7 @@ defaults:
   - _self_
 
 name: sim_real_v1
-# perception=cnn|auto on this rig: segmentation fine-tuned on its look (how it was made:
+# perception=cnn|auto on this rig: segmentation fine-tuned on its look (its recipe:
 # pushaff/assets/checkpoints/README.md); ...checkpoints/segmentation.pt: not fine-tuned
 segmentation: pushaff/assets/checkpoints/segmentation_sim_real.pt
 hide_truth: true        # a real rig has no true pose, mask or parameters to show
