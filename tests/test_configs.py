@@ -353,3 +353,111 @@ def test_every_group_is_covered():
     for primary in ("train", "datagen", "eval"):
         for key, group in groups(primary):
             assert options(group), f"{primary}: {key} has no conf/{group}/*.yaml"
+
+
+# ---- system presets (conf/system/) --------------------------------------------------------
+# what each preset sets: these keys with these values, nothing else but the estimation and
+# perception groups it selects
+PRESETS = {
+    "paper": {"estimation.name": "ekf", "planner.method": "ana", "perception.name": "cnn",
+              "contacts": 3, "stop_sd": 0.0, "stall.replan": False, "stall.avoid": False,
+              "stall.enabled": False},
+    "best": {"estimation.name": "mhe", "planner.method": "ana", "perception.name": "cnn",
+             "contacts": 3, "stop_sd": 2.0, "stall.replan": True, "stall.avoid": True,
+             "stall.enabled": False},
+}
+FULL_SYSTEM_EXPERIMENTS = ("full_system", "real_rig_full_system")
+
+
+def flat(cfg) -> dict:
+    """Dotted path -> leaf value of a config (interpolations unresolved)."""
+    out = {}
+
+    def walk(node, path):
+        if isinstance(node, dict) and node:
+            for k, v in node.items():
+                walk(v, f"{path}.{k}" if path else str(k))
+        else:
+            out[path] = node
+
+    walk(OmegaConf.to_container(cfg, resolve=False), "")
+    return out
+
+
+def build_system(cfg, node):
+    """The preset's full system on the camera rig: perception with its nets, then the
+    estimator and the planner it names."""
+    from evaluation.run import perception_config
+    from pushaff.perception import Perception, make_perception
+
+    sim = compose_cfg("eval", *Eval.overrides, f"system={Eval.option}", "rig=sim")
+    assert isinstance(make_perception(perception_config(sim)), Perception)
+    assert perception_config(sim).segmentation and perception_config(sim).shape
+    Eval.build_estimation(sim, sim.estimation)
+    Eval.build_planner(sim, sim.planner)
+
+
+Eval.build_system = staticmethod(build_system)
+
+
+@pytest.mark.parametrize("system", sorted(PRESETS))
+def test_system_preset_sets_exactly_its_keys(system):
+    assert options("system") == sorted(PRESETS)
+    plain = flat(compose_cfg("eval", "rig=sim"))
+    preset = flat(compose_cfg("eval", "rig=sim", f"system={system}"))
+    for key, value in PRESETS[system].items():
+        assert OmegaConf.select(compose_cfg("eval", f"system={system}"), key) == value, key
+    changed = {k for k in plain.keys() | preset.keys() if plain.get(k) != preset.get(k)}
+    stated = set(PRESETS[system])
+    assert changed - stated, "the preset changes nothing"  # the estimation group's fields
+    assert all(k in stated or k.split(".")[0] in ("estimation", "perception")
+               for k in changed), sorted(changed - stated)
+
+
+def test_plain_evaluation_has_no_system():
+    cfg = compose_cfg("eval")
+    assert (cfg.estimation.name, cfg.perception.name, cfg.contacts, cfg.stop_sd,
+            cfg.stall.replan, cfg.stall.avoid) == ("ground_truth", "auto", 1, 0.0, True, True)
+
+
+def test_command_line_and_experiment_over_a_system():
+    """Command-line values win over the preset; an experiment keeps the preset's."""
+    cfg = compose_cfg("eval", "system=best", "contacts=5", "stall.avoid=false")
+    assert (cfg.contacts, cfg.stall.avoid, cfg.estimation.name) == (5, False, "mhe")
+    for exp in FULL_SYSTEM_EXPERIMENTS:
+        for system, keys in PRESETS.items():
+            cfg = compose_cfg("eval", f"experiment={exp}", f"system={system}")
+            got = {k: OmegaConf.select(cfg, k) for k in keys}
+            assert got == keys, (exp, system)
+
+
+@pytest.mark.parametrize("experiment", FULL_SYSTEM_EXPERIMENTS)
+def test_full_system_experiments_sweep_both_systems(experiment):
+    """One job per system, each in a subdirectory named for it."""
+    from hydra.core.hydra_config import HydraConfig
+
+    exp = OmegaConf.load(CONF / "experiment" / f"{experiment}.yaml")
+    values = [v.strip() for v in str(exp.hydra.sweeper.params.system).split(",")]
+    assert values == ["paper", "best"]
+    subdirs = set()
+    for system in values:
+        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+            cfg = compose("eval", overrides=[f"experiment={experiment}",
+                                             f"system={system}"], return_hydra_config=True)
+        held = HydraConfig.instance().cfg  # the resolver reads the global one
+        HydraConfig.instance().set_config(cfg)
+        try:
+            subdir = str(cfg.hydra.sweep.subdir)
+        finally:
+            HydraConfig.instance().cfg = held
+        assert system in subdir.split("_") and cfg.estimation.name == \
+            PRESETS[system]["estimation.name"]
+        subdirs.add(subdir)
+    assert len(subdirs) == 2
+
+
+def test_unknown_system_fails_naming_it():
+    from hydra.errors import MissingConfigException
+
+    with pytest.raises(MissingConfigException, match=r"(?s)system/nope.*best.*paper"):
+        compose_cfg("eval", "system=nope")
