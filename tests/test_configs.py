@@ -461,3 +461,14 @@ def test_unknown_system_fails_naming_it():
 
     with pytest.raises(MissingConfigException, match=r"(?s)system/nope.*best.*paper"):
         compose_cfg("eval", "system=nope")
+
+
+def test_demo_runs_the_recommended_system():
+    from evaluation.demo import SYSTEMS, runs
+
+    full = [over for name, over, _ in runs(("ana",), ("translation", "mixed"), SYSTEMS[0])
+            if name.startswith("full_system")]
+    assert SYSTEMS[0] == "best" and len(full) == 2
+    for over in full:
+        cfg = compose_cfg("eval", "scale=demo", "rig=sim", *over)
+        assert {k: OmegaConf.select(cfg, k) for k in PRESETS["best"]} == PRESETS["best"]
