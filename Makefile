@@ -28,7 +28,7 @@ lint: setup  ## ruff
 	$(VENV)/bin/ruff check pushaff datagen training evaluation tests benchmarks
 
 BASE ?=
-bench: setup  ## timings against the budgets of docs/design.md §8 (BASE=<checkout>: side by side)
+bench: setup  ## timings against the budgets of docs/reference/design.md §8 (BASE=<checkout>: side by side)
 	$(PYTHON) benchmarks/bench_planning.py $(if $(BASE),--base $(BASE))
 	$(PYTHON) benchmarks/bench_load.py $(if $(BASE),--base $(BASE))
 	$(PYTHON) benchmarks/bench_harness.py $(if $(BASE),--base $(BASE))

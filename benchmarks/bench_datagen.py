@@ -28,7 +28,7 @@ from hydra import compose, initialize_config_dir  # noqa: E402
 from datagen.generate import generate, n_total  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-BUDGET_PPS, BUDGET_H = 120, 2.0  # docs/design.md §8
+BUDGET_PPS, BUDGET_H = 120, 2.0  # docs/reference/design.md §8
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-# python -m datagen [overrides]: the annotated pybullet dataset (docs/design.md §5) -> one HDF5 file.
+# python -m datagen [overrides]: the annotated pybullet dataset (docs/reference/dataset_format.md) -> one HDF5 file.
 #   python -m datagen scale=demo                      # a few hundred samples, minutes
 #   python -m datagen scale=paper                     # 15k train+val samples + test split
 #   python -m datagen -m scale=paper shard=0,1 num_shards=2 hydra/launcher=joblib
@@ -19,7 +19,7 @@ defaults:
 # Datagen pushes at 40 mm/s, the sim rig at 20: 1.7-1.9x the pushes per CPU-second, and
 # 5 cm outcomes closer to the 960 Hz reference (p90 1.9 mm / 1.5 deg against 3.3 / 2.4;
 # 1 cm: 0.67 / 0.73 against 0.62 / 0.46). Table: README "Benchmarks";
-# sim.push_speed=0.02 reproduces datasets made at 20 mm/s (docs/performance.md).
+# sim.push_speed=0.02 reproduces datasets made at 20 mm/s (docs/results/performance.md).
 sim:
   push_speed: 0.04
 

@@ -1,5 +1,5 @@
 # python -m evaluation.real_estimators data=<dir> [estimators=[ekf,mhe]] [orders=5] [noise=[none,analytic]]
-# The EKF and the MHE over an object's real pushes in sequence (docs/real_estimators.md).
+# The EKF and the MHE over an object's real pushes in sequence (docs/results/real_estimators.md).
 defaults:
   - objects: mit_push
   - estimation@ekf: ekf     # the EKF's settings, as the controller's (conf/estimation)

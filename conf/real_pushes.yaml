@@ -1,6 +1,6 @@
 # python -m evaluation.real_pushes data=<dir> [fit=none|cv] [folds=5] [models=[...]]
 #     [identifier=direct|mhe] [pool=object|surface] [record=true]
-# The push models against real pushes of the MIT Push Dataset (docs/real_pushes.md).
+# The push models against real pushes of the MIT Push Dataset (docs/results/real_pushes.md).
 defaults:
   - _self_
   - objects: mit_push

@@ -1,5 +1,5 @@
 # python -m evaluation.real_structure data=<dir> [variants=...] [fits=[...]]
-# Structural variants of the rollout judged on held-out real pushes (docs/real_estimators.md).
+# Structural variants of the rollout judged on held-out real pushes (docs/results/real_estimators.md).
 defaults:
   - _self_
   - objects: mit_push

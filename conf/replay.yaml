@@ -1,7 +1,7 @@
 # python -m evaluation.replay logs=<dir or files>: perception, estimator and planner re-run
 # open loop over logged episodes (hardware or simulated: the same topics) -> replay.csv,
 # replay_episodes.csv, report.md + replay.png, and one MCAP per episode with the
-# re-estimates beside the originals (evaluation/replay.py, docs/hardware.md).
+# re-estimates beside the originals (evaluation/replay.py, docs/guide/hardware.md).
 defaults:
   - _self_
   - planner: ana

@@ -1,4 +1,5 @@
-"""Dataset generation: annotated pybullet pushes -> the HDF5 layout of docs/design.md §5.
+"""Dataset generation: annotated pybullet pushes -> the HDF5 layout of
+docs/reference/dataset_format.md.
 
 `generate(cfg)` writes (or resumes) one file holding the sample indices `shard::num_shards`
 of the configured dataset. Sample `i` is fully determined by `(cfg.seed, i)` (its own

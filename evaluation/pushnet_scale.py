@@ -1,6 +1,6 @@
 """How well a Push-Net predicts one push at a given mask scale (m per pixel), on simulated
 pushes of a Push-Net sequence set (python -m datagen dataset=pushnet): the measurement
-behind `planner.px_size` (docs/pushnet.md).
+behind `planner.px_size` (docs/guide/pushnet.md).
 
 For every push of every sequence, the mask and the push are redrawn at the scale (the
 same physical push), and the net scores that push towards its real outcome's goal image

@@ -1,5 +1,5 @@
 """`python -m evaluation.real_checks <dir>`: what the nominal rollout's end error on real
-pushes is sensitive to, per object (docs/real_pushes.md "Where the rotation error comes
+pushes is sensitive to, per object (docs/results/real_pushes.md "Where the rotation error comes
 from"): the signed rotation bias, the tip radius, the l scale and mu, a yaw offset of the
 object frame, the frame the tip starts imply, the end pose at rest, and the clock lag of
 the object stream behind the tip's with its effect on the poses along the push, and the

@@ -1,5 +1,5 @@
 """`python -m evaluation.real_estimators data=<dir>`: the project's EKF and MHE over an
-object's real pushes in sequence -> estimates.csv and report.md (docs/real_estimators.md).
+object's real pushes in sequence -> estimates.csv and report.md (docs/results/real_estimators.md).
 
 Each object's pushes are run in seeded random orders. The latent state (COM, l, mu)
 carries over from push to push; the pushes are separate recordings, so each one starts

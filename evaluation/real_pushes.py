@@ -1,6 +1,6 @@
 """`python -m evaluation.real_pushes data=<dir> [fit=none|cv] [folds=5] [models=[...]]`:
 the push models against real pushes of the MIT Push Dataset -> pushes.csv, report.md and
-a figure (docs/real_pushes.md).
+a figure (docs/results/real_pushes.md).
 
 Every push is read with pushaff.data.mitpush (a file it refuses is a row with the reason in
 `error`). Each model predicts the object pose at every 1 cm of pusher travel and at the

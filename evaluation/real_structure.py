@@ -1,6 +1,6 @@
 """`python -m evaluation.real_structure data=<dir>`: structural variants of the substep
 rollout scored on the held-out real pushes -> variants.csv and report.md
-(docs/real_estimators.md, "Structural model changes").
+(docs/results/real_estimators.md, "Structural model changes").
 
 A variant is a set of rollout keywords (`radius` of the disk tip, `contact_tol` of the
 slide-off decision) and a pressure model (`pressure`: uniform, or `rim`, the object

@@ -1,4 +1,5 @@
-"""LightningDataModule over the HDF5 dataset (docs/design.md §5) for the learned affordance model.
+"""LightningDataModule over the HDF5 dataset (docs/reference/dataset_format.md) for the learned
+affordance model.
 
 The file is read through pushaff.data.dataset.DatasetReader: opened lazily in each process that
 reads (first __getitem__ in a DataLoader worker), so workers do not share a file handle. The

@@ -1,5 +1,6 @@
 """Datasets and LightningDataModules of the vision nets (pushaff.perception.nets.SegmentationNet,
-ShapeNet), over any pushaff HDF5 dataset (docs/design.md §5) with samples/rgb, depth, mask (and
+ShapeNet), over any pushaff HDF5 dataset (docs/reference/dataset_format.md) with samples/rgb,
+depth, mask (and
 calibration + topdown for the shape net); contacts are not needed, so images-only and
 domain-shifted datasets work too. The segmentation net can also train on the frames of MCAP
 episode logs (pushaff.logs) that carry ground-truth masks.

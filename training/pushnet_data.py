@@ -5,7 +5,8 @@ and its target, the remaining error after the push towards that goal per axis (w
 `[|wrap(dtheta - w_g)| / rot_scale, |dx - dx_g| / pos_scale, |dy - dy_g| / pos_scale]`
 clipped to [0, 1], where (dx, dy, dtheta) is the push's outcome (centroid displacement in
 the world / image axes, rotation) and the goal (dx_g, dy_g, w_g) the current mask rotated
-and shifted (pushaff.planning.pushnet.images.goal_image). Goals are drawn (docs/pushnet.md) half
+and shifted (pushaff.planning.pushnet.images.goal_image). Goals are drawn (docs/guide/pushnet.md)
+half
 uniformly in the planner's sub-goal range (+-goal_pos per axis, +-goal_rot_deg) and half
 near the outcome (so small errors are labelled); validation goals are fixed per sequence,
 training goals are redrawn at every visit (seeded by `seed`, the index and the visit).

@@ -1,7 +1,7 @@
 # @package _global_
 # The Push-Net sequence set (datagen.pushnet): python -m datagen dataset=pushnet
 #   tiny (tests, a smoke training): n_train=16 n_val=4 n_test=4 pushnet.steps=4
-#   training-scale (docs/pushnet.md): n_train=4000 n_val=400 n_test=200, shards as the main set
+#   training-scale (docs/guide/pushnet.md): n_train=4000 n_val=400 n_test=200, shards as the main set
 dataset: pushnet
 n_train: 200
 n_val: 20

@@ -13,7 +13,7 @@ mhe:                    # pushaff.estimation.mhe.MHEConfig fields
   prior_mu: 0.5
   r_pos: 0.002          # observation noise (perception=cnn: perception's pos_std, rot_std_deg)
   r_rot_deg: 1.0
-  q_pos: 0.001          # model error of a push's pose prediction (docs/robustness.md)
+  q_pos: 0.001          # model error of a push's pose prediction (docs/results/robustness.md)
   q_rot_deg: 1.5
   gate: 16.3            # chi-square, 3 dof, 99.9 %: a push beyond it is dropped from the fit
   grid: 48              # COM candidates inside the outline (global start of each fit)

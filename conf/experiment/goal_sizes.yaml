@@ -5,7 +5,7 @@
 # One sweep, each planner with its estimator: ana and lrn the full system (perception + EKF,
 # k = 3), pushnet perception alone (estimation=perceived: each frame's pose and top-down
 # mask, no filter), through `estimation_for` (evaluation.run.pair_estimation; the trials.csv
-# `estimation` column says which ran). docs/goal_sizes.md has the results and commands.
+# `estimation` column says which ran). docs/results/goal_sizes.md has the results and commands.
 #   python -m evaluation experiment=goal_sizes [scale=demo] [planner.checkpoint=<pushnet.pt>]
 #   python -m evaluation experiment=goal_sizes planner=ana,lrn trials=10   # one half
 #   python -m evaluation.report <sweep dir> --x goal --bars planner
@@ -32,7 +32,7 @@ hydra:
 
 progress: false
 # the paper's controller for ana and lrn: no replanning of weak plans, no avoided contacts
-# (the controller's stall recovery, docs/robustness.md; the runs in docs/goal_sizes.md had neither)
+# (the controller's stall recovery, docs/results/robustness.md; the runs in docs/results/goal_sizes.md had neither)
 stall:
   replan: false
   avoid: false

@@ -22,7 +22,7 @@ hydra:
 
 progress: false
 # the paper's controller: no replanning of weak plans (it would draw ~300 contacts and wash
-# out the k of the ablation) and no avoided contacts (the controller's stall recovery, docs/robustness.md)
+# out the k of the ablation) and no avoided contacts (the controller's stall recovery, docs/results/robustness.md)
 stall:
   replan: false
   avoid: false

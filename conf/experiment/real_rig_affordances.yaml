@@ -2,7 +2,7 @@
 # The paper's real-robot affordance experiment on rig=sim_real: butter, the state as an
 # external tracker gives it (true pose + 0.5 mm / 0.3 deg, the object known, the model's l
 # and mu), lrn vs ana vs lrn_direct, k = 3, the real-rig task, 15 trials
-# (paper: all succeed, 5.5 +- 2.6, 5.2 +- 2.1, 8.2 +- 4.3 steps). docs/sim_real.md
+# (paper: all succeed, 5.5 +- 2.6, 5.2 +- 2.1, 8.2 +- 4.3 steps). docs/results/sim_real.md
 #   python -m evaluation experiment=real_rig_affordances            # rig=sim_real
 #   python -m evaluation experiment=real_rig_affordances rig=sim    # the plain sim, contrast
 defaults:

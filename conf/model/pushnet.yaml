@@ -7,7 +7,7 @@ net:
   rot_scale_deg: 30.0   # deg: the w target / rot_scale_deg, clipped to 1
   goal_pos: 0.05        # m: training goals uniform within +-goal_pos per axis (the sub-goal step)
   goal_rot_deg: 10.0    # deg: ... and +-goal_rot_deg
-err_weight: 100.0       # loss weights (docs/pushnet.md: inferred from the released code)
+err_weight: 100.0       # loss weights (docs/guide/pushnet.md: inferred from the released code)
 com_weight: 1000.0
 monitor: val/loss
 monitor_mode: min

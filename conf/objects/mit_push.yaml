@@ -1,11 +1,11 @@
-# Object set (docs/design.md §4): the eleven objects of the MIT Push Dataset (Yu et al.
+# Object set (docs/reference/design.md §4): the eleven objects of the MIT Push Dataset (Yu et al.
 # 2016), in the data's object (Vicon marker) frame, from ../shared/data/mit_push_objects/
 # (shapes.json, butter_outline.csv). Outlines in metres, counter-clockwise. The ellipses
 # are sampled at 256 points evenly spaced in the parametric angle, starting on +x (within
 # 0.004 mm of the true curve). The marker frame is not the centroid: compute the COM from
 # the outline. `mass` (kg) is the dataset's shape table where it gives one; the solid
 # aluminium objects have a uniform mass distribution.
-# Read real pushes of these objects with pushaff.data.mitpush (docs/real_pushes.md).
+# Read real pushes of these objects with pushaff.data.mitpush (docs/results/real_pushes.md).
 shapes:
   tri1:
     outline: pushaff/assets/objects/tri1.csv

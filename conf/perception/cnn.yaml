@@ -14,6 +14,6 @@ shape: pushaff/assets/checkpoints/shape.pt
 runtime: onnxruntime
 # px: the segmentation net runs on a crop x crop window around the last frame's mask where
 # the object lies crop_margin inside it (else, and at an episode's first frame, the whole
-# 128 x 128 frame): 0.44 of the work, the same masks (docs/performance.md); 0: whole frames
+# 128 x 128 frame): 0.44 of the work, the same masks (docs/results/performance.md); 0: whole frames
 crop: 80
 crop_margin: 12

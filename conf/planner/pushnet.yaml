@@ -1,5 +1,5 @@
 # Push-Net (pushaff.planning.pushnet.planner): 1000 sampled pushes per step on the learned net;
-# checkpoint null: pushaff/assets/checkpoints/pushnet.pt (the net trained here: docs/pushnet.md);
+# checkpoint null: pushaff/assets/checkpoints/pushnet.pt (the net trained here: docs/guide/pushnet.md);
 # or the authors' released push_net.pth.tar (GPL-3.0, kept outside the repository)
 kind: pushnet
 method: pushnet

@@ -1,6 +1,6 @@
 # The real rig (pushaff.hardware.rig): a RealSense camera and a UR arm (pip install -e
 # '.[realsense,ur]'), a calibration from `python -m pushaff.hardware.calibration`, safety limits and an
-# operator who places the object. docs/hardware.md. Table (world) frame: the calibration's.
+# operator who places the object. docs/guide/hardware.md. Table (world) frame: the calibration's.
 name: hardware
 render: true            # a camera rig: perception is in the loop
 hide_truth: true        # observations never carry a pose or mask on a real rig

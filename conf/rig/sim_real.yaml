@@ -1,11 +1,11 @@
 # The sim rig made to break the analytical model's assumptions, as a real rig does
-# (the paper's real-robot section; docs/sim_real.md). The look and depth noise are
+# (the paper's real-robot section; docs/results/sim_real.md). The look and depth noise are
 # sim_shifted's (a D415-like camera); on top, the realism knobs (pushaff/sim/realism.py),
 # each with the real-world figure it imitates. Where the MIT Push Dataset's real pushes
 # measure a magnitude (python -m evaluation.real_pushes data=<mit_push_real> fit=cv: the
-# rollout identified per object x surface, each push held out; docs/real_pushes.md), the
+# rollout identified per object x surface, each push held out; docs/results/real_pushes.md), the
 # knob takes it and its comment names the figure; rig=sim_real_v1 keeps the guessed
-# magnitudes (the knob table: docs/sim_real.md). Each knob: `enabled`, `scale` (magnitudes x
+# magnitudes (the knob table: docs/results/sim_real.md). Each knob: `enabled`, `scale` (magnitudes x
 # scale, 0..3); `only: <knob>` leaves that one alone on (`none`: all off), so the ablation
 # is one sweep:  python -m evaluation -m rig=sim_real rig.realism.only=none,pressure,...
 # Range errors name the key (ConfigError). Other rigs compose it: defaults: [sim_real, _self_]

@@ -1,5 +1,5 @@
 # rig=sim_real with each knob at a typical real rig's magnitude, none measured from the
-# MIT pushes: every figure below is a typical real rig's (docs/sim_real.md
+# MIT pushes: every figure below is a typical real rig's (docs/results/sim_real.md
 # has the knob table beside rig=sim_real's). No `residual` knob: the world's rest pose is
 # the physics' own. The same keys and overrides as sim_real (rig.realism.<knob>.scale=...).
 defaults:

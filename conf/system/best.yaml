@@ -1,5 +1,5 @@
 # @package _global_
-# The full system as this project recommends it (docs/robustness.md): the paper's
+# The full system as this project recommends it (docs/results/robustness.md): the paper's
 # perception and ana with k = 3, the moving-horizon estimator instead of the EKF, a stop
 # margin of two standard deviations of the estimate, weak plans redrawn over every contact
 # and mispredicted contacts avoided. Perception needs a camera rig (rig=sim, sim_real,
@@ -15,4 +15,4 @@ stop_sd: 2.0         # stop once the estimate is 2 sd inside the goal region's e
 stall:
   replan: true       # a plan predicted to gain little redrawn over every feasible contact
   avoid: true        # contacts whose pushes missed their prediction left out
-  enabled: false     # the outcome-based boost: no gain measured (docs/robustness.md)
+  enabled: false     # the outcome-based boost: no gain measured (docs/results/robustness.md)

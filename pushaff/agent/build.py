@@ -1,5 +1,5 @@
 """Build the controller's parts from the config groups they are named by (conf/planner,
-conf/estimation, conf/perception; docs/design.md §7)."""
+conf/estimation, conf/perception; docs/reference/design.md §7)."""
 
 from __future__ import annotations
 

@@ -4,11 +4,11 @@ Three rules, each with its own switch:
 - `replan` (on): a plan predicted to gain less than `min_gain` of the goal error is drawn
   again with `replan_contacts` candidates (about every feasible outline point), and the
   better of the two is executed (near the goal the k sampled candidates can all predict
-  no gain where a push from another contact would close the gap: docs/robustness.md);
+  no gain where a push from another contact would close the gap: docs/results/robustness.md);
 - `avoid` (on): a push whose outcome misses its prediction (the model cannot explain it:
   a contact that slips, a push that loses contact) marks its contact; where `strikes`
   misses lie within `avoid_radius`, the planner leaves those outline points out (a
-  limit cycle of the same mispredicted push otherwise: docs/robustness.md);
+  limit cycle of the same mispredicted push otherwise: docs/results/robustness.md);
 - `enabled` (off): a stall seen in the outcome (goal error not down by `min_gain` over
   `patience` pushes, or `lost_in_row` contact losses in a row) plans with k x `boost`
   candidates until progress resumes.

@@ -1,6 +1,7 @@
 """Planar geometry shared by every module: angles, 2-D vectors and SE(2) poses.
 
-Conventions (docs/design.md §3): a pose is (x, y, theta) in metres and radians; vectors are
+Conventions (docs/reference/design.md §3): a pose is (x, y, theta) in metres and radians; vectors
+are
 arrays whose last axis holds (x, y); every function broadcasts over leading axes. The
 helpers avoid np.stack and np.einsum: the rollout calls them per substep, where that
 overhead was a sixth of its time.

@@ -1,4 +1,4 @@
-"""The HDF5 dataset format of docs/design.md §5, defined once: its layout, splits and version, the
+"""The HDF5 dataset format of docs/reference/dataset_format.md, defined once: its layout, splits and version, the
 helpers that create its arrays (datagen.generate, datagen.merge) and check them
 (datagen.inspect), and `DatasetReader`, the lazily opened per-process reader of training.
 

@@ -37,7 +37,7 @@ def _expand(a, shape):
 
 
 def push_motion(r, n, u, l, mu):
-    """One-step quasi-static prediction (docs/design.md §4 contract).
+    """One-step quasi-static prediction (docs/reference/design.md §4 contract).
 
     r: contact point relative to the COM (..., 2); n: unit inward surface normal (..., 2);
     u: pusher displacement (..., 2); l: limit-surface ratio m_max/f_max (m); mu: pusher-object
@@ -126,7 +126,7 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
     """Roll the one-step model out over substeps of a straight pusher motion (compiled).
 
     The same as `rollout_reference`, bit for bit (pushaff.dynamics.rollout_numba), 4-7x faster in
-    planning and the EKF (docs/performance.md).
+    planning and the EKF (docs/results/performance.md).
     """
     from pushaff.dynamics.rollout_numba import rollout_kernel
 

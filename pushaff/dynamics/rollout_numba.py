@@ -1,4 +1,5 @@
-"""The substep rollout of pushaff.dynamics.quasistatic compiled with numba (docs/design.md §8).
+"""The substep rollout of pushaff.dynamics.quasistatic compiled with numba
+(docs/reference/design.md §8).
 
 `rollout_reference` in pushaff.dynamics.quasistatic is the readable numpy version; this kernel
 performs
@@ -144,7 +145,7 @@ def warm() -> None:
     """Load the kernel now (from numba's on-disk cache; compiled on a cold cache), so that
     the first planning step of a process does not pay for it. physics.rollout passes every
     array C-contiguous and writable, so this call's types are the ones every call has and
-    one cached overload serves them all (docs/performance.md, first step)."""
+    one cached overload serves them all (docs/results/performance.md, first step)."""
     tri = np.array([[0.0, 0.0], [0.02, 0.0], [0.0, 0.02]])
     edges = np.roll(tri, -1, axis=0) - tri
     crossing = np.ones((5, 3))

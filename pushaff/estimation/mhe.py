@@ -49,7 +49,7 @@ class MHEConfig:
     r_pos: float = 0.002  # observation noise of the pose
     r_rot_deg: float = 1.0
     q_pos: float = 0.001  # model error of the pose prediction per push (2 mm: 90 % true
-    # success instead of 95 % on rig=analytic, random COM, mixed task; docs/robustness.md)
+    # success instead of 95 % on rig=analytic, random COM, mixed task; docs/results/robustness.md)
     q_rot_deg: float = 1.5
     gate: float = 16.3  # chi-square (3 dof, 99.9 %) beyond which a push or frame is an outlier
     grid: int = 48  # COM candidates inside the outline for the global start

@@ -6,7 +6,7 @@ top-down view against the first frame's) and the perceived outline; the COM, l a
 nominal (the outline's centroid, its uniform-pressure l, `mu`). Nothing is estimated across
 frames and nothing is read from the rig's truth. The state also carries the frame's own
 top-down mask (perception's view of the table around the centroid), which Push-Net takes
-as its input image (docs/goal_sizes.md).
+as its input image (docs/results/goal_sizes.md).
 """
 
 from __future__ import annotations

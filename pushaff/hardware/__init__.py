@@ -1,4 +1,4 @@
-"""Real-rig devices behind two small interfaces (docs/hardware.md): a `Camera` (RGB-D
+"""Real-rig devices behind two small interfaces (docs/guide/hardware.md): a `Camera` (RGB-D
 frames) and an `Arm` (straight-line pushes), plus safety limits and the pybullet-backed
 devices that run the hardware path in CI. Vendor SDKs are imported only when chosen."""
 

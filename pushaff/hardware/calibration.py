@@ -1,4 +1,4 @@
-"""Rig calibration: `python -m pushaff.hardware.calibration` (docs/hardware.md).
+"""Rig calibration: `python -m pushaff.hardware.calibration` (docs/guide/hardware.md).
 
 1. **Camera to table** from one image of a ChArUco board lying on the table (OpenCV's
    aruco module): the board's corners are detected, the board pose solved (PnP, refined by

@@ -6,7 +6,7 @@ went. `pushaff.hardware.rig.HardwareRig` composes one of each with a calibration
 limits, an `Operator` (who places the object) and optionally a `Tracker` (motion capture,
 ground truth for evaluation only). Vendor adapters (`realsense`, `ur`) and the pybullet
 devices (`sim_devices`) implement these; another arm implements `Arm` the same way
-(docs/hardware.md).
+(docs/guide/hardware.md).
 """
 
 from __future__ import annotations

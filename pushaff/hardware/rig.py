@@ -1,5 +1,5 @@
 """The real rig: a camera and an arm behind `pushaff.hardware`'s interfaces, a calibration,
-safety limits, an operator who places the object and an optional tracker (docs/hardware.md).
+safety limits, an operator who places the object and an optional tracker (docs/guide/hardware.md).
 
 `rig=hardware` drives a RealSense and a UR arm; `rig=hardware_sim` drives the pybullet
 devices of `pushaff.hardware.sim_devices` through exactly the same code (streaming

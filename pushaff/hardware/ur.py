@@ -3,7 +3,7 @@ speed with the tool pointing down at a fixed height; a protective stop, a lost c
 or any SDK exception stops the arm and raises `DeviceError` (a clean abort). Thin on
 purpose: untested here without an arm (tests/test_hardware_vendors.py runs only with the
 SDK and PUSHAFF_UR_HOST set). Another arm (ABB, as in the paper) implements
-`pushaff.hardware.devices.Arm` the same way: docs/hardware.md."""
+`pushaff.hardware.devices.Arm` the same way: docs/guide/hardware.md."""
 
 from __future__ import annotations
 

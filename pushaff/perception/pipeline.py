@@ -70,7 +70,7 @@ class PerceptionConfig:
     # a symmetric object, so the orientation is followed in steps below the symmetry
     # angle (0: off; only the frame after each push); at most this, and less where
     track_spin_deg: float = 40.0  # a spin at this rate (degrees per cm of travel; the
-    # fastest measured, docs/robustness.md) would turn it by more than a third of its
+    # fastest measured, docs/results/robustness.md) would turn it by more than a third of its
     # symmetry angle between frames (hexagon: 5 mm)
 
     def __post_init__(self):

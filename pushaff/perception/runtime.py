@@ -3,13 +3,13 @@
 A net is exported to ONNX in memory when it is loaded (about 1 s) and run by a
 single-threaded ONNX Runtime session: the same convolutions, with BatchNorm folded into
 them and fused kernels, 1.6-2x faster than eager torch on one core for the 128 x 128
-segmentation frame (docs/performance.md, perception). Its outputs differ from torch's in
+segmentation frame (docs/results/performance.md, perception). Its outputs differ from torch's in
 the last bits (1e-7 of probabilities); on the frames measured no mask pixel changed.
 
 The exported model is kept on disk, keyed by the net's weights and torch's version, so a
 new process reads it instead of exporting again: in `$PUSHAFF_CACHE_DIR`, else
 `$XDG_CACHE_HOME/pushaff` (default `~/.cache/pushaff`), as numba keeps its compiled
-kernels beside an installed package or in the user's cache (docs/performance.md). A
+kernels beside an installed package or in the user's cache (docs/results/performance.md). A
 cache that cannot be written is skipped (the model is exported in memory each time).
 """
 

@@ -3,7 +3,7 @@
 A planner method is a contact proposal composed with a push optimiser (and, outside this
 module, an affordance model): `METHODS` names the paper's, and `PROPOSALS`/`OPTIMISERS`
 hold the parts, so a new method is a new entry or a new part. A planner of another kind
-(a learned baseline) registers itself in `PLANNERS` (docs/design.md §2). Scores are costs
+(a learned baseline) registers itself in `PLANNERS` (docs/reference/design.md §2). Scores are costs
 (lower is better): eq. 1 with translation error in `translation_unit` and rotation error
 in degrees weighted by lambda.
 """

@@ -12,8 +12,8 @@ import numpy as np
 from hydra import compose, initialize_config_dir
 
 from datagen.generate import sim_config
-from pushaff.rig.base import ObjectParams
-from pushaff.shapes import PROJECT_ROOT, load_object_set
+from pushaff.objects.params import ObjectParams
+from pushaff.objects.shape import PROJECT_ROOT, load_object_set
 from pushaff.sim import SimWorld
 
 matplotlib.use("Agg")

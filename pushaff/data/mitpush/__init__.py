@@ -1,6 +1,6 @@
 """Real pushes of the MIT Push Dataset: `read_push(path, mit_shapes())` -> `RealPush`
 (the streams on one clock, checked against the file name), `read_pushes(dir, shapes)` ->
-(pushes, [(file, reason)] of the files refused). docs/real_pushes.md."""
+(pushes, [(file, reason)] of the files refused). docs/results/real_pushes.md."""
 
 from pushaff.data.mitpush.objects import CURVED, OBJECT_SET, mit_shapes, named_contact
 from pushaff.data.mitpush.reader import (

@@ -26,7 +26,7 @@ class PushNet(nn.Module):
         super().__init__()
         # coords: two more input channels, the pixel's normalised row and column
         # (CoordConv), so that the max-pooled features carry the mask's extent, i.e. its
-        # position (docs/pushnet.md: a departure from Push-Net's one-channel input)
+        # position (docs/guide/pushnet.md: a departure from Push-Net's one-channel input)
         self.coords = bool(coords)
         layers, c_in = [], 3 if self.coords else 1
         for c in channels:  # 106 x 128 -> 2 x 2 x 32

@@ -1,4 +1,4 @@
-"""`planner=pushnet`: Push-Net's planning loop (docs/pushnet.md).
+"""`planner=pushnet`: Push-Net's planning loop (docs/guide/pushnet.md).
 
 Per step: the centred mask of the object (the frame's own top-down mask where the estimator
 gives one, `estimation=perceived`; else the shape the estimator knows rasterised at its
@@ -37,7 +37,7 @@ class PushNetConfig:
     subgoal_pos: float = 0.05  # m, sub-goal translation step (the paper: 5 cm)
     subgoal_rot_deg: float = 10.0  # sub-goal rotation step (the paper: 10 deg)
     pusher_radius: float = 0.0047
-    px_size: float = images.RES  # m per pixel of the mask frame (docs/pushnet.md)
+    px_size: float = images.RES  # m per pixel of the mask frame (docs/guide/pushnet.md)
 
     def __post_init__(self):
         if int(self.candidates) < 1:
