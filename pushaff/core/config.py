@@ -68,6 +68,7 @@ def check_targets(cfg: Any, where: str = "") -> None:
                     raise ConfigError(f"{where + '.' if where else ''}{key}: not a key of "
                                       f"{target} (one of {', '.join(sorted(known))}){hint}")
     for key in keys:
-        if key.startswith("_") or cfg._get_node(key)._is_interpolation():
+        node = cfg._get_node(key)
+        if key.startswith("_") or (node is not None and node._is_interpolation()):
             continue
         check_targets(cfg[key], f"{where}.{key}" if where else key)

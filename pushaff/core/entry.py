@@ -16,7 +16,7 @@ import logging
 import os
 import re
 import sys
-from typing import Callable, NoReturn
+from typing import Callable, NoReturn, TypeGuard
 
 from pushaff.core.config import check_targets
 from pushaff.core.errors import UserError
@@ -36,7 +36,7 @@ def full_trace() -> bool:
     return any(os.environ.get(v, "") not in ("", "0") for v in names)
 
 
-def user_error_types() -> tuple[type, ...]:
+def user_error_types() -> tuple[type[BaseException], ...]:
     """The exceptions printed as one line: UserError (pushaff.data.dataset.DatasetError among
     them) and Hydra's / OmegaConf's config errors (composition, missing config or option, override
     syntax, a missing mandatory value, a failed interpolation, a bad value's type)."""
@@ -55,6 +55,12 @@ def user_error_types() -> tuple[type, ...]:
     return (UserError, ConfigCompositionException, MissingConfigException,
             OverrideParseException, MissingMandatoryValue, InterpolationResolutionError,
             ValidationError, ConfigKeyError)
+
+
+def caught_errors() -> tuple[type[BaseException], ...]:
+    """What the entry points catch: the user errors and OSError (a disk fault is printed as
+    one line, any other OSError re-raised)."""
+    return (*user_error_types(), OSError)
 
 
 def one_line(message: str) -> str:
@@ -110,7 +116,7 @@ DISK_ERRNOS = (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUO
                errno.EFBIG, errno.ENOTDIR, errno.EEXIST, errno.ENAMETOOLONG)
 
 
-def is_disk_error(e: BaseException) -> bool:
+def is_disk_error(e: BaseException) -> TypeGuard[OSError]:
     return isinstance(e, OSError) and e.errno in DISK_ERRNOS
 
 
@@ -146,12 +152,12 @@ def exit_user_error(e: BaseException) -> NoReturn:
     sys.exit(EXIT_USER_ERROR)
 
 
-def cli(main: Callable, argv=None) -> int:
+def cli(main: Callable[[list[str] | None], int | None], argv: list[str] | None = None) -> int:
     """`main(argv)`'s return value as the exit status, a user error as one line (status 2).
     Use as `sys.exit(cli(main))` under `if __name__ == "__main__":`."""
     try:
         return main(argv) or 0
-    except (*user_error_types(), OSError) as e:
+    except caught_errors() as e:
         if full_trace() or not one_line_error(e):
             raise
         exit_user_error(e)
@@ -168,7 +174,7 @@ def hydra_entry(config_name: str, run: Callable, package: str) -> Callable:
         try:
             check_targets(cfg)
             out = run(cfg)
-        except (*user_error_types(), OSError) as e:
+        except caught_errors() as e:
             if full_trace() or not one_line_error(e):
                 raise
             exit_user_error(e)
@@ -193,7 +199,7 @@ def hydra_entry(config_name: str, run: Callable, package: str) -> Callable:
         os.environ.update({"HYDRA_FULL_ERROR": "1", _FORCED: "1"})
         try:
             return task(*args, **kwargs)
-        except (*user_error_types(), OSError) as e:
+        except caught_errors() as e:
             if not one_line_error(e):
                 raise
             exit_user_error(e)

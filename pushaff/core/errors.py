@@ -5,6 +5,13 @@ anything else is a bug and keeps its traceback. Each subclasses ValueError, so c
 that caught ValueError before still do.
 """
 
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Literal
+
 
 class UserError(ValueError):
     """Bad input the user can fix; the message says what and how."""
@@ -22,11 +29,10 @@ class MissingFileError(InputFileError, FileNotFoundError):
     """A file the user named that does not exist (also a FileNotFoundError, as before)."""
 
 
-def check_hdf5(path, what: str = "dataset", hint: str = "make one with `python -m datagen`"):
+def check_hdf5(path: str | Path, what: str = "dataset",
+               hint: str = "make one with `python -m datagen`") -> Path:
     """`path` as a Path if h5py can open it; else MissingFileError or InputFileError naming
     it (h5py's own "file signature not found" does not say which file)."""
-    from pathlib import Path
-
     import h5py
 
     p = Path(str(path)).expanduser()
@@ -42,7 +48,8 @@ def check_hdf5(path, what: str = "dataset", hint: str = "make one with `python -
     return p
 
 
-def require(obj, prefix: str, positive=(), non_negative=()) -> None:
+def require(obj: Any, prefix: str, positive: Iterable[str] = (),
+            non_negative: Iterable[str] = ()) -> None:
     """ConfigError naming `<prefix>.<field>` unless each of `positive` is > 0 and each of
     `non_negative` is >= 0 (a zero that is divided by, or a negative spread, is refused
     before it can end in a ZeroDivisionError or NaN mid-run)."""
@@ -59,13 +66,14 @@ class blame:
     ConfigError that starts with the override that led to it (a file the config names is
     the config's fault, not the log's or the trial's); a ConfigError passes unchanged."""
 
-    def __init__(self, what: str):
+    def __init__(self, what: str) -> None:
         self.what = what
 
-    def __enter__(self):
+    def __enter__(self) -> blame:
         return self
 
-    def __exit__(self, kind, e, tb):
+    def __exit__(self, kind: type[BaseException] | None, e: BaseException | None,
+                 tb: TracebackType | None) -> Literal[False]:
         if e is None or isinstance(e, ConfigError) or not isinstance(e, UserError):
             return False
         raise ConfigError(f"{self.what}: {e}") from e

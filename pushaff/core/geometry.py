@@ -10,29 +10,30 @@ overhead was a sixth of its time.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 
-def wrap(a):
+def wrap(a: npt.ArrayLike) -> np.ndarray:
     """Angles wrapped to [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
-def cross(a, b):
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """z of the 2-D cross product a x b."""
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def turn(a, b, c):
+def turn(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """z of (b - a) x (c - b): > 0 for a left (convex, counter-clockwise) turn at b."""
     return (b[..., 0] - a[..., 0]) * (c[..., 1] - b[..., 1]) - (
         b[..., 1] - a[..., 1]) * (c[..., 0] - b[..., 0])
 
 
-def dot(a, b):
+def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
 
 
-def pair(x, y):
+def pair(x: npt.ArrayLike, y: npt.ArrayLike) -> np.ndarray:
     """Stack two (...) arrays into (..., 2) (np.stack's overhead matters in rollouts)."""
     sx, sy = np.shape(x), np.shape(y)
     out = np.empty((sx if sx == sy else np.broadcast_shapes(sx, sy)) + (2,),
@@ -41,41 +42,41 @@ def pair(x, y):
     return out
 
 
-def rotate(v, angle):
+def rotate(v: np.ndarray, angle: float | np.ndarray) -> np.ndarray:
     """Vectors v (..., 2) turned counter-clockwise by `angle` (broadcast)."""
     return rotate_cs(v, np.cos(angle), np.sin(angle))
 
 
-def rotate_cs(v, c, s):
+def rotate_cs(v: np.ndarray, c: float | np.ndarray, s: float | np.ndarray) -> np.ndarray:
     """`rotate` by the angle of cosine c and sine s (reused for several vectors)."""
     return pair(c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1])
 
 
-def to_world(pose, pts):
+def to_world(pose: npt.ArrayLike, pts: npt.ArrayLike) -> np.ndarray:
     """Points given in the frame of `pose` (..., 3), in the world."""
     pose = np.asarray(pose, float)
     return rotate(np.asarray(pts, float), pose[..., 2]) + pose[..., :2]
 
 
-def to_object(pose, pts):
+def to_object(pose: npt.ArrayLike, pts: npt.ArrayLike) -> np.ndarray:
     """World points in the frame of `pose`."""
     pose = np.asarray(pose, float)
     return rotate(np.asarray(pts, float) - pose[..., :2], -pose[..., 2])
 
 
-def pose_mul(a, b) -> np.ndarray:
+def pose_mul(a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:
     """Pose b (given in the frame of pose a) in the world: a * b."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     return np.array([*to_world(a, b[:2]), a[2] + b[2]])
 
 
-def pose_between(a, b) -> np.ndarray:
+def pose_between(a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:
     """Pose b in the frame of pose a: a^-1 * b, the angle wrapped."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     return np.array([*to_object(a, b[:2]), float(wrap(b[2] - a[2]))])
 
 
-def pose_error(pose, goal) -> tuple[float, float]:
+def pose_error(pose: np.ndarray, goal: np.ndarray) -> tuple[float, float]:
     """(position error in m, absolute rotation error in degrees) of `pose` from `goal`."""
     return (float(np.linalg.norm(np.asarray(goal[:2]) - pose[:2])),
             float(abs(np.degrees(wrap(goal[2] - pose[2])))))

@@ -111,7 +111,7 @@ class OutputLock:
     """Exclusive lock of directory `path` (the file `<path>/.lock`); a context manager.
     `what` names the program in the refusal message."""
 
-    def __init__(self, path, what: str = "pushaff", name: str = LOCK_NAME):
+    def __init__(self, path: str | Path, what: str = "pushaff", name: str = LOCK_NAME) -> None:
         self.dir = Path(path)
         self.file = self.dir / name
         self.what = what
@@ -197,5 +197,5 @@ class OutputLock:
     def __enter__(self) -> OutputLock:
         return self.acquire()
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.release()

@@ -15,7 +15,9 @@ Shape i depends only on (seed, i), so a larger `n` adds shapes and keeps the oth
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
@@ -44,10 +46,11 @@ class NovelConfig:
     max_radius: float = 0.085  # m from the centroid: inside the 20 cm perception view
     thickness: float = 0.0127
 
-    def __post_init__(self):
-        self.area_cm2 = tuple(float(v) for v in self.area_cm2)
-        self.aspect = tuple(float(v) for v in self.aspect)
-        self.vertices = tuple(int(v) for v in self.vertices)
+    def __post_init__(self) -> None:
+        # from the config these come as lists; the checks below reject a wrong length
+        self.area_cm2 = cast("tuple[float, float]", tuple(float(v) for v in self.area_cm2))
+        self.aspect = cast("tuple[float, float]", tuple(float(v) for v in self.aspect))
+        self.vertices = cast("tuple[int, int]", tuple(int(v) for v in self.vertices))
         where = "objects.generator"
         if not 1 <= self.n <= MAX_SHAPES:
             raise ConfigError(f"{where}.n={self.n}: from 1 to {MAX_SHAPES} shapes (each is "
@@ -76,8 +79,8 @@ def _hull(pts: np.ndarray) -> np.ndarray:
     """Convex hull, counter-clockwise (monotone chain)."""
     pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
 
-    def half(seq):
-        out = []
+    def half(seq: np.ndarray) -> list[np.ndarray]:
+        out: list[np.ndarray] = []
         for p in seq:
             while len(out) >= 2 and cross(out[-1] - out[-2], p - out[-2]) <= 0:
                 out.pop()
@@ -161,7 +164,7 @@ def novel_shapes(cfg: NovelConfig) -> dict[str, Shape]:
                                    source=f"novel(seed={cfg.seed})") for i in ids}
 
 
-def resolve(node) -> dict:
+def resolve(node: Mapping[str, Any]) -> dict:
     """`${novel_shapes:${.generator}}` (registered in pushaff/__init__.py): the object-set
     entries of the generator's config."""
     cfg = NovelConfig(**dict(node))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
 
 from pushaff.core.errors import UserError
 from pushaff.core.geometry import cross, turn
@@ -68,7 +69,7 @@ def _segments_intersect(outline: np.ndarray) -> tuple[int, int] | None:
     return None
 
 
-def validate_outline(outline, name: str = "?", source: str = "inline") -> np.ndarray:
+def validate_outline(outline: npt.ArrayLike, name: str = "?", source: str = "inline") -> np.ndarray:
     """Return a clean (V, 2) counter-clockwise outline or raise ShapeError.
 
     Fixes (silently, as they lose nothing): a closing vertex equal to the first, and
@@ -136,7 +137,8 @@ def simplify_outline(outline: np.ndarray, tol: float) -> np.ndarray:
     return pts[keep]
 
 
-def edge_samples(outline: np.ndarray, normals: np.ndarray, spacing: float):
+def edge_samples(outline: np.ndarray, normals: np.ndarray,
+                 spacing: float) -> tuple[np.ndarray, np.ndarray]:
     """Points at about `spacing` along each edge's interior, with the edge's normal."""
     e = np.roll(outline, -1, axis=0) - outline
     k = np.maximum(1, np.round(np.linalg.norm(e, axis=1) / spacing).astype(int))
@@ -187,7 +189,7 @@ def triangulate(outline: np.ndarray) -> list[tuple[int, int, int]]:
     def update(k: int) -> None:
         m = len(ring)
         a, b, c = ring[(k - 1) % m], ring[k], ring[(k + 1) % m]
-        ok = turn(pts[a], pts[b], pts[c]) > 0
+        ok = bool(turn(pts[a], pts[b], pts[c]) > 0)
         if ok:
             others = [i for i in ring if i not in (a, b, c)]
             q = pts[others]
@@ -210,7 +212,8 @@ def triangulate(outline: np.ndarray) -> list[tuple[int, int, int]]:
         ring.pop(k)
         update((k - 1) % len(ring))
         update(k % len(ring))
-    tris.append(tuple(ring))
+    a, b, c = ring  # fewer than 3 vertices never pass validate_outline
+    tris.append((a, b, c))
     return tris
 
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -29,7 +31,7 @@ def read_outline_csv(path: Path, name: str) -> np.ndarray:
     return np.array(rows)
 
 
-def shape_from_config(name: str, spec, root: Path | None = None) -> Shape:
+def shape_from_config(name: str, spec: Mapping[str, Any], root: Path | None = None) -> Shape:
     """A Shape from one entry of an `objects` config: outline as a list or a CSV path."""
     if not hasattr(spec, "get") or "outline" not in spec:
         raise ShapeError(f"object '{name}': entry needs an 'outline' (list of [x, y] or a CSV "
@@ -53,10 +55,10 @@ def shape_from_config(name: str, spec, root: Path | None = None) -> Shape:
     return shape
 
 
-def _mass_spec(name: str, spec) -> dict:
+def _mass_spec(name: str, spec: Mapping[str, Any]) -> dict[str, Any]:
     """The optional mass keys of an object entry: `mass` (kg of the body), `weights`
     ([x, y, kg] point masses) and `hollows` (outlines without material)."""
-    out = {}
+    out: dict[str, Any] = {}
     try:
         if spec.get("mass") is not None:
             out["body_mass"] = float(spec["mass"])
@@ -71,7 +73,8 @@ def _mass_spec(name: str, spec) -> dict:
     return out
 
 
-def load_object_set(shapes_cfg, root: Path | None = None) -> dict[str, Shape]:
+def load_object_set(shapes_cfg: Mapping[str, Any] | None,
+                    root: Path | None = None) -> dict[str, Shape]:
     """All shapes of an object-set config's `shapes:` mapping, by name, in order."""
     if shapes_cfg is None or len(shapes_cfg) == 0:
         raise ShapeError("object set has no shapes (expected a 'shapes:' mapping)")

@@ -36,7 +36,7 @@ class Shape:
     hollows: tuple = ()  # outlines (object frame, CCW) of regions without material
     body_mass: float | None = None  # kg of the material (uniform over outline - hollows)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "outline", validate_outline(self.outline, self.name,
                                                              self.source))
         if not self.thickness > 0:
@@ -169,7 +169,8 @@ class Shape:
         e = np.roll(self.outline, -1, axis=0) - self.outline
         return e, np.einsum("ij,ij->i", e, e)
 
-    def closest_point(self, pts: np.ndarray):
+    def closest_point(self, pts: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Closest outline point to each of `pts` (..., 2).
 
         Returns (point (..., 2), distance (...), edge index (...), edge parameter t (...)).
