@@ -1,6 +1,7 @@
-"""The HDF5 dataset format of docs/reference/dataset_format.md, defined once: its layout, splits and version, the
-helpers that create its arrays (datagen.generate, datagen.merge) and check them
-(datagen.inspect), and `DatasetReader`, the lazily opened per-process reader of training.
+"""The HDF5 dataset format of docs/reference/dataset_format.md, defined once: its layout,
+splits and version, the helpers that create its arrays (datagen.generate, datagen.merge)
+and check them (datagen.inspect), and `DatasetReader`, the lazily opened per-process reader
+of training.
 
 Layout (one file; `n` samples along the first axis of every per-sample array):
   /samples/<array>            PER_SAMPLE: per-sample shape and dtype; the symbolic sizes are
@@ -23,15 +24,18 @@ No pybullet, Lightning or torch here: a library module for any reader.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
+import numpy.typing as npt
 
-from pushaff.dynamics.affordance import N_PUSHES
 from pushaff.core.errors import InputFileError
+from pushaff.dynamics.affordance import N_PUSHES
 from pushaff.objects.shape import ENCODING_CHANNELS
 
 FORMAT_VERSION = 1
@@ -86,7 +90,8 @@ PER_SAMPLE: tuple[Array, ...] = (
     Array("samples/contacts/push", ("K", N_PUSHES, 2), "float64"),
     Array("samples/contacts/motion", ("K", N_PUSHES, 3), "float64", {"convention": (
         "dx, dy of the object origin and dtheta, in the object frame at the push start "
-        "(pushaff.dynamics.affordance.origin_motion); push index = direction index * 2 + length index"
+        "(pushaff.dynamics.affordance.origin_motion); "
+        "push index = direction index * 2 + length index"
     )}),
     Array("samples/contacts/lost", ("K", N_PUSHES), "bool", {"meaning": (
         "the pusher never touched or had no contact for the last lost_distance of travel "
@@ -131,7 +136,7 @@ def dims_of(f: h5py.File) -> dict[str, int]:
                 T=f["samples/topdown"].shape[1], K=f["samples/contacts/point"].shape[1])
 
 
-def chunk_shape(shape: tuple, chunk: int):
+def chunk_shape(shape: tuple, chunk: int) -> tuple[int, ...] | bool:
     """Chunks of a per-sample array of `shape` (after the sample axis): `chunk` samples for
     big arrays, SMALL_CHUNK for the others; True (h5py's own) with a 0-size axis, which
     cannot be chunked by hand."""
@@ -140,8 +145,10 @@ def chunk_shape(shape: tuple, chunk: int):
     return (int(chunk) if int(np.prod(shape)) > BIG else SMALL_CHUNK, *shape)
 
 
-def create_array(f: h5py.File, name: str, shape: tuple, dtype, chunks, compression=None,
-                 compression_opts=None, shuffle: bool = False, n: int = 0) -> h5py.Dataset:
+def create_array(f: h5py.File, name: str, shape: tuple, dtype: npt.DTypeLike,
+                 chunks: tuple[int, ...] | bool | None, compression: str | None = None,
+                 compression_opts: Any = None, shuffle: bool = False,
+                 n: int = 0) -> h5py.Dataset:
     """One per-sample array of `n` rows, resizable along the sample axis."""
     return f.create_dataset(name, shape=(n, *shape), maxshape=(None, *shape), dtype=dtype,
                             chunks=chunks, compression=compression,
@@ -149,7 +156,7 @@ def create_array(f: h5py.File, name: str, shape: tuple, dtype, chunks, compressi
 
 
 def create_arrays(f: h5py.File, lay: dict, chunk: int, compression: str | None = None,
-                  compression_opts=None, n: int = 0) -> None:
+                  compression_opts: Any = None, n: int = 0) -> None:
     """The per-sample arrays of `lay` (`layout`), `n` rows (empty by default), with their
     schema attributes and the list of them in samples.attrs["datasets"]. gzip alone takes
     `compression_opts`."""
@@ -196,7 +203,7 @@ def write_splits(f: h5py.File) -> None:
 
 
 # ---- checks -------------------------------------------------------------------------------
-def check_format(f: h5py.File, path=None) -> None:
+def check_format(f: h5py.File, path: str | Path | None = None) -> None:
     """DatasetError if the file says it has another format version (files without the
     attribute, e.g. hand-made ones, are read as they are)."""
     v = f.attrs.get("format_version")
@@ -205,7 +212,7 @@ def check_format(f: h5py.File, path=None) -> None:
                            f"{FORMAT_VERSION}")
 
 
-def require(f: h5py.File, names, path=None) -> None:
+def require(f: h5py.File, names: Iterable[str], path: str | Path | None = None) -> None:
     """DatasetError naming the file and the first of `names` it lacks."""
     for name in names:
         if name not in f:
@@ -248,16 +255,19 @@ class DatasetReader:
     `required`: names (e.g. "samples/topdown", "splits/train") the file must have; a
     missing one, or another format version, is a DatasetError naming the file."""
 
-    def __init__(self, path, required=(), chunk_cache_mb: int = 64):
+    def __init__(self, path: str | Path, required: Iterable[str] = (),
+                 chunk_cache_mb: int = 64) -> None:
         self.path = Path(path)
         self.cache = int(chunk_cache_mb) * 2**20
         with self.peek() as f:
             require(f, required, self.path)
             check_format(f, self.path)
-        self._f, self._ds, self._pid = None, {}, None
+        self._f: h5py.File | None = None
+        self._ds: dict[str, h5py.Dataset] = {}
+        self._pid: int | None = None
 
     @contextmanager
-    def peek(self):
+    def peek(self) -> Iterator[h5py.File]:
         """A short-lived handle (metadata at setup; not the cached one)."""
         with h5py.File(self.path, "r") as f:
             yield f
@@ -276,7 +286,7 @@ class DatasetReader:
             self._ds[key] = f[f"samples/{key}"]
         return self._ds[key]
 
-    def read(self, key: str, n) -> np.ndarray:
+    def read(self, key: str, n: Any) -> np.ndarray:
         """samples/<key>[n]."""
         return self.array(key)[n]
 
@@ -297,7 +307,7 @@ class DatasetReader:
             self._f.close()
         self._f, self._ds, self._pid = None, {}, None
 
-    def __getstate__(self):
+    def __getstate__(self) -> dict[str, Any]:
         d = dict(self.__dict__)
         d["_f"], d["_ds"], d["_pid"] = None, {}, None  # never pickle open handles
         return d

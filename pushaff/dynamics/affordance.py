@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from pushaff.core.geometry import rotate
 from pushaff.dynamics.quasistatic import push_motion
@@ -33,7 +34,7 @@ class State:
         return np.concatenate([self.pose, self.com, [self.l, self.mu]])
 
     @classmethod
-    def from_vector(cls, x) -> State:
+    def from_vector(cls, x: npt.ArrayLike) -> State:
         x = np.asarray(x, float)
         return cls(x[:3].copy(), x[3:5].copy(), float(x[5]), float(x[6]))
 
@@ -55,7 +56,7 @@ def representative_pushes(normals: np.ndarray) -> np.ndarray:
     return dirs * length[:, None]
 
 
-def origin_motion(dxy_com, dtheta, com):
+def origin_motion(dxy_com: np.ndarray, dtheta: np.ndarray, com: np.ndarray) -> np.ndarray:
     """Convert a COM displacement + rotation into the displacement of the frame origin."""
     return np.concatenate([dxy_com + com - rotate(np.broadcast_to(com, dxy_com.shape),
                                                    dtheta), dtheta[..., None]], axis=-1)
@@ -79,7 +80,7 @@ class AnalyticalAffordance:
 
     name = "ana"
 
-    def __init__(self, shape: Shape, pusher_radius: float = 0.0047):
+    def __init__(self, shape: Shape, pusher_radius: float = 0.0047) -> None:
         self.shape = shape
         self.pushes = representative_pushes(shape.normals)
         self.feasible = pusher_fits(shape, pusher_radius)

@@ -18,20 +18,29 @@ end point, as a robot approaching along the push line would.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+import numpy.typing as npt
 
 from pushaff.core.geometry import to_object
+from pushaff.objects.shape import Shape
 
 BACK_OFF_STEP = 0.001  # m per back-off step
 BACK_OFF_STEPS = 40
 
+# a start (..., 2) -> whether the pusher there is clear of the object (...)
+ClearFn = Callable[[np.ndarray], np.ndarray]
 
-def approach_start(contact, normal, d, radius: float, clearance: float):
+
+def approach_start(contact: np.ndarray, normal: np.ndarray, d: np.ndarray, radius: float,
+                   clearance: float) -> np.ndarray:
     """Start (..., 2) of pushes into the surface along unit directions d (..., 2)."""
     return contact - radius * normal - clearance * d
 
 
-def approach(contact, normal, u, radius: float, clearance: float):
+def approach(contact: np.ndarray, normal: npt.ArrayLike, u: npt.ArrayLike, radius: float,
+             clearance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(start, move, direction) of one push (2-vectors) before any back-off."""
     n = np.asarray(normal, float) / np.linalg.norm(normal)
     u = np.asarray(u, float)
@@ -44,8 +53,9 @@ def approach(contact, normal, u, radius: float, clearance: float):
     return contact - (radius + clearance) * n, u, d
 
 
-def back_off(start, move, d, clear, step: float = BACK_OFF_STEP,
-             steps: int = BACK_OFF_STEPS):
+def back_off(start: npt.ArrayLike, move: npt.ArrayLike, d: np.ndarray, clear: ClearFn,
+             step: float = BACK_OFF_STEP, steps: int = BACK_OFF_STEPS
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Back starts off along d while `clear(start)` (bool, per start) is false; the push
     lengthens to the same end point. One push (2-vectors) or a batch (..., 2); a push
     without a direction (d = 0) stays. Returns (start, move, distance backed off (...))."""
@@ -64,12 +74,12 @@ def back_off(start, move, d, clear, step: float = BACK_OFF_STEP,
     return start, move, back
 
 
-def gap_clear(shape, pose, radius: float, min_gap: float):
+def gap_clear(shape: Shape, pose: npt.ArrayLike, radius: float, min_gap: float) -> ClearFn:
     """`clear` for back_off: the pusher at a world start keeps `min_gap` from `shape` at
     `pose` (the object as the rig knows it)."""
     pose = np.asarray(pose, float)
 
-    def clear(start):
+    def clear(start: np.ndarray) -> np.ndarray:
         return shape.signed_distance(to_object(pose, start)) - radius >= min_gap
 
     return clear

@@ -13,30 +13,32 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 # to_object and to_world stay importable from here (callers: evaluation, tests)
 from pushaff.core.geometry import cross, dot, pair, rotate, rotate_cs, to_world
 from pushaff.objects.shape import Shape
 
 
-def _contact_map(r, l, f):
+def _contact_map(r: np.ndarray, l: np.ndarray | float, f: np.ndarray) -> np.ndarray:
     """A f: contact-point velocity caused by force direction f at r."""
     rp = pair(-r[..., 1], r[..., 0])
     return f + rp * (dot(rp, f) / l**2)[..., None]
 
 
-def _contact_map_inv(r, l, v):
+def _contact_map_inv(r: np.ndarray, l: np.ndarray, v: np.ndarray) -> np.ndarray:
     """A^-1 v, by Sherman-Morrison."""
     rp = pair(-r[..., 1], r[..., 0])
     return v - rp * (dot(rp, v) / (l**2 + dot(r, r)))[..., None]
 
 
-def _expand(a, shape):
+def _expand(a: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     """np.broadcast_to, skipped when `a` has the shape already (rollouts call it often)."""
     return a if a.shape == shape else np.broadcast_to(a, shape)
 
 
-def push_motion(r, n, u, l, mu):
+def push_motion(r: npt.ArrayLike, n: npt.ArrayLike, u: npt.ArrayLike, l: npt.ArrayLike,
+                mu: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """One-step quasi-static prediction (docs/reference/design.md §4 contract).
 
     r: contact point relative to the COM (..., 2); n: unit inward surface normal (..., 2);
@@ -74,7 +76,8 @@ def push_motion(r, n, u, l, mu):
     return f, cross(r, f) / l**2
 
 
-def sticks(r, n, u, l, mu):
+def sticks(r: npt.ArrayLike, n: npt.ArrayLike, u: npt.ArrayLike, l: np.ndarray | float,
+           mu: npt.ArrayLike) -> np.ndarray:
     """Whether the push sticks (u inside the motion cone and moving into the surface)."""
     r, n, u = (np.asarray(a, float) for a in (r, n, u))
     alpha = np.arctan(np.asarray(mu, float))
@@ -84,7 +87,8 @@ def sticks(r, n, u, l, mu):
 
 
 # ---- substep rollout with contact tracking --------------------------------------------
-def pose_compose(pose, dxy_com, dtheta, com):
+def pose_compose(pose: npt.ArrayLike, dxy_com: np.ndarray, dtheta: np.ndarray | float,
+                 com: npt.ArrayLike) -> np.ndarray:
     """New outline-frame pose after the COM moved by dxy (world) and rotated by dtheta."""
     pose = np.asarray(pose, float)
     th = pose[..., 2]
@@ -104,14 +108,16 @@ class Rollout:
     pusher: np.ndarray  # (B, S+1, 2) pusher centre, world frame
 
 
-def _batch(pose, com, l, mu, start, u, substep, n_steps):
+def _batch(pose: npt.ArrayLike, com: npt.ArrayLike, l: npt.ArrayLike, mu: npt.ArrayLike,
+           start: npt.ArrayLike, u: npt.ArrayLike, substep: float, n_steps: int | None
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     """Inputs of a rollout broadcast over the B pushes, the substep count and motion."""
     start = np.atleast_2d(np.asarray(start, float))
     u = np.atleast_2d(np.asarray(u, float))
     pose, com = np.atleast_2d(np.asarray(pose, float)), np.atleast_2d(np.asarray(com, float))
     b = max(len(start), len(u), len(pose), len(com), np.size(l), np.size(mu))
     start, u = np.broadcast_to(start, (b, 2)), np.broadcast_to(u, (b, 2))
-    pose = np.broadcast_to(pose, (b, 3)).copy()
+    pose = np.array(np.broadcast_to(pose, (b, 3)), order="C")  # a writable copy
     com = np.broadcast_to(com, (b, 2))
     l = np.broadcast_to(np.asarray(l, float), (b,))
     mu = np.broadcast_to(np.asarray(mu, float), (b,))
@@ -120,7 +126,8 @@ def _batch(pose, com, l, mu, start, u, substep, n_steps):
     return pose, com, l, mu, start, u / n_steps, n_steps
 
 
-def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
+def rollout(shape: Shape, pose: npt.ArrayLike, com: npt.ArrayLike, l: npt.ArrayLike,
+            mu: npt.ArrayLike, start: npt.ArrayLike, u: npt.ArrayLike, substep: float = 0.005,
             radius: float = 0.0047, n_steps: int | None = None, contact_tol: float = 0.001,
             ) -> Rollout:
     """Roll the one-step model out over substeps of a straight pusher motion (compiled).
@@ -149,13 +156,15 @@ def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
     return Rollout(poses, lost, pusher)
 
 
-def _own(a) -> np.ndarray:
+def _own(a: npt.ArrayLike) -> np.ndarray:
     """C-contiguous and writable: numba types a read-only array (a broadcast view) apart,
     and each type is one more overload to load from the cache in a new process."""
     return np.require(a, float, ["C_CONTIGUOUS", "WRITEABLE"])
 
 
-def rollout_reference(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
+def rollout_reference(shape: Shape, pose: npt.ArrayLike, com: npt.ArrayLike, l: npt.ArrayLike,
+                      mu: npt.ArrayLike, start: npt.ArrayLike, u: npt.ArrayLike,
+                      substep: float = 0.005,
                       radius: float = 0.0047, n_steps: int | None = None,
                       contact_tol: float = 0.001) -> Rollout:
     """Roll the one-step model out over substeps of a straight pusher motion.

@@ -84,8 +84,10 @@ def _push_motion(rx, ry, nx, ny, ux, uy, l, ca, sa, car, sar):
 
 
 @njit(cache=True)
-def rollout_kernel(outline, edges, ee, crossing, pose, com, l, cone, start, du, radius,
-                   contact_tol, poses, lost, pusher):
+def rollout_kernel(outline: np.ndarray, edges: np.ndarray, ee: np.ndarray, crossing: np.ndarray,
+                   pose: np.ndarray, com: np.ndarray, l: np.ndarray, cone: np.ndarray,
+                   start: np.ndarray, du: np.ndarray, radius: float, contact_tol: float,
+                   poses: np.ndarray, lost: np.ndarray, pusher: np.ndarray) -> None:
     """Fill poses (B, S+1, 3), lost (B, S), pusher (B, S+1, 2) as physics.rollout_reference.
 
     outline (V, 2), edges (V, 2) and ee (V,): Shape._edges; crossing (5, V):
