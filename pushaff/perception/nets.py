@@ -28,7 +28,9 @@ from __future__ import annotations
 
 import math
 import pickle
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 import torch
@@ -37,6 +39,9 @@ from torch.nn import functional as F
 
 from pushaff.core.errors import InputFileError, MissingFileError
 from pushaff.dynamics.affordance import ANGLES_DEG, LENGTHS, N_PUSHES
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
 ENCODING = ("outline", "x", "y", "normal_x", "normal_y")  # net input channel order
 N_OUT = 3 * N_PUSHES
@@ -53,9 +58,11 @@ def push_basis() -> torch.Tensor:
 
 
 class AffordanceNet(nn.Module):
-    def __init__(self, enc_channels=(16, 32, 32), head_channels=(64, 64), kernel: int = 5,
+    def __init__(self, enc_channels: Sequence[int] = (16, 32, 32),
+                 head_channels: Sequence[int] = (64, 64), kernel: int = 5,
                  head_kernel: int = 3, coord_scale: float = 0.1, push_scale: float = 0.05,
-                 com_scale: float = 0.05, trans_scale: float = 0.01, rot_scale: float = 0.2):
+                 com_scale: float = 0.05, trans_scale: float = 0.01,
+                 rot_scale: float = 0.2) -> None:
         super().__init__()
         self.hparams = dict(enc_channels=list(enc_channels), head_channels=list(head_channels),
                             kernel=kernel, head_kernel=head_kernel, coord_scale=coord_scale,
@@ -82,11 +89,12 @@ class AffordanceNet(nn.Module):
         self.halo = (len(head_channels) + 1) * (head_kernel // 2)  # receptive-field radius
 
     @classmethod
-    def from_config(cls, cfg) -> AffordanceNet:
+    def from_config(cls, cfg: DictConfig) -> AffordanceNet:
         keys = ("enc_channels", "head_channels", "kernel", "head_kernel", "coord_scale",
                 "push_scale", "com_scale", "trans_scale", "rot_scale")
-        return cls(**{k: (list(cfg[k]) if k.endswith("channels") else cfg[k])
-                      for k in keys if k in cfg})
+        kwargs: dict[str, Any] = {k: (list(cfg[k]) if k.endswith("channels") else cfg[k])
+                                  for k in keys if k in cfg}
+        return cls(**kwargs)
 
     # ---- inputs ---------------------------------------------------------------------------
     def _scaled(self, encoding: torch.Tensor) -> torch.Tensor:
@@ -169,7 +177,7 @@ class UNet(nn.Module):
     """A small U-Net: per level a double conv block, max-pool 2 down, bilinear upsampling and
     a double conv block on [upsampled, skip] up; any input size (odd sizes are padded)."""
 
-    def __init__(self, c_in: int, c_out: int, channels=(16, 32, 64)):
+    def __init__(self, c_in: int, c_out: int, channels: Sequence[int] = (16, 32, 64)) -> None:
         super().__init__()
         ch = list(channels)
         self.down = nn.ModuleList()
@@ -194,17 +202,26 @@ class UNet(nn.Module):
         return self.out(x)
 
 
+_Net = TypeVar("_Net", bound="_PlainNet")
+
+
 class _PlainNet(nn.Module):
     NAME = ""
     IN_CHANNELS = 0
-    runtime = None  # a callable in place of forward in predict (pushaff.perception.runtime)
+    # a callable in place of forward in predict (pushaff.perception.runtime)
+    runtime: Callable[[torch.Tensor], torch.Tensor] | None = None
+    hparams: dict[str, Any]
+    checkpoint: dict[str, Any]  # set by load_net
+    meta: dict[str, Any]  # set by load_net
+    predict: Callable[..., np.ndarray]  # numpy in and out, in eval mode
 
     def run(self, x: torch.Tensor) -> torch.Tensor:
         return self(x) if self.runtime is None else self.runtime(x)
 
     @classmethod
-    def from_config(cls, cfg):
-        return cls(**{k: (list(v) if k == "channels" else v) for k, v in dict(cfg).items()})
+    def from_config(cls: type[_Net], cfg: DictConfig) -> _Net:
+        kwargs = {str(k): (list(v) if k == "channels" else v) for k, v in dict(cfg).items()}
+        return cls(**kwargs)
 
 
 class SegmentationNet(_PlainNet):
@@ -220,14 +237,15 @@ class SegmentationNet(_PlainNet):
     NAME = "segmentation"
     IN_CHANNELS = 5
 
-    def __init__(self, channels=(16, 32, 64), depth_scale: float = 0.02):
+    def __init__(self, channels: Sequence[int] = (16, 32, 64), depth_scale: float = 0.02) -> None:
         super().__init__()
         self.hparams = dict(channels=list(channels), depth_scale=float(depth_scale))
         self.depth_scale = float(depth_scale)
         self.unet = UNet(5, 1, channels)
 
     @staticmethod
-    def inputs(rgb, depth, depth_scale: float = 0.02) -> torch.Tensor:
+    def inputs(rgb: np.ndarray | torch.Tensor, depth: np.ndarray | torch.Tensor,
+               depth_scale: float = 0.02) -> torch.Tensor:
         """(B, H, W, 3) uint8 colour and (B, H, W) metres depth (torch or numpy, the batch
         axis optional) -> (B, 5, H, W) float32 net input (see the class doc)."""
         rgb = torch.as_tensor(np.asarray(rgb) if not torch.is_tensor(rgb) else rgb)
@@ -247,7 +265,8 @@ class SegmentationNet(_PlainNet):
         return self.unet(x)
 
     @torch.no_grad()
-    def predict(self, rgb: np.ndarray, depth: np.ndarray, window=None) -> np.ndarray:
+    def predict(self, rgb: np.ndarray, depth: np.ndarray,
+                window: tuple[int, int, int, int] | None = None) -> np.ndarray:
         """(H, W, 3) uint8, (H, W) metres -> (H, W) float32 object probability. `window`
         (row0, row1, col0, col1): the net runs on that part of the frame only (its inputs
         made from the whole frame: the table's depth is the whole frame's median), and
@@ -278,14 +297,14 @@ class ShapeNet(_PlainNet):
     NAME = "shape"
     IN_CHANNELS = 3
 
-    def __init__(self, channels=(16, 32, 64), coord_scale: float = 0.1):
+    def __init__(self, channels: Sequence[int] = (16, 32, 64), coord_scale: float = 0.1) -> None:
         super().__init__()
         self.hparams = dict(channels=list(channels), coord_scale=float(coord_scale))
         self.coord_scale = float(coord_scale)
         self.unet = UNet(3, 3, channels)
 
     @staticmethod
-    def inputs(enc, coord_scale: float = 0.1) -> torch.Tensor:
+    def inputs(enc: np.ndarray | torch.Tensor, coord_scale: float = 0.1) -> torch.Tensor:
         """(B, S, S, 3) or (S, S, 3) mask, x, y (metres) -> (B, 3, S, S) scaled net input."""
         x = torch.as_tensor(np.asarray(enc) if not torch.is_tensor(enc) else enc).float()
         if x.dim() == 3:
@@ -319,7 +338,7 @@ def net_format(name: str) -> str:
     return f"pushaff.{name}/1"
 
 
-def save_net(path, net: nn.Module, **meta) -> None:
+def save_net(path: str | Path, net: nn.Module, **meta: Any) -> None:
     """Plain torch checkpoint {format, state_dict, hparams, meta} of a vision net."""
     name = getattr(net, "NAME", "")
     if name not in VISION_NETS:
@@ -338,7 +357,8 @@ def first_sentence(e: BaseException, limit: int = 120) -> str:
     return first if len(first) <= limit else first[:limit - 3] + "..."
 
 
-def torch_load(path, what: str = "checkpoint", map_location="cpu"):
+def torch_load(path: str | Path, what: str = "checkpoint",
+               map_location: str | torch.device = "cpu") -> Any:
     """`torch.load` of a checkpoint file, or InputFileError naming it when it is not one (a
     truncated download, another kind of file, random bytes)."""
     path = Path(path)
@@ -352,7 +372,7 @@ def torch_load(path, what: str = "checkpoint", map_location="cpu"):
                              f"{first_sentence(e)})") from e
 
 
-def checkpoint_kind(ckpt) -> str:
+def checkpoint_kind(ckpt: Any) -> str:
     """What a loaded checkpoint is, for messages: its format tag, 'a Lightning training
     checkpoint' or 'no format tag'."""
     if isinstance(ckpt, dict) and ckpt.get("format"):
@@ -362,7 +382,8 @@ def checkpoint_kind(ckpt) -> str:
     return "no 'format' key" if isinstance(ckpt, dict) else f"a {type(ckpt).__name__}"
 
 
-def load_net(path, expected: str | None = None, map_location="cpu"):
+def load_net(path: str | Path, expected: str | None = None,
+             map_location: str | torch.device = "cpu") -> _PlainNet:
     """The net (eval mode) of a file written by `save_net`, its checkpoint dict as
     `net.checkpoint` (format, hparams, meta, ...) and the meta as `net.meta`; `expected`
     ("segmentation" or "shape") checks which net it is."""

@@ -32,15 +32,41 @@ from __future__ import annotations
 import functools
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar, cast
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
 from pushaff.core.errors import ConfigError, UserError, require
 from pushaff.core.geometry import wrap
 from pushaff.objects.polygon import ShapeError
 from pushaff.objects.shape import Shape
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
+
+    from pushaff.perception.nets import _PlainNet
+
+Window = tuple[int, int, int, int]  # (row0, row1, col0, col1) of a part of a frame
+# (rgb, depth[, window=]) -> (H, W) object probability: SegmentationNet.predict
+Segmenter = Callable[..., np.ndarray]
+# (size, size, 3) shape-CNN inputs -> (size, size, 3) outline, normal x, normal y
+ShapeCNN = Callable[[np.ndarray], np.ndarray]
+
+
+class Frame(Protocol):
+    """What perception reads of a rig's frame (pushaff.rig.base.Observation): arrays, each
+    None on a rig without a camera (or, `mask`, without ground truth); `segment` refuses a
+    frame without its colour image, and the others are needed as the frame is read."""
+
+    rgb: Any
+    depth: Any
+    mask: Any
+    camera_K: Any
+    camera_T_world: Any
 
 
 class PerceptionError(UserError):
@@ -73,8 +99,9 @@ class PerceptionConfig:
     # fastest measured, docs/results/robustness.md) would turn it by more than a third of its
     # symmetry angle between frames (hexagon: 5 mm)
 
-    def __post_init__(self):
-        self.depth_range = tuple(float(v) for v in self.depth_range)
+    def __post_init__(self) -> None:
+        # from the config these come as lists
+        self.depth_range = cast("tuple[float, float]", tuple(float(v) for v in self.depth_range))
         self.fine_steps_deg = tuple(float(v) for v in self.fine_steps_deg)
         require(self, "perception", non_negative=("crop", "crop_margin"))
         require(self, "perception", positive=("size", "extent", "min_pixels",
@@ -116,7 +143,8 @@ def project(xyz: np.ndarray, K: np.ndarray, cam_T: np.ndarray) -> np.ndarray:
                      K[1, 1] * p[:, 1] / p[:, 2] + K[1, 2]], axis=-1)
 
 
-def view_grid(centre, size: int, extent: float) -> tuple[np.ndarray, np.ndarray]:
+def view_grid(centre: Sequence[float] | np.ndarray, size: int,
+              extent: float) -> tuple[np.ndarray, np.ndarray]:
     """World x, y (size, size) of the top-down view's pixel centres around `centre`."""
     px = extent / size
     coords = (np.arange(size) + 0.5) * px - extent / 2
@@ -124,7 +152,7 @@ def view_grid(centre, size: int, extent: float) -> tuple[np.ndarray, np.ndarray]
     return gx + centre[0], gy + centre[1]
 
 
-def check_rgb(rgb) -> np.ndarray:
+def check_rgb(rgb: npt.ArrayLike) -> np.ndarray:
     """The colour image as (H, W, 3) uint8 0..255, or PerceptionError naming its dtype and
     range: a float 0..1 image would read as almost black, and segment as one whole-image
     mask (a pose about 10 cm off) instead of failing."""
@@ -158,7 +186,7 @@ def check_frame(depth: np.ndarray, shape_hw: tuple[int, int], cfg: PerceptionCon
                               f"{lo}-{hi} m{hint}")
 
 
-def top_height(mask: np.ndarray, depth: np.ndarray, K, cam_T) -> float:
+def top_height(mask: np.ndarray, depth: np.ndarray, K: np.ndarray, cam_T: np.ndarray) -> float:
     """World z of the object's top face: median over mask pixels with valid depth."""
     rows, cols = np.nonzero(mask & np.isfinite(depth) & (depth > 0))
     if len(rows) == 0:
@@ -167,13 +195,15 @@ def top_height(mask: np.ndarray, depth: np.ndarray, K, cam_T) -> float:
     return float(np.median(pts[:, 2]))
 
 
-def mask_centroid(mask: np.ndarray, height: float, K, cam_T) -> np.ndarray:
+def mask_centroid(mask: np.ndarray, height: float, K: np.ndarray,
+                  cam_T: np.ndarray) -> np.ndarray:
     """World xy of the mask's area centroid on the plane z = height."""
     rows, cols = np.nonzero(mask)
     return plane_points(np.stack([cols, rows], -1), height, K, cam_T).mean(axis=0)
 
 
-def topdown_view(prob: np.ndarray, height: float, centre, K, cam_T, size: int = 100,
+def topdown_view(prob: np.ndarray, height: float, centre: Sequence[float] | np.ndarray,
+                 K: np.ndarray, cam_T: np.ndarray, size: int = 100,
                  extent: float = 0.2) -> np.ndarray:
     """(size, size) float32 top-down view of the image-space map `prob` (mask or
     probability), resampled bilinearly on the plane z = height around `centre`."""
@@ -184,7 +214,8 @@ def topdown_view(prob: np.ndarray, height: float, centre, K, cam_T, size: int = 
                      borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
 
 
-def locate(mask: np.ndarray, depth: np.ndarray, K, cam_T, size: int = 100,
+def locate(mask: np.ndarray, depth: np.ndarray, K: np.ndarray, cam_T: np.ndarray,
+           size: int = 100,
            extent: float = 0.2) -> tuple[float, np.ndarray, np.ndarray]:
     """(top-face height, world xy of its centroid, top-down view around it) of a mask."""
     h = top_height(mask, depth, K, cam_T)
@@ -218,8 +249,9 @@ class RotatedViews:
     step's): the same arrays, without their warps (~90 of a frame's 120 for an
     asymmetric object)."""
 
-    def __init__(self, ref: np.ndarray, limit: int = 512):
-        self.ref, self.limit, self.views = ref, limit, {}
+    def __init__(self, ref: np.ndarray, limit: int = 512) -> None:
+        self.ref, self.limit = ref, limit
+        self.views: dict[float, np.ndarray] = {}
 
     def __call__(self, angle: float) -> np.ndarray:
         v = self.views.get(angle)
@@ -307,8 +339,8 @@ def shape_from_encoding(outline: np.ndarray, mask: np.ndarray | None = None,
     region = (outline >= 0.5)
     if mask is not None:
         region |= mask >= 0.5
-    region = region.astype(np.uint8)
-    contours, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    contours, _ = cv2.findContours(region.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_NONE)
     if not contours:
         raise PerceptionError("the shape encoding has no outline")
     c = max(contours, key=cv2.contourArea)
@@ -340,17 +372,20 @@ class Percept:
     pose: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (x, y, theta) world
 
 
-def timed(method):
+_M = TypeVar("_M", bound=Callable[..., Any])
+
+
+def timed(method: _M) -> _M:
     """Adds the method's wall time to the instance's `busy_ms` (the harness's perceive_ms
     column: pushaff.agent.episode), whether it returns or raises."""
     @functools.wraps(method)
-    def run(self, *args, **kwargs):
+    def run(self: Any, *args: Any, **kwargs: Any) -> Any:
         t0 = time.perf_counter()
         try:
             return method(self, *args, **kwargs)
         finally:
             self.busy_ms = getattr(self, "busy_ms", 0.0) + (time.perf_counter() - t0) * 1e3
-    return run
+    return cast(_M, run)
 
 
 class Perception:
@@ -362,20 +397,23 @@ class Perception:
     outline is taken from the top-down mask itself.
     """
 
-    def __init__(self, cfg: PerceptionConfig | None = None, segmenter=None, shape_net=None):
+    def __init__(self, cfg: PerceptionConfig | None = None, segmenter: Segmenter | None = None,
+                 shape_net: ShapeCNN | None = None) -> None:
         self.cfg = cfg or PerceptionConfig()
         self.segmenter, self.shape_net = segmenter, shape_net
         self.ref: Percept | None = None
-        self.encoding = self.shape = None
+        self.encoding: np.ndarray | None = None
+        self.shape: Shape | None = None
         self.symmetries = 1  # equivalent orientations of the first view (hexagon: 6)
         self.order = 1  # its rotational symmetry order (0: continuous, symmetry_order)
         self.last_theta = 0.0  # the last orientation observed
         self.copy_angles = np.zeros(1)  # rotations mapping the first view onto itself
         self.busy_ms = 0.0  # time spent in reset() and observe(), over the object's life
         self.ref_views: RotatedViews | None = None  # the first view's, rotated
-        self.last_box = None  # the last mask's rows and columns (row0, row1, col0, col1)
+        # the last mask's rows and columns (row0, row1, col0, col1)
+        self.last_box: Window | None = None
 
-    def segment(self, obs) -> np.ndarray:
+    def segment(self, obs: Frame) -> np.ndarray:
         if obs.rgb is None:
             raise PerceptionError("the frame has no colour image: is the rig rendering? "
                                   "(rig.render=true)")
@@ -397,18 +435,19 @@ class Perception:
         self.last_box = (rows[0], rows[-1] + 1, cols[0], cols[-1] + 1)
         return mask
 
-    def _segment_cnn(self, obs) -> np.ndarray:
+    def _segment_cnn(self, obs: Frame) -> np.ndarray:
         """The segmenter's mask, of the `crop` window around the last frame's mask where
         the object lies well inside it, else of the whole frame."""
+        segmenter = cast(Segmenter, self.segmenter)  # segment() calls this only with one
         thr, win = self.cfg.mask_threshold, crop_window(self.last_box, obs.rgb.shape[:2],
                                                        self.cfg)
         if win is not None:
-            mask = np.asarray(self.segmenter(obs.rgb, obs.depth, window=win)) >= thr
+            mask = np.asarray(segmenter(obs.rgb, obs.depth, window=win)) >= thr
             if inside_window(mask, win, obs.rgb.shape[:2], self.cfg.crop_margin):
                 return mask
-        return np.asarray(self.segmenter(obs.rgb, obs.depth)) >= thr
+        return np.asarray(segmenter(obs.rgb, obs.depth)) >= thr
 
-    def _percept(self, obs) -> Percept:
+    def _percept(self, obs: Frame) -> Percept:
         c = self.cfg
         mask = self.segment(obs)
         h, centre, view = locate(mask, obs.depth, obs.camera_K, obs.camera_T_world, c.size,
@@ -416,7 +455,7 @@ class Perception:
         return Percept(mask, view, centre, h, 0.0)
 
     @timed
-    def reset(self, obs) -> Percept:
+    def reset(self, obs: Frame) -> Percept:
         """First frame of an episode: defines the perceived frame, computes the shape."""
         self.last_box = None  # a new episode: the whole frame first
         p = self._percept(obs)
@@ -461,6 +500,9 @@ class Perception:
         """The orientation `theta` of a symmetric object averaged over its symmetric
         copies: each copy's score minimum (found near theta + its copy angle) is an
         estimate of theta from other edges of the outline, so their mean is less noisy."""
+        if self.ref is None:
+            raise PerceptionError("average_copies() before reset(): call reset on the first "
+                                  "frame")
         step = math.radians(self.cfg.coarse_step_deg)
         est = [refine_rotation(self.ref.view, view, theta + c, step, self.cfg,
                                self.ref_views) - c for c in self.copy_angles]
@@ -472,7 +514,7 @@ class Perception:
         return self.order != 0
 
     @timed
-    def observe(self, obs, prior_theta: float | None = None, copies: bool = True) -> Percept:
+    def observe(self, obs: Frame, prior_theta: float | None = None, copies: bool = True) -> Percept:
         """Pose of the perceived frame in this frame; prior_theta (the predicted rotation
         since the first frame) picks among symmetric orientations, and with `copies` the
         orientation is averaged over them (`average_copies`). With continuous symmetry
@@ -496,7 +538,8 @@ class Perception:
         return p
 
 
-def crop_window(box, shape_hw, cfg: PerceptionConfig):
+def crop_window(box: Window | None, shape_hw: tuple[int, ...],
+                cfg: PerceptionConfig) -> Window | None:
     """(row0, row1, col0, col1) of the `cfg.crop` window centred on `box`, its corner on
     a multiple of 4 (the segmentation U-Net's two poolings see the same pixel grid as in
     the whole frame), inside the frame; None without a box or crop, or where the box and
@@ -515,7 +558,8 @@ def crop_window(box, shape_hw, cfg: PerceptionConfig):
     return a, a + size, b, b + size
 
 
-def inside_window(mask: np.ndarray, win, shape_hw, margin: int) -> bool:
+def inside_window(mask: np.ndarray, win: Window, shape_hw: tuple[int, ...],
+                  margin: int) -> bool:
     """Whether the mask keeps `margin` pixels from every window edge that is not the
     frame's own edge (an object reaching closer may go on outside the window)."""
     rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
@@ -529,14 +573,15 @@ def inside_window(mask: np.ndarray, win, shape_hw, margin: int) -> bool:
 
 def largest_component(mask: np.ndarray) -> np.ndarray:
     """The largest 8-connected component of a boolean mask (drops speckle)."""
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8),
+                                                          connectivity=8)
     if n <= 2:
         return mask.astype(bool)
     k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     return labels == k
 
 
-def make_perception(cfg) -> Perception | None:
+def make_perception(cfg: DictConfig | None) -> Perception | None:
     """From the `perception` config group: name none | oracle | cnn; `segmentation` and
     `shape`: checkpoint paths (pushaff.perception.nets.save_net files) or null; `runtime`: what runs
     the nets, onnxruntime (the default) or torch (pushaff.perception.runtime); the rest are
@@ -544,7 +589,7 @@ def make_perception(cfg) -> Perception | None:
     if cfg is None or cfg.get("name", "none") == "none":
         return None
     own = ("name", "segmentation", "shape", "runtime")
-    d = {k: v for k, v in dict(cfg).items() if k not in own}
+    d: dict[str, Any] = {str(k): v for k, v in dict(cfg).items() if k not in own}
     names = {f.name for f in PerceptionConfig.__dataclass_fields__.values()}
     unknown = set(d) - names
     if unknown:
@@ -559,7 +604,7 @@ def make_perception(cfg) -> Perception | None:
     return Perception(PerceptionConfig(**d), seg, shape)
 
 
-def _load(path, expected: str, runtime: str = "torch"):
+def _load(path: str, expected: str, runtime: str = "torch") -> _PlainNet:
     from pushaff.core.paths import resolve_path
     from pushaff.perception.nets import load_net
     from pushaff.perception.runtime import use_runtime

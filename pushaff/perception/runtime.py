@@ -20,11 +20,15 @@ import io
 import os
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
 from pushaff.core.errors import ConfigError
+
+if TYPE_CHECKING:
+    from pushaff.perception.nets import _PlainNet
 
 RUNTIMES = ("onnxruntime", "torch")
 
@@ -32,7 +36,7 @@ RUNTIMES = ("onnxruntime", "torch")
 class OnnxRunner:
     """net(x) for (B, C, H, W) float32 tensors of any size, by ONNX Runtime."""
 
-    def __init__(self, net: torch.nn.Module, channels: int, threads: int = 1):
+    def __init__(self, net: torch.nn.Module, channels: int, threads: int = 1) -> None:
         try:
             import onnxruntime as ort
         except ImportError as e:
@@ -46,8 +50,8 @@ class OnnxRunner:
                                             providers=["CPUExecutionProvider"])
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        x = np.ascontiguousarray(x.detach().cpu().numpy(), np.float32)
-        return torch.from_numpy(self.session.run(None, {"x": x})[0])
+        arr = np.ascontiguousarray(x.detach().cpu().numpy(), np.float32)
+        return torch.from_numpy(self.session.run(None, {"x": arr})[0])
 
 
 OPSET = 17
@@ -76,7 +80,9 @@ def export(net: torch.nn.Module, channels: int) -> bytes:
     axes = {0: "batch", 2: "height", 3: "width"}
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
-        torch.onnx.export(net.eval(), (torch.zeros(1, channels, 64, 64),), buf,
+        # torch's annotation omits the file objects it documents and accepts
+        torch.onnx.export(net.eval(), (torch.zeros(1, channels, 64, 64),),
+                          buf,  # type: ignore[arg-type]
                           input_names=["x"], output_names=["y"],
                           dynamic_axes={"x": axes, "y": axes}, dynamo=False,
                           opset_version=OPSET)
@@ -99,7 +105,7 @@ def onnx_model(net: torch.nn.Module, channels: int) -> bytes:
     return model
 
 
-def use_runtime(net, runtime: str):
+def use_runtime(net: _PlainNet, runtime: str) -> _PlainNet:
     """`net` with its forward pass run by `runtime` (RUNTIMES) in its `predict`."""
     if runtime not in RUNTIMES:
         raise ConfigError(f"perception.runtime={runtime} unknown; one of {', '.join(RUNTIMES)}")
