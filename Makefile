@@ -24,8 +24,11 @@ test: setup  ## fast tests (slow ones excluded)
 test-slow: setup  ## the slow tests too
 	$(PYTHON) -m pytest -m "" $(ARGS)
 
-lint: setup  ## ruff
+# the packages mypy passes clean (pyproject's [tool.mypy]; the imports they follow too)
+MYPY_PACKAGES ?= pushaff/core pushaff/objects pushaff/dynamics pushaff/data pushaff/perception
+lint: setup  ## ruff, then mypy on $(MYPY_PACKAGES)
 	$(VENV)/bin/ruff check pushaff datagen training evaluation tests benchmarks
+	$(VENV)/bin/mypy $(MYPY_PACKAGES)
 
 BASE ?=
 bench: setup  ## timings against the budgets of docs/reference/design.md §8 (BASE=<checkout>: side by side)
