@@ -1,15 +1,21 @@
 """`python -m evaluation [overrides]` — thin Hydra entry point around evaluate(cfg)."""
 
+from __future__ import annotations
+
 import logging
 import sys
+from typing import TYPE_CHECKING
 
 from evaluation.run import evaluate, format_summary
 from pushaff.core.entry import hydra_entry
 
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
+
 log = logging.getLogger("evaluation")
 
 
-def _evaluate(cfg) -> float:
+def _evaluate(cfg: DictConfig) -> float:
     summary = evaluate(cfg)
     print(format_summary(summary))
     print(f"\ntrials.csv and summary.csv in {cfg.output_dir}")

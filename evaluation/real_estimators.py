@@ -23,6 +23,7 @@ from __future__ import annotations
 import logging
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -40,6 +41,9 @@ from pushaff.data.mitpush import TIP_RADIUS
 from pushaff.estimation.ekf import EKFConfig, PushEKF
 from pushaff.estimation.mhe import MHEConfig, PushMHE
 from pushaff.objects.shape import Shape
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
 log = logging.getLogger("evaluation.real_estimators")
 ESTIMATORS = ("ekf", "mhe")
@@ -71,7 +75,7 @@ def to_shifted(pose: np.ndarray, offset: np.ndarray) -> np.ndarray:
     return pose_mul(pose, np.r_[offset, 0.0])
 
 
-def make_estimator(kind: str, shape: Shape, cfg, pose0: np.ndarray):
+def make_estimator(kind: str, shape: Shape, cfg: DictConfig, pose0: np.ndarray):
     if kind == "ekf":
         ekf = EKFConfig(**OmegaConf.to_container(cfg.ekf.ekf, resolve=True))
         return PushEKF(shape, ekf, pose0, TIP_RADIUS)
@@ -112,8 +116,8 @@ def end_errors(case: Case, params: Params, substep: float) -> tuple[float, float
     return float(pos[-1]), float(rot[-1])
 
 
-def run_sequence(cases: list[Case], kind: str, offset: np.ndarray, noise, cfg, seed: int,
-                 feed: int) -> list[dict]:
+def run_sequence(cases: list[Case], kind: str, offset: np.ndarray, noise, cfg: DictConfig,
+                 seed: int, feed: int) -> list[dict]:
     """One estimator fed the first `feed` pushes in order: per k = 0 .. feed, the COM error
     after k pushes and, where there is a push k + 1, its end-pose error predicted from the
     estimate, from the estimator's prior and from the nominal model."""
@@ -152,7 +156,7 @@ def feed_push(est, case: Case, offset: np.ndarray, noise, rng) -> None:
         est.update(z)
 
 
-def prior_offsets(cfg, shape: Shape) -> list[np.ndarray]:
+def prior_offsets(cfg: DictConfig, shape: Shape) -> list[np.ndarray]:
     """The priors' offsets from the centroid (m), each checked to lie inside the outline."""
     out = []
     for mm in cfg.priors:
@@ -166,7 +170,7 @@ def prior_offsets(cfg, shape: Shape) -> list[np.ndarray]:
     return out
 
 
-def run_object(cases: list[Case], cfg) -> list[dict]:
+def run_object(cases: list[Case], cfg: DictConfig) -> list[dict]:
     """Every order x prior x noise x estimator of one object x surface."""
     shape, name = cases[0].shape, cases[0].push.name
     feed = min(len(cases), cfg.pushes)
@@ -261,7 +265,7 @@ def write_figure(table: pd.DataFrame, out: Path) -> Path:
     return save_figure(fig, out / "com_error.png")
 
 
-def write_report(table: pd.DataFrame, cfg, out: Path, seconds: float) -> None:
+def write_report(table: pd.DataFrame, cfg: DictConfig, out: Path, seconds: float) -> None:
     from evaluation.real_report import markdown
 
     n = table.groupby(["object", "surface"]).pushes.max().to_dict()
@@ -282,7 +286,7 @@ def write_report(table: pd.DataFrame, cfg, out: Path, seconds: float) -> None:
     (out / "report.md").write_text("\n".join(parts))
 
 
-def run(cfg) -> str:
+def run(cfg: DictConfig) -> str:
     limit_threads(cfg.threads)
     unknown = set(cfg.estimators) - set(ESTIMATORS)
     if unknown or not cfg.estimators:

@@ -11,6 +11,7 @@ pressure, mu = 0.25).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +21,9 @@ from pushaff.data.mitpush import TIP_RADIUS, ReaderConfig, RealPush, read_pushes
 from pushaff.dynamics.affordance import ANGLES_DEG, LENGTHS, State, origin_motion
 from pushaff.dynamics.quasistatic import push_motion, rollout
 from pushaff.objects.sets import load_object_set
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
 MARK = 0.01  # m of pusher travel between compared poses
 
@@ -65,7 +69,7 @@ def make_case(push: RealPush) -> Case:
     return Case(push, push.object_pose[0].copy(), tip0, u, marks, measured)
 
 
-def load_cases(cfg) -> tuple[list[Case], list[tuple[str, str]]]:
+def load_cases(cfg: DictConfig) -> tuple[list[Case], list[tuple[str, str]]]:
     """The readable pushes under `cfg.data` as cases, and (file, why) of those refused;
     the object set and reader settings from the real-push configs' shared keys."""
     from omegaconf import OmegaConf

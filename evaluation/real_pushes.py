@@ -17,6 +17,7 @@ import hashlib
 import logging
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -40,6 +41,9 @@ from pushaff.core.geometry import wrap
 from pushaff.core.threads import limit_threads
 from pushaff.data.mitpush.sync import motion_lag
 
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
+
 log = logging.getLogger("evaluation.real_pushes")
 COLUMNS = ["file", "object", "surface", "model", "params", "end_pos_err_mm",
            "end_rot_err_deg", "error"]
@@ -59,7 +63,7 @@ def errors(pred: np.ndarray, case: Case) -> tuple[np.ndarray, np.ndarray]:
     return pos, np.degrees(np.abs(wrap(pred[:, 2] - case.measured[:, 2])))
 
 
-def build_models(cfg, names) -> dict:
+def build_models(cfg: DictConfig, names) -> dict:
     models = {"rollout": lambda c, p: predict_rollout(c, p, cfg.substep),
               "onestep": predict_onestep, "static": predict_static, "follow": predict_follow}
     if "lrn" in names:
@@ -110,7 +114,7 @@ IDENTIFIERS = ("direct", "mhe")
 POOLS = ("object", "surface")
 
 
-def fitter(cfg):
+def fitter(cfg: DictConfig):
     """fit(cases, start) -> Params of `identifier` and `pool`: `direct` fits the rollout's
     poses (evaluation.real_fit, per object: mu, l scale, COM; per surface: one mu and l
     scale, each COM at its centroid); `mhe` is pushaff.estimation.mhe's fit (per object)."""
@@ -123,7 +127,7 @@ def fitter(cfg):
     return lambda cases, start: fit_params(cases, start, cfg.fit_substep)
 
 
-def identified(cases: list[Case], cfg, fit=None, start=None) -> tuple[list, list[str]]:
+def identified(cases: list[Case], cfg: DictConfig, fit=None, start=None) -> tuple[list, list[str]]:
     """Per case: parameters fitted without it (k-fold over the non-held-out cases; the
     held-out ones use the fit on all the others) and the name of its fold. `fit(cases,
     start)`: the identifier of `fitter(cfg)` unless given; `start`: nominal."""
@@ -148,7 +152,7 @@ def identified(cases: list[Case], cfg, fit=None, start=None) -> tuple[list, list
     return out, where
 
 
-def calibrated_sim_rows(cases: list[Case], cfg, preds: dict) -> list[dict]:
+def calibrated_sim_rows(cases: list[Case], cfg: DictConfig, preds: dict) -> list[dict]:
     """pybullet identified: its friction and support calibrated per object x surface
     (evaluation.real_sim_fit), k-fold as `identified`, each push scored held out
     (record=true: its predictions added to `preds`)."""
@@ -177,7 +181,7 @@ def calibrated_sim_rows(cases: list[Case], cfg, preds: dict) -> list[dict]:
     return rows
 
 
-def record_all(cases: list[Case], preds: dict, cfg, folder: Path) -> None:
+def record_all(cases: list[Case], preds: dict, cfg: DictConfig, folder: Path) -> None:
     """record=true: one MCAP per push under `folder` (evaluation.real_record)."""
     from evaluation.real_record import record_push
 
@@ -188,7 +192,7 @@ def record_all(cases: list[Case], preds: dict, cfg, folder: Path) -> None:
             "fit": cfg.fit, "identifier": cfg.identifier, "goal": "the measured end pose"})
 
 
-def run(cfg) -> str:
+def run(cfg: DictConfig) -> str:
     limit_threads(cfg.threads)
     if cfg.fit not in ("none", "cv"):
         raise ConfigError(f"fit={cfg.fit!r} is not 'none' or 'cv'")

@@ -5,9 +5,13 @@ predicted paths."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
 STATS = (("median", lambda s: s.median()), ("p90", lambda s: s.quantile(0.9)),
          ("mean", lambda s: s.mean()))
@@ -38,7 +42,8 @@ def along_push(table: pd.DataFrame) -> pd.DataFrame:
     return ok.groupby(["model", "params"])[cols].median().round(2).reset_index()
 
 
-def write_report(table: pd.DataFrame, cases, models, cfg, out: Path, seconds: float) -> None:
+def write_report(table: pd.DataFrame, cases, models, cfg: DictConfig, out: Path,
+                 seconds: float) -> None:
     refused = table[(table.object == "") & (table.error != "")].drop_duplicates("file")
     skipped = table[(table.object != "") & (table.error.fillna("") != "")]
     parts = [

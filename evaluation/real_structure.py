@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -34,6 +35,9 @@ from pushaff.core.threads import limit_threads
 from pushaff.data.mitpush import TIP_RADIUS
 from pushaff.dynamics.quasistatic import rollout
 from pushaff.objects.shape import Shape
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
 PRESSURES = ("uniform", "rim")
 ROLLOUT_KEYS = ("radius", "contact_tol")
@@ -110,7 +114,7 @@ def variant_parts(name: str, spec) -> tuple[dict, str]:
     return {k: float(v) for k, v in spec.items()}, pressure
 
 
-def score_group(cases: list[Case], name: str, spec, cfg) -> list[dict]:
+def score_group(cases: list[Case], name: str, spec, cfg: DictConfig) -> list[dict]:
     """Every push of one object x surface under one variant and every fit."""
     options, pressure = variant_parts(name, spec)
     shape = cases[0].shape
@@ -153,7 +157,7 @@ def summary(table: pd.DataFrame, split: str) -> pd.DataFrame:
     return out.reset_index()
 
 
-def write_report(table: pd.DataFrame, cfg, out: Path, seconds: float) -> None:
+def write_report(table: pd.DataFrame, cfg: DictConfig, out: Path, seconds: float) -> None:
     from evaluation.real_report import markdown
 
     fitted = table[table.params != "nominal"].groupby(
@@ -169,7 +173,7 @@ def write_report(table: pd.DataFrame, cfg, out: Path, seconds: float) -> None:
     (out / "report.md").write_text("\n".join(parts))
 
 
-def run(cfg) -> str:
+def run(cfg: DictConfig) -> str:
     limit_threads(cfg.threads)
     bad = set(cfg.fits) - set(FITS)
     if bad:

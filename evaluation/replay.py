@@ -64,7 +64,7 @@ def find_logs(spec) -> list[Path]:
     return out
 
 
-def trial_rng(meta: dict, name: str, cfg) -> np.random.Generator:
+def trial_rng(meta: dict, name: str, cfg: DictConfig) -> np.random.Generator:
     """The planner's random stream of the logged trial (evaluation.run.trial_setup), so a
     replay of a simulated run samples the same contact candidates."""
     orientations = int(meta.get("orientations", cfg.orientations))

@@ -92,7 +92,7 @@ def trial_ids(cfg: DictConfig) -> list[int]:
     return ids
 
 
-def _recorder(cfg, shape, goal, row):
+def _recorder(cfg: DictConfig, shape, goal, row):
     from pushaff.logs import EpisodeRecorder, recorder_options
 
     path = Path(cfg.output_dir) / "logs" / (
@@ -166,7 +166,7 @@ def check_viz(viz) -> None:
         raise ConfigError(f"viz.port={port} must be a TCP port 0..65535 (0: a free one)")
 
 
-def check_before_trials(cfg, shapes: dict[str, Shape], rig, perception) -> None:
+def check_before_trials(cfg: DictConfig, shapes: dict[str, Shape], rig, perception) -> None:
     """The controller of the first trial built once before any trial is run: a planner's
     checkpoint that does not load (the same for every trial) ends the run here, naming
     the override, instead of failing each trial."""
@@ -302,7 +302,8 @@ def _with_render(cfg: DictConfig) -> DictConfig:
     return OmegaConf.merge(cfg, {"rig": {"render": True}})
 
 
-def _run_trials(cfg, rig, shapes, perception, trials: TrialsFile, out: Path) -> pd.DataFrame:
+def _run_trials(cfg: DictConfig, rig, shapes, perception, trials: TrialsFile,
+                out: Path) -> pd.DataFrame:
     asked = [(n, t) for n in shapes for t in trial_ids(cfg)]
     jobs = [job for job in asked if job not in trials.done]
     try:
@@ -331,7 +332,7 @@ def loop_perception(cfg: DictConfig):
     return perception
 
 
-def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> dict:
+def trial_row(cfg: DictConfig, rig, shape: Shape, trial: int, perception, record: bool) -> dict:
     """The trials.csv row of one trial; a trial that raises (other than a ConfigError or
     InputFileError: a config value or a file it names, which every trial would repeat, and
     which ends the run) is a failed row with its error, and the run goes on."""
@@ -348,14 +349,14 @@ def trial_row(cfg, rig, shape: Shape, trial: int, perception, record: bool) -> d
     return result_row(cfg, row, res, params, seed, perception, error)
 
 
-def row_key(cfg, shape: Shape, trial: int) -> dict:
+def row_key(cfg: DictConfig, shape: Shape, trial: int) -> dict:
     """The columns that name a trial in trials.csv."""
     return {"object": shape.name, "task": cfg.task.name, "planner": cfg.planner.method,
             "contacts": int(cfg.contacts), "goal": cfg.goal.name,
             "estimation": cfg.estimation.name, "trial": trial}
 
 
-def result_row(cfg, row: dict, res: EpisodeResult, params, seed: int, perception,
+def result_row(cfg: DictConfig, row: dict, res: EpisodeResult, params, seed: int, perception,
                error: str) -> dict:
     """`row` (row_key) with the trial's results: one row of trials.csv."""
     return dict(row, seed=seed, success=int(res.success), steps=res.steps,
@@ -390,7 +391,7 @@ class TrialEpisode:
     truth: dict  # the true object parameters and the trial's layout, for replays
 
 
-def trial_episode(cfg, rig, shape: Shape, trial: int, perception) -> TrialEpisode:
+def trial_episode(cfg: DictConfig, rig, shape: Shape, trial: int, perception) -> TrialEpisode:
     """The episode of one trial: the library's loop with evaluation's metrics hook, from
     the trial's seeds (trial_setup)."""
     start, goal, params, rng, seed = trial_setup(cfg, shape, trial)
@@ -415,7 +416,7 @@ def trial_episode(cfg, rig, shape: Shape, trial: int, perception) -> TrialEpisod
     return TrialEpisode(episode, metrics, task_goal, params, seed, truth)
 
 
-def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row: dict):
+def run_trial(cfg: DictConfig, rig, shape: Shape, trial: int, perception, record: bool, row: dict):
     """One episode of the library's loop with evaluation's hooks: (result, params, seed)."""
     t = trial_episode(cfg, rig, shape, trial, perception)
     rec = (_recorder(cfg, shape, t.goal.pose, dict(row, seed=t.seed, **t.truth))
@@ -430,7 +431,7 @@ def run_trial(cfg, rig, shape: Shape, trial: int, perception, record: bool, row:
     return t.metrics.result(t.episode.controller, log), t.params, t.seed
 
 
-def check_truth(cfg, rig, perception) -> None:
+def check_truth(cfg: DictConfig, rig, perception) -> None:
     """Oracle perception needs the mask a rig with hide_truth withholds (the ground-truth
     estimator is refused where it is built, pushaff.agent.build)."""
     if rig.hide_truth and perception is not None and perception.segmenter is None:
@@ -438,7 +439,7 @@ def check_truth(cfg, rig, perception) -> None:
                           "mask, which rig.hide_truth=true withholds: use perception=cnn")
 
 
-def perception_name(cfg, perception) -> str:
+def perception_name(cfg: DictConfig, perception) -> str:
     if perception is None:
         return "none"
     name = cfg.perception.name

@@ -16,6 +16,7 @@ import logging
 import shutil
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,6 +35,9 @@ from pushaff.hardware.devices import (
 )
 from pushaff.hardware.safety import DryRunArm, SafetyLimits
 from pushaff.rig.base import Observation, Placement, PushResult, Rig, Truth
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
 log = logging.getLogger(__name__)
 
@@ -146,7 +150,7 @@ class _Closed:
 
 
 # ---- construction from the `rig` config group ------------------------------------------
-def _sim_bench(cfg):
+def _sim_bench(cfg: DictConfig):
     from pushaff.hardware.sim_devices import SimBench
     from pushaff.sim import SimConfig
     from pushaff.sim.realism import Realism
@@ -237,7 +241,7 @@ def sim_calibration(bench, path) -> Path:
                        source="hardware_sim: the simulated camera's exact pose").save(path)
 
 
-def make_hardware_rig(cfg) -> HardwareRig:
+def make_hardware_rig(cfg: DictConfig) -> HardwareRig:
     """`rig=hardware` or `rig=hardware_sim` from its config group (conf/rig/hardware*.yaml)."""
     if cfg.get("hide_truth") is False:
         raise ConfigError("rig.hide_truth=false: a hardware rig has no true pose or mask to "

@@ -6,6 +6,7 @@ import json
 import sys
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import foxglove
 import numpy as np
@@ -51,6 +52,9 @@ from pushaff.logs.schema import (  # noqa: F401 (the message helpers this module
 from pushaff.objects.shape import Shape
 from pushaff.rig.base import Observation, PushResult
 
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
+
 
 # ---- live view ----------------------------------------------------------------------------
 class LiveView:
@@ -84,7 +88,7 @@ class LiveView:
 _LIVE: dict[tuple[str, int], LiveView] = {}  # one server per host and port, for the run
 
 
-def recorder_options(cfg) -> dict:
+def recorder_options(cfg: DictConfig) -> dict:
     """EpisodeRecorder options of an eval config: `record_depth`, and `viz=live`'s server
     (started on first use, kept for the process)."""
     viz = cfg.get("viz") or {}

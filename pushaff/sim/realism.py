@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import math
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -62,7 +64,7 @@ class Draws:
 class Realism:
     """The knobs of a `rig.realism` mapping, range-checked (ConfigError naming the key)."""
 
-    def __init__(self, cfg=None):
+    def __init__(self, cfg: Mapping[str, Any] | None = None) -> None:
         cfg = dict(cfg or {})
         self.seed = int(cfg.pop("seed", 0))
         self.only = cfg.pop("only", None)
