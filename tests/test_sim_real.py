@@ -172,7 +172,7 @@ def test_pusher_friction_and_pressure_are_drawn_per_trial_within_their_spread():
             rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid,
                                                                  mu_pusher=0.5), seed=seed))
             mus.append(rig.truth().params.mu_pusher)
-            info = rig.world._call(p.getDynamicsInfo, rig.world.pusher, rig.world.tip_link)
+            info = rig.world.call(p.getDynamicsInfo, rig.world.pusher, rig.world.tip_link)
             assert info[1] == pytest.approx(mus[-1])  # the pusher's pybullet friction
             ls.append(rig.truth().l / shape.limit_surface_ratio())
     mus, ls = np.array(mus), np.array(ls)
@@ -201,7 +201,7 @@ def test_table_friction_patches_and_anisotropy():
         rig.reset(Placement(shape, np.array([0.05, -0.03, 0.0]), ObjectParams(shape.centroid),
                             seed=0))
         rig.push(np.array([0.01, -0.07]), np.array([0.0, 1.0]), np.array([0.0, 0.01]))
-        table = rig.world._call(p.getDynamicsInfo, rig.world.table, -1)[1]
+        table = rig.world.call(p.getDynamicsInfo, rig.world.table, -1)[1]
         expect = rig.realism.table_mu(rig.draws, 0.3, np.array([0.05, -0.03]), math.pi / 2,
                                       0.0)
         assert table == pytest.approx(expect)

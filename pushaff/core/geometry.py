@@ -1,4 +1,4 @@
-"""Planar geometry shared by every module: angles, 2-D vectors and SE(2) poses.
+"""Geometry shared by every module: angles, 2-D vectors, SE(2) poses and frames.
 
 Conventions (docs/reference/design.md §3): a pose is (x, y, theta) in metres and radians; vectors
 are
@@ -8,6 +8,8 @@ overhead was a sixth of its time.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -79,3 +81,49 @@ def pose_error(pose, goal) -> tuple[float, float]:
     """(position error in m, absolute rotation error in degrees) of `pose` from `goal`."""
     return (float(np.linalg.norm(np.asarray(goal[:2]) - pose[:2])),
             float(abs(np.degrees(wrap(goal[2] - pose[2])))))
+
+
+def interpolate_pose(a, b, f: float) -> np.ndarray:
+    """The pose at fraction f of the way from pose a to pose b (the angle along the
+    shorter way round)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.array([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]),
+                     a[2] + f * float(wrap(b[2] - a[2]))])
+
+
+class Frame:
+    """A planar frame (origin, angle) in the world: poses and points in and out of it.
+
+    Points turn by a matrix product, not `rotate`: BLAS fuses its multiply-adds,
+    so the two differ in the last bit, and the recorded pushes came from this one."""
+
+    def __init__(self, origin: np.ndarray, angle: float):
+        self.o, self.a = np.asarray(origin, float), float(angle)
+        c, s = math.cos(angle), math.sin(angle)
+        self.rot = np.array([[c, -s], [s, c]])  # local -> world
+
+    def point_to_world(self, pts) -> np.ndarray:
+        return np.asarray(pts, float) @ self.rot.T + self.o
+
+    def point_to_local(self, pts) -> np.ndarray:
+        return (np.asarray(pts, float) - self.o) @ self.rot
+
+    def dir_to_local(self, v) -> np.ndarray:
+        return np.asarray(v, float) @ self.rot
+
+    def to_world(self, pose) -> np.ndarray:
+        return np.r_[self.point_to_world(pose[:2]), wrap(pose[2] + self.a)]
+
+    def to_local(self, pose) -> np.ndarray:
+        return np.r_[self.point_to_local(pose[:2]), wrap(pose[2] - self.a)]
+
+
+def rotvec_matrix(rotvec) -> np.ndarray:
+    """Rotation matrix of a rotation vector (axis x angle, rad; Rodrigues)."""
+    r = np.asarray(rotvec, float)
+    a = float(np.linalg.norm(r))
+    if a < 1e-15:
+        return np.eye(3)
+    k = r / a
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(a) * kx + (1 - math.cos(a)) * kx @ kx

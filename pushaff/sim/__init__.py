@@ -1,10 +1,12 @@
 """The pybullet simulator: the only package that imports pybullet.
 
 `world` holds `SimConfig`, `SimPushResult` and `SimWorld` (table, object, pusher, camera in
-a private DIRECT client); `bodies` turns an outline into collision prisms, support feet
-and URDF text (pure numpy); `camera` holds the rendering-side sensor models and the table
-texture (pure numpy); `probes` measures a loaded world's friction (tests, benchmarks).
-The outline helpers these build on live in `pushaff.objects.polygon`.
+a private DIRECT client: loading and stepping), which takes its pusher and pushes from
+`pusher` and its table, camera and images from `render`; `bodies` turns an outline into
+collision prisms, support feet and URDF text (pure numpy); `camera` holds the
+rendering-side sensor models and the table texture (pure numpy); `probes` measures a
+loaded world's friction (tests, benchmarks). The outline helpers these build on live in
+`pushaff.objects.polygon`; why the world is built so: docs/reference/simulator.md.
 """
 
 from pushaff.sim.bodies import (

@@ -6,8 +6,8 @@ stands on small sphere feet (`support_feet`: convex-hull sites and k-means cells
 on the COM with equal loads and spread to the friction torque of a rigid object on an
 elastic table, `pressure_limit_surface_ratio`); and the generated URDF's mesh and inertia
 text (`prism_obj`, `extrusion_obj`, `slab_inertia`). Triangulation and the area sampler
-live in `pushaff.objects.shape` (`triangulate`, `area_samples`). `pushaff.sim.world` assembles
-these into a body.
+live in `pushaff.objects.polygon` (`triangulate`, `area_samples`). `body_geometry` gathers
+these per outline; `pushaff.sim.world` builds the body from them.
 """
 
 from __future__ import annotations
@@ -15,7 +15,13 @@ from __future__ import annotations
 import numpy as np
 
 from pushaff.core.geometry import turn
-from pushaff.objects.polygon import foot_loads, simplify_outline, triangulate
+from pushaff.objects.polygon import (
+    area_samples,
+    foot_loads,
+    signed_area,
+    simplify_outline,
+    triangulate,
+)
 from pushaff.objects.shape import Shape
 
 # ==== convex decomposition ==================================================================
@@ -317,5 +323,20 @@ def slab_inertia(shape: Shape, samples: np.ndarray, com: np.ndarray,
                 ixy=0.0, ixz=0.0, iyz=0.0)
 
 
-def _origin(xyz) -> str:
+def urdf_origin(xyz) -> str:
     return '<origin xyz="{:.9g} {:.9g} {:.9g}" rpy="0 0 0"/>'.format(*xyz)
+
+
+def body_geometry(shape: Shape, c) -> dict:
+    """The collision prisms, area samples, foot cells, triangles and foot pattern of
+    `shape` under the settings `c` (a `pushaff.sim.world.SimConfig`)."""
+    simple = simplify_outline(shape.outline, 0.0 if shape.is_convex else c.hull_tolerance)
+    pieces = [shrink_piece(simple, idx, c.collision_margin) for idx in convex_pieces(simple)]
+    pieces = [q for q in pieces if len(q) >= 3 and signed_area(q) > 1e-9]
+    tris = triangulate(shape.outline)
+    samples = area_samples(shape.outline, 20000, seed=c.seed, tris=tris)
+    sites = hull_foot_sites(shape, c.foot_inset)
+    n_hull = min(c.n_hull_feet, len(sites))
+    cells = kmeans(samples[:4000], c.n_feet - n_hull, seed=c.seed)
+    pattern = base_feet(shape, cells, sites, n_hull)
+    return dict(pieces=pieces, samples=samples, cells=cells, tris=tris, pattern=pattern)

@@ -25,8 +25,8 @@ def sliding_friction_ratio(world: SimWorld, theta: float, direction: float,
                                                         math.sin(direction), 0])
     v = []
     for _ in range(n):
-        com, _ = world._call(p.getBasePositionAndOrientation, world.obj)
-        world._call(p.applyExternalForce, world.obj, -1, f.tolist(), com, p.WORLD_FRAME)
+        com, _ = world.call(p.getBasePositionAndOrientation, world.obj)
+        world.call(p.applyExternalForce, world.obj, -1, f.tolist(), com, p.WORLD_FRAME)
         world.step()
         v.append(world.object_velocity()[0][:2])
     acc = (v[-1] - v[9]) / (dt * (n - 10))
@@ -40,12 +40,12 @@ def friction_torque_ratio(world: SimWorld, theta: float, n: int = 30,
     world.limit_surface_ratio() for the feet's own value)."""
     prm, g, dt = world.params, world.cfg.gravity, world.cfg.time_step
     l = world.shape.limit_surface_ratio(prm.com) if l is None else float(l)
-    izz = world._call(p.getDynamicsInfo, world.obj, -1)[2][2]
+    izz = world.call(p.getDynamicsInfo, world.obj, -1)[2][2]
     world.set_object_pose([0, 0, theta])
     tau = 2 * prm.mu_surface * prm.mass * g * l
     w = []
     for _ in range(n):
-        world._call(p.applyExternalTorque, world.obj, -1, [0, 0, tau], p.WORLD_FRAME)
+        world.call(p.applyExternalTorque, world.obj, -1, [0, 0, tau], p.WORLD_FRAME)
         world.step()
         w.append(world.object_velocity()[1][2])
     alpha = (w[-1] - w[9]) / (dt * (n - 10))

@@ -1,38 +1,10 @@
 """The pybullet world: table, one pushable object, a cylindrical pusher and a camera.
 
 `SimConfig` (settings), `SimPushResult` (one executed push) and `SimWorld`, which builds
-bodies from `pushaff.sim.bodies`, renders through `pushaff.sim.camera` and pushes. Every
-`SimWorld` owns its own DIRECT physics client, so several worlds per process are fine.
-
-Fidelity choices follow `shared/notes/pybullet-pushing.md`, re-measured here (numbers
-from `tests/test_sim.py` and `benchmarks/bench_sim.py`):
-
-- The object stands on `n_feet` small sphere feet (`support_feet`): a pattern of
-  `n_hull_feet` convex-hull vertices and equal-area cell centres, centred on the COM so
-  that all feet carry equal loads (the COM is the centre of pressure, well inside the
-  support polygon: no tipping or tilt at rest for any COM `foot_inset` + 1 mm inside the
-  outline), spread so that the friction torque is that of a rigid object on an elastic
-  table (linear pressure centred on the COM, `pressure_limit_surface_ratio`; uniform for
-  the centred COM). `SimWorld.limit_surface_ratio` gives the simulated l. Its hull is
-  lifted `hull_lift` so only the feet touch the table, and its contacts are soft
-  (stiffness/damping). Measured: sliding force 0.96-1.00 mu m g, torque 0.98-1.01
-  mu m g l over yaws and directions (off-centre COMs: 0.94-1.00 of the feet's l).
-- Concave outlines become a compound of convex prisms (`convex_decomposition`: ear
-  clipping + Hertel-Mehlhorn), as a collision mesh always becomes its convex hull; butter's
-  noisy outline is first simplified by `hull_tolerance`. Mesh hulls are inflated by the
-  collision margin, so prisms are shrunk by it (`shrink_piece`): contact distances match
-  the outline within 0.05 mm (median), up to +0.5 mm at sharp convex corners.
-- One URDF link keeps all its collision children (createCollisionShapeArray keeps 16).
-- The object is a maximal-coordinates rigid body (40 % faster steps than a one-link
-  multibody); the table stays a multibody, whose contacts get Bullet's cone friction (as
-  a rigid body, pyramid friction turned centred pushes by up to 30 deg).
-- Bullet's friction is still not isotropic in world x/y, so each push runs along the
-  world x axis (`align_pushes`, see `SimWorld.push`).
-- The pusher is a fixed-base multibody with prismatic x/y joints under POSITION_CONTROL
-  (one command per push), re-based along every push so the path is straight, plus a weak
-  z joint; its tip is light (1 g), as friction hangs most of the tip's weight on the
-  object (10 g added 1.4 % to the table load).
-- Friction coefficients multiply: table mu_surface x object 1, pusher mu_pusher x 1.
+bodies from `pushaff.sim.bodies`, loads the object, steps, and takes its pusher from
+`pushaff.sim.pusher` and its table and camera from `pushaff.sim.render`. Every `SimWorld`
+owns its own DIRECT physics client, so several worlds per process are fine. Why the
+bodies, contacts and pushes are built as they are: docs/reference/simulator.md.
 """
 
 from __future__ import annotations
@@ -49,34 +21,27 @@ import numpy as np
 import pybullet as p
 
 from pushaff.core.errors import ConfigError, require
-from pushaff.core.geometry import rotate_cs, wrap
+from pushaff.core.geometry import rotate_cs
 from pushaff.objects.params import ObjectParams
-from pushaff.objects.polygon import (
-    ShapeError,
-    area_samples,
-    signed_area,
-    simplify_outline,
-    triangulate,
-)
+from pushaff.objects.polygon import ShapeError
 from pushaff.objects.shape import Shape
 from pushaff.sim.bodies import (
-    _origin,
-    base_feet,
-    convex_pieces,
+    body_geometry,
     extrusion_obj,
-    hull_foot_sites,
-    kmeans,
     limit_surface_ratio,
     pressure_limit_surface_ratio,
     prism_obj,
-    shrink_piece,
     slab_inertia,
     spread_feet,
     support_feet,
+    urdf_origin,
 )
-from pushaff.sim.camera import depth_sensor_model, rgb_sensor_model, table_texture, write_png
+from pushaff.sim.pusher import SimPusher, SimPushResult
+from pushaff.sim.render import SimCamera
 
-# ==== configuration and results =============================================================
+__all__ = ["MAX_TILT_DEG", "SimConfig", "SimPushResult", "SimWorld"]
+
+# ==== configuration =========================================================================
 
 
 @dataclass
@@ -210,29 +175,10 @@ class SimConfig:
 
 MAX_TILT_DEG = 80.0  # a camera leaning further back sees the table edge-on, if at all
 
-
-@dataclass
-class SimPushResult:
-    """One executed push (world frame). Poses are of the outline frame (x, y, theta)."""
-
-    start: np.ndarray  # (2,) pusher centre at the start
-    end: np.ndarray  # (2,) pusher centre at the end (backed off by cfg.release)
-    pose: np.ndarray  # (3,) object pose after the object came to rest
-    poses_at: np.ndarray  # (len(record_at), 3) object pose when the pusher had travelled d
-    record_at: tuple[float, ...]
-    touched: bool  # the pusher touched the object at some point
-    contact_lost: bool  # never touched, or no contact for the last `lost_distance`+
-    path: np.ndarray  # (T, 2) pusher centre after each step
-    duration: float  # simulated seconds, settling included
-    start_distance: float  # pusher-object distance at the start (< 0: started inside)
-    min_distance: float  # smallest pusher-object contact distance seen (penetration < 0)
-    stopped_early: bool = False  # ended by stop_on_lost
-
-
 # ==== the world =============================================================================
 
 
-class SimWorld:
+class SimWorld(SimCamera, SimPusher):
     """A table, at most one object, a pusher and a camera in a private pybullet client."""
 
     def __init__(self, cfg: SimConfig | None = None):
@@ -280,105 +226,16 @@ class SimWorld:
         except Exception:
             pass
 
-    def _call(self, fn, *args, **kw):
+    def call(self, fn, *args, **kw):
+        """The pybullet function `fn` on this world's client."""
         return fn(*args, physicsClientId=self.cid, **kw)
-
-    # ---- bodies ----------------------------------------------------------------------
-    def _make_table(self) -> int:
-        c = self.cfg
-        col = self._call(p.createCollisionShape, p.GEOM_PLANE)
-        if c.table_texture is None:
-            vis = self._call(p.createVisualShape, p.GEOM_BOX, halfExtents=[2, 2, 0.005],
-                             visualFramePosition=[0, 0, -0.005], rgbaColor=list(c.table_rgba))
-        else:  # a textured square (UVs 0..1) covering the camera's view, centred below it
-            half = self._table_half_extent()
-            cx, cy = c.camera_target
-            obj = self._tmp / "table.obj"
-            obj.write_text(
-                "".join(f"v {cx + sx * half:.9g} {cy + sy * half:.9g} 0\n"
-                        for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1)))
-                + "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n"
-                "f 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n")
-            vis = self._call(p.createVisualShape, p.GEOM_MESH, fileName=str(obj),
-                             rgbaColor=[1, 1, 1, 1])
-        # a multibody (the default), not maximal coordinates: its contacts get the
-        # multibody solver's cone friction, near isotropic
-        body = self._call(p.createMultiBody, 0, col, vis)
-        if c.table_texture is not None:
-            png = self._tmp / "table.png"
-            tex = table_texture(c.table_texture, c.table_rgba, size=1024, seed=c.render_seed)
-            write_png(png, tex)
-            tid = self._call(p.loadTexture, str(png))
-            self._call(p.changeVisualShape, body, -1, textureUniqueId=tid)
-        return body
-
-    def _table_half_extent(self) -> float:
-        """Half side (m) of a square about the camera target that holds the whole view."""
-        c = self.cfg
-        aspect = max(c.image_width / c.image_height, 1.0)
-        t = math.radians(c.camera_tilt)
-        reach = c.camera_height / math.cos(t) * math.tan(math.radians(c.camera_fov) / 2)
-        return 2.0 * reach * aspect + c.camera_height * abs(math.tan(t)) + 0.1
-
-    def _make_pusher(self) -> int:
-        c = self.cfg
-        zc = c.pusher_gap + c.pusher_length / 2
-        geo = f'<cylinder radius="{c.pusher_radius:.9g}" length="{c.pusher_length:.9g}"/>'
-        slider = ('<inertial><mass value="0.1"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" '
-                  'ixy="0" ixz="0" iyz="0"/></inertial>')
-        tip = (f'<inertial>{_origin((0, 0, zc))}<mass value="{c.pusher_mass:.9g}"/>'
-               '<inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial>'
-               f'<visual>{_origin((0, 0, zc))}<geometry>{geo}</geometry><material name="tip">'
-               '<color rgba="0.15 0.15 0.18 1"/></material></visual>'
-               f'<collision>{_origin((0, 0, zc))}<geometry>{geo}</geometry></collision>')
-
-        def joint(name, parent, child, axis):
-            return (f'<joint name="{name}" type="prismatic"><parent link="{parent}"/>'
-                    f'<child link="{child}"/><axis xyz="{axis}"/>{_origin((0, 0, 0))}'
-                    '<limit lower="-100" upper="100" effort="1000" velocity="10"/></joint>')
-
-        urdf = ('<robot name="pusher"><link name="world"/>'
-                f'<link name="px">{slider}</link><link name="py">{slider}</link>'
-                f'<link name="tip">{tip}</link>'
-                + joint("x", "world", "px", "1 0 0") + joint("y", "px", "py", "0 1 0")
-                + joint("z", "py", "tip", "0 0 1") + '</robot>')
-        path = self._tmp / "pusher.urdf"
-        path.write_text(urdf)
-        # implicit cylinder: the default convex-hull cylinder is inflated by the margin
-        body = self._call(p.loadURDF, str(path), useFixedBase=True,
-                          flags=p.URDF_USE_IMPLICIT_CYLINDER)
-        self.tip_link = 2
-        self._call(p.setCollisionFilterPair, body, self.table, self.tip_link, -1, 0)
-        weak = c.pusher_mass * c.gravity + c.pusher_z_force
-        self._call(p.setJointMotorControl2, body, 2, p.POSITION_CONTROL, targetPosition=0.0,
-                   force=weak, positionGain=1.0)
-        return body
 
     def object_geometry(self, shape: Shape) -> dict:
         """Per-shape collision prisms, area samples and foot cells (cached)."""
         key = (shape.name, shape.outline.tobytes())
         if key not in self._geometry_cache:
-            c = self.cfg
-            simple = simplify_outline(shape.outline, 0.0 if shape.is_convex else c.hull_tolerance)
-            pieces = [shrink_piece(simple, idx, c.collision_margin)
-                      for idx in convex_pieces(simple)]
-            pieces = [q for q in pieces if len(q) >= 3 and signed_area(q) > 1e-9]
-            tris = triangulate(shape.outline)
-            samples = area_samples(shape.outline, 20000, seed=c.seed, tris=tris)
-            sites = hull_foot_sites(shape, c.foot_inset)
-            n_hull = min(c.n_hull_feet, len(sites))
-            cells = kmeans(samples[:4000], c.n_feet - n_hull, seed=c.seed)
-            pattern = base_feet(shape, cells, sites, n_hull)
-            self._geometry_cache[key] = dict(pieces=pieces, samples=samples, cells=cells,
-                                             tris=tris, pattern=pattern)
+            self._geometry_cache[key] = body_geometry(shape, self.cfg)
         return self._geometry_cache[key]
-
-    def workspace(self) -> float:
-        """Side (m) of the square of the table the camera sees about its target: the
-        workspace of the rig (a textured table covers about twice it)."""
-        c = self.cfg
-        reach = c.camera_height * math.tan(math.radians(c.camera_fov) / 2)
-        return 2.0 * reach * min(c.image_width / c.image_height, 1.0)
 
     def check_fits(self, shape: Shape) -> None:
         """ShapeError if `shape` does not fit the workspace (an outline in millimetres, or
@@ -407,7 +264,7 @@ class SimWorld:
         self.feet = feet = self._feet(shape, geo, com)
         tag = uuid.uuid4().hex[:8]  # unique file names: pybullet caches meshes by name
         z0, z1 = c.hull_lift + c.collision_margin, shape.thickness - c.collision_margin
-        cols = [f'<collision>{_origin((x, y, c.foot_radius))}<geometry><sphere radius='
+        cols = [f'<collision>{urdf_origin((x, y, c.foot_radius))}<geometry><sphere radius='
                 f'"{c.foot_radius:.9g}"/></geometry></collision>' for x, y in feet]
         for i, piece in enumerate(geo["pieces"]):
             f = self._tmp / f"{tag}_hull{i}.obj"
@@ -419,7 +276,7 @@ class SimWorld:
         inertia = " ".join(f'{k}="{v:.9g}"' for k, v in
                            slab_inertia(shape, geo["samples"], com, params.mass).items())
         rgba = " ".join(f"{v:.9g}" for v in c.object_rgba)
-        urdf = (f'<robot name="{tag}"><link name="object"><inertial>{_origin(self._com3)}'
+        urdf = (f'<robot name="{tag}"><link name="object"><inertial>{urdf_origin(self._com3)}'
                 f'<mass value="{params.mass:.9g}"/><inertia {inertia}/></inertial>'
                 f'<visual><geometry><mesh filename="{vis_file}"/></geometry>'
                 f'<material name="obj"><color rgba="{rgba}"/></material></visual>'
@@ -427,13 +284,13 @@ class SimWorld:
         urdf_file = self._tmp / f"{tag}.urdf"
         urdf_file.write_text(urdf)
         # maximal coordinates (a rigid body, not a one-link multibody): 40 % faster steps
-        self.obj = self._call(p.loadURDF, str(urdf_file), useMaximalCoordinates=True,
+        self.obj = self.call(p.loadURDF, str(urdf_file), useMaximalCoordinates=True,
                               flags=p.URDF_USE_INERTIA_FROM_FILE)
         self.shape, self.params = shape, params
         self._files = [urdf_file, vis_file] + [self._tmp / f"{tag}_hull{i}.obj"
                                                for i in range(len(geo["pieces"]))]
         self.set_friction(params.mu_surface, params.mu_pusher)
-        self._call(p.changeDynamics, self.obj, -1, contactStiffness=c.contact_stiffness,
+        self.call(p.changeDynamics, self.obj, -1, contactStiffness=c.contact_stiffness,
                    contactDamping=c.contact_damping, linearDamping=0.0, angularDamping=0.0,
                    restitution=0.0, rollingFriction=0.0, spinningFriction=0.0)
         # static sinking of the soft feet, so a reset pose starts in equilibrium
@@ -464,7 +321,7 @@ class SimWorld:
         pybullet rotates it to the principal axes of a non-diagonal inertia; then the
         bounding box at pose 0 would not be that of the collision pieces.
         """
-        lo, hi = (np.array(v)[:2] for v in self._call(p.getAABB, self.obj))
+        lo, hi = (np.array(v)[:2] for v in self.call(p.getAABB, self.obj))
         allp = np.concatenate(pieces)  # feet near an acute tip reach past its pieces
         r = self.cfg.foot_radius
         plo = np.minimum(allp.min(0), feet.min(0) - r)
@@ -475,16 +332,16 @@ class SimWorld:
 
     def set_friction(self, mu_surface: float, mu_pusher: float) -> None:
         """Pybullet multiplies coefficients: table x object(1), pusher x object(1)."""
-        self._call(p.changeDynamics, self.table, -1, lateralFriction=mu_surface)
-        self._call(p.changeDynamics, self.obj, -1, lateralFriction=1.0)
-        self._call(p.changeDynamics, self.pusher, self.tip_link, lateralFriction=mu_pusher)
+        self.call(p.changeDynamics, self.table, -1, lateralFriction=mu_surface)
+        self.call(p.changeDynamics, self.obj, -1, lateralFriction=1.0)
+        self.call(p.changeDynamics, self.pusher, self.tip_link, lateralFriction=mu_pusher)
         if self.params is not None:
             self.params = dataclasses.replace(self.params, mu_surface=mu_surface,
                                               mu_pusher=mu_pusher)
 
     def remove_object(self) -> None:
         if self.obj is not None:
-            self._call(p.removeBody, self.obj)
+            self.call(p.removeBody, self.obj)
             for f in self._files:
                 f.unlink(missing_ok=True)
             self.obj, self.shape, self.params = None, None, None
@@ -505,14 +362,14 @@ class SimWorld:
         c, s = math.cos(th), math.sin(th)
         cx, cy, cz = self._com3
         pos = [x + c * cx - s * cy, y + s * cx + c * cy, cz - self._sink]
-        quat = self._call(p.getQuaternionFromEuler, [0, 0, th])
-        self._call(p.resetBasePositionAndOrientation, self.obj, pos, quat)
-        self._call(p.resetBaseVelocity, self.obj, [0, 0, 0], [0, 0, 0])
+        quat = self.call(p.getQuaternionFromEuler, [0, 0, th])
+        self.call(p.resetBasePositionAndOrientation, self.obj, pos, quat)
+        self.call(p.resetBaseVelocity, self.obj, [0, 0, 0], [0, 0, 0])
 
     def object_pose(self) -> np.ndarray:
         """(x, y, theta) of the outline frame (pybullet reports the COM frame)."""
         self._require_object()
-        pos, q = self._call(p.getBasePositionAndOrientation, self.obj)
+        pos, q = self.call(p.getBasePositionAndOrientation, self.obj)
         return self._outline_pose(pos, q)
 
     def _outline_pose(self, pos, q) -> np.ndarray:
@@ -523,389 +380,15 @@ class SimWorld:
 
     def object_tilt(self) -> float:
         """Angle (rad) between the object's z axis and the world's: 0 when flat."""
-        _, q = self._call(p.getBasePositionAndOrientation, self.obj)
-        m = np.array(self._call(p.getMatrixFromQuaternion, q)).reshape(3, 3)
+        _, q = self.call(p.getBasePositionAndOrientation, self.obj)
+        m = np.array(self.call(p.getMatrixFromQuaternion, q)).reshape(3, 3)
         return float(math.acos(min(1.0, m[2, 2])))
 
     def object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
-        v, w = self._call(p.getBaseVelocity, self.obj)
+        v, w = self.call(p.getBaseVelocity, self.obj)
         return np.array(v), np.array(w)
 
-    # ---- pusher ----------------------------------------------------------------------
-    # The pusher's fixed base is re-placed for every push: origin at the start, x joint
-    # along the push. The x motor then runs at push_speed to the end point (one command
-    # per push) while the y motor only holds the line: an exactly straight path in any
-    # direction, which per-axis speed limits in world x/y do not give.
-    def pusher_xy(self) -> np.ndarray:
-        return self._pusher_state()[1]
-
-    def pusher_parked(self) -> bool:
-        return bool(np.allclose(self.pusher_xy(), self.cfg.park_xy, atol=1e-6))
-
-    def _teleport_pusher(self, xy, direction=(1.0, 0.0)) -> None:
-        """Put the pusher at rest at `xy`, its x joint along `direction`."""
-        d = np.asarray(direction, float)
-        self._pusher_origin = np.array(xy, float)
-        self._pusher_dir = d / np.hypot(*d)
-        yaw = math.atan2(self._pusher_dir[1], self._pusher_dir[0])
-        self._call(p.resetBasePositionAndOrientation, self.pusher, [xy[0], xy[1], 0.0],
-                   self._call(p.getQuaternionFromEuler, [0, 0, yaw]))
-        for j in range(3):
-            self._call(p.resetJointState, self.pusher, j, 0.0, 0.0)
-        self._command_pusher(0.0)
-        if self.obj is not None:  # drop contacts cached before the jump (ejections)
-            self._call(p.setCollisionFilterPair, self.pusher, self.obj, self.tip_link, -1, 0)
-            self._call(p.setCollisionFilterPair, self.pusher, self.obj, self.tip_link, -1, 1)
-
-    def _command_pusher(self, travel: float, speed: float | None = None) -> None:
-        """Drive the pusher to `travel` along its line at `speed` (default: stop there)."""
-        speed = self.cfg.push_speed if speed is None else speed
-        # positionGain 1: head for the target at maxVelocity and stop on it; the y motor
-        # may correct drift off the line at 1 % of the push speed
-        c = self.cfg
-        lateral = c.pusher_max_force if c.pusher_lateral_force is None else \
-            c.pusher_lateral_force
-        for j, target, vmax, force in ((0, travel, speed, c.pusher_max_force),
-                                       (1, 0.0, c.pusher_lateral_return * c.push_speed,
-                                        lateral)):
-            self._call(p.setJointMotorControl2, self.pusher, j, p.POSITION_CONTROL,
-                       targetPosition=float(target), targetVelocity=0.0, positionGain=1.0,
-                       velocityGain=1.0, maxVelocity=float(vmax), force=float(force))
-
-    def _pusher_state(self) -> tuple[float, np.ndarray]:
-        """(travel along the push line, world xy) of the pusher centre."""
-        (x, _, _, _), (y, _, _, _) = self._call(p.getJointStates, self.pusher, [0, 1])
-        o, (c, s) = self._pusher_origin, self._pusher_dir
-        return x, np.array([o[0] + c * x - s * y, o[1] + s * x + c * y])
-
-    def park_pusher(self) -> None:
-        """Move the pusher out of the way and out of the camera's view."""
-        self._teleport_pusher(self.cfg.park_xy)
-
-    def pusher_object_distance(self, max_distance: float = 0.05) -> float:
-        """Signed closest distance between pusher and object (inf if farther)."""
-        pts = self._call(p.getClosestPoints, self.pusher, self.obj, max_distance,
-                         linkIndexA=self.tip_link)
-        return min((c[8] for c in pts), default=math.inf)
-
-    def _contact(self) -> tuple[float, float]:
-        """(total normal force, smallest distance) of the pusher-object contacts now."""
-        pts = self._call(p.getContactPoints, self.pusher, self.obj, self.tip_link, -1)
-        if not pts:
-            return 0.0, math.inf
-        return sum(c[9] for c in pts), min(c[8] for c in pts)
-
-    # ---- pushing ---------------------------------------------------------------------
+    # ---- stepping --------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         for _ in range(n):
-            self._call(p.stepSimulation)
-
-    def push(self, start_xy, u, record_at=(0.01,), stop_on_lost: bool = False,
-             callback=None) -> SimPushResult:
-        """Place the pusher centre at `start_xy` (outside the object, else ValueError),
-        move it by `u` at `push_speed`, and let the object come to rest.
-
-        `poses_at[i]` is the object pose when the pusher had travelled `record_at[i]`
-        from `start_xy` (interpolated between steps; the final pose if it never got that
-        far). `callback(world)` runs after every step (diagnostics, tests); with
-        `cfg.align_pushes` it sees the scene in the push frame.
-
-        With `cfg.align_pushes`, the object (at rest) is first moved into a frame whose
-        x axis is the push direction, and back afterwards. Bullet's friction is not
-        isotropic in the world's x/y (centred pushes on a square turned 1-2 deg when
-        heading 30 or 60 deg off the x axis, at 120 or 480 Hz alike, against 0.004 deg
-        along x); aligned, a push's outcome relative to the object no longer depends on
-        where it heads in the world.
-        """
-        self._require_object()
-        start, u = np.asarray(start_xy, float), np.asarray(u, float)
-        length = float(np.hypot(*u))
-        self._teleport_pusher(start)
-        if self.pusher_object_distance() < -1e-4:  # the jump would kick the object away
-            self.park_pusher()
-            raise ValueError(f"SimWorld.push: the pusher at {start} overlaps the object; "
-                             "start outside it (SimRig.plan_start backs off)")
-        align = self.cfg.align_pushes and length > 0
-        frame = self.push_frame(start, u)
-        self._place_object(frame.to_local(self.object_pose()))
-        self._teleport_pusher(frame.point_to_local(start), frame.dir_to_local(u)
-                              if length > 0 else (1.0, 0.0))
-        res = self._run_push(length, tuple(float(d) for d in record_at), stop_on_lost,
-                             callback)
-        if align:  # back to the world: the object rests, the pusher stays where it ended
-            self._place_object(frame.to_world(res.pose))
-            end_travel = self._pusher_state()[0]
-            self._teleport_pusher(start, u)
-            self._call(p.resetJointState, self.pusher, 0, end_travel, 0.0)
-            self._command_pusher(end_travel)
-        res.start = start
-        res.pose = frame.to_world(res.pose)
-        res.poses_at = np.array([frame.to_world(q) for q in res.poses_at]).reshape(-1, 3)
-        res.path = frame.point_to_world(res.path)
-        res.end = frame.point_to_world(res.end)
-        return res
-
-    def push_frame(self, start_xy, u) -> "_Frame":
-        """The frame `push` runs a push from `start_xy` by `u` in (the world's own without
-        `cfg.align_pushes`): `to_world` / `point_to_world` turn what a step callback sees
-        back into the world."""
-        start, u = np.asarray(start_xy, float), np.asarray(u, float)
-        if self.cfg.align_pushes and float(np.hypot(*u)) > 0:
-            return _Frame(start, math.atan2(u[1], u[0]))
-        return _Frame(np.zeros(2), 0.0)
-
-    def pusher_travel(self) -> float:
-        """How far the pusher has gone along its current push line."""
-        return self._pusher_state()[0]
-
-    def render_at(self, pose, pusher_xy=None) -> dict[str, np.ndarray]:
-        """`render()` of the scene with the object at `pose` and the pusher centre at
-        `pusher_xy` (None: parked), the object's base state and the parked pusher then put
-        back: the frame of an earlier moment (rig=sim_real's camera latency). The pusher
-        must be parked (where the rig leaves it after a push)."""
-        self._require_object()
-        if not self.pusher_parked():
-            raise ValueError("SimWorld.render_at: park the pusher first")
-        pos, quat = self._call(p.getBasePositionAndOrientation, self.obj)
-        vel, ang = self._call(p.getBaseVelocity, self.obj)
-        try:
-            self._place_object(pose)
-            if pusher_xy is not None:
-                self._teleport_pusher(pusher_xy)
-            return self.render()
-        finally:
-            self._call(p.resetBasePositionAndOrientation, self.obj, pos, quat)
-            self._call(p.resetBaseVelocity, self.obj, vel, ang)
-            self.park_pusher()
-
-    def _run_push(self, length, record_at, stop_on_lost, callback) -> SimPushResult:
-        """Drive the pusher (already placed) `length` along its line; see `push`."""
-        c = self.cfg
-        start_distance = self.pusher_object_distance()
-        self._command_pusher(length)
-        max_steps = int(math.ceil(length / c.push_speed / c.time_step)) + 20 if length else 0
-        joints, recorded = [], [None] * len(record_at)
-        prev_pose, prev_travel = self.object_pose(), 0.0
-        touched, last_contact, min_dist, stopped, steps = False, 0.0, math.inf, False, 0
-        # per step only the pusher's joints and contacts are read, by direct pybullet calls
-        # (pose, state and contact helpers every step took ~30 % of a push); the object
-        # pose only within `window` of a pending record point, where the interpolation
-        # needs it (the pusher moves <= push_speed * time_step a step: the same poses)
-        cid, pusher, obj, tip, f_min = self.cid, self.pusher, self.obj, self.tip_link, \
-            c.contact_force
-        step, joint_states, contact_points = p.stepSimulation, p.getJointStates, \
-            p.getContactPoints
-        window = 4.0 * c.push_speed * c.time_step
-        pending = sorted(range(len(record_at)), key=lambda i: record_at[i])
-        end, lost_d, joint_ids, append = length - 1e-7, c.lost_distance, (0, 1), joints.append
-        while steps < max_steps:  # positional physicsClientId: faster argument parsing
-            step(cid)
-            steps += 1
-            (travel, _, _, _), (lateral, _, _, _) = joint_states(pusher, joint_ids, cid)
-            pts = contact_points(pusher, obj, tip, -1, cid)
-            if pts:
-                if len(pts) == 1:
-                    dist, force = pts[0][8], pts[0][9]
-                else:
-                    dist, force = min(q[8] for q in pts), sum(q[9] for q in pts)
-                if dist < min_dist:
-                    min_dist = dist
-                if force > f_min:
-                    touched, last_contact = True, travel
-            if pending and travel >= record_at[pending[0]] - window:
-                pose = self.object_pose()
-                while pending and travel >= record_at[pending[0]]:
-                    i = pending.pop(0)
-                    recorded[i] = _interp_pose(prev_pose, pose, prev_travel, travel,
-                                               record_at[i])
-                prev_pose, prev_travel = pose, travel
-            append((travel, lateral))
-            if callback is not None:
-                callback(self)
-            if travel >= end:
-                break
-            if stop_on_lost and touched and travel - last_contact > lost_d:
-                self._command_pusher(travel)  # halt where it is
-                stopped = True
-                break
-        steps += self._settle(callback)
-        end_travel = self._pusher_state()[0]
-        lost = (not touched) or (end_travel - last_contact > c.lost_distance)
-        steps += self._release(end_travel, callback)
-        end_xy = self._pusher_state()[1]
-        pose = self.object_pose()
-        poses_at = np.array([pose if r is None else r for r in recorded]).reshape(-1, 3)
-        return SimPushResult(start=self._pusher_origin.copy(), end=end_xy, pose=pose,
-                             poses_at=poses_at, record_at=record_at, touched=touched,
-                             contact_lost=bool(lost), path=self._joints_to_xy(joints),
-                             duration=steps * c.time_step, start_distance=start_distance,
-                             min_distance=min_dist, stopped_early=stopped)
-
-    def _joints_to_xy(self, joints) -> np.ndarray:
-        """World xy (T, 2) of the pusher centre from (travel, lateral) joint positions."""
-        j = np.array(joints, float).reshape(-1, 2)
-        o, (c, s) = self._pusher_origin, self._pusher_dir
-        return np.stack([o[0] + c * j[:, 0] - s * j[:, 1], o[1] + s * j[:, 0] + c * j[:, 1]],
-                        axis=1)
-
-    def _release(self, travel: float, callback=None) -> int:
-        """Back the pusher off by `release` so the soft contact's compression (~0.2 mm at
-        mu m g) no longer pushes; otherwise the object creeps on after the push, and
-        re-made contacts (after a teleport) push it again. Returns the steps."""
-        c = self.cfg
-        if c.release <= 0 or self._contact()[0] <= 0:
-            return 0
-        self._command_pusher(travel - c.release)
-        n = int(math.ceil(c.release / c.push_speed / c.time_step)) + 1
-        for _ in range(n):
-            self._call(p.stepSimulation)
-            if callback is not None:
-                callback(self)
-        return n + self._settle(callback)
-
-    def _settle(self, callback=None) -> int:
-        """Step until the object rests (quasi-static end of a push); returns the steps."""
-        c = self.cfg
-        n_max = int(math.ceil(c.settle_time / c.time_step))
-        cid, obj, vmax = self.cid, self.obj, c.settle_speed
-        for n in range(1, n_max + 1):
-            p.stepSimulation(physicsClientId=cid)
-            if callback is not None:
-                callback(self)
-            v, w = p.getBaseVelocity(obj, physicsClientId=cid)
-            if math.hypot(v[0], v[1]) < vmax and abs(w[2]) * 0.05 < vmax:
-                return n
-        return n_max
-
-    # ---- camera ----------------------------------------------------------------------
-    def camera(self) -> tuple[list, list, np.ndarray, np.ndarray]:
-        """(view matrix, projection matrix, K, camera_T_world) of the configured camera.
-
-        camera_T_world is the camera's pose in the world in the OpenCV convention (x right,
-        y down, z along the view), the frame K projects from; pixel (u, v) = (column, row)
-        with integer coordinates at pixel centres.
-        """
-        c = self.cfg
-        tx, ty = c.camera_target
-        t = math.radians(c.camera_tilt)
-        eye = [tx, ty - c.camera_height * math.tan(t), c.camera_height]
-        view = self._call(p.computeViewMatrix, eye, [tx, ty, 0.0], [0, 1, 0])
-        aspect = c.image_width / c.image_height
-        proj = self._call(p.computeProjectionMatrixFOV, c.camera_fov, aspect, c.near, c.far)
-        f = (c.image_height / 2) / math.tan(math.radians(c.camera_fov) / 2)
-        # principal point measured on TinyRenderer images (tests/test_sim.py): it samples
-        # pixels at integer positions and flips rows, so (W/2, H/2 - 1), not the
-        # ((W-1)/2, (H-1)/2) of an ideal pixel-centre camera
-        k = np.array([[f, 0, c.image_width / 2], [0, f, c.image_height / 2 - 1], [0, 0, 1]])
-        gl_T_world = np.array(view).reshape(4, 4).T  # pybullet matrices are column-major
-        cam_T = np.linalg.inv(gl_T_world) @ np.diag([1.0, -1.0, -1.0, 1.0])
-        return view, proj, k, cam_T
-
-    def render(self) -> dict[str, np.ndarray]:
-        """rgb (H,W,3) uint8, depth (H,W) float32 metres along the optical axis, mask
-        (H,W) bool of the object, K (3,3), camera_T_world (4,4)."""
-        c = self.cfg
-        view, proj, k, cam_T = self.camera()
-        view = self._true_view(view, cam_T)
-        light = {kw: v for kw, v in (
-            ("lightDirection", c.light_direction), ("lightColor", c.light_color),
-            ("lightDistance", c.light_distance), ("shadow", c.shadow),
-            ("lightAmbientCoeff", c.light_ambient), ("lightDiffuseCoeff", c.light_diffuse),
-            ("lightSpecularCoeff", c.light_specular)) if v is not None}
-        if "shadow" in light:
-            light["shadow"] = int(bool(light["shadow"]))
-        w, h, rgba, zbuf, seg = self._call(p.getCameraImage, c.image_width, c.image_height,
-                                           view, proj, renderer=p.ER_TINY_RENDERER, **light)
-        rgb = np.asarray(rgba, np.uint8).reshape(h, w, 4)[..., :3].copy()
-        zbuf = np.asarray(zbuf, np.float64).reshape(h, w)
-        # OpenGL depth buffer in [0, 1] -> metric z of the eye frame
-        depth = (c.far * c.near / (c.far - (c.far - c.near) * zbuf)).astype(np.float32)
-        seg = np.asarray(seg).reshape(h, w)
-        mask = (seg == self.obj) if self.obj is not None else np.zeros((h, w), bool)
-        noisy_depth = (c.depth_noise_std > 0 or c.depth_hole_rate > 0
-                       or c.depth_edge_holes > 0 or c.depth_quantisation > 0)
-        noisy_rgb = c.rgb_noise_std > 0 or c.rgb_gain != 1.0 or c.rgb_gain_spread > 0
-        if noisy_depth or noisy_rgb:
-            rng = np.random.default_rng(np.random.SeedSequence(
-                [int(c.render_seed), *self._render_key, self._render_count]))
-            if noisy_depth:
-                depth = depth_sensor_model(
-                    depth, rng, noise_std=c.depth_noise_std, hole_rate=c.depth_hole_rate,
-                    hole_radius=c.depth_hole_radius, edge_holes=c.depth_edge_holes,
-                    edge_step=c.depth_edge_step, quantisation=c.depth_quantisation)
-            if noisy_rgb:
-                gain = c.rgb_gain * (1.0 + c.rgb_gain_spread * rng.uniform(-1.0, 1.0)) \
-                    if c.rgb_gain_spread > 0 else c.rgb_gain
-                rgb = rgb_sensor_model(rgb, rng, noise_std=c.rgb_noise_std, gain=gain)
-        self._render_count += 1
-        return dict(rgb=rgb, depth=depth, mask=mask, K=k, camera_T_world=cam_T)
-
-    def _true_view(self, view: list, cam_T: np.ndarray) -> list:
-        """The view matrix of where the camera really is: its calibrated pose `cam_T`
-        turned by `camera_rot_error` about the table point below it (camera_target) and
-        moved by `camera_pos_error` (extrinsic calibration error; render() still reports
-        the calibrated pose). The pivot is on the table because a calibration is fit to
-        points there: turned about its own centre, 0.5 deg would move the table 13 mm at
-        1.5 m, an error any calibration sees."""
-        c = self.cfg
-        if not (any(c.camera_pos_error) or any(c.camera_rot_error)):
-            return view
-        rot, pivot = _rotation(c.camera_rot_error), np.array([*c.camera_target, 0.0])
-        true_T = cam_T.copy()
-        true_T[:3, :3] = rot @ cam_T[:3, :3]
-        true_T[:3, 3] = pivot + rot @ (cam_T[:3, 3] - pivot) + np.asarray(c.camera_pos_error)
-        gl_T_world = np.diag([1.0, -1.0, -1.0, 1.0]) @ np.linalg.inv(true_T)
-        return gl_T_world.T.reshape(-1).tolist()  # column-major, as pybullet's
-
-    def seed_render(self, *key: int) -> None:
-        """Key the sensor noise of the following renders: render n after this call draws
-        from SeedSequence([render_seed, *key, n]). Without a call the key is empty and n
-        counts every render of the world; datagen keys each sample by (seed, index) so a
-        sample's noise does not depend on the shard or a resume."""
-        self._render_key = tuple(int(v) for v in key)
-        self._render_count = 0
-
-
-class _Frame:
-    """A planar frame (origin, angle) in the world: poses and points in and out of it.
-
-    Points turn by a matrix product, not `geometry.rotate`: BLAS fuses its multiply-adds,
-    so the two differ in the last bit, and the recorded pushes came from this one."""
-
-    def __init__(self, origin: np.ndarray, angle: float):
-        self.o, self.a = np.asarray(origin, float), float(angle)
-        c, s = math.cos(angle), math.sin(angle)
-        self.rot = np.array([[c, -s], [s, c]])  # local -> world
-
-    def point_to_world(self, pts) -> np.ndarray:
-        return np.asarray(pts, float) @ self.rot.T + self.o
-
-    def point_to_local(self, pts) -> np.ndarray:
-        return (np.asarray(pts, float) - self.o) @ self.rot
-
-    def dir_to_local(self, v) -> np.ndarray:
-        return np.asarray(v, float) @ self.rot
-
-    def to_world(self, pose) -> np.ndarray:
-        return np.r_[self.point_to_world(pose[:2]), wrap(pose[2] + self.a)]
-
-    def to_local(self, pose) -> np.ndarray:
-        return np.r_[self.point_to_local(pose[:2]), wrap(pose[2] - self.a)]
-
-
-def _rotation(rotvec) -> np.ndarray:
-    """Rotation matrix of a rotation vector (axis x angle, rad; Rodrigues)."""
-    r = np.asarray(rotvec, float)
-    a = float(np.linalg.norm(r))
-    if a < 1e-15:
-        return np.eye(3)
-    k = r / a
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(a) * kx + (1 - math.cos(a)) * kx @ kx
-
-
-def _interp_pose(p0: np.ndarray, p1: np.ndarray, t0: float, t1: float, t: float) -> np.ndarray:
-    """Pose at travel t between two steps (angles unwrapped)."""
-    a = 0.0 if t1 <= t0 else (t - t0) / (t1 - t0)
-    dth = wrap(p1[2] - p0[2])
-    return np.array([p0[0] + a * (p1[0] - p0[0]), p0[1] + a * (p1[1] - p0[1]), p0[2] + a * dth])
+            self.call(p.stepSimulation)
