@@ -25,7 +25,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import h5py  # noqa: E402
 from hydra import compose, initialize_config_dir  # noqa: E402
 
-from datagen.generate import generate, n_total  # noqa: E402
+from datagen.generate import generate  # noqa: E402
+from datagen.settings import n_total  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 BUDGET_PPS, BUDGET_H = 120, 2.0  # docs/reference/design.md §8

@@ -24,12 +24,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from hydra import compose, initialize_config_dir  # noqa: E402
 
-from datagen.generate import (  # noqa: E402
-    draw_params,
-    object_library,
-    sim_config,
-    simulate_sample,
-)
+from datagen.draws import draw_params  # noqa: E402
+from datagen.settings import object_library, sim_config  # noqa: E402
+from datagen.simulate import simulate_sample  # noqa: E402
 from pushaff.sim import SimWorld  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -1,7 +1,7 @@
 """The Push-Net sequence set (`python -m datagen dataset=pushnet`, conf/dataset/pushnet.yaml).
 
-Same pybullet world, objects (train / test sets, split as `datagen.generate.split_of`),
-random COMs, mass and frictions as the main dataset (`datagen.generate.draw_params`); per
+Same pybullet world, objects (train / test sets, split as `datagen.settings.split_of`),
+random COMs, mass and frictions as the main dataset (`datagen.draws.draw_params`); per
 sample a sequence of `pushnet.steps` pushes drawn by Push-Net's own sampler
 (pushaff.planning.pushnet.sampler: start in the ring 1.4x-2.0x the mask, end inside the mask shrunk
 to 0.9x) on the centred top-down mask of the object (pushaff.planning.pushnet.images). Per push:
@@ -22,7 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen import generate as g
+from datagen.generate import SampleKind, run_shard, write_objects
+from datagen.settings import check_config, count, output_path
+from datagen.simulate import build_object
 from pushaff.core.lock import OutputLock
 from pushaff.data import dataset
 from pushaff.planning.pushnet import images
@@ -43,7 +45,7 @@ def layout(cfg) -> dict[str, tuple]:
 
 def simulate_sequence(world: SimWorld, cfg, draw: dict, index: int, stats: dict) -> dict:
     shape, target = draw["shape"], np.asarray(world.cfg.camera_target, float)
-    com = g.build_object(world, draw, stats)
+    com = build_object(world, draw, stats)
     world.set_object_pose(draw["pose"])
     rng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), int(index), 2]))
     n = int(cfg.pushnet.steps)
@@ -84,7 +86,7 @@ def simulate_sequence(world: SimWorld, cfg, draw: dict, index: int, stats: dict)
 
 def _fill_header(cfg, names, shapes, test):
     def fill(f) -> None:
-        g.write_objects(f, names, shapes, test)
+        write_objects(f, names, shapes, test)
         dataset.create_arrays(f, layout(cfg), chunk=int(cfg.storage.chunk))
         f["samples"].attrs["pushnet_res"] = images.RES
         f["samples"].attrs["pushnet_steps"] = int(cfg.pushnet.steps)
@@ -92,17 +94,17 @@ def _fill_header(cfg, names, shapes, test):
 
 
 def generate(cfg) -> Path:
-    g.check_config(cfg)
-    g._count(cfg, "pushnet.steps", 1)
-    path = g.output_path(cfg)
+    check_config(cfg)
+    count(cfg, "pushnet.steps", 1)
+    path = output_path(cfg)
     with OutputLock(path.parent, what="datagen"):
         return _generate(cfg, path)
 
 
 def _generate(cfg, path: Path) -> Path:
-    kind = g.SampleKind("pushnet", layout, _fill_header, simulate_sequence,
+    kind = SampleKind("pushnet", layout, _fill_header, simulate_sequence,
                         lambda rows: np.eye(3), unit="seq")
-    return g.run_shard(cfg, path, kind)
+    return run_shard(cfg, path, kind)
 
 
 def validate(f, partial: bool = False) -> list[str]:

@@ -178,7 +178,7 @@ def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: 
     controller assumes: uniform-pressure l about the known COM, the nominal `mu`."""
     from tqdm import tqdm
 
-    from datagen.generate import feasible_contacts
+    from datagen.draws import feasible_contacts
     from pushaff.agent.build import make_rig
     from pushaff.objects.params import ObjectParams
     from pushaff.rig.base import Placement

@@ -65,7 +65,7 @@ def build_models(cfg, names) -> dict:
     if "lrn" in names:
         models["lrn"] = LearnedModel(cfg.checkpoint)
     if "pybullet" in names:
-        from datagen.generate import sim_config
+        from datagen.settings import sim_config
         from evaluation.real_sim import SimModel
 
         masses = {n: float(s.mass) for n, s in cfg.objects.shapes.items() if "mass" in s}
@@ -152,7 +152,7 @@ def calibrated_sim_rows(cases: list[Case], cfg, preds: dict) -> list[dict]:
     """pybullet identified: its friction and support calibrated per object x surface
     (evaluation.real_sim_fit), k-fold as `identified`, each push scored held out
     (record=true: its predictions added to `preds`)."""
-    from datagen.generate import sim_config
+    from datagen.settings import sim_config
     from evaluation.real_sim_fit import SimGrid
 
     masses = {n: float(s.mass) for n, s in cfg.objects.shapes.items() if "mass" in s}

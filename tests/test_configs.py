@@ -169,7 +169,8 @@ test_train = config_test("train", Train)
 def build_samples(cfg):
     """What generate derives from the sample counts: the shard's indices, the splits and
     the layout of the file."""
-    from datagen.generate import fingerprint, layout, n_total, shard_indices, split_table
+    from datagen.generate import layout
+    from datagen.settings import fingerprint, n_total, shard_indices, split_table
 
     idx = shard_indices(cfg)
     assert len(idx) == n_total(cfg) > 0
@@ -192,7 +193,7 @@ class Datagen:
 
     @staticmethod
     def build_rig(cfg, node):
-        from datagen.generate import sim_config
+        from datagen.settings import sim_config
         from pushaff.sim import SimWorld
 
         world = SimWorld(sim_config(cfg))

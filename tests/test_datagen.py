@@ -12,9 +12,10 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from datagen import inspect as dg_inspect
-from datagen.generate import generate, split_table
+from datagen.generate import generate
 from datagen.merge import MergeError, merge
 from datagen.parts import open_partial, part_name, parts_dir, scan
+from datagen.settings import split_table
 from pushaff.data.dataset import SPLITS
 from pushaff.objects.polygon import area_samples
 from pushaff.objects.shape import Shape
@@ -206,7 +207,8 @@ def test_inspect_png(full, tmp_path):
 
 
 def test_feasible_contacts_avoid_inner_corners(ushape):
-    from datagen.generate import feasible_contacts, push_starts
+    from datagen.draws import feasible_contacts
+    from datagen.simulate import push_starts
     from pushaff.dynamics.affordance import representative_pushes
 
     ok = feasible_contacts(ushape, 0.0047, 0.002, 0.001)

@@ -135,7 +135,7 @@ def test_record_writes_an_mcap_per_push_that_reads_back(tmp_path):
 def test_sim_calibration_finds_the_grid_point_that_made_the_poses():
     """Real starts and tip paths of two ellip1 pushes, the poses replaced by pybullet's
     at one grid point: the calibration picks that point, not the nominal one."""
-    from datagen.generate import sim_config
+    from datagen.settings import sim_config
     from evaluation.real_sim_fit import SimGrid, SimPoint
 
     cfg = stage_cfg(Path("/tmp"), [f"data={DATA}"])

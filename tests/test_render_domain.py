@@ -9,8 +9,9 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from datagen import inspect as dg_inspect
-from datagen.generate import generate, sim_config
+from datagen.generate import generate
 from datagen.merge import merge
+from datagen.settings import sim_config
 from pushaff.objects.params import ObjectParams
 from pushaff.objects.shape import Shape
 from pushaff.sim import SimConfig, SimWorld, depth_sensor_model, rgb_sensor_model

@@ -9,21 +9,20 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from pushaff.core.geometry import interpolate_pose
 from pushaff.logs import EpisodeRecorder
-from pushaff.logs import render as video
-from pushaff.logs.render import (
+from pushaff.logs.render import Composition, main
+from pushaff.logs.render_draw import (
+    ALERT,
     ESTIMATE,
     GOAL,
     PUSHER,
     PUSHER_PATH,
     TRUTH,
-    Composition,
-    FrameSpec,
-    WorldView,
     band_height,
-    load,
-    main,
 )
+from pushaff.logs.render_log import load
+from pushaff.logs.render_view import FrameSpec, WorldView, extent_points, project, transform
 from pushaff.objects.shape import Shape
 from pushaff.rig.base import Observation, PushResult
 
@@ -112,7 +111,7 @@ def test_frames_size_and_where_goal_and_estimate_are_drawn(log):
 
     # the goal's position (its cross) is goal-coloured; no goal colour far from the goal
     assert near(top, view.pixel(GOAL_POSE[:2]), GOAL)
-    goal_px = view.to_px(video.transform(SQUARE.outline, GOAL_POSE))
+    goal_px = view.to_px(transform(SQUARE.outline, GOAL_POSE))
     for vertex in goal_px:  # the outline passes through every vertex
         assert near(top, (int(round(vertex[1])), int(round(vertex[0]))), GOAL)
     assert only_within(top, GOAL, goal_px)
@@ -120,13 +119,13 @@ def test_frames_size_and_where_goal_and_estimate_are_drawn(log):
     # the estimate's cross at its logged pose, and its colour nowhere near the goal
     est = pose_at(0) + EST_OFFSET
     assert near(top, view.pixel(est[:2]), ESTIMATE)
-    assert only_within(top, ESTIMATE, view.to_px(video.transform(SQUARE.outline, est)))
+    assert only_within(top, ESTIMATE, view.to_px(transform(SQUARE.outline, est)))
     assert not colour_mask(top, ESTIMATE)[view.pixel(GOAL_POSE[:2])]
 
     # the true outline: its vertices; the view fits everything with a margin
-    for vertex in view.to_px(video.transform(SQUARE.outline, pose_at(0))):
+    for vertex in view.to_px(transform(SQUARE.outline, pose_at(0))):
         assert near(top, (int(round(vertex[1])), int(round(vertex[0]))), TRUTH)
-    px = view.to_px(video.extent_points(ep))
+    px = view.to_px(extent_points(ep))
     assert (px > 0.05 * size).all() and (px < 0.95 * size).all()
 
     # the best candidate (lowest cost) green, the worst red
@@ -146,8 +145,8 @@ def test_push_frames_move_the_pusher_along_the_logged_path(log):
     assert not colour_mask(comp.frame(0)[:256], PUSHER_PATH).any()  # before the push
     # the object half way through the push is half way between the observations
     half = comp.frame(2)[:256]
-    mid = video.interpolate_pose(pose_at(0), pose_at(1), 0.5)
-    corner = comp.view.to_px(video.transform(SQUARE.outline, mid))[2]
+    mid = interpolate_pose(pose_at(0), pose_at(1), 0.5)
+    corner = comp.view.to_px(transform(SQUARE.outline, mid))[2]
     assert near(half, (int(round(corner[1])), int(round(corner[0]))), TRUTH)
     assert comp.frame(5).tobytes() != comp.frame(4).tobytes()  # then observation 1
 
@@ -160,14 +159,14 @@ def test_camera_image_beside_the_top_down_view(tmp_path):
     assert img.shape == (128 + band_height(128), 256, 3)
     cam = img[:128, 128:]
     K, T = top_down_camera()
-    uv = video.project(video.transform(SQUARE.outline, GOAL_POSE), SQUARE.thickness, K, T)
+    uv = project(transform(SQUARE.outline, GOAL_POSE), SQUARE.thickness, K, T)
     M = comp.renderers[0].camera_affine(ep.steps[0])
     # the panel shows the image around the top-down view's region: the same square
     assert np.isclose(M[0, 0], M[1, 1]) and M[0, 0] > 128 / 64
     for u, v in uv @ M[:, :2].T + M[:, 2]:
         assert near(cam, (int(round(v)), int(round(u))), GOAL)
     # the goal where the top-down view has it, relative to the panel (a straight-down camera)
-    gc = (video.project(GOAL_POSE[None, :2], SQUARE.thickness, K, T) @ M[:, :2].T + M[:, 2])[0]
+    gc = (project(GOAL_POSE[None, :2], SQUARE.thickness, K, T) @ M[:, :2].T + M[:, 2])[0]
     assert np.allclose(gc, comp.view.to_px(GOAL_POSE[:2]), atol=3)
     assert colour_mask(cam, (90, 90, 90)).sum() > 0.3 * 128 * 128  # the image itself
     plain = Composition([ep], size=128, camera=False).frame(0)
@@ -186,9 +185,9 @@ def test_cut_log_renders_its_first_steps_and_says_so(tmp_path, capsys):
     assert "unfinished" in capsys.readouterr().err
     assert cv2.VideoCapture(str(out)).get(cv2.CAP_PROP_FRAME_COUNT) > 0
     corner = Composition([ep], size=256).frame(0)[:30, :150]
-    assert colour_mask(corner, video.ALERT, tol=40).sum() > 20  # "UNFINISHED LOG"
+    assert colour_mask(corner, ALERT, tol=40).sum() > 20  # "UNFINISHED LOG"
     ok = Composition([load(full)], size=256).frame(0)
-    assert colour_mask(ok, video.ALERT, tol=40).sum() == 0
+    assert colour_mask(ok, ALERT, tol=40).sum() == 0
 
 
 def test_mp4_gif_and_png_written_and_read_back(log, tmp_path):

@@ -1,4 +1,4 @@
-"""`PushEnv.render()`: the episode so far drawn by the video renderer (pushaff.logs.render), as
+"""`PushEnv.render()`: the episode so far drawn by the video renderer (pushaff.logs.render_draw), as
 an episode log would be: the true outline, the goal, the estimate and the last push."""
 
 from __future__ import annotations
@@ -8,7 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from pushaff.core.geometry import to_world
-from pushaff.logs.render import FrameSpec, LoggedEpisode, LogStep, Renderer, WorldView, transform
+from pushaff.logs.render_draw import Renderer
+from pushaff.logs.render_log import LoggedEpisode, LogStep
+from pushaff.logs.render_view import FrameSpec, WorldView, transform
 
 
 class EpisodeFrames:

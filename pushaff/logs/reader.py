@@ -253,7 +253,7 @@ def _attach(step: Step, topic: str, msg: dict) -> None:
 def check_head(path, head: dict | None) -> dict:
     """A log's /pushaff/metadata message, if there is one and its format version is one
     this pushaff reads; else InputFileError naming the file. The one check of every reader
-    (read_episode, pushaff.logs.render.load, the status lines of `python -m pushaff.logs`)."""
+    (read_episode, pushaff.logs.render_log.load, the status lines of `python -m pushaff.logs`)."""
     if head is None:
         raise InputFileError(f"{path}: no /pushaff/metadata message; not a pushaff episode "
                              "log (or cut before its first message)")

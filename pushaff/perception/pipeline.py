@@ -8,7 +8,7 @@ top-down view against the first one (orientation relative to the first frame). T
 outline and normals (the shape encoding) are computed once, at the first frame, in this
 frame.
 
-Geometry. The camera is calibrated (K, camera_T_world in the OpenCV convention, as
+Geometry. The camera is calibrated (K, camera_T_world: the model of `pushaff.core.camera`, as
 `pushaff.sim.SimWorld.camera`). The object's top face is a plane z = h, h from the median
 depth of the mask; the 100x100 object-centric top-down view is that plane resampled on a
 grid of `extent` metres around the centroid (row 0 is the largest y, as
@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from pushaff.core.camera import backproject, plane_points, project
 from pushaff.core.errors import ConfigError, UserError, require
 from pushaff.core.geometry import wrap
 from pushaff.objects.polygon import ShapeError
@@ -86,36 +87,7 @@ class PerceptionConfig:
             raise ConfigError(f"perception.size={self.size}: at least 16 pixels")
 
 
-# ---- camera geometry -------------------------------------------------------------------
-def pixel_rays(uv: np.ndarray, K: np.ndarray, cam_T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(origin (3,), directions (N, 3)) in the world of pixels (N, 2) = (col, row)."""
-    uv = np.asarray(uv, float)
-    d_cam = np.stack([(uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1],
-                      np.ones(len(uv))], axis=-1)
-    return cam_T[:3, 3], d_cam @ cam_T[:3, :3].T
-
-
-def backproject(uv: np.ndarray, z: np.ndarray, K: np.ndarray, cam_T: np.ndarray) -> np.ndarray:
-    """World points (N, 3) of pixels (N, 2) at optical-axis depths z (N,)."""
-    o, d = pixel_rays(uv, K, cam_T)
-    return o + d * np.asarray(z, float)[:, None]
-
-
-def plane_points(uv: np.ndarray, height: float, K: np.ndarray, cam_T: np.ndarray) -> np.ndarray:
-    """World xy (N, 2) where the rays of pixels (N, 2) meet the plane z = height."""
-    o, d = pixel_rays(uv, K, cam_T)
-    t = (height - o[2]) / d[:, 2]
-    return (o + d * t[:, None])[:, :2]
-
-
-def project(xyz: np.ndarray, K: np.ndarray, cam_T: np.ndarray) -> np.ndarray:
-    """Pixels (N, 2) = (col, row) of world points (N, 3)."""
-    world_T_cam = np.linalg.inv(cam_T)
-    p = np.asarray(xyz, float) @ world_T_cam[:3, :3].T + world_T_cam[:3, 3]
-    return np.stack([K[0, 0] * p[:, 0] / p[:, 2] + K[0, 2],
-                     K[1, 1] * p[:, 1] / p[:, 2] + K[1, 2]], axis=-1)
-
-
+# ---- views -----------------------------------------------------------------------------
 def view_grid(centre, size: int, extent: float) -> tuple[np.ndarray, np.ndarray]:
     """World x, y (size, size) of the top-down view's pixel centres around `centre`."""
     px = extent / size
