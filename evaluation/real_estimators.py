@@ -89,7 +89,7 @@ def restart(est, pose: np.ndarray) -> None:
         p[:3, :3] = est.ekf.R
         return
     est.pose, est.last_obs = pose.copy(), pose.copy()
-    est.var, est._pending = est.sigma**2, None
+    est.var, est.pending = est.sigma**2, None
 
 
 def latent(est, offset: np.ndarray) -> tuple[np.ndarray, float, float]:

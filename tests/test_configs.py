@@ -333,7 +333,7 @@ class Eval:
         assert (opts["live"] is not None) == (cfg.viz.name == "live") and (
             cfg.record or cfg.viz.name == "none")
         if opts["live"] is not None:
-            logs._LIVE.pop(("127.0.0.1", 0)).close()
+            logs.LIVE_VIEWS.pop(("127.0.0.1", 0)).close()
 
     @staticmethod
     def build_experiment(cfg, node):

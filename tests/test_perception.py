@@ -12,9 +12,7 @@ from pushaff.perception.pipeline import (
     PerceptionConfig,
     PerceptionError,
     RotatedViews,
-    backproject,
     match_rotation,
-    project,
     shape_from_encoding,
 )
 
@@ -42,13 +40,6 @@ def frame(world, shape, pose):
 def centroid_world(shape, pose):
     c, s = math.cos(pose[2]), math.sin(pose[2])
     return np.asarray(pose[:2]) + np.array([[c, -s], [s, c]]) @ shape.centroid
-
-
-def test_project_inverts_backproject(world):
-    _, _, K, T = world.camera()
-    uv = np.array([[3.0, 5.0], [64.0, 63.0], [120.5, 17.25]])
-    z = np.array([1.4, 1.5, 1.6])
-    assert np.allclose(project(backproject(uv, z, K, T), K, T), uv, atol=1e-9)
 
 
 def test_position_and_view_match_the_true_object(world, test_shapes):

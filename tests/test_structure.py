@@ -109,3 +109,61 @@ def test_every_module_in_a_layered_package_and_no_import_goes_up():
     flat = [m for m in graph() if m.count(".") == 1 and package(m) not in LAYERS]
     assert flat == []
     assert upward_imports(graph()) == []
+
+
+# No module reaches into another's private names (docs/reference/design.md): an underscore
+# name is its own module's business. Tests may; the project's code packages may not.
+CODE_PACKAGES = ("pushaff", "datagen", "training", "evaluation")
+
+
+def private_reaches(name: str, source: str, modules: set[str]) -> list[str]:
+    """`from M import _x`, and `M._x` through a name bound to M, where M is one of
+    `modules` other than `name` itself (dunder names are not private)."""
+    def private(n: str) -> bool:
+        return n.startswith("_") and not (n.startswith("__") and n.endswith("__"))
+
+    tree, bound, bad = ast.parse(source), {}, []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.asname:
+                    bound[a.asname] = a.name
+                else:
+                    top = a.name.split(".")[0]
+                    bound[top] = top
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            for a in node.names:
+                if node.module in modules and node.module != name and private(a.name):
+                    bad.append(f"{name}: from {node.module} import {a.name}")
+                if f"{node.module}.{a.name}" in modules:
+                    bound[a.asname or a.name] = f"{node.module}.{a.name}"
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.Attribute) and private(node.attr)):
+            continue
+        chain, v = [], node.value
+        while isinstance(v, ast.Attribute):
+            chain.insert(0, v.attr)
+            v = v.value
+        if isinstance(v, ast.Name) and v.id in bound:
+            target = ".".join([bound[v.id], *chain])
+            if target in modules and target != name:
+                bad.append(f"{name}: {target}.{node.attr}")
+    return bad
+
+
+def test_private_check_sees_imports_and_attributes():
+    mods = {"pushaff.a", "pushaff.b", "pushaff"}
+    src = ("from pushaff.b import _x, y, __version__\nimport pushaff.b as bb\n"
+           "from pushaff import b\nimport pushaff\nbb._y\nb._z\npushaff.b._w\nself._ok\n"
+           "b.__name__\n")
+    assert private_reaches("pushaff.a", src, mods) == [
+        "pushaff.a: from pushaff.b import _x", "pushaff.a: pushaff.b._y", "pushaff.a: pushaff.b._z",
+        "pushaff.a: pushaff.b._w"]
+    assert private_reaches("pushaff.b", "from pushaff.b import _x\n", mods) == []
+
+
+def test_no_module_reaches_another_modules_private_names():
+    files = {module_name(p): p for pkg in CODE_PACKAGES for p in (ROOT / pkg).rglob("*.py")}
+    bad = [b for m, p in sorted(files.items())
+           for b in private_reaches(m, p.read_text(), set(files))]
+    assert bad == []

@@ -90,7 +90,7 @@ class PushMHE:
         self.pushes: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         self.inliers = np.zeros(0, bool)
         self.rejected_frames = 0  # frames taken as the pose, the prediction refused
-        self._pending = None
+        self.pending = None  # the push awaiting its end observation
         self.theta_cov = np.diag(np.r_[cfg.prior_com, cfg.prior_com, cfg.prior_l,
                                        cfg.prior_mu] ** 2)
         if cfg.grid:
@@ -201,7 +201,7 @@ class PushMHE:
     def predict(self, start, u) -> None:
         """Propagate the pose through the executed push with the current parameters."""
         start, u = np.asarray(start, float), np.asarray(u, float)
-        self._pending = (self.last_obs.copy(), start, u, self.pose.copy(), self.var.copy())
+        self.pending = (self.last_obs.copy(), start, u, self.pose.copy(), self.var.copy())
         self.pose = self._predict_poses(self.theta[None], start[None], u[None],
                                         self.pose[None])[0, 0]
         self.var = self.var + self.q**2
@@ -209,11 +209,11 @@ class PushMHE:
     def update(self, pose) -> None:
         """Fuse an observed pose: refit c, l, mu to all pushes, then correct the pose."""
         z = np.asarray(pose, float)
-        if self._pending is None:  # an observation without a push: fuse it into the pose
+        if self.pending is None:  # an observation without a push: fuse it into the pose
             self._fuse(z)
             return
-        z_prev, start, u, pose_prev, var_prev = self._pending
-        self._pending = None
+        z_prev, start, u, pose_prev, var_prev = self.pending
+        self.pending = None
         self.pushes.append((z_prev, start, u, z))
         self._gated_fit()
         self.pose = self._predict_poses(self.theta[None], start[None], u[None],

@@ -52,7 +52,7 @@ from pushaff.logs.reader import (  # noqa: F401
     read_records,
 )
 from pushaff.logs.recorder import (  # noqa: F401
-    _LIVE,
+    LIVE_VIEWS,
     EpisodeRecorder,
     LiveView,
     recorder_options,

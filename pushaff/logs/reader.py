@@ -14,7 +14,7 @@ from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
 
 from pushaff.core.errors import InputFileError, MissingFileError
-from pushaff.logs.schema import READABLE_VERSIONS, _array, _decode_image, _depth_m, _points  # noqa: F401
+from pushaff.logs.schema import READABLE_VERSIONS, decode_image, depth_metres, to_array, to_points  # noqa: F401
 from pushaff.objects.shape import Shape
 from pushaff.rig.base import Observation, PushResult
 
@@ -167,8 +167,8 @@ class Plan:
     @classmethod
     def from_msg(cls, msg: dict) -> Plan:
         msg = dict(msg)
-        kw = {k: _array(msg.pop(k, None), s) for k, s in _PLAN_SHAPES.items()}
-        kw["candidates"] = _points(msg.pop("candidates", None))
+        kw = {k: to_array(msg.pop(k, None), s) for k, s in _PLAN_SHAPES.items()}
+        kw["candidates"] = to_points(msg.pop("candidates", None))
         for k in ("score", "plan_ms"):  # absent: None; logged null (non-finite): NaN
             if k in msg:
                 v = msg.pop(k)
@@ -206,43 +206,43 @@ class Episode:
 
 
 def _observation(msg: dict) -> Observation:
-    return Observation(time=msg["time"], pose=_array(msg.get("pose")),
-                       pusher=_array(msg.get("pusher")),
-                       camera_K=_array(msg.get("camera_K"), (3, 3)),
-                       camera_T_world=_array(msg.get("camera_T_world"), (4, 4)),
-                       measured_pose=_array(msg.get("measured_pose")),
+    return Observation(time=msg["time"], pose=to_array(msg.get("pose")),
+                       pusher=to_array(msg.get("pusher")),
+                       camera_K=to_array(msg.get("camera_K"), (3, 3)),
+                       camera_T_world=to_array(msg.get("camera_T_world"), (4, 4)),
+                       measured_pose=to_array(msg.get("measured_pose")),
                        yaw_offset=float(msg.get("yaw_offset") or 0.0))
 
 
 def _push_result(msg: dict) -> PushResult:
-    return PushResult(start=_array(msg["start"]), end=_array(msg["end"]),
+    return PushResult(start=to_array(msg["start"]), end=to_array(msg["end"]),
                       duration=msg["duration"], contact_lost=msg["contact_lost"],
-                      path=_points(msg["path"]))
+                      path=to_points(msg["path"]))
 
 
 def _attach(step: Step, topic: str, msg: dict) -> None:
     """Put a message that followed an observation into that observation's step."""
     obs = step.observation
     if topic == "/camera/rgb":
-        obs.rgb = _decode_image(msg)
+        obs.rgb = decode_image(msg)
     elif topic == "/camera/depth":
-        obs.depth = _depth_m(msg)
+        obs.depth = depth_metres(msg)
     elif topic == "/camera/mask":
-        obs.mask = _decode_image(msg) > 0
+        obs.mask = decode_image(msg) > 0
     elif topic == "/pushaff/estimate":
-        mean = _array(msg["mean"])
-        step.estimate = Estimate(msg["time"], mean, _array(msg["cov"], (len(mean), len(mean))))
+        mean = to_array(msg["mean"])
+        step.estimate = Estimate(msg["time"], mean, to_array(msg["cov"], (len(mean), len(mean))))
     elif topic == "/pushaff/plan":
         step.plan = Plan.from_msg(msg)
     elif topic == "/pushaff/push_frame":
         step.push_frames.append(Observation(
-            time=msg["time"], pose=None, camera_K=_array(msg.get("camera_K"), (3, 3)),
-            camera_T_world=_array(msg.get("camera_T_world"), (4, 4)),
+            time=msg["time"], pose=None, camera_K=to_array(msg.get("camera_K"), (3, 3)),
+            camera_T_world=to_array(msg.get("camera_T_world"), (4, 4)),
             yaw_offset=float(msg.get("yaw_offset") or 0.0)))
     elif topic == "/camera/push/rgb" and step.push_frames:
-        step.push_frames[-1].rgb = _decode_image(msg)
+        step.push_frames[-1].rgb = decode_image(msg)
     elif topic == "/camera/push/depth" and step.push_frames:
-        step.push_frames[-1].depth = _depth_m(msg)
+        step.push_frames[-1].depth = depth_metres(msg)
     elif topic == "/pushaff/action":
         step.action = _push_result(msg)
         step.action.frames = step.push_frames
@@ -280,5 +280,5 @@ def read_episode(path) -> Episode:
             _attach(steps[-1], r.topic, r.data)
     obj = check_head(path, head)["object"]
     return Episode(metadata=head["metadata"], summary=summary, object_name=obj["name"],
-                   outline=_points(obj["outline"]), thickness=obj["thickness"],
-                   goal=_array(head["goal"]), steps=steps, complete=complete)
+                   outline=to_points(obj["outline"]), thickness=obj["thickness"],
+                   goal=to_array(head["goal"]), steps=steps, complete=complete)

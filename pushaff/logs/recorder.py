@@ -14,12 +14,12 @@ from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from pushaff.core.errors import ConfigError
 from pushaff.logs.schema import (  # noqa: F401 (the message helpers this module builds with)
-    _FREE,
-    _NUM,
     EST_COLOR,
     FORMAT_VERSION,
+    FREE_OBJECT,
     GOAL_COLOR,
     GT_COLOR,
+    NUMBER,
     PUSH_COLOR,
     PUSHER_COLOR,
     PUSHER_DIAMETER,
@@ -27,26 +27,26 @@ from pushaff.logs.schema import (  # noqa: F401 (the message helpers this module
     SCHEMAS,
     STATE_NAMES,
     WORLD,
-    _arrow,
-    _color,
-    _entity,
-    _field_schema,
-    _flat,
-    _jsonable,
-    _loop,
-    _matrix_quat,
-    _plan_value,
-    _raw_image,
-    _score_color,
-    _sphere,
-    _stamp,
-    _text,
-    _transform,
-    _vec3,
-    _xy,
-    _yaw_quat,
     depth_image,
+    fg_arrow,
+    fg_color,
+    fg_entity,
+    fg_loop,
+    fg_matrix_quat,
+    fg_raw_image,
+    fg_sphere,
+    fg_stamp,
+    fg_text,
+    fg_transform,
+    fg_vec3,
+    fg_yaw_quat,
+    field_schema,
+    flat_list,
+    jsonable,
+    plan_value,
+    score_color,
     topic_schema,
+    xy_points,
 )
 from pushaff.objects.shape import Shape
 from pushaff.rig.base import Observation, PushResult
@@ -81,7 +81,7 @@ class LiveView:
         self.server.stop()
 
 
-_LIVE: dict[tuple[str, int], LiveView] = {}  # one server per host and port, for the run
+LIVE_VIEWS: dict[tuple[str, int], LiveView] = {}  # one server per host and port, for the run
 
 
 def recorder_options(cfg) -> dict:
@@ -91,11 +91,11 @@ def recorder_options(cfg) -> dict:
     live = None
     if viz.get("name") == "live":
         key = (str(viz.get("host", "127.0.0.1")), int(viz.get("port", 8765)))
-        if key not in _LIVE:
-            _LIVE[key] = LiveView(*key)
-            print(f"Foxglove live view: open ws://{key[0]}:{_LIVE[key].port} in the Foxglove "
+        if key not in LIVE_VIEWS:
+            LIVE_VIEWS[key] = LiveView(*key)
+            print(f"Foxglove live view: open ws://{key[0]}:{LIVE_VIEWS[key].port} in the Foxglove "
                   "app", file=sys.stderr)
-        live = _LIVE[key]
+        live = LIVE_VIEWS[key]
     return {"depth_encoding": str(cfg.get("record_depth", "32FC1")), "live": live}
 
 
@@ -180,10 +180,10 @@ class EpisodeRecorder:
         self._unflushed = 0
 
     def _write_metadata(self, metadata: dict) -> None:
-        meta = _jsonable(dict(metadata or {}), strict=False)
-        msg = {"format_version": FORMAT_VERSION, "metadata": meta, "goal": _flat(self.goal),
+        meta = jsonable(dict(metadata or {}), strict=False)
+        msg = {"format_version": FORMAT_VERSION, "metadata": meta, "goal": flat_list(self.goal),
                "object": {"name": self.shape.name, "thickness": float(self.shape.thickness),
-                          "outline": _xy(self.shape.outline)}}
+                          "outline": xy_points(self.shape.outline)}}
         self._write("/pushaff/metadata", 0, msg)
         # MCAP metadata record too, for `mcap info` and Foxglove's metadata view
         self._writer.write_metadata("pushaff.episode",
@@ -195,16 +195,16 @@ class EpisodeRecorder:
         """Images (those not None), calibration, transforms, ground truth and scene."""
         ns = self._ns(obs.time)
         self._write("/pushaff/observation", ns, {
-            "time": float(obs.time), "pose": _flat(obs.pose), "pusher": _flat(obs.pusher),
-            "camera_K": _flat(obs.camera_K), "camera_T_world": _flat(obs.camera_T_world),
-            "measured_pose": _flat(obs.measured_pose), "yaw_offset": float(obs.yaw_offset)})
+            "time": float(obs.time), "pose": flat_list(obs.pose), "pusher": flat_list(obs.pusher),
+            "camera_K": flat_list(obs.camera_K), "camera_T_world": flat_list(obs.camera_T_world),
+            "measured_pose": flat_list(obs.measured_pose), "yaw_offset": float(obs.yaw_offset)})
         if obs.rgb is not None:
-            self._write("/camera/rgb", ns, _raw_image(ns, np.asarray(obs.rgb, np.uint8), "rgb8"))
+            self._write("/camera/rgb", ns, fg_raw_image(ns, np.asarray(obs.rgb, np.uint8), "rgb8"))
         if obs.depth is not None:
             self._write("/camera/depth", ns, depth_image(ns, obs.depth, self.depth_encoding))
         if obs.mask is not None:
             mask = np.where(np.asarray(obs.mask, bool), 255, 0).astype(np.uint8)
-            self._write("/camera/mask", ns, _raw_image(ns, mask, "mono8"))
+            self._write("/camera/mask", ns, fg_raw_image(ns, mask, "mono8"))
         if obs.camera_K is not None:
             self._write("/camera/calibration", ns, self._calibration(ns, obs))
         self._write("/tf", ns, fm.FrameTransforms(transforms=self._transforms(ns, obs)))
@@ -215,33 +215,33 @@ class EpisodeRecorder:
         img = obs.rgb if obs.rgb is not None else obs.depth
         h, w = (0, 0) if img is None else np.shape(img)[:2]
         P = np.hstack([K, np.zeros((3, 1))])
-        return fm.CameraCalibration(timestamp=_stamp(ns), frame_id="camera", width=int(w),
+        return fm.CameraCalibration(timestamp=fg_stamp(ns), frame_id="camera", width=int(w),
                                     height=int(h), distortion_model="plumb_bob", D=[0.0] * 5,
-                                    K=_flat(K), R=_flat(np.eye(3)), P=_flat(P))
+                                    K=flat_list(K), R=flat_list(np.eye(3)), P=flat_list(P))
 
     def _transforms(self, ns: int, obs: Observation) -> list:
         g = self.goal
-        tfs = [_transform(ns, "goal", _vec3(g[0], g[1]), _yaw_quat(g[2]))]
+        tfs = [fg_transform(ns, "goal", fg_vec3(g[0], g[1]), fg_yaw_quat(g[2]))]
         if obs.pose is not None:
             p = np.asarray(obs.pose, float)
-            tfs.append(_transform(ns, "object", _vec3(p[0], p[1]), _yaw_quat(p[2])))
+            tfs.append(fg_transform(ns, "object", fg_vec3(p[0], p[1]), fg_yaw_quat(p[2])))
         if obs.pusher is not None:
-            tfs.append(_transform(ns, "pusher", _vec3(*obs.pusher[:2]), _yaw_quat(0.0)))
+            tfs.append(fg_transform(ns, "pusher", fg_vec3(*obs.pusher[:2]), fg_yaw_quat(0.0)))
         if obs.camera_T_world is not None:
             T = np.asarray(obs.camera_T_world, float)
-            tfs.append(_transform(ns, "camera", _vec3(*T[:3, 3]), _matrix_quat(T[:3, :3])))
+            tfs.append(fg_transform(ns, "camera", fg_vec3(*T[:3, 3]), fg_matrix_quat(T[:3, :3])))
         return tfs
 
     def _state_entities(self, ns: int, obs: Observation) -> list:
         # the goal goes out with every frame so that seeking in Foxglove always shows it
-        ents = [_entity(ns, "goal", lines=[
-            _loop(self.shape.transformed(self.goal), self._z, _color(*GOAL_COLOR))])]
+        ents = [fg_entity(ns, "goal", lines=[
+            fg_loop(self.shape.transformed(self.goal), self._z, fg_color(*GOAL_COLOR))])]
         if obs.pose is not None:
             pts = self.shape.transformed(np.asarray(obs.pose, float))
-            ents.append(_entity(ns, "object", lines=[_loop(pts, self._z, _color(*GT_COLOR))]))
+            ents.append(fg_entity(ns, "object", lines=[fg_loop(pts, self._z, fg_color(*GT_COLOR))]))
         if obs.pusher is not None:
-            ents.append(_entity(ns, "pusher", spheres=[
-                _sphere(obs.pusher, self._z, PUSHER_DIAMETER, _color(*PUSHER_COLOR))]))
+            ents.append(fg_entity(ns, "pusher", spheres=[
+                fg_sphere(obs.pusher, self._z, PUSHER_DIAMETER, fg_color(*PUSHER_COLOR))]))
         return ents
 
     def estimate(self, time: float, mean: np.ndarray, cov: np.ndarray,
@@ -252,27 +252,27 @@ class EpisodeRecorder:
         mean = np.asarray(mean, float).ravel()
         cov = np.asarray(cov, float).reshape(len(mean), len(mean))
         self._write("/replay/estimate" if replay else "/pushaff/estimate", ns, {
-            "time": float(time), "names": list(STATE_NAMES[:len(mean)]), "mean": _flat(mean),
-            "std": _flat(np.sqrt(np.clip(np.diag(cov), 0, None))), "cov": _flat(cov)})
+            "time": float(time), "names": list(STATE_NAMES[:len(mean)]), "mean": flat_list(mean),
+            "std": flat_list(np.sqrt(np.clip(np.diag(cov), 0, None))), "cov": flat_list(cov)})
         if len(mean) >= 5 and np.isfinite(mean[:5]).all():
             shape = self.estimate_shape or self.shape
             pts = shape.transformed(mean[:3])
             com = shape.transformed(mean[:3], mean[3:5][None])[0]
-            c = _color(*(REPLAY_COLOR if replay else EST_COLOR))
-            self._write("/scene", ns, fm.SceneUpdate(entities=[_entity(
-                ns, "replay_estimate" if replay else "estimate", lines=[_loop(pts, self._z, c)],
-                spheres=[_sphere(com, self._z, 0.006, c)])]))
+            c = fg_color(*(REPLAY_COLOR if replay else EST_COLOR))
+            self._write("/scene", ns, fm.SceneUpdate(entities=[fg_entity(
+                ns, "replay_estimate" if replay else "estimate", lines=[fg_loop(pts, self._z, c)],
+                spheres=[fg_sphere(com, self._z, 0.006, c)])]))
 
     def overlay(self, time: float, outlines: dict, arrows: dict | None = None) -> None:
         """More of the scene in world coordinates: the object's outline at other poses
         (name -> (pose, rgb), e.g. models' predictions beside the measured pose) and
         arrows (name -> (start, vector, rgb), e.g. a measured force)."""
         ns = self._ns(time)
-        ents = [_entity(ns, name, lines=[_loop(self.shape.transformed(np.asarray(pose, float)),
-                                                self._z, _color(*rgb))])
+        ents = [fg_entity(ns, name, lines=[fg_loop(self.shape.transformed(np.asarray(pose, float)),
+                                                self._z, fg_color(*rgb))])
                 for name, (pose, rgb) in outlines.items()]
-        ents += [_entity(ns, name, arrows=[_arrow(np.asarray(a, float), np.asarray(v, float),
-                                                  self._z, _color(*rgb))])
+        ents += [fg_entity(ns, name, arrows=[fg_arrow(np.asarray(a, float), np.asarray(v, float),
+                                                  self._z, fg_color(*rgb))])
                  for name, (a, v, rgb) in (arrows or {}).items()]
         self._write("/scene", ns, fm.SceneUpdate(entities=ents))
 
@@ -283,7 +283,7 @@ class EpisodeRecorder:
         msg = {"time": float(time)}
         for k, v in plan.items():
             try:
-                msg[str(k)] = _plan_value(k, v)
+                msg[str(k)] = plan_value(k, v)
             except TypeError as e:  # extras that JSON cannot hold are dropped, not fatal
                 warnings.warn(f"plan key {k!r} not logged: {e}", stacklevel=2)
         pre = "/replay" if replay else ""
@@ -301,20 +301,20 @@ class EpisodeRecorder:
         finite = scores[np.isfinite(scores)]
         lo, hi = (finite.min(), finite.max()) if finite.size else (0.0, 0.0)
         good = (hi - scores) / (hi - lo) if hi > lo else np.where(np.isfinite(scores), 1.0, np.nan)
-        spheres = [_sphere(c, z, 0.006, _score_color(g))
+        spheres = [fg_sphere(c, z, 0.006, score_color(g))
                    for c, g in zip(cand, good, strict=True)]
-        texts = [_text(c, z + 0.01, f"{s:.3g}", _color(1, 1, 1))
+        texts = [fg_text(c, z + 0.01, f"{s:.3g}", fg_color(1, 1, 1))
                  for c, s in zip(cand, scores, strict=True)]
-        ents = [_entity(ns, "candidates", spheres=spheres, texts=texts)]
+        ents = [fg_entity(ns, "candidates", spheres=spheres, texts=texts)]
         push = plan.get("push")
         contact = plan.get("contact")
         if contact is not None and push is not None and np.hypot(*np.ravel(push)[:2]) > 0:
             c, u = np.ravel(contact).astype(float), np.ravel(push).astype(float)
-            pc = _color(*PUSH_COLOR)
-            ents.append(_entity(ns, "push", arrows=[_arrow(c, u, z, pc)],
-                                spheres=[_sphere(c, z, 0.008, pc)]))
+            pc = fg_color(*PUSH_COLOR)
+            ents.append(fg_entity(ns, "push", arrows=[fg_arrow(c, u, z, pc)],
+                                spheres=[fg_sphere(c, z, 0.008, pc)]))
         else:  # remove a stale arrow from the previous step
-            ents.append(_entity(ns, "push"))
+            ents.append(fg_entity(ns, "push"))
         return ents
 
     def action(self, time: float, result: PushResult) -> None:
@@ -324,25 +324,25 @@ class EpisodeRecorder:
         for f in result.frames:
             self._write("/pushaff/push_frame", ns, {
                 "time": float(f.time), "yaw_offset": float(f.yaw_offset),
-                "camera_K": _flat(f.camera_K), "camera_T_world": _flat(f.camera_T_world)})
+                "camera_K": flat_list(f.camera_K), "camera_T_world": flat_list(f.camera_T_world)})
             if f.rgb is not None:
                 self._write("/camera/push/rgb", ns,
-                            _raw_image(ns, np.asarray(f.rgb, np.uint8), "rgb8"))
+                            fg_raw_image(ns, np.asarray(f.rgb, np.uint8), "rgb8"))
             if f.depth is not None:
                 self._write("/camera/push/depth", ns,
                             depth_image(ns, f.depth, self.depth_encoding))
         self._write("/pushaff/action", ns, {
-            "time": float(time), "start": _flat(result.start), "end": _flat(result.end),
+            "time": float(time), "start": flat_list(result.start), "end": flat_list(result.end),
             "duration": float(result.duration), "contact_lost": bool(result.contact_lost),
-            "path": _xy(result.path)})
+            "path": xy_points(result.path)})
 
     def metrics(self, time: float, metrics: dict, topic: str = "/pushaff/metrics") -> None:
         ns = self._ns(time)
-        values = {str(k): _jsonable(v, strict=False) for k, v in metrics.items()}
+        values = {str(k): jsonable(v, strict=False) for k, v in metrics.items()}
         if topic not in self._channels:  # declare the first call's keys to plot
-            fields = {k: f for k, v in values.items() if (f := _field_schema(v)) is not None}
+            fields = {k: f for k, v in values.items() if (f := field_schema(v)) is not None}
             self._channel(topic, {**SCHEMAS["pushaff.Metrics"], "properties": {
-                "time": _NUM, "values": {**_FREE, "properties": fields}}})
+                "time": NUMBER, "values": {**FREE_OBJECT, "properties": fields}}})
         self._write(topic, ns, {"time": float(time), "values": values})
 
     def close(self, summary: dict | None = None) -> None:
@@ -351,7 +351,7 @@ class EpisodeRecorder:
             return
         try:
             if summary is not None:
-                s = _jsonable(dict(summary), strict=False)
+                s = jsonable(dict(summary), strict=False)
                 self._write("/pushaff/summary", self._last_ns, {"summary": s})
                 self._writer.write_metadata("pushaff.summary",
                                             {k: json.dumps(v) for k, v in s.items()})

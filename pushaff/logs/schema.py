@@ -34,32 +34,32 @@ def _arr(items: dict, n: int | None = None) -> dict:
     return s
 
 
-_NUM, _STR, _BOOL = {"type": "number"}, {"type": "string"}, {"type": "boolean"}
+NUMBER, _STR, _BOOL = {"type": "number"}, {"type": "string"}, {"type": "boolean"}
 _UINT = {"type": "integer", "minimum": 0}
 
 # Shaped so Foxglove's JSON-schema parser (mcap-support parseJsonSchema) accepts them: one
 # type per field, no arrays of arrays, `properties` on every object. A null value
 # (unknown, or a non-finite float) is fine at run time.
-_XY = _obj("pushaff.Point2", x=_NUM, y=_NUM)
-_VEC = _arr(_NUM)
-_FREE = {**_obj(), "additionalProperties": True}  # a free dict: its keys are not declared
+_XY = _obj("pushaff.Point2", x=NUMBER, y=NUMBER)
+_VEC = _arr(NUMBER)
+FREE_OBJECT = {**_obj(), "additionalProperties": True}  # a free dict: its keys are not declared
 _PUSHAFF = {
     "pushaff.EpisodeMetadata": _obj(
-        format_version=_UINT, metadata=_FREE, goal=_arr(_NUM, 3),
-        object=_obj(name=_STR, thickness=_NUM, outline=_arr(_XY))),
-    "pushaff.Observation": _obj(time=_NUM, pose=_arr(_NUM, 3), pusher=_arr(_NUM, 2),
-                                camera_K=_arr(_NUM, 9), camera_T_world=_arr(_NUM, 16),
-                                measured_pose=_arr(_NUM, 3), yaw_offset=_NUM),
-    "pushaff.PushFrame": _obj(time=_NUM, yaw_offset=_NUM, camera_K=_arr(_NUM, 9),
-                              camera_T_world=_arr(_NUM, 16)),
-    "pushaff.StateEstimate": _obj(time=_NUM, names=_arr(_STR), mean=_VEC, std=_VEC, cov=_VEC),
-    "pushaff.Plan": {**_obj(time=_NUM, contact=_VEC, normal=_VEC, push=_VEC, score=_NUM,
+        format_version=_UINT, metadata=FREE_OBJECT, goal=_arr(NUMBER, 3),
+        object=_obj(name=_STR, thickness=NUMBER, outline=_arr(_XY))),
+    "pushaff.Observation": _obj(time=NUMBER, pose=_arr(NUMBER, 3), pusher=_arr(NUMBER, 2),
+                                camera_K=_arr(NUMBER, 9), camera_T_world=_arr(NUMBER, 16),
+                                measured_pose=_arr(NUMBER, 3), yaw_offset=NUMBER),
+    "pushaff.PushFrame": _obj(time=NUMBER, yaw_offset=NUMBER, camera_K=_arr(NUMBER, 9),
+                              camera_T_world=_arr(NUMBER, 16)),
+    "pushaff.StateEstimate": _obj(time=NUMBER, names=_arr(_STR), mean=_VEC, std=_VEC, cov=_VEC),
+    "pushaff.Plan": {**_obj(time=NUMBER, contact=_VEC, normal=_VEC, push=_VEC, score=NUMBER,
                             predicted=_VEC, candidates=_arr(_XY), candidate_scores=_VEC,
-                            plan_ms=_NUM), "additionalProperties": True},
-    "pushaff.PushResult": _obj(time=_NUM, start=_VEC, end=_VEC, duration=_NUM,
+                            plan_ms=NUMBER), "additionalProperties": True},
+    "pushaff.PushResult": _obj(time=NUMBER, start=_VEC, end=_VEC, duration=NUMBER,
                                contact_lost=_BOOL, path=_arr(_XY)),
-    "pushaff.Metrics": _obj(time=_NUM, values=_FREE),  # values declared from the first call
-    "pushaff.EpisodeSummary": _obj(summary=_FREE),
+    "pushaff.Metrics": _obj(time=NUMBER, values=FREE_OBJECT),  # values declared from the first call
+    "pushaff.EpisodeSummary": _obj(summary=FREE_OBJECT),
 }
 SCHEMAS: dict[str, dict] = {name: {"title": name, **s} for name, s in _PUSHAFF.items()}
 
@@ -103,7 +103,7 @@ def topic_schema(topic: str, json_schema: dict | None = None) -> tuple[foxglove.
     return foxglove.Schema(name=name, encoding="jsonschema", data=data), "json"
 
 # ---- JSON conversion ------------------------------------------------------------------
-def _jsonable(v: Any, strict: bool = True) -> Any:
+def jsonable(v: Any, strict: bool = True) -> Any:
     """Plain JSON types from numpy and Python values; non-finite floats become None.
 
     strict: raise TypeError on anything else; otherwise fall back to str(v).
@@ -117,27 +117,27 @@ def _jsonable(v: Any, strict: bool = True) -> Any:
     if isinstance(v, np.bool_):
         return bool(v)
     if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist(), strict)
+        return jsonable(v.tolist(), strict)
     if isinstance(v, dict):
-        return {str(k): _jsonable(x, strict) for k, x in v.items()}
+        return {str(k): jsonable(x, strict) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_jsonable(x, strict) for x in v]
+        return [jsonable(x, strict) for x in v]
     if strict:
         raise TypeError(f"not JSON-serialisable: {type(v).__name__}")
     return str(v)
 
 
-def _flat(a) -> list | None:
+def flat_list(a) -> list | None:
     """A numeric array as a flat row-major list of floats (None stays None)."""
-    return None if a is None else _jsonable(np.asarray(a, dtype=float).ravel())
+    return None if a is None else jsonable(np.asarray(a, dtype=float).ravel())
 
 
-def _xy(a) -> list[dict]:
+def xy_points(a) -> list[dict]:
     """(n, 2) points as [{x, y}, ...]."""
-    return [{"x": x, "y": y} for x, y in _jsonable(np.asarray(a, float).reshape(-1, 2))]
+    return [{"x": x, "y": y} for x, y in jsonable(np.asarray(a, float).reshape(-1, 2))]
 
 
-def _array(v, shape: tuple | None = None) -> np.ndarray | None:
+def to_array(v, shape: tuple | None = None) -> np.ndarray | None:
     """Back from a flat list; null entries are NaN."""
     if v is None:
         return None
@@ -145,37 +145,37 @@ def _array(v, shape: tuple | None = None) -> np.ndarray | None:
     return a.reshape(shape) if shape is not None else a
 
 
-def _points(v) -> np.ndarray | None:
+def to_points(v) -> np.ndarray | None:
     """Back from [{x, y}, ...] to (n, 2)."""
-    return None if v is None else _array([[p["x"], p["y"]] for p in v], (-1, 2))
+    return None if v is None else to_array([[p["x"], p["y"]] for p in v], (-1, 2))
 
 
-def _plan_value(key: str, v):
+def plan_value(key: str, v):
     """A plan entry in its logged form: declared keys as the schema says, extras as JSON."""
     if key == "candidates":
-        return _xy(v)
+        return xy_points(v)
     if key in ("score", "plan_ms"):
-        return _jsonable(float(v))
+        return jsonable(float(v))
     if key in ("contact", "normal", "push", "predicted", "candidate_scores"):
-        return _flat(v)
-    return _jsonable(v)
+        return flat_list(v)
+    return jsonable(v)
 
 
-def _field_schema(v) -> dict | None:
+def field_schema(v) -> dict | None:
     """Schema of a plain JSON value for a declared field, None for composite ones."""
     if isinstance(v, bool):
         return _BOOL
     if isinstance(v, str):
         return _STR
-    return _NUM if v is None or isinstance(v, (int, float)) else None
+    return NUMBER if v is None or isinstance(v, (int, float)) else None
 
 
 # ---- Foxglove messages ------------------------------------------------------------------
-def _stamp(ns: int) -> fm.Timestamp:
+def fg_stamp(ns: int) -> fm.Timestamp:
     return fm.Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
 
 
-def _vec3(x=0.0, y=0.0, z=0.0) -> fm.Vector3:
+def fg_vec3(x=0.0, y=0.0, z=0.0) -> fm.Vector3:
     return fm.Vector3(x=float(x), y=float(y), z=float(z))
 
 
@@ -183,11 +183,11 @@ def _point3(x=0.0, y=0.0, z=0.0) -> fm.Point3:
     return fm.Point3(x=float(x), y=float(y), z=float(z))
 
 
-def _yaw_quat(theta: float) -> fm.Quaternion:
+def fg_yaw_quat(theta: float) -> fm.Quaternion:
     return fm.Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2), w=math.cos(theta / 2))
 
 
-def _matrix_quat(R: np.ndarray) -> fm.Quaternion:
+def fg_matrix_quat(R: np.ndarray) -> fm.Quaternion:
     """Unit quaternion of a rotation matrix (Shepperd's method, stable for all angles)."""
     t = np.trace(R)
     i = int(np.argmax([t, R[0, 0], R[1, 1], R[2, 2]]))
@@ -207,53 +207,53 @@ def _matrix_quat(R: np.ndarray) -> fm.Quaternion:
 
 
 def _pose(x=0.0, y=0.0, z=0.0, theta=0.0) -> fm.Pose:
-    return fm.Pose(position=_vec3(x, y, z), orientation=_yaw_quat(theta))
+    return fm.Pose(position=fg_vec3(x, y, z), orientation=fg_yaw_quat(theta))
 
 
-def _color(r, g, b, a=1.0) -> fm.Color:
+def fg_color(r, g, b, a=1.0) -> fm.Color:
     return fm.Color(r=float(r), g=float(g), b=float(b), a=float(a))
 
 
-def _transform(ns: int, child: str, translation, rotation) -> fm.FrameTransform:
-    return fm.FrameTransform(timestamp=_stamp(ns), parent_frame_id=WORLD, child_frame_id=child,
+def fg_transform(ns: int, child: str, translation, rotation) -> fm.FrameTransform:
+    return fm.FrameTransform(timestamp=fg_stamp(ns), parent_frame_id=WORLD, child_frame_id=child,
                              translation=translation, rotation=rotation)
 
 
-def _entity(ns: int, id: str, **prims) -> fm.SceneEntity:
+def fg_entity(ns: int, id: str, **prims) -> fm.SceneEntity:
     """A world-frame SceneEntity (no primitives: it replaces, so removes, an old one)."""
-    return fm.SceneEntity(timestamp=_stamp(ns), frame_id=WORLD, id=id,
+    return fm.SceneEntity(timestamp=fg_stamp(ns), frame_id=WORLD, id=id,
                           lifetime=fm.Duration(sec=0, nsec=0), frame_locked=False, **prims)
 
 
-def _loop(pts: np.ndarray, z: float, color, thickness: float = 0.002) -> fm.LinePrimitive:
+def fg_loop(pts: np.ndarray, z: float, color, thickness: float = 0.002) -> fm.LinePrimitive:
     return fm.LinePrimitive(type=fm.LinePrimitiveLineType.LineLoop, pose=_pose(),
                             thickness=thickness, scale_invariant=False,
                             points=[_point3(x, y, z) for x, y in pts], color=color)
 
 
-def _sphere(xy, z: float, diameter: float, color) -> fm.SpherePrimitive:
+def fg_sphere(xy, z: float, diameter: float, color) -> fm.SpherePrimitive:
     return fm.SpherePrimitive(pose=_pose(xy[0], xy[1], z),
-                              size=_vec3(diameter, diameter, diameter), color=color)
+                              size=fg_vec3(diameter, diameter, diameter), color=color)
 
 
-def _text(xy, z: float, text: str, color) -> fm.TextPrimitive:
+def fg_text(xy, z: float, text: str, color) -> fm.TextPrimitive:
     return fm.TextPrimitive(pose=_pose(xy[0], xy[1], z), billboard=True, font_size=12.0,
                             scale_invariant=True, color=color, text=text)
 
 
-def _arrow(start, vec, z: float, color) -> fm.ArrowPrimitive:
+def fg_arrow(start, vec, z: float, color) -> fm.ArrowPrimitive:
     length = float(np.hypot(*vec))
     return fm.ArrowPrimitive(pose=_pose(start[0], start[1], z, math.atan2(vec[1], vec[0])),
                              shaft_length=0.75 * length, shaft_diameter=0.003,
                              head_length=0.25 * length, head_diameter=0.008, color=color)
 
 
-def _score_color(good: float):
+def score_color(good: float):
     """Red (worst, 0) to green (best, 1); grey for unknown."""
     if not math.isfinite(good):
-        return _color(0.6, 0.6, 0.6)
+        return fg_color(0.6, 0.6, 0.6)
     good = min(max(good, 0.0), 1.0)
-    return _color(1.0 - good, good, 0.0)
+    return fg_color(1.0 - good, good, 0.0)
 
 
 GT_COLOR, EST_COLOR, GOAL_COLOR = (0.2, 0.4, 1.0), (1.0, 0.6, 0.0), (0, 0.8, 0.2)
@@ -262,10 +262,10 @@ REPLAY_COLOR = (0.8, 0.2, 0.9)
 PUSHER_DIAMETER = 0.0094
 
 
-def _raw_image(ns: int, img: np.ndarray, encoding: str) -> fm.RawImage:
+def fg_raw_image(ns: int, img: np.ndarray, encoding: str) -> fm.RawImage:
     img = np.ascontiguousarray(img)
     h, w = img.shape[:2]
-    return fm.RawImage(timestamp=_stamp(ns), frame_id="camera", width=w, height=h,
+    return fm.RawImage(timestamp=fg_stamp(ns), frame_id="camera", width=w, height=h,
                        encoding=encoding, step=img.nbytes // h, data=img.tobytes())
 
 
@@ -273,8 +273,8 @@ def depth_image(ns: int, depth, encoding: str) -> fm.RawImage:
     """32FC1: metres as they are (NaN holes kept); 16UC1: millimetres, holes 0."""
     if encoding == "16UC1":
         mm = np.nan_to_num(np.asarray(depth, float) * 1e3, nan=0.0, posinf=0.0)
-        return _raw_image(ns, np.clip(np.round(mm), 0, 65535).astype("<u2"), "16UC1")
-    return _raw_image(ns, np.asarray(depth, dtype="<f4"), "32FC1")
+        return fg_raw_image(ns, np.clip(np.round(mm), 0, 65535).astype("<u2"), "16UC1")
+    return fg_raw_image(ns, np.asarray(depth, dtype="<f4"), "32FC1")
 
 
 _IMAGE_DTYPES = {"rgb8": (np.uint8, 3), "mono8": (np.uint8, 1), "8UC1": (np.uint8, 1),
@@ -287,7 +287,7 @@ def image_bytes(msg: dict) -> bytes:
     return data if isinstance(data, bytes) else base64.b64decode(data)
 
 
-def _decode_image(msg: dict) -> np.ndarray:
+def decode_image(msg: dict) -> np.ndarray:
     dtype, channels = _IMAGE_DTYPES[msg["encoding"]]
     h, w, step = int(msg["height"]), int(msg["width"]), int(msg["step"])
     raw = np.frombuffer(image_bytes(msg), np.uint8).reshape(h, step)
@@ -296,8 +296,8 @@ def _decode_image(msg: dict) -> np.ndarray:
     return img[..., 0] if channels == 1 else img
 
 
-def _depth_m(msg: dict) -> np.ndarray:
-    depth = _decode_image(msg)
+def depth_metres(msg: dict) -> np.ndarray:
+    depth = decode_image(msg)
     # 16UC1 is the millimetre convention of depth sensors (0: no reading)
     if depth.dtype == np.uint16:
         return np.where(depth > 0, depth * np.float32(1e-3), np.float32(np.nan)).astype(

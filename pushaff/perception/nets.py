@@ -89,11 +89,12 @@ class AffordanceNet(nn.Module):
                       for k in keys if k in cfg})
 
     # ---- inputs ---------------------------------------------------------------------------
-    def _scaled(self, encoding: torch.Tensor) -> torch.Tensor:
+    def scaled_inputs(self, encoding: torch.Tensor) -> torch.Tensor:
+        """The encoding as the layers take it: coordinate channels (1:3) over `coord_scale`."""
         return torch.cat([encoding[:, :1], encoding[:, 1:3] / self.coord_scale,
                           encoding[:, 3:5]], dim=1)
 
-    def _pushes(self, normal: torch.Tensor, dim: int) -> torch.Tensor:
+    def push_channels(self, normal: torch.Tensor, dim: int) -> torch.Tensor:
         """Inward normals (2 along `dim`; zero off the outline) -> 20 push channels there."""
         n = normal.movedim(dim, -1)
         p = torch.einsum("kij,...j->...ki", self.basis, n).flatten(-2) / self.push_scale
@@ -103,11 +104,11 @@ class AffordanceNet(nn.Module):
         """(B, 5, H, W) SI encoding + (B, 2) com -> (B, C, H, W) input of the motion head:
         upsampled shape features, pushes, com, encoding."""
         b, _, h, w = encoding.shape
-        enc = self._scaled(encoding)
+        enc = self.scaled_inputs(encoding)
         feat = F.interpolate(self.encoder(enc), size=(h, w), mode="bilinear",
                              align_corners=False)
         com_map = (com / self.com_scale)[:, :, None, None].expand(b, 2, h, w)
-        return torch.cat([feat, self._pushes(encoding[:, 3:5], 1), com_map, enc], dim=1)
+        return torch.cat([feat, self.push_channels(encoding[:, 3:5], 1), com_map, enc], dim=1)
 
     # ---- forward --------------------------------------------------------------------------
     def forward(self, encoding: torch.Tensor, com: torch.Tensor) -> torch.Tensor:
@@ -123,7 +124,7 @@ class AffordanceNet(nn.Module):
         b, _, h, w = encoding.shape
         k, r = rows.shape[1], self.halo
         p = 2 * r + 1
-        enc = self._scaled(encoding)
+        enc = self.scaled_inputs(encoding)
         feat = self.encoder(enc)  # (B, F, h', w')
         off = torch.arange(-r, r + 1, device=encoding.device)
         rr = (rows.clamp(0, h - 1)[:, :, None, None] + off[:, None]).expand(b, k, p, p)
@@ -138,7 +139,7 @@ class AffordanceNet(nn.Module):
                                padding_mode="border", align_corners=False)  # (B,F,K*P,P)
         feat_p = feat_p.reshape(b, -1, k, p, p).permute(0, 2, 3, 4, 1)
         com_p = (com / self.com_scale)[:, None, None, None, :].expand(b, k, p, p, 2)
-        x = torch.cat([feat_p, self._pushes(normal_p, -1), com_p, enc_p], -1) * inside
+        x = torch.cat([feat_p, self.push_channels(normal_p, -1), com_p, enc_p], -1) * inside
         x = x.reshape(b * k, p, p, -1).permute(0, 3, 1, 2)
         return self.head(x).reshape(b, k, N_PUSHES, 3)
 

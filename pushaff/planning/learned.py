@@ -130,12 +130,12 @@ def head_at_pixels(net: AffordanceNet, encoding: torch.Tensor, com: torch.Tensor
     (tests/test_affordance_net.py)."""
     rows, cols, windows = plan
     h, w = encoding.shape[-2:]
-    enc = net._scaled(encoding)[0]
+    enc = net.scaled_inputs(encoding)[0]
     feat = net.encoder(enc[None])
     grid = torch.stack([(2 * cols + 1) / w - 1, (2 * rows + 1) / h - 1], -1).to(feat.dtype)
     feat = F.grid_sample(feat, grid[None, None], mode="bilinear", padding_mode="border",
                          align_corners=False)[0, :, 0]  # (F, n): as forward_at samples it
-    pushes = net._pushes(encoding[0, 3:5, rows, cols], 0)
+    pushes = net.push_channels(encoding[0, 3:5, rows, cols], 0)
     com_p = (com[0] / net.com_scale)[:, None].expand(2, len(rows))
     x = torch.cat([feat, pushes, com_p, enc[:, rows, cols]], 0)  # forward_at's channels
     x = torch.cat([x.T, x.new_zeros((1, len(x)))], 0)  # (n + 1, C): + zero off the image
