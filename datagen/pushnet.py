@@ -103,7 +103,7 @@ def generate(cfg) -> Path:
 
 def _generate(cfg, path: Path) -> Path:
     kind = SampleKind("pushnet", layout, _fill_header, simulate_sequence,
-                        lambda rows: np.eye(3), unit="seq")
+                      lambda rows: np.eye(3), unit="seq")
     return run_shard(cfg, path, kind)
 
 

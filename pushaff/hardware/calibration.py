@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from pushaff.core.camera import intrinsics
 from pushaff.core.errors import ConfigError, InputFileError, MissingFileError, UserError
 
 FORMAT = "pushaff.calibration/1"
@@ -349,7 +350,7 @@ def _intrinsics(text: str, shape) -> np.ndarray:
     if not (0 < cx < w and 0 < cy < h):
         raise ConfigError(f"--K={text}: the principal point cx, cy must lie inside the "
                           f"{w}x{h} image (the order is fx,fy,cx,cy)")
-    return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]])
+    return intrinsics(fx, fy, cx, cy)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -269,10 +269,10 @@ class EpisodeRecorder:
         arrows (name -> (start, vector, rgb), e.g. a measured force)."""
         ns = self._ns(time)
         ents = [fg_entity(ns, name, lines=[fg_loop(self.shape.transformed(np.asarray(pose, float)),
-                                                self._z, fg_color(*rgb))])
+                                                   self._z, fg_color(*rgb))])
                 for name, (pose, rgb) in outlines.items()]
         ents += [fg_entity(ns, name, arrows=[fg_arrow(np.asarray(a, float), np.asarray(v, float),
-                                                  self._z, fg_color(*rgb))])
+                                                      self._z, fg_color(*rgb))])
                  for name, (a, v, rgb) in (arrows or {}).items()]
         self._write("/scene", ns, fm.SceneUpdate(entities=ents))
 
@@ -312,7 +312,7 @@ class EpisodeRecorder:
             c, u = np.ravel(contact).astype(float), np.ravel(push).astype(float)
             pc = fg_color(*PUSH_COLOR)
             ents.append(fg_entity(ns, "push", arrows=[fg_arrow(c, u, z, pc)],
-                                spheres=[fg_sphere(c, z, 0.008, pc)]))
+                                  spheres=[fg_sphere(c, z, 0.008, pc)]))
         else:  # remove a stale arrow from the previous step
             ents.append(fg_entity(ns, "push"))
         return ents

@@ -34,12 +34,12 @@ from pushaff.sim.probes import friction_torque_ratio, sliding_friction_ratio
 from pushaff.sim.world import SimConfig, SimPushResult, SimWorld
 
 __all__ = [
-    "SimConfig", "SimPushResult", "SimWorld", "area_samples",
+    "SimConfig", "SimPushResult", "SimWorld",
     "base_feet", "centre_feet", "clip_halfplane", "convex_decomposition", "convex_hull",
-    "convex_pieces", "depth_sensor_model", "extrusion_obj", "farthest_points", "foot_loads",
+    "convex_pieces", "depth_sensor_model", "extrusion_obj", "farthest_points",
     "friction_torque_ratio", "hull_foot_sites", "kmeans", "limit_surface_ratio",
     "pressure_limit_surface_ratio", "prism_obj", "rgb_sensor_model", "shrink_piece",
     "slab_inertia", "sliding_friction_ratio",
-    "spread_feet", "support_feet", "support_margin", "table_texture", "triangulate",
+    "spread_feet", "support_feet", "support_margin", "table_texture",
     "write_png",
 ]

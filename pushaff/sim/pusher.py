@@ -67,12 +67,12 @@ class SimPusher:
         path.write_text(urdf)
         # implicit cylinder: the default convex-hull cylinder is inflated by the margin
         body = self.call(p.loadURDF, str(path), useFixedBase=True,
-                          flags=p.URDF_USE_IMPLICIT_CYLINDER)
+                         flags=p.URDF_USE_IMPLICIT_CYLINDER)
         self.tip_link = 2
         self.call(p.setCollisionFilterPair, body, self.table, self.tip_link, -1, 0)
         weak = c.pusher_mass * c.gravity + c.pusher_z_force
         self.call(p.setJointMotorControl2, body, 2, p.POSITION_CONTROL, targetPosition=0.0,
-                   force=weak, positionGain=1.0)
+                  force=weak, positionGain=1.0)
         return body
 
     def pusher_xy(self) -> np.ndarray:
@@ -88,7 +88,7 @@ class SimPusher:
         self._pusher_dir = d / np.hypot(*d)
         yaw = math.atan2(self._pusher_dir[1], self._pusher_dir[0])
         self.call(p.resetBasePositionAndOrientation, self.pusher, [xy[0], xy[1], 0.0],
-                   self.call(p.getQuaternionFromEuler, [0, 0, yaw]))
+                  self.call(p.getQuaternionFromEuler, [0, 0, yaw]))
         for j in range(3):
             self.call(p.resetJointState, self.pusher, j, 0.0, 0.0)
         self._command_pusher(0.0)
@@ -108,8 +108,8 @@ class SimPusher:
                                        (1, 0.0, c.pusher_lateral_return * c.push_speed,
                                         lateral)):
             self.call(p.setJointMotorControl2, self.pusher, j, p.POSITION_CONTROL,
-                       targetPosition=float(target), targetVelocity=0.0, positionGain=1.0,
-                       velocityGain=1.0, maxVelocity=float(vmax), force=float(force))
+                      targetPosition=float(target), targetVelocity=0.0, positionGain=1.0,
+                      velocityGain=1.0, maxVelocity=float(vmax), force=float(force))
 
     def _pusher_state(self) -> tuple[float, np.ndarray]:
         """(travel along the push line, world xy) of the pusher centre."""
@@ -124,7 +124,7 @@ class SimPusher:
     def pusher_object_distance(self, max_distance: float = 0.05) -> float:
         """Signed closest distance between pusher and object (inf if farther)."""
         pts = self.call(p.getClosestPoints, self.pusher, self.obj, max_distance,
-                         linkIndexA=self.tip_link)
+                        linkIndexA=self.tip_link)
         return min((c[8] for c in pts), default=math.inf)
 
     def _contact(self) -> tuple[float, float]:

@@ -26,7 +26,7 @@ class SimCamera:
         col = self.call(p.createCollisionShape, p.GEOM_PLANE)
         if c.table_texture is None:
             vis = self.call(p.createVisualShape, p.GEOM_BOX, halfExtents=[2, 2, 0.005],
-                             visualFramePosition=[0, 0, -0.005], rgbaColor=list(c.table_rgba))
+                            visualFramePosition=[0, 0, -0.005], rgbaColor=list(c.table_rgba))
         else:  # a textured square (UVs 0..1) covering the camera's view, centred below it
             half = self._table_half_extent()
             cx, cy = c.camera_target
@@ -37,7 +37,7 @@ class SimCamera:
                 + "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n"
                 "f 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n")
             vis = self.call(p.createVisualShape, p.GEOM_MESH, fileName=str(obj),
-                             rgbaColor=[1, 1, 1, 1])
+                            rgbaColor=[1, 1, 1, 1])
         # a multibody (the default), not maximal coordinates: its contacts get the
         # multibody solver's cone friction, near isotropic
         body = self.call(p.createMultiBody, 0, col, vis)
@@ -101,7 +101,7 @@ class SimCamera:
         if "shadow" in light:
             light["shadow"] = int(bool(light["shadow"]))
         w, h, rgba, zbuf, seg = self.call(p.getCameraImage, c.image_width, c.image_height,
-                                           view, proj, renderer=p.ER_TINY_RENDERER, **light)
+                                          view, proj, renderer=p.ER_TINY_RENDERER, **light)
         rgb = np.asarray(rgba, np.uint8).reshape(h, w, 4)[..., :3].copy()
         zbuf = np.asarray(zbuf, np.float64).reshape(h, w)
         # OpenGL depth buffer in [0, 1] -> metric z of the eye frame

@@ -285,14 +285,14 @@ class SimWorld(SimCamera, SimPusher):
         urdf_file.write_text(urdf)
         # maximal coordinates (a rigid body, not a one-link multibody): 40 % faster steps
         self.obj = self.call(p.loadURDF, str(urdf_file), useMaximalCoordinates=True,
-                              flags=p.URDF_USE_INERTIA_FROM_FILE)
+                             flags=p.URDF_USE_INERTIA_FROM_FILE)
         self.shape, self.params = shape, params
         self._files = [urdf_file, vis_file] + [self._tmp / f"{tag}_hull{i}.obj"
                                                for i in range(len(geo["pieces"]))]
         self.set_friction(params.mu_surface, params.mu_pusher)
         self.call(p.changeDynamics, self.obj, -1, contactStiffness=c.contact_stiffness,
-                   contactDamping=c.contact_damping, linearDamping=0.0, angularDamping=0.0,
-                   restitution=0.0, rollingFriction=0.0, spinningFriction=0.0)
+                  contactDamping=c.contact_damping, linearDamping=0.0, angularDamping=0.0,
+                  restitution=0.0, rollingFriction=0.0, spinningFriction=0.0)
         # static sinking of the soft feet, so a reset pose starts in equilibrium
         self._sink = params.mass * c.gravity / (len(feet) * c.contact_stiffness)
         self.set_object_pose(np.zeros(3))
