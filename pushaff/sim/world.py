@@ -230,6 +230,7 @@ class SimWorld(SimCamera, SimPusher):
         """The pybullet function `fn` on this world's client."""
         return fn(*args, physicsClientId=self.cid, **kw)
 
+    # ---- the object ------------------------------------------------------------------
     def object_geometry(self, shape: Shape) -> dict:
         """Per-shape collision prisms, area samples and foot cells (cached)."""
         key = (shape.name, shape.outline.tobytes())
