@@ -69,7 +69,7 @@ def build_models(cfg: DictConfig, names) -> dict:
     if "lrn" in names:
         models["lrn"] = LearnedModel(cfg.checkpoint)
     if "pybullet" in names:
-        from datagen.generate import sim_config
+        from datagen.settings import sim_config
         from evaluation.real_sim import SimModel
 
         masses = {n: float(s.mass) for n, s in cfg.objects.shapes.items() if "mass" in s}
@@ -156,7 +156,7 @@ def calibrated_sim_rows(cases: list[Case], cfg: DictConfig, preds: dict) -> list
     """pybullet identified: its friction and support calibrated per object x surface
     (evaluation.real_sim_fit), k-fold as `identified`, each push scored held out
     (record=true: its predictions added to `preds`)."""
-    from datagen.generate import sim_config
+    from datagen.settings import sim_config
     from evaluation.real_sim_fit import SimGrid
 
     masses = {n: float(s.mass) for n, s in cfg.objects.shapes.items() if "mass" in s}
