@@ -203,10 +203,10 @@ class UNet(nn.Module):
         return self.out(x)
 
 
-_Net = TypeVar("_Net", bound="_PlainNet")
+_Net = TypeVar("_Net", bound="VisionNet")
 
 
-class _PlainNet(nn.Module):
+class VisionNet(nn.Module):
     NAME = ""
     IN_CHANNELS = 0
     # a callable in place of forward in predict (pushaff.perception.runtime)
@@ -225,7 +225,7 @@ class _PlainNet(nn.Module):
         return cls(**kwargs)
 
 
-class SegmentationNet(_PlainNet):
+class SegmentationNet(VisionNet):
     """Object segmentation of a top-down RGB-D frame: U-Net -> 1 logit channel.
 
     Input channels (`SegmentationNet.inputs`, 5): r, g, b / 255; relative height
@@ -287,7 +287,7 @@ class SegmentationNet(_PlainNet):
             self.train(was)
 
 
-class ShapeNet(_PlainNet):
+class ShapeNet(VisionNet):
     """Shape-encoding CNN: top-down mask + coordinates -> outline and its inward normals.
 
     Input (B, 3, S, S): mask, x / coord_scale, y / coord_scale (`ShapeNet.inputs` of the
@@ -384,7 +384,7 @@ def checkpoint_kind(ckpt: Any) -> str:
 
 
 def load_net(path: str | Path, expected: str | None = None,
-             map_location: str | torch.device = "cpu") -> _PlainNet:
+             map_location: str | torch.device = "cpu") -> VisionNet:
     """The net (eval mode) of a file written by `save_net`, its checkpoint dict as
     `net.checkpoint` (format, hparams, meta, ...) and the meta as `net.meta`; `expected`
     ("segmentation" or "shape") checks which net it is."""

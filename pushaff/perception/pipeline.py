@@ -49,7 +49,7 @@ from pushaff.objects.shape import Shape
 if TYPE_CHECKING:
     from omegaconf import DictConfig
 
-    from pushaff.perception.nets import _PlainNet
+    from pushaff.perception.nets import VisionNet
 
 Window = tuple[int, int, int, int]  # (row0, row1, col0, col1) of a part of a frame
 # (rgb, depth[, window=]) -> (H, W) object probability: SegmentationNet.predict
@@ -576,7 +576,7 @@ def make_perception(cfg: DictConfig | None) -> Perception | None:
     return Perception(PerceptionConfig(**d), seg, shape)
 
 
-def _load(path: str, expected: str, runtime: str = "torch") -> _PlainNet:
+def _load(path: str, expected: str, runtime: str = "torch") -> VisionNet:
     from pushaff.core.paths import resolve_path
     from pushaff.perception.nets import load_net
     from pushaff.perception.runtime import use_runtime

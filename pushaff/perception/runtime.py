@@ -28,7 +28,7 @@ import torch
 from pushaff.core.errors import ConfigError
 
 if TYPE_CHECKING:
-    from pushaff.perception.nets import _PlainNet
+    from pushaff.perception.nets import VisionNet
 
 RUNTIMES = ("onnxruntime", "torch")
 
@@ -105,7 +105,7 @@ def onnx_model(net: torch.nn.Module, channels: int) -> bytes:
     return model
 
 
-def use_runtime(net: _PlainNet, runtime: str) -> _PlainNet:
+def use_runtime(net: VisionNet, runtime: str) -> VisionNet:
     """`net` with its forward pass run by `runtime` (RUNTIMES) in its `predict`."""
     if runtime not in RUNTIMES:
         raise ConfigError(f"perception.runtime={runtime} unknown; one of {', '.join(RUNTIMES)}")
