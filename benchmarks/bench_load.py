@@ -33,11 +33,11 @@ def worker(steps: int, name: str) -> None:
     from pushaff.dynamics.affordance import State
     from pushaff.objects.sets import load_object_set
     from pushaff.planning.learned import LearnedAffordance
-    from pushaff.planning.planner import Planner, PlannerConfig
+    from pushaff.planning.planner import ContactPlanner, PlannerConfig
 
     shape = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)[name]
-    planner = Planner(PlannerConfig(method="lrn", contacts=3), shape, LearnedAffordance(shape),
-                      np.random.default_rng(0))
+    planner = ContactPlanner(PlannerConfig.from_conf("lrn", contacts=3), shape,
+                             LearnedAffordance(shape), np.random.default_rng(0))
     st = State(np.array([0.0, 0.0, 0.4]), shape.centroid, shape.limit_surface_ratio(), 0.5)
     goal = np.array([0.2, 0.0, 0.35])
     times, i = [], 0

@@ -67,7 +67,7 @@ def measure(repeats: int) -> list[dict]:
     from pushaff.estimation.ekf import EKFConfig, PushEKF
     from pushaff.objects.sets import load_object_set
     from pushaff.planning.learned import LearnedAffordance
-    from pushaff.planning.planner import Planner, PlannerConfig
+    from pushaff.planning.planner import ContactPlanner, PlannerConfig
 
     rows, fresh = [], itertools.count(1)
     shapes = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)
@@ -79,7 +79,7 @@ def measure(repeats: int) -> list[dict]:
                          ms=timeit(lambda a=aff, s=st: a.predict(s), repeats)))
         for method, model in (("ana", aff), ("lrn", LearnedAffordance(shape))):
             for k in (1, 3, 10):
-                planner = Planner(PlannerConfig(method=method, contacts=k), shape, model,
+                planner = ContactPlanner(PlannerConfig.from_conf(method, contacts=k), shape, model,
                                   np.random.default_rng(0))
 
                 def turn(i, s=st):  # a new orientation every call, never one seen before
@@ -88,10 +88,10 @@ def measure(repeats: int) -> list[dict]:
                 ms = timeit(lambda p=planner, s=st: p.plan(s, goal), repeats, turn)
                 rows.append(dict(what=f"planning step {method} k={k}", object=name, ms=ms))
         st.pose[2] = 0.4
-        plan = Planner(PlannerConfig(method="ana", contacts=1), shape, aff,
+        plan = ContactPlanner(PlannerConfig.from_conf("ana", contacts=1), shape, aff,
                        np.random.default_rng(0)).plan(st, goal)
         start = plan.contact - 0.0047 * plan.normal
-        ekf = PushEKF(shape, EKFConfig(), st.pose)
+        ekf = PushEKF(shape, EKFConfig.from_conf(), st.pose)
 
         def ekf_step(p=plan, s=st, ekf=ekf, start=start):
             ekf.ekf.x[:3, 0] = s.pose  # the same push from the same pose every repeat

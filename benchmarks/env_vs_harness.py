@@ -30,8 +30,7 @@ from pushaff.envs.config import compose_eval  # noqa: E402
 
 def env_trials(cfg, harness: pd.DataFrame) -> pd.DataFrame:
     env = PushEnv(cfg=cfg)
-    policy = PlannerPolicy(cfg.planner.method if cfg.planner.kind == "contact_reasoning"
-                           else cfg.planner.kind, cfg.estimation.name, int(cfg.contacts),
+    policy = PlannerPolicy(cfg.planner.method, cfg.estimation.name, int(cfg.contacts),
                            env=env)
     rows = []
     for name, trial in zip(harness.object, harness.trial):

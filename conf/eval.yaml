@@ -31,7 +31,8 @@ goal_frame: outline  # start: the task as a real rig states it, relative to the 
                      # perceived pose along the world axes (evaluation.trial.TaskGoal)
 stop_sd: 0.0         # stop once the estimate is this many standard deviations inside the
                      # goal region's edge (0: as soon as it is inside, the paper's rule)
-stall:               # no-progress detection and recovery (pushaff.agent.progress)
+stall:               # no-progress detection and recovery (the one place these defaults are written)
+  _target_: pushaff.agent.progress.ProgressConfig
   replan: true       # a plan predicted to gain < min_gain of the goal error is drawn again
                      # with replan_contacts candidates; the better of the two is executed
   replan_contacts: 300  # candidates of a redrawn plan (~ every feasible contact point)

@@ -36,8 +36,10 @@ def com_errors(shape, com, pushes, noise, seed):
     """|c_hat - c| (mm) of fixed_com, ekf and mhe after `pushes` pushes."""
     rng = np.random.default_rng(seed)
     pose = np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi)])
-    filters = {"ekf": PushEKF(shape, EKFConfig(r_pos=noise[0], r_rot_deg=noise[1]), pose),
-               "mhe": PushMHE(shape, MHEConfig(r_pos=noise[0], r_rot_deg=noise[1]), pose)}
+    filters = {"ekf": PushEKF(shape, EKFConfig.from_conf(r_pos=noise[0], r_rot_deg=noise[1]),
+                              pose),
+               "mhe": PushMHE(shape, MHEConfig.from_conf(r_pos=noise[0], r_rot_deg=noise[1]),
+                              pose)}
     l_true = shape.limit_surface_ratio(com)
     std = np.array([noise[0], noise[0], np.radians(noise[1])])
     for _ in range(pushes):

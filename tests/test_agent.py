@@ -8,7 +8,7 @@ from pushaff.agent import Controller, Goal, Hook, Region, build_controller, run_
 from pushaff.estimation.ekf import EKFConfig
 from pushaff.estimation.estimators import PoseSensorEKF
 from pushaff.objects.params import ObjectParams
-from pushaff.planning.planner import PLANNERS, Planner, PlannerConfig, register_planner
+from pushaff.planning.planner import ContactPlanner, PlannerConfig
 from pushaff.rig import Placement
 from pushaff.rig.analytic import AnalyticRig
 from tests.conftest import ROOT
@@ -46,9 +46,9 @@ class Seen(Hook):
 def blind_controller(shape, rng):
     from pushaff.dynamics.affordance import AnalyticalAffordance
 
-    est = PoseSensorEKF(shape, EKFConfig(), 0.0047)
-    planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
-                      AnalyticalAffordance(shape), rng)
+    est = PoseSensorEKF(shape, EKFConfig.from_conf(), 0.0047)
+    planner = ContactPlanner(PlannerConfig.from_conf("ana", contacts=3), shape,
+                             AnalyticalAffordance(shape), rng)
     return Controller(est, planner, Region(0.0075, 5.0))
 
 
@@ -100,34 +100,33 @@ def test_goal_and_region_validate():
         Region(-0.01, 5.0)
 
 
-def test_a_new_planner_kind_is_one_registration_and_one_config(test_shapes):
-    """A baseline registers a builder; `planner.kind` selects it; the loop drives it."""
+class Straight:  # always pushes the outline point behind the centroid along +x
+    def __init__(self, shape):
+        self.shape = shape
 
-    class Straight:  # always pushes the outline point behind the centroid along +x
-        def __init__(self, shape):
-            self.shape = shape
+    def plan(self, state, goal):
+        return _plan_along_x(self.shape, state)
 
-        def plan(self, state, goal):
-            return _plan_along_x(self.shape, state)
 
-    @register_planner("test_straight")
-    def build(planner_cfg, pcfg, shape, rng):
-        return Straight(shape)
+def straight_planner(method, *, planning, contacts, shape, rng, **unused):
+    """A planner builder as a conf/planner yaml's `_target_` names one (the ana option's
+    other keys land in `unused`)."""
+    return Straight(shape)
 
-    try:
-        cfg = eval_cfg("planner.kind=test_straight", "estimation=ground_truth")
-        shape = test_shapes["hex"]
-        rig = AnalyticRig()
-        placement = Placement(shape, np.zeros(3), ObjectParams(shape.centroid))
-        controller = build_controller(cfg, shape, np.random.default_rng(0), truth=rig.truth)
-        log = run_episode(rig, controller, Goal(np.array([0.5, 0.0, 0.0])), placement, (), 6)
-        assert log.steps == 6 and rig.truth().pose[0] > 0.09  # 6 pushes of 2 cm along +x
-        bad = eval_cfg("planner.kind=nope")
-        with pytest.raises(ValueError, match="registered"):
-            build_controller(bad, shape, np.random.default_rng(0), truth=rig.truth).start(
-                rig.reset(placement), Goal(np.zeros(3)))
-    finally:
-        PLANNERS.pop("test_straight", None)
+
+def test_a_new_planner_kind_is_one_target_in_its_config(test_shapes):
+    """A baseline is a builder; the planner's `_target_` selects it; the loop drives it."""
+    cfg = eval_cfg(f"planner._target_={__name__}.straight_planner", "estimation=ground_truth")
+    shape = test_shapes["hex"]
+    rig = AnalyticRig()
+    placement = Placement(shape, np.zeros(3), ObjectParams(shape.centroid))
+    controller = build_controller(cfg, shape, np.random.default_rng(0), truth=rig.truth)
+    log = run_episode(rig, controller, Goal(np.array([0.5, 0.0, 0.0])), placement, (), 6)
+    assert log.steps == 6 and rig.truth().pose[0] > 0.09  # 6 pushes of 2 cm along +x
+    bad = eval_cfg("planner._target_=pushaff.agent.build.no_such_planner")
+    with pytest.raises(ValueError, match="no_such_planner.*names nothing importable"):
+        build_controller(bad, shape, np.random.default_rng(0), truth=rig.truth).start(
+            rig.reset(placement), Goal(np.zeros(3)))
 
 
 def _plan_along_x(shape, state):
@@ -143,8 +142,8 @@ def _plan_along_x(shape, state):
 def test_unknown_proposal_or_method_is_refused():
     with pytest.raises(ValueError, match="proposal"):
         PlannerConfig(method="mine", proposal="psychic", optimiser="rollout")
-    with pytest.raises(ValueError, match="unknown"):
-        PlannerConfig(method="mine")
+    with pytest.raises(ValueError, match="optimiser"):
+        PlannerConfig(method="mine", proposal="eq1", optimiser="annealing")
     cfg = PlannerConfig(method="mine", proposal="geometric", optimiser="direct")
     assert (cfg.proposal, cfg.optimiser) == ("geometric", "direct")
 
@@ -161,10 +160,10 @@ def test_stop_sd_stops_only_well_inside_the_region(test_shapes):
         rig = AnalyticRig(pose_sensor={"pos_std": 0.002, "rot_std_deg": 1.0})
         placement = Placement(shape, np.array([0.0, 0.0, 0.4]), ObjectParams(shape.centroid),
                               sensor_rng=rng)
-        planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
-                          AnalyticalAffordance(shape), rng)
-        c = Controller(PoseSensorEKF(shape, EKFConfig(), 0.0047), planner, Region(0.0075, 5.0),
-                       stop_sd=2.0)
+        planner = ContactPlanner(PlannerConfig.from_conf("ana", contacts=3), shape,
+                                 AnalyticalAffordance(shape), rng)
+        c = Controller(PoseSensorEKF(shape, EKFConfig.from_conf(), 0.0047), planner,
+                       Region(0.0075, 5.0), stop_sd=2.0)
         log = run_episode(rig, c, Goal([0.06, 0.02, 0.3], frame="start"), placement, (), 30)
         margin = c.stop_margin()
         sd = np.sqrt(np.diag(c.estimator.covariance)[:3])

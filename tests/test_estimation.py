@@ -16,7 +16,7 @@ def push_at(shape, pose, i, angle=0.0, length=0.03, radius=0.0047):
 
 
 def test_forward_and_central_jacobians_agree(square):
-    ekf = PushEKF(square, EKFConfig(), [0.0, 0.0, 0.2])
+    ekf = PushEKF(square, EKFConfig.from_conf(), [0.0, 0.0, 0.2])
     x = ekf.x.copy()
     x[3:5] = [0.005, -0.004]
     start, u = push_at(square, x[:3], 30, angle=0.1)
@@ -28,7 +28,7 @@ def test_forward_and_central_jacobians_agree(square):
 
 def test_linearisation_predicts_small_perturbations(test_shapes):
     tri = test_shapes["tri1"]
-    ekf = PushEKF(tri, EKFConfig(), [0.0, 0.0, 0.0])
+    ekf = PushEKF(tri, EKFConfig.from_conf(), [0.0, 0.0, 0.0])
     x = ekf.x
     start, u = push_at(tri, x[:3], 40, angle=0.15)
     f0, F = ekf.linearise(x, start, u)
@@ -63,7 +63,7 @@ def simulate(shape, ekf, com, n=15, seed=0, noise=NOISE):
 def test_com_estimate_converges(test_shapes):
     tri = test_shapes["tri1"]
     com = tri.interior_samples(1, seed=3)[0]
-    ekf = PushEKF(tri, EKFConfig(), [0.0, 0.0, 0.3])
+    ekf = PushEKF(tri, EKFConfig.from_conf(), [0.0, 0.0, 0.3])
     e0 = np.linalg.norm(com)
     errs, pose = simulate(tri, ekf, com)
     assert errs[-1] < 0.3 * e0
@@ -73,20 +73,20 @@ def test_com_estimate_converges(test_shapes):
 
 def test_fixed_com_ablation_keeps_com(test_shapes):
     tri = test_shapes["tri1"]
-    ekf = PushEKF(tri, EKFConfig(estimate_com=False), [0.0, 0.0, 0.3])
+    ekf = PushEKF(tri, EKFConfig.from_conf(estimate_com=False), [0.0, 0.0, 0.3])
     simulate(tri, ekf, tri.interior_samples(1, seed=3)[0], n=5)
     assert np.allclose(ekf.x[3:5], 0.0)
 
 
 def test_angle_innovation_wraps(square):
-    ekf = PushEKF(square, EKFConfig(), [0.0, 0.0, np.pi - 0.01])
+    ekf = PushEKF(square, EKFConfig.from_conf(), [0.0, 0.0, np.pi - 0.01])
     ekf.update([0.0, 0.0, -np.pi + 0.01])
     assert abs(wrap(ekf.x[2] - np.pi)) < 0.02
     assert -np.pi <= ekf.x[2] < np.pi
 
 
 def test_state_kept_physical(square):
-    ekf = PushEKF(square, EKFConfig(), [0.0, 0.0, 0.0])
+    ekf = PushEKF(square, EKFConfig.from_conf(), [0.0, 0.0, 0.0])
     ekf.ekf.x[3:7, 0] = [0.2, 0.0, 5.0, -1.0]  # c far outside, absurd l and mu
     ekf.update([0.0, 0.0, 0.0])
     x = ekf.x

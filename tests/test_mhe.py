@@ -45,8 +45,8 @@ def test_recovers_extreme_com_where_the_ekf_lags(test_shapes):
         shape = test_shapes[name]
         for seed in range(2):
             com = edge_com(shape, seed)
-            ekf = PushEKF(shape, EKFConfig(), [0.0, 0.0, 0.3])
-            mhe = PushMHE(shape, MHEConfig(), [0.0, 0.0, 0.3])
+            ekf = PushEKF(shape, EKFConfig.from_conf(), [0.0, 0.0, 0.3])
+            mhe = PushMHE(shape, MHEConfig.from_conf(), [0.0, 0.0, 0.3])
             run_pushes(shape, [ekf, mhe], com, seed=seed)
             errs["ekf"].append(np.linalg.norm(ekf.x[3:5] - com))
             errs["mhe"].append(np.linalg.norm(mhe.x[3:5] - com))
@@ -60,8 +60,8 @@ def test_gating_rejects_an_injected_outlier(test_shapes):
     errs = []
     for seed in range(4):
         com = edge_com(shape, seed)
-        gated = PushMHE(shape, MHEConfig(), [0.0, 0.0, 0.3])
-        ungated = PushMHE(shape, MHEConfig(gate=1e9), [0.0, 0.0, 0.3])
+        gated = PushMHE(shape, MHEConfig.from_conf(), [0.0, 0.0, 0.3])
+        ungated = PushMHE(shape, MHEConfig.from_conf(gate=1e9), [0.0, 0.0, 0.3])
         run_pushes(shape, [gated, ungated], com, n=6, seed=seed, outlier_at=2)
         # the bad frame ends push 2 and starts push 3: both out of the fit
         out = set(np.flatnonzero(~gated.inliers))
@@ -74,7 +74,7 @@ def test_gating_rejects_an_injected_outlier(test_shapes):
 
 def test_com_kept_inside_the_outline(square):
     # motions that a COM outside the square would cause: the estimate stays inside
-    mhe = PushMHE(square, MHEConfig(), [0.0, 0.0, 0.3])
+    mhe = PushMHE(square, MHEConfig.from_conf(), [0.0, 0.0, 0.3])
     run_pushes(square, [mhe], np.array([0.07, 0.0]), n=4, com_l=0.04)
     assert square.signed_distance(mhe.x[3:5]) <= -0.002 + 1e-9
     assert 0.005 <= mhe.x[5] <= 0.1 and 0.05 <= mhe.x[6] <= 1.5
@@ -82,7 +82,7 @@ def test_com_kept_inside_the_outline(square):
 
 def test_pose_tracks_the_observations(test_shapes):
     shape = test_shapes["hex"]
-    mhe = PushMHE(shape, MHEConfig(), [0.0, 0.0, 0.3])
+    mhe = PushMHE(shape, MHEConfig.from_conf(), [0.0, 0.0, 0.3])
     pose = run_pushes(shape, [mhe], edge_com(shape, 0), n=6, seed=2)
     assert np.linalg.norm(mhe.x[:2] - pose[:2]) < 0.004
     assert mhe.P.shape == (7, 7) and np.all(np.linalg.eigvalsh(mhe.P) >= -1e-12)
@@ -92,7 +92,7 @@ def test_pose_tracks_the_observations(test_shapes):
                                  {"l0": 0.0}])
 def test_bad_config_refused(bad):
     with pytest.raises(ConfigError):
-        MHEConfig(**bad)
+        MHEConfig.from_conf(**bad)
 
 
 def test_mhe_in_the_loop(tmp_path):

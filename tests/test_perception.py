@@ -196,7 +196,7 @@ def test_hexagon_turned_55_deg_in_one_push_is_tracked(world, test_shapes):
     from pushaff.estimation.estimators import PerceivedEKF
 
     hexagon = test_shapes["hex"]
-    est = PerceivedEKF(Perception(), EKFConfig(), radius=0.005)
+    est = PerceivedEKF(Perception(), EKFConfig.from_conf(), radius=0.005)
     est.start(frame(world, hexagon, np.array([0.08, 0.0, 0.0])))
     assert est.perception.symmetries == 6
     turned = np.radians(55.0)

@@ -10,7 +10,7 @@ from pushaff.dynamics.affordance import (
     representative_pushes,
 )
 from pushaff.dynamics.quasistatic import push_motion, rollout
-from pushaff.planning.planner import Planner, PlannerConfig, Scorer
+from pushaff.planning.planner import ContactPlanner, PlannerConfig, Scorer
 
 
 def state_of(shape, pose=(0, 0, 0), mu=0.5):
@@ -58,15 +58,15 @@ def test_contact_scores_prefer_face_behind_the_goal(square):
     st = state_of(square)
     amap = AnalyticalAffordance(square).predict(st)
     scorer = Scorer(np.array([0.05, 0.0]), 0.0, 2.0, "mm")
-    s = Planner.contact_scores(amap, scorer)
+    s = ContactPlanner.contact_scores(amap, scorer)
     best = amap.points[np.argmin(s)]
     assert best[0] == pytest.approx(-0.045) and abs(best[1]) < 0.003
     assert s.min() < 1.0  # a centred 5 cm push does it exactly
 
 
 def make(shape, method="ana", k=1, seed=0, **kw):
-    cfg = PlannerConfig(method=method, contacts=k, **kw)
-    return Planner(cfg, shape, AnalyticalAffordance(shape), np.random.default_rng(seed))
+    cfg = PlannerConfig.from_conf(method, contacts=k, **kw)
+    return ContactPlanner(cfg, shape, AnalyticalAffordance(shape), np.random.default_rng(seed))
 
 
 @pytest.mark.parametrize("method", ["ana", "ana_direct"])
@@ -123,12 +123,12 @@ def test_rdn_samples_uniformly(square):
 
 
 def test_bad_config_is_rejected(square):
-    with pytest.raises(ValueError, match="unknown"):
-        PlannerConfig(method="magic")
+    with pytest.raises(ValueError, match="no such config file"):
+        PlannerConfig.from_conf("magic")
     with pytest.raises(ValueError, match="contacts"):
-        PlannerConfig(contacts=0)
+        PlannerConfig.from_conf("ana", contacts=0)
     with pytest.raises(ValueError, match="approach"):
-        PlannerConfig(approach=-0.001)
+        PlannerConfig.from_conf("ana", approach=-0.001)
 
 
 def test_planned_motion_is_that_of_the_push_the_rig_executes(test_shapes):
@@ -137,8 +137,8 @@ def test_planned_motion_is_that_of_the_push_the_rig_executes(test_shapes):
     tri = test_shapes["tri1"]
     st = state_of(tri, pose=(0.05, 0.02, -0.4))
     a, r = 0.002, 0.0047
-    planner = Planner(PlannerConfig(method="ana", contacts=3, approach=a), tri,
-                      AnalyticalAffordance(tri), np.random.default_rng(1))
+    planner = ContactPlanner(PlannerConfig.from_conf("ana", contacts=3, approach=a), tri,
+                             AnalyticalAffordance(tri), np.random.default_rng(1))
     plan = planner.plan(st, np.array([0.2, 0.0, -0.4]))
     length = np.linalg.norm(plan.push)
     d = plan.push / length

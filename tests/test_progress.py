@@ -10,13 +10,13 @@ from pushaff.dynamics.affordance import AnalyticalAffordance
 from pushaff.estimation.ekf import EKFConfig
 from pushaff.estimation.estimators import PoseSensorEKF
 from pushaff.objects.params import ObjectParams
-from pushaff.planning.planner import Planner, PlannerConfig
+from pushaff.planning.planner import ContactPlanner, PlannerConfig
 from pushaff.rig import Placement
 from pushaff.rig.analytic import AnalyticRig
 
 
 def monitor(costs, lost=None, **kw):
-    m = ProgressMonitor(ProgressConfig(enabled=True, **kw))
+    m = ProgressMonitor(ProgressConfig.from_conf(enabled=True, **kw))
     for c, lo in zip(costs, lost or [False] * len(costs)):
         m.record(c, lo)
     return m
@@ -33,15 +33,15 @@ def test_limit_cycle_and_contact_loss_are_stalls():
 @pytest.mark.parametrize("bad", [{"patience": 0}, {"boost": 0}, {"min_gain": 1.0}])
 def test_bad_progress_config(bad):
     with pytest.raises(ConfigError):
-        ProgressConfig(**bad)
+        ProgressConfig.from_conf(**bad)
 
 
 def controller(shape, enabled):
     rng = np.random.default_rng(0)
-    planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
+    planner = ContactPlanner(PlannerConfig.from_conf("ana", contacts=3), shape,
                       AnalyticalAffordance(shape), rng)
-    return Controller(PoseSensorEKF(shape, EKFConfig(), 0.0047), planner, Region(0.0075, 5.0),
-                      progress=ProgressConfig(enabled=enabled)), rng
+    return Controller(PoseSensorEKF(shape, EKFConfig.from_conf(), 0.0047), planner,
+                      Region(0.0075, 5.0), progress=ProgressConfig.from_conf(enabled=enabled)), rng
 
 
 def started(shape, enabled, goal):
@@ -102,7 +102,7 @@ def plan_at(contact, predicted, score=10.0):
 
 
 def test_mispredicted_contacts_are_avoided_after_two_strikes():
-    m = ProgressMonitor(ProgressConfig())
+    m = ProgressMonitor(ProgressConfig.from_conf())
     pose = np.array([0.1, 0.0, np.pi / 2])  # contacts are kept in the object frame
     good = plan_at([0.1, -0.04], [0.0, 0.03, 0.0])
     assert not m.check_miss(good, pose, pose + [0.0, 0.028, 0.01], lam=2.0)  # 2 mm, 0.6 deg
@@ -113,22 +113,23 @@ def test_mispredicted_contacts_are_avoided_after_two_strikes():
     lost = plan_at([0.1005, -0.0405], [0.0, 0.02, 0.0])
     assert m.check_miss(lost, pose, pose, lam=2.0)  # contact lost: no motion at all
     assert m.avoided(pts).tolist() == [True, True, False]
-    assert not ProgressMonitor(ProgressConfig(avoid=False)).check_miss(slip, pose, pose, 2.0)
+    m = ProgressMonitor(ProgressConfig.from_conf(avoid=False))
+    assert not m.check_miss(slip, pose, pose, 2.0)
 
 
 def test_a_weak_plan_is_one_predicted_to_gain_little():
-    m = ProgressMonitor(ProgressConfig())
+    m = ProgressMonitor(ProgressConfig.from_conf())
     assert m.weak(plan_at([0, 0], [0, 0, 0], score=18.5), idle_score=18.0)
     assert not m.weak(plan_at([0, 0], [0, 0, 0], score=9.0), idle_score=18.0)
     assert not m.weak(plan_at([0, 0], [0, 0, 0], score=18.5), idle_score=None)
-    assert not ProgressMonitor(ProgressConfig(replan=False)).weak(
+    assert not ProgressMonitor(ProgressConfig.from_conf(replan=False)).weak(
         plan_at([0, 0], [0, 0, 0], score=18.5), idle_score=18.0)
 
 
 def test_the_planner_leaves_avoided_contacts_out(test_shapes):
     shape = test_shapes["butter"]
     rng = np.random.default_rng(0)
-    planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
+    planner = ContactPlanner(PlannerConfig.from_conf("ana", contacts=3), shape,
                       AnalyticalAffordance(shape), rng)
     from pushaff.dynamics.affordance import State
 

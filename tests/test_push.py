@@ -47,9 +47,10 @@ def test_back_off_keeps_the_end_point_for_one_push_and_a_batch():
 
 def test_planner_rollouts_start_where_the_rig_starts(square):
     from pushaff.dynamics.affordance import AnalyticalAffordance
-    from pushaff.planning.planner import Planner, PlannerConfig
+    from pushaff.planning.planner import ContactPlanner, PlannerConfig
 
-    p = Planner(PlannerConfig(approach=CLR), square, AnalyticalAffordance(square), None)
+    p = ContactPlanner(PlannerConfig.from_conf("ana", approach=CLR), square,
+                       AnalyticalAffordance(square), None)
     contact, n = np.array([-0.045, 0.01]), np.array([1.0, 0.0])
     d = np.array([np.cos(0.3), np.sin(0.3)])
     rig_start, _, _ = approach(contact, n, 0.02 * d, R, CLR)

@@ -305,8 +305,9 @@ def test_trace_variable_shows_the_traceback(entry_runs):
 
 
 @pytest.mark.parametrize("target, kwargs, key", [
-    ("pushaff.estimation.ekf:EKFConfig", {"substep": 0}, "estimation.ekf.substep"),
-    ("pushaff.estimation.ekf:EKFConfig", {"l_range": (0.1, 0.01)}, "estimation.ekf.l_range"),
+    ("pushaff.estimation.ekf:EKFConfig.from_conf", {"substep": 0}, "estimation.ekf.substep"),
+    ("pushaff.estimation.ekf:EKFConfig.from_conf", {"l_range": (0.1, 0.01)},
+     "estimation.ekf.l_range"),
     ("pushaff.perception.pipeline:PerceptionConfig", {"size": 0}, "perception.size"),
     ("pushaff.sim:SimConfig", {"time_step": 0}, "rig.time_step"),
     ("pushaff.sim:SimConfig", {"push_speed": -0.02}, "rig.push_speed"),
@@ -319,5 +320,8 @@ def test_config_values_that_divide_or_sample_are_checked_at_load(target, kwargs,
     from pushaff.core.errors import ConfigError
 
     module, name = target.split(":")
+    make = importlib.import_module(module)
+    for part in name.split("."):
+        make = getattr(make, part)
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-        getattr(importlib.import_module(module), name)(**kwargs)
+        make(**kwargs)

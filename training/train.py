@@ -1,8 +1,9 @@
 """`train(cfg) -> Path`: fit one model of the `model` config group with Lightning.
 
-`build_module(cfg)`: the model's LightningModule (MODELS) with the optimizer of the
-`optimizer` group (its config in the hparams, built in configure_optimizers: training.module);
-`build_data(cfg)`: its LightningDataModule.
+`build_module(cfg)`: the model's LightningModule (`model.module._target_`) with the
+optimizer of the `optimizer` group (its config in the hparams, built in
+configure_optimizers: training.module);
+`build_data(cfg)`: its LightningDataModule (`model.datamodule._target_`).
 
 Trainer from `cfg.trainer`, CSV + TensorBoard loggers in the output dir, ModelCheckpoint on
 the model's monitor (`model.monitor`, `model.monitor_mode` min | max; best + last),
@@ -19,18 +20,18 @@ start fresh.
 
 from __future__ import annotations
 
-import importlib
 import logging
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import lightning as L
 import torch
+from hydra.utils import instantiate
 from lightning.pytorch.callbacks import Callback, EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
+from pushaff.core.config import build, check_targets, locate
 from pushaff.core.errors import ConfigError, InputFileError, MissingFileError
 from training.data import check_dataset
 
@@ -56,71 +57,33 @@ def _indices(cfg: DictConfig, role: str):
     return np.concatenate([reader.split_rows(s) for s in splits]).tolist()
 
 
-@dataclass(frozen=True)
-class Model:
-    """One option of the `model` group: its LightningModule and LightningDataModule
-    ("package.module:Class"), the loss keys of the model config the module takes (with
-    their defaults)."""
-
-    module: str
-    losses: dict
-    data: str
-    images: bool = False  # an image net: the data also takes max_samples, augment, val_every
-    mcap: bool = False  # also trains on MCAP episode logs
-    targets: tuple = ()  # model.net keys the data also takes (how its targets are made)
-
-
-MODELS = {  # model.name -> Model
-    "affordance": Model("training.affordance_module:AffordanceModule",
-                        dict(loss="huber", huber_delta=1.0),
-                        "training.data:AffordanceDataModule"),
-    "segmentation": Model("training.segmentation_module:SegmentationModule",
-                          dict(pos_weight=1.0, dice_weight=1.0),
-                          "training.image_data:SegmentationDataModule", images=True,
-                          mcap=True),
-    "shape": Model("training.shape_module:ShapeModule",
-                   dict(pos_weight=10.0, normal_weight=1.0),
-                   "training.image_data:ShapeDataModule", images=True),
-    "pushnet": Model("training.pushnet_module:PushNetModule",
-                     dict(err_weight=100.0, com_weight=1000.0),
-                     "training.pushnet_data:PushNetDataModule",
-                     targets=("pos_scale", "rot_scale_deg", "goal_pos", "goal_rot_deg")),
-}
-
-
-def _model(cfg: DictConfig) -> Model:
-    name = cfg.model.name
-    if name not in MODELS:
-        raise ConfigError(f"model={name}: unknown (known: {', '.join(sorted(MODELS))})")
-    return MODELS[name]
-
-
-def _load(path: str):
-    mod, cls = path.split(":")
-    return getattr(importlib.import_module(mod), cls)
-
-
 def build_module(cfg: DictConfig) -> L.LightningModule:
-    """The LightningModule of `cfg.model` with the optimizer of `cfg.optimizer`
-    (training.module)."""
-    spec, m = _model(cfg), cfg.model
-    return _load(spec.module)(net=OmegaConf.to_container(m.net, resolve=True),
-                              optimizer=OmegaConf.to_container(cfg.optimizer, resolve=True),
-                              **{k: type(d)(m.get(k, d)) for k, d in spec.losses.items()})
+    """The LightningModule of `cfg.model` (its `module._target_`, with its loss keys) with
+    the optimizer of `cfg.optimizer` (training.module)."""
+    _part(cfg, "module")
+    return build(cfg.model.module, net=OmegaConf.to_container(cfg.model.net, resolve=True),
+                 optimizer=OmegaConf.to_container(cfg.optimizer, resolve=True))
 
 
 def build_data(cfg: DictConfig) -> L.LightningDataModule:
-    """The LightningDataModule of `cfg.model` over `cfg.data`."""
-    spec = _model(cfg)
-    kwargs = dict(batch_size=cfg.batch_size, num_workers=cfg.num_workers, seed=cfg.seed,
-                  train_indices=_indices(cfg, "train"), val_indices=_indices(cfg, "val"),
-                  chunk_cache_mb=cfg.get("chunk_cache_mb", 64))
-    if spec.images:
-        kwargs.update(max_samples=cfg.get("max_samples"),
-                      augment=bool(cfg.model.get("augment", False)),
-                      val_every=int(cfg.model.get("val_every", 5)))
-    kwargs.update({k: cfg.model.net[k] for k in spec.targets if k in cfg.model.net})
-    return _load(spec.data)(cfg.data, **kwargs)
+    """The LightningDataModule of `cfg.model` (its `datamodule._target_`, with its keys)
+    over `cfg.data`."""
+    _part(cfg, "datamodule")
+    check_targets(cfg.model.datamodule, "model.datamodule")
+    make = instantiate(cfg.model.datamodule, _partial_=True)
+    return make(cfg.data, batch_size=cfg.batch_size, num_workers=cfg.num_workers,
+                seed=cfg.seed, train_indices=_indices(cfg, "train"),
+                val_indices=_indices(cfg, "val"), chunk_cache_mb=cfg.get("chunk_cache_mb", 64))
+
+
+def _part(cfg: DictConfig, part: str) -> type:
+    """The class `model.<part>._target_` names (module: the LightningModule; datamodule:
+    the LightningDataModule)."""
+    node = cfg.model.get(part)
+    if node is None or "_target_" not in node:
+        raise ConfigError(f"model={cfg.model.get('name')}: no model.{part}._target_ (the "
+                          f"class conf/model/<name>.yaml names)")
+    return locate(str(node._target_))
 
 
 def trainer_kwargs(cfg: DictConfig) -> dict:
@@ -133,7 +96,7 @@ def _check_data(cfg: DictConfig) -> None:
     if cfg.model.name == "pushnet":
         from training.pushnet_data import check_pushnet
         check_pushnet(cfg.get("data"))
-    elif _model(cfg).mcap:
+    elif getattr(_part(cfg, "datamodule"), "mcap_ok", False):
         from training.image_data import check_source
         check_source(cfg.get("data"))
     else:

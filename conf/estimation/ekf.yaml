@@ -2,8 +2,10 @@
 # The planner uses the estimate; success is judged on it (as the paper); the true end-pose
 # error is reported too. Observed poses: perception's (perception=cnn), or without a camera
 # the rig's pose sensor (rig.pose_sensor: the true pose plus Gaussian noise).
+_target_: pushaff.agent.build.ekf_estimator
 name: ekf
-ekf:                    # pushaff.estimation.ekf.EKFConfig fields
+ekf:                    # the one place these defaults are written
+  _target_: pushaff.estimation.ekf.EKFConfig
   estimate_com: true
   l0: null              # null: the shape's uniform-pressure value about its origin
   mu0: 0.4

@@ -3,8 +3,10 @@
 # before), from the previous solution and the best of a COM grid inside the outline, with
 # outlier pushes gated out and the COM kept inside. The pose: the rollout's prediction
 # corrected by the observation. The same observations as estimation=ekf.
+_target_: pushaff.agent.build.mhe_estimator
 name: mhe
-mhe:                    # pushaff.estimation.mhe.MHEConfig fields
+mhe:                    # the one place these defaults are written
+  _target_: pushaff.estimation.mhe.MHEConfig
   window: 30            # pushes in the fit
   l0: null              # prior l; null: the shape's uniform-pressure value about its origin
   mu0: 0.4

@@ -1,8 +1,8 @@
 # Contact proposal + push optimisation variant (pushaff.planning.planner)
-# kind: the planner builder (pushaff.planning.planner.PLANNERS); a contact-reasoning planner is a
-# contact proposal (eq1 | random | geometric) x a push optimiser (rollout | direct) on an
-# affordance model (analytic | learned)
-kind: contact_reasoning
+# _target_: the planner's builder; a contact-reasoning planner is a contact proposal
+# (eq1 | random | geometric) x a push optimiser (rollout | direct) on an affordance model
+# (analytic | learned)
+_target_: pushaff.agent.build.contact_reasoning_planner
 method: ana
 proposal: eq1
 optimiser: rollout

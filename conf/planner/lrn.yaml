@@ -1,8 +1,8 @@
 # Learned affordances (pushaff.planning.learned); checkpoint null: the committed one
-# kind: the planner builder (pushaff.planning.planner.PLANNERS); a contact-reasoning planner is a
-# contact proposal (eq1 | random | geometric) x a push optimiser (rollout | direct) on an
-# affordance model (analytic | learned)
-kind: contact_reasoning
+# _target_: the planner's builder; a contact-reasoning planner is a contact proposal
+# (eq1 | random | geometric) x a push optimiser (rollout | direct) on an affordance model
+# (analytic | learned)
+_target_: pushaff.agent.build.contact_reasoning_planner
 method: lrn
 proposal: eq1
 optimiser: rollout

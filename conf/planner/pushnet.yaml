@@ -1,7 +1,7 @@
 # Push-Net (pushaff.planning.pushnet.planner): 1000 sampled pushes per step on the learned net;
 # checkpoint null: pushaff/assets/checkpoints/pushnet.pt (the net trained here: docs/guide/pushnet.md);
 # or the authors' released push_net.pth.tar (GPL-3.0, kept outside the repository)
-kind: pushnet
+_target_: pushaff.planning.pushnet.planner.pushnet_planner
 method: pushnet
 checkpoint: null
 candidates: 1000

@@ -1,30 +1,123 @@
 """Build the controller's parts from the config groups they are named by (conf/planner,
-conf/estimation, conf/perception; docs/reference/design.md §7)."""
+conf/estimation, conf/perception; docs/reference/design.md §7).
+
+Each estimation and planner option's `_target_` names its builder here (or, for a planner
+of another kind, beside it): the option's keys are its arguments, and `build_estimator` /
+`build_planner` hand it what only the controller knows at build time (the shape, the
+perception in the loop, the rig's truth accessor, the `planning` keys, the rng)."""
 
 from __future__ import annotations
 
-import importlib
+from typing import Any, Callable
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
 
 from pushaff.agent.controller import Controller, Region
 from pushaff.agent.progress import ProgressConfig
+from pushaff.core.config import build
 from pushaff.core.errors import ConfigError
 from pushaff.estimation.ekf import EKFConfig
-from pushaff.estimation.estimators import GroundTruth, PerceivedEKF, PoseSensorEKF, Tracker
+from pushaff.estimation.estimators import (
+    Estimator,
+    GroundTruth,
+    PerceivedEKF,
+    PoseSensorEKF,
+    Tracker,
+)
+from pushaff.estimation.mhe import MHEConfig
 from pushaff.objects.shape import Shape
-from pushaff.planning.planner import PLANNERS, Planner, PlannerConfig, register_planner
+from pushaff.planning.planner import ContactPlanner, Planner, PlannerConfig
 from pushaff.rig.base import Rig
 
-ESTIMATORS = ("ground_truth", "ekf", "fixed_com", "tracker", "mhe", "perceived")
+# ---- estimators: conf/estimation/<name>.yaml's `_target_`s ------------------------------
 
 
-def build_affordance(planner_cfg, shape: Shape, radius: float):
-    """`affordance: analytic | learned` (default by method: lrn* learned, else analytic)."""
-    kind = planner_cfg.get("affordance") or (
-        "learned" if str(planner_cfg.method).startswith("lrn") else "analytic")
+def ground_truth_estimator(name: str, *, shape: Shape, radius: float, perception: Any = None,
+                           truth: Callable[[], Any] | None = None,
+                           hide_truth: bool = False) -> GroundTruth:
+    """The oracle, handed `truth` (the rig's accessor); refused with perception in the loop
+    or where the rig hides its truth."""
+    if perception is not None:
+        raise ConfigError("perception in the loop needs estimation=ekf or fixed_com (the "
+                          "ground-truth estimator ignores what perception sees)")
+    if hide_truth or truth is None:
+        raise ConfigError("estimation=ground_truth reads the rig's true state, which "
+                          "rig.hide_truth=true withholds: use estimation=ekf")
+    return GroundTruth(shape, truth)
+
+
+def tracker_estimator(name: str, mu: float, *, shape: Shape, radius: float,
+                      perception: Any = None, truth: Callable[[], Any] | None = None,
+                      hide_truth: bool = False) -> Tracker:
+    """The rig's pose sensor with the known object and the model's l and `mu`."""
+    if perception is not None:
+        raise ConfigError("estimation=tracker reads the rig's pose sensor (an external "
+                          "tracker), not perception: use perception=none")
+    return Tracker(shape, float(mu))
+
+
+def perceived_estimator(name: str, mu: float, *, shape: Shape, radius: float,
+                        perception: Any = None, truth: Callable[[], Any] | None = None,
+                        hide_truth: bool = False) -> Estimator:
+    """Perception's pose of each frame, no filter (needs perception in the loop)."""
+    if perception is None:
+        raise ConfigError("estimation=perceived is perception's pose of each frame: it "
+                          "needs perception in the loop (a camera rig, rig=sim, with "
+                          "perception=auto|cnn|oracle)")
+    from pushaff.estimation.perceived import PerceivedPose
+
+    return PerceivedPose(perception, float(mu))
+
+
+def ekf_estimator(name: str, ekf: EKFConfig, *, shape: Shape, radius: float,
+                  perception: Any = None, truth: Callable[[], Any] | None = None,
+                  hide_truth: bool = False) -> Estimator:
+    """The EKF (ekf, fixed_com) on perceived poses with perception, else on the rig's pose
+    sensor."""
+    if perception is not None:
+        return PerceivedEKF(perception, ekf, radius)
+    return PoseSensorEKF(shape, ekf, radius)
+
+
+def mhe_estimator(name: str, mhe: MHEConfig, *, shape: Shape, radius: float,
+                  perception: Any = None, truth: Callable[[], Any] | None = None,
+                  hide_truth: bool = False) -> Estimator:
+    """As ekf, the moving-horizon fit of c, l, mu (pushaff.estimation.mhe) in place of the
+    EKF."""
+    from pushaff.estimation.mhe_estimators import PerceivedMHE, PoseSensorMHE
+
+    if perception is not None:
+        return PerceivedMHE(perception, mhe, radius)
+    return PoseSensorMHE(shape, mhe, radius)
+
+
+def _target_of(node: DictConfig, group: str) -> None:
+    if not isinstance(node, DictConfig) or "_target_" not in node:
+        raise ConfigError(f"{group}: no _target_ (the builder of its object, as in "
+                          f"conf/{'eval.yaml' if group == 'stall' else group})")
+
+
+def build_estimator(est_cfg: DictConfig, shape: Shape | None, radius: float,
+                    perception: Any = None, truth: Callable[[], Any] | None = None,
+                    hide_truth: bool = False) -> Estimator:
+    """The estimator of the `estimation` group (its `_target_`, handed the shape, the
+    pusher radius, perception, the rig's truth accessor and whether the rig hides it)."""
+    _target_of(est_cfg, "estimation")
+    return build(est_cfg, shape=shape, radius=radius, perception=perception, truth=truth,
+                 hide_truth=hide_truth)
+
+
+# ---- planners: conf/planner/<name>.yaml's `_target_`s -----------------------------------
+
+
+def build_affordance(kind: str, checkpoint: str | None, shape: Shape, radius: float) -> Any:
+    """`planner.affordance`: analytic | learned (`checkpoint`: its weights; None: the
+    committed ones)."""
     if kind == "learned":
         from pushaff.planning.learned import LearnedAffordance
 
-        return LearnedAffordance(shape, planner_cfg.get("checkpoint"), pusher_radius=radius)
+        return LearnedAffordance(shape, checkpoint, pusher_radius=radius)
     if kind != "analytic":
         raise ConfigError(f"planner.affordance '{kind}' unknown; one of analytic, learned")
     from pushaff.dynamics.affordance import AnalyticalAffordance
@@ -32,98 +125,54 @@ def build_affordance(planner_cfg, shape: Shape, radius: float):
     return AnalyticalAffordance(shape, radius)
 
 
-@register_planner("contact_reasoning")
-def contact_reasoning(planner_cfg, pcfg: PlannerConfig, shape: Shape, rng) -> Planner:
+def planner_config(method: str, proposal: str, optimiser: str, contacts: int,
+                   planning: Any) -> PlannerConfig:
+    """PlannerConfig of a planner option's method, `contacts` and the `planning` keys."""
+    return PlannerConfig(method=method, contacts=int(contacts), proposal=proposal,
+                         optimiser=optimiser, **dict(planning))
+
+
+def contact_reasoning_planner(method: str, proposal: str, optimiser: str, affordance: str,
+                              checkpoint: str | None = None, *, planning: Any, contacts: int,
+                              shape: Shape, rng: np.random.Generator) -> ContactPlanner:
     """The paper's planner: a contact proposal and a push optimiser on affordances."""
-    return Planner(pcfg, shape, build_affordance(planner_cfg, shape, pcfg.pusher_radius), rng)
+    pcfg = planner_config(method, proposal, optimiser, contacts, planning)
+    return ContactPlanner(pcfg, shape, build_affordance(affordance, checkpoint, shape,
+                                                        pcfg.pusher_radius), rng)
 
 
-def planner_config(cfg) -> PlannerConfig:
-    """PlannerConfig from the `planner` group, `contacts` and `planning`."""
-    p = cfg.planner
-    return PlannerConfig(method=p.method, contacts=int(cfg.contacts),
-                         proposal=p.get("proposal"), optimiser=p.get("optimiser"),
-                         **dict(cfg.planning))
+def build_planner(cfg: DictConfig, shape: Shape, rng: np.random.Generator) -> Planner:
+    """The planner of an eval config's `planner` group (its `_target_`, handed the
+    `planning` keys, `contacts`, the shape and the rng)."""
+    _target_of(cfg.planner, "planner")
+    return build(cfg.planner, planning=OmegaConf.create(
+        OmegaConf.to_container(cfg.planning, resolve=True)), contacts=int(cfg.contacts),
+        shape=shape, rng=rng)
 
 
-# planner kinds registered on import of their module (kept out of the import of this one:
-# torch)
-LAZY_PLANNERS = {"pushnet": "pushaff.planning.pushnet.planner", "policy": "pushaff.envs.harness"}
+def progress_config(cfg: DictConfig) -> ProgressConfig:
+    """The controller's no-progress rules: the `stall` node (conf/eval.yaml's, where their
+    defaults are written)."""
+    stall = cfg.get("stall")
+    if stall is None:
+        return ProgressConfig.from_conf()
+    _target_of(stall, "stall")
+    return build(stall)
 
 
-def build_planner(cfg, shape: Shape, rng):
-    kind = cfg.planner.get("kind", "contact_reasoning")
-    if kind not in PLANNERS and kind in LAZY_PLANNERS:
-        importlib.import_module(LAZY_PLANNERS[kind])
-    if kind not in PLANNERS:
-        raise ConfigError(f"planner.kind '{kind}' unknown; registered: {sorted(PLANNERS)}")
-    # another kind gets the shared `planning` keys (pusher radius, ...) only
-    pcfg = (planner_config(cfg) if kind == "contact_reasoning"
-            else PlannerConfig(**dict(cfg.planning)))
-    return PLANNERS[kind](cfg.planner, pcfg, shape, rng)
-
-
-def ekf_config(est_cfg) -> EKFConfig:
-    return EKFConfig(**dict(est_cfg.ekf))
-
-
-def build_estimator(est_cfg, shape: Shape | None, radius: float, perception=None,
-                    truth=None, hide_truth: bool = False):
-    """ground_truth: the oracle, handed `truth` (the rig's accessor); tracker: the rig's
-    pose sensor with the known object and the model's l and mu; ekf / fixed_com: the EKF
-    on perceived poses with perception, else on the rig's pose sensor; mhe: as ekf with
-    the moving-horizon fit in place of the EKF; perceived: perception's pose of each frame,
-    no filter."""
-    name = est_cfg.name
-    if name not in ESTIMATORS:
-        raise ConfigError(f"estimation '{name}' unknown; one of {ESTIMATORS}")
-    if name == "ground_truth":
-        if perception is not None:
-            raise ConfigError("perception in the loop needs estimation=ekf or fixed_com (the "
-                             "ground-truth estimator ignores what perception sees)")
-        if hide_truth or truth is None:
-            raise ConfigError("estimation=ground_truth reads the rig's true state, which "
-                             "rig.hide_truth=true withholds: use estimation=ekf")
-        return GroundTruth(shape, truth)
-    if name == "tracker":
-        if perception is not None:
-            raise ConfigError("estimation=tracker reads the rig's pose sensor (an external "
-                              "tracker), not perception: use perception=none")
-        return Tracker(shape, float(est_cfg.mu))
-    if name == "perceived":  # perception's pose of each frame, no filter
-        if perception is None:
-            raise ConfigError("estimation=perceived is perception's pose of each frame: it "
-                              "needs perception in the loop (a camera rig, rig=sim, with "
-                              "perception=auto|cnn|oracle)")
-        from pushaff.estimation.perceived import PerceivedPose
-
-        return PerceivedPose(perception, float(est_cfg.mu))
-    if name == "mhe":  # moving-horizon fit of c, l, mu (pushaff.estimation.mhe)
-        from pushaff.estimation.mhe import MHEConfig
-        from pushaff.estimation.mhe_estimators import PerceivedMHE, PoseSensorMHE
-
-        mhe = MHEConfig(**dict(est_cfg.mhe))
-        if perception is not None:
-            return PerceivedMHE(perception, mhe, radius)
-        return PoseSensorMHE(shape, mhe, radius)
-    if perception is not None:
-        return PerceivedEKF(perception, ekf_config(est_cfg), radius)
-    return PoseSensorEKF(shape, ekf_config(est_cfg), radius)
-
-
-def build_controller(cfg, shape: Shape | None, rng, perception=None, truth=None,
+def build_controller(cfg: DictConfig, shape: Shape | None, rng: np.random.Generator,
+                     perception: Any = None, truth: Callable[[], Any] | None = None,
                      hide_truth: bool = False) -> Controller:
     """The controller of an eval config: estimator, planner (built on the shape the
     estimator knows) and the goal region."""
     est = build_estimator(cfg.estimation, shape, float(cfg.planning.pusher_radius),
                           perception, truth, hide_truth)
 
-    def planner(shp, rng=rng):
+    def planner(shp: Shape, rng: np.random.Generator = rng) -> Planner:
         return build_planner(cfg, shp, rng)
 
     return Controller(est, planner, Region(float(cfg.goal.pos), float(cfg.goal.rot_deg)),
-                      stop_sd=float(cfg.get("stop_sd", 0.0)),
-                      progress=ProgressConfig(**dict(cfg.get("stall") or {})))
+                      stop_sd=float(cfg.get("stop_sd", 0.0)), progress=progress_config(cfg))
 
 
 def make_rig(cfg) -> Rig:

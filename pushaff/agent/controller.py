@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
 from pushaff.agent.progress import ProgressConfig, ProgressMonitor
 from pushaff.core.errors import ConfigError
 from pushaff.core.geometry import pose_error
+from pushaff.estimation.estimators import Estimator
 
 log = logging.getLogger(__name__)
 
@@ -73,16 +75,16 @@ class Controller:
     many of its standard deviations (the estimator's covariance) inside the region's
     edge (0: as soon as it is inside, the paper's rule); success is still judged on
     the region itself. `progress`: no-progress detection and recovery
-    (pushaff.agent.progress; None: off).
+    (pushaff.agent.progress; None: conf/eval.yaml's `stall` settings).
     """
 
-    def __init__(self, estimator, planner, region: Region, stop_sd: float = 0.0,
+    def __init__(self, estimator: Estimator, planner: Any, region: Region, stop_sd: float = 0.0,
                  progress: ProgressConfig | None = None):
         if not stop_sd >= 0:
             raise ConfigError(f"stop_sd={stop_sd} must be >= 0 (standard deviations)")
         self.estimator, self._planner, self.region = estimator, planner, region
         self.stop_sd = float(stop_sd)
-        self.progress = ProgressMonitor(progress or ProgressConfig())
+        self.progress = ProgressMonitor(progress or ProgressConfig.from_conf())
         self.planner = None
         self.goal: np.ndarray | None = None
         self._last = None

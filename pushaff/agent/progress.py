@@ -18,27 +18,37 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from pushaff.core.config import conf_defaults
 from pushaff.core.errors import ConfigError
 from pushaff.core.geometry import to_object, wrap
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ProgressConfig:
-    enabled: bool = False  # the outcome-based stall boost (off: the paper's controller)
-    patience: int = 3  # pushes over which the goal error must fall ...
-    min_gain: float = 0.1  # ... by at least this fraction (also the predicted gain of replan)
-    lost_in_row: int = 2  # this many pushes in a row losing contact is a stall too
-    boost: int = 3  # contact candidates multiplied by this while stalled or replanning
-    replan: bool = True  # redraw a plan predicted to gain less than min_gain ...
-    replan_contacts: int = 300  # ... with this many candidates (the maps have ~240 points)
-    avoid: bool = True  # leave out contacts whose pushes missed their prediction
-    miss_frac: float = 0.5  # a miss: outcome off the prediction by more than this fraction
-    miss_floor: float = 10.0  # of the predicted motion and this much (mm + lam * degrees)
-    strikes: int = 2  # misses within avoid_radius (m, object frame) that rule points out
-    avoid_radius: float = 0.01
+    """The three rules' settings, written in one place: conf/eval.yaml's `stall` node
+    (`from_conf`: its values, for code outside a composed config)."""
+
+    enabled: bool  # the outcome-based stall boost (off: the paper's controller)
+    patience: int  # pushes over which the goal error must fall ...
+    min_gain: float  # ... by at least this fraction (also the predicted gain of replan)
+    lost_in_row: int  # this many pushes in a row losing contact is a stall too
+    boost: int  # contact candidates multiplied by this while stalled or replanning
+    replan: bool  # redraw a plan predicted to gain less than min_gain ...
+    replan_contacts: int  # ... with this many candidates (the maps have ~240 points)
+    avoid: bool  # leave out contacts whose pushes missed their prediction
+    miss_frac: float  # a miss: outcome off the prediction by more than this fraction
+    miss_floor: float  # of the predicted motion and this much (mm + lam * degrees)
+    strikes: int  # misses within avoid_radius (m, object frame) that rule points out
+    avoid_radius: float
+
+    @classmethod
+    def from_conf(cls, **overrides: Any) -> ProgressConfig:
+        """conf/eval.yaml's `stall` settings, with `overrides`."""
+        return cls(**{**conf_defaults("eval.yaml", "stall"), **overrides})
 
     def __post_init__(self):
         if min(self.patience, self.lost_in_row, self.boost, self.strikes,

@@ -71,3 +71,58 @@ def check_targets(cfg: Any, where: str = "") -> None:
         if key.startswith("_") or cfg._get_node(key)._is_interpolation():
             continue
         check_targets(cfg[key], f"{where}.{key}" if where else key)
+
+
+def node_kwargs(node: Any) -> dict:
+    """A `_target_` node's keys as plain resolved values, less Hydra's own: the keyword
+    arguments of its target, for a caller that adds or replaces some before building."""
+    from omegaconf import OmegaConf
+
+    return {k: v for k, v in OmegaConf.to_container(node, resolve=True).items()
+            if k not in HYDRA_KEYS}
+
+
+def conf_defaults(file: str, key: str) -> dict:
+    """The settings that node `key` (dotted; "": the whole file) of conf/`file` states:
+    its literal values, its interpolations (resolved only in a composed config) and
+    Hydra's keys left out. Where
+    a yaml is the one place a setting's default is written, code outside a composed
+    config (tests, benchmarks) takes it from there."""
+    from omegaconf import OmegaConf
+
+    from pushaff.core.paths import PROJECT_ROOT
+
+    path = PROJECT_ROOT / "conf" / file
+    if not path.is_file():
+        raise ConfigError(f"conf/{file}: no such config file")
+    root = OmegaConf.load(path)
+    node = OmegaConf.select(root, key) if key else root
+    if node is None:
+        raise ConfigError(f"conf/{file} has no node '{key}'")
+    return {str(k): OmegaConf.to_object(node[k]) if OmegaConf.is_config(node[k]) else node[k]
+            for k in node.keys()
+            if str(k) not in HYDRA_KEYS and not node._get_node(k)._is_interpolation()}
+
+
+def build(node: Any, **runtime: Any) -> Any:
+    """The object a `_target_` node builds, its target also handed `runtime`: what only the
+    caller has at build time (a shape, an rng, perception), passed to the target as it is
+    (instantiate's own keyword arguments would go through OmegaConf, which copies a
+    dataclass into a config). A UserError its target (or a nested one) raises comes out as
+    itself, not wrapped in Hydra's InstantiationException."""
+    from hydra.errors import InstantiationException
+    from hydra.utils import instantiate
+
+    from pushaff.core.errors import UserError
+
+    check_targets(node)  # a mistyped key or target named as such, not as Hydra words it
+    try:
+        made = instantiate(node, _partial_=True) if runtime else instantiate(node)
+        return made(**runtime) if runtime else made
+    except InstantiationException as e:
+        cause = e.__cause__
+        while cause is not None and not isinstance(cause, UserError):
+            cause = cause.__cause__
+        if cause is None:
+            raise
+        raise cause from None

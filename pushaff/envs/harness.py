@@ -12,11 +12,15 @@ from __future__ import annotations
 
 import importlib
 import time
+from typing import Any
+
+import numpy as np
 
 from pushaff.core.errors import ConfigError
 from pushaff.envs import actions
 from pushaff.envs.observations import state_observation
-from pushaff.planning.planner import register_planner
+from pushaff.objects.shape import Shape
+from pushaff.planning.planner import check_planning
 
 
 def load_target(target: str):
@@ -56,12 +60,13 @@ class PolicyPlanner:
         return plan
 
 
-@register_planner("policy")
-def policy_planner(planner_cfg, pcfg, shape, rng) -> PolicyPlanner:
-    target = planner_cfg.get("target")
+def policy_planner(method: str, target: str | None, kwargs: Any, *, planning: Any,
+                   contacts: int, shape: Shape, rng: np.random.Generator) -> PolicyPlanner:
+    """conf/planner/policy.yaml's planner (its keys; `planning`, `contacts`, `shape` and
+    `rng` handed by the controller at build time: pushaff.agent.build.build_planner)."""
+    check_planning(planning)
     policy = None
     if target:
         obj = load_target(target)
-        kwargs = dict(planner_cfg.get("kwargs") or {})
-        policy = obj(**kwargs) if isinstance(obj, type) else obj
-    return PolicyPlanner(policy, shape, pcfg, rng)
+        policy = obj(**dict(kwargs or {})) if isinstance(obj, type) else obj
+    return PolicyPlanner(policy, shape, planning, rng)

@@ -8,6 +8,8 @@ _WHERE = {
     "EKFConfig": "ekf",
     "PushEKF": "ekf",
     "Estimator": "estimators",
+    "Filter": "estimators",
+    "FilterEstimator": "estimators",
     "GroundTruth": "estimators",
     "PerceivedEKF": "estimators",
     "PoseSensorEKF": "estimators",

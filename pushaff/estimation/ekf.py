@@ -9,9 +9,11 @@ kept inside the outline and l, mu inside their physical ranges.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from pushaff.core.config import conf_defaults
 from pushaff.core.errors import ConfigError, require
 from pushaff.core.geometry import wrap
 from pushaff.dynamics.affordance import State
@@ -22,34 +24,43 @@ from pushaff.objects.shape import Shape
 H = np.hstack([np.eye(3), np.zeros((3, 4))])
 
 
-@dataclass
+@dataclass(kw_only=True)
 class EKFConfig:
-    estimate_com: bool = True  # false: the fixed_com ablation (c stays at its initial value)
+    """The EKF's settings. Those without a default here are written in one place,
+    conf/estimation/ekf.yaml (`from_conf`: its values, for code outside a composed
+    config)."""
+
+    estimate_com: bool  # false: the fixed_com ablation (c stays at its initial value)
     # Initial estimates: c at the object-frame origin (paper: zero); l, mu "reasonable".
-    l0: float | None = None  # None: the shape's uniform-pressure value about its origin
-    mu0: float = 0.4
-    # Initial standard deviations
-    p0_pos: float = 0.002  # m
-    p0_rot_deg: float = 2.0
-    p0_com: float = 0.02  # m
-    p0_l: float = 0.01  # m
-    p0_mu: float = 0.2
+    l0: float | None  # None: the shape's uniform-pressure value about its origin
+    mu0: float
+    # Initial standard deviations (m, degrees)
+    p0_pos: float
+    p0_rot_deg: float
+    p0_com: float
+    p0_l: float
+    p0_mu: float
     # Process noise per push, standard deviations
-    q_pos: float = 0.002
-    q_rot_deg: float = 1.5
-    q_com: float = 0.0005
-    q_l: float = 0.0005
-    q_mu: float = 0.01
+    q_pos: float
+    q_rot_deg: float
+    q_com: float
+    q_l: float
+    q_mu: float
     # Observation noise of the pose
-    r_pos: float = 0.002
-    r_rot_deg: float = 1.0
+    r_pos: float
+    r_rot_deg: float
+    substep: float  # rollout substep of the process model
+    model_tolerance: float  # m: the process model's outline, simplified (the rollout's cost
+    # grows with the vertex count)
     l_range: tuple[float, float] = (0.005, 0.1)
     mu_range: tuple[float, float] = (0.05, 1.5)
     com_margin: float = 0.002  # keep c at least this far inside the outline
-    substep: float = 0.005  # rollout substep of the process model (1 cm: 0.6x the time)
-    model_tolerance: float = 0.0002  # m: the process model's outline, simplified (butter:
-    # 636 -> 72 vertices, 0.1 mm off; the rollout's cost grows with the vertex count)
     fd_step: tuple[float, ...] = (1e-4, 1e-4, 1e-3, 1e-3, 1e-3, 5e-4, 1e-2)  # per state
+
+    @classmethod
+    def from_conf(cls, **overrides: Any) -> EKFConfig:
+        """conf/estimation/ekf.yaml's settings, with `overrides`."""
+        return cls(**{**conf_defaults("estimation/ekf.yaml", "ekf"), **overrides})
 
     def __post_init__(self):
         self.l_range, self.mu_range = tuple(self.l_range), tuple(self.mu_range)

@@ -11,6 +11,9 @@ is handed the rig's truth accessor; it is refused where the rig hides the truth.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
+from dataclasses import replace
+from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
@@ -21,47 +24,81 @@ from pushaff.objects.shape import Shape
 from pushaff.perception.pipeline import PerceptionError
 
 
-class Estimator:
-    """What the controller asks of an estimator."""
+class Filter(Protocol):
+    """What the estimators ask of a filter over (pose, c, l, mu): PushEKF, PushMHE."""
+
+    def predict(self, start: np.ndarray, u: np.ndarray) -> None: ...
+
+    def update(self, pose: np.ndarray) -> None: ...
+
+    @property
+    def x(self) -> np.ndarray: ...
+
+    @property
+    def P(self) -> np.ndarray: ...
+
+    @property
+    def state(self) -> State: ...
+
+
+class Estimator(ABC):
+    """What the controller asks of an estimator: `start` on the first observation, `step`
+    after each push, the `state` it believes."""
 
     shape: Shape  # the outline it knows, in its own frame
     frame = "outline"
     first_pose: np.ndarray | None = None  # its first estimate (defines a perceived frame)
     measurement: np.ndarray | None = None  # the pose it measured from the latest frame
     frames_every = 0.0  # m of pusher travel between camera frames it wants during a push
-    covariance = None
+    perception: Any = None  # the perception it reads, where it has one
 
-    def start(self, obs) -> None:
-        raise NotImplementedError
+    @abstractmethod
+    def start(self, obs: Any) -> None:
+        """Take the episode's first observation."""
 
-    def step(self, result, obs) -> None:
-        raise NotImplementedError
+    @abstractmethod
+    def step(self, result: Any, obs: Any) -> None:
+        """Take an executed push (`result`: a PushResult) and the observation after it."""
 
     @property
+    @abstractmethod
     def state(self) -> State:
-        raise NotImplementedError
+        """The state it believes now, in its frame."""
+
+    @property
+    def covariance(self) -> np.ndarray | None:
+        """The state's covariance (7, 7), where it keeps one."""
+        return None
 
     @property
     def rot_observable(self) -> bool:
         """False where perception cannot see the orientation (continuous symmetry)."""
-        perception = getattr(self, "perception", None)
-        return perception is None or perception.rot_observable
+        return self.perception is None or self.perception.rot_observable
+
+
+def measured(obs: Any) -> np.ndarray:
+    """The rig's pose-sensor reading of `obs` (refused where the rig has no sensor)."""
+    if obs.measured_pose is None:
+        raise ConfigError("estimation=ekf without perception observes the rig's pose "
+                         "sensor, and this observation has no measured_pose (a camera "
+                         "rig needs perception=cnn)")
+    return obs.measured_pose
 
 
 class GroundTruth(Estimator):
     """The true state (an oracle for the paper's experiments 2 and 3): pose, COM, l and mu
     read from `truth`, the rig's truth accessor (`Rig.truth`), never from observations."""
 
-    def __init__(self, shape: Shape, truth):
+    def __init__(self, shape: Shape, truth: Callable[[], Any]):
         self.shape, self.truth = shape, truth
 
-    def start(self, obs) -> None:
+    def start(self, obs: Any) -> None:
         t = self.truth()
         self.com, self.mu = t.params.com, t.params.mu_pusher
         self.l = t.l if t.l is not None else self.shape.limit_surface_ratio(self.com)
         self.pose = self.first_pose = t.pose
 
-    def step(self, result, obs) -> None:
+    def step(self, result: Any, obs: Any) -> None:
         self.pose = self.truth().pose
 
     @property
@@ -81,79 +118,85 @@ class Tracker(Estimator):
         self.com = shape.mass_properties()[1] if shape.is_weighted else shape.centroid
         self.l = shape.limit_surface_ratio(self.com)
 
-    def start(self, obs) -> None:
-        self.pose = self.measurement = self.first_pose = PoseSensorEKF._measure(obs)
+    def start(self, obs: Any) -> None:
+        self.pose = self.measurement = self.first_pose = measured(obs)
 
-    def step(self, result, obs) -> None:
-        self.pose = self.measurement = PoseSensorEKF._measure(obs)
+    def step(self, result: Any, obs: Any) -> None:
+        self.pose = self.measurement = measured(obs)
 
     @property
     def state(self) -> State:
         return State(self.pose, self.com, self.l, self.mu)
 
 
-class PoseSensorEKF(Estimator):
-    """The EKF fed by the executed pushes and the rig's pose sensor (no camera)."""
+class FilterEstimator(Estimator):
+    """An estimator whose state is a Filter's (`self.filter`, built at `start` by
+    `make_filter`, which the EKF and MHE estimators define), fed by the executed pushes."""
 
-    def __init__(self, shape: Shape, ekf: EKFConfig, radius: float):
-        self.shape, self.ekf_cfg, self.radius = shape, ekf, radius
+    filter: Filter
 
-    @staticmethod
-    def _measure(obs) -> np.ndarray:
-        if obs.measured_pose is None:
-            raise ConfigError("estimation=ekf without perception observes the rig's pose "
-                             "sensor, and this observation has no measured_pose (a camera "
-                             "rig needs perception=cnn)")
-        return obs.measured_pose
+    def __init__(self, radius: float):
+        self.radius = radius
 
-    def start(self, obs) -> None:
-        self.measurement = self.first_pose = self._measure(obs)
-        self.ekf = PushEKF(self.shape, self.ekf_cfg, self.measurement, self.radius)
-
-    def step(self, result, obs) -> None:
-        self.ekf.predict(result.start, result.end - result.start)
-        self.measurement = self._measure(obs)
-        self.ekf.update(self.measurement)
+    @abstractmethod
+    def make_filter(self, pose0: np.ndarray) -> Filter:
+        """The filter of an episode whose first observed pose is `pose0`."""
 
     @property
     def state(self) -> State:
-        return self.ekf.state
+        return self.filter.state
 
     @property
-    def covariance(self):
-        return self.ekf.P
+    def covariance(self) -> np.ndarray:
+        return self.filter.P
 
 
-class PerceivedEKF(PoseSensorEKF):
+class PoseSensorEstimator(FilterEstimator):
+    """A filter fed by the executed pushes and the rig's pose sensor (no camera)."""
+
+    def __init__(self, shape: Shape, radius: float):
+        super().__init__(radius)
+        self.shape = shape
+
+    def start(self, obs: Any) -> None:
+        self.measurement = self.first_pose = measured(obs)
+        self.filter = self.make_filter(self.measurement)
+
+    def step(self, result: Any, obs: Any) -> None:
+        self.filter.predict(result.start, result.end - result.start)
+        self.measurement = measured(obs)
+        self.filter.update(self.measurement)
+
+
+class PerceivedEstimator(FilterEstimator):
     """Perception in the loop (the paper's full system). The object is unknown: the shape
-    comes from perception's first frame, in the perceived frame, and the EKF tracks that
-    frame from the perceived poses; its observation noise is perception's accuracy."""
+    comes from perception's first frame, in the perceived frame, and the filter tracks
+    that frame from the perceived poses; its observation noise is perception's accuracy
+    (`perception.cfg.pos_std`, `rot_std_deg`)."""
 
     frame = "perceived"
 
-    def __init__(self, perception, ekf: EKFConfig, radius: float):
-        self.perception, self.radius = perception, radius
-        pc = perception.cfg
-        self.ekf_cfg = EKFConfig(**{**ekf.__dict__, "r_pos": pc.pos_std,
-                                    "r_rot_deg": pc.rot_std_deg})
+    def __init__(self, perception: Any, radius: float):
+        super().__init__(radius)
+        self.perception = perception
 
-    def start(self, obs) -> None:
+    def start(self, obs: Any) -> None:
         p = self.perception.reset(obs)
         self.shape = self.perception.shape
         # a symmetric object is followed through frames during each push (its orientation
         # would otherwise rest on the model's prediction to pick among equivalent ones)
         self.frames_every = self.perception.frames_every
         self.measurement = self.first_pose = p.pose
-        self.ekf = PushEKF(self.shape, self.ekf_cfg, p.pose, self.radius)
+        self.filter = self.make_filter(p.pose)
 
-    def step(self, result, obs) -> None:
-        self.ekf.predict(result.start, result.end - result.start)
-        pred = float(self.ekf.state.pose[2])
+    def step(self, result: Any, obs: Any) -> None:
+        self.filter.predict(result.start, result.end - result.start)
+        pred = float(self.filter.state.pose[2])
         p = self.perception.observe(obs, prior_theta=self._symmetric_prior(result, pred))
         self.measurement = p.pose
-        self.ekf.update(self.measurement)
+        self.filter.update(self.measurement)
 
-    def _symmetric_prior(self, result, pred: float) -> float:
+    def _symmetric_prior(self, result: Any, pred: float) -> float:
         """The orientation that picks among a symmetric object's equivalent ones: the
         frames taken during the push, followed from the last one seen; the model's
         prediction when there are none or none could be read (not the orientation before
@@ -162,7 +205,30 @@ class PerceivedEKF(PoseSensorEKF):
         return prior if seen else pred
 
 
-def follow_frames(perception, frames) -> tuple[float, int]:
+class PoseSensorEKF(PoseSensorEstimator):
+    """The EKF fed by the executed pushes and the rig's pose sensor (no camera)."""
+
+    def __init__(self, shape: Shape, ekf: EKFConfig, radius: float):
+        super().__init__(shape, radius)
+        self.ekf_cfg = ekf
+
+    def make_filter(self, pose0: np.ndarray) -> PushEKF:
+        return PushEKF(self.shape, self.ekf_cfg, pose0, self.radius)
+
+
+class PerceivedEKF(PerceivedEstimator):
+    """The EKF on perceived poses, its observation noise perception's accuracy."""
+
+    def __init__(self, perception: Any, ekf: EKFConfig, radius: float):
+        super().__init__(perception, radius)
+        pc = perception.cfg
+        self.ekf_cfg = replace(ekf, r_pos=pc.pos_std, r_rot_deg=pc.rot_std_deg)
+
+    def make_filter(self, pose0: np.ndarray) -> PushEKF:
+        return PushEKF(self.shape, self.ekf_cfg, pose0, self.radius)
+
+
+def follow_frames(perception: Any, frames: Sequence[Any]) -> tuple[float, int]:
     """A symmetric object's orientation followed through the frames taken during a push
     from the last one seen, and how many frames could be read (a frame the pusher hides
     too much is skipped)."""

@@ -27,9 +27,11 @@ The class has the EKF's interface (predict, update, x, P, state), so the estimat
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from pushaff.core.config import conf_defaults
 from pushaff.core.errors import require
 from pushaff.core.geometry import wrap
 from pushaff.dynamics.affordance import State
@@ -38,28 +40,36 @@ from pushaff.estimation.ekf import check_latent_bounds, model_shape
 from pushaff.objects.shape import Shape
 
 
-@dataclass
+@dataclass(kw_only=True)
 class MHEConfig:
-    window: int = 30  # pushes kept in the fit (an episode has at most 30)
-    l0: float | None = None  # prior l; None: the uniform-pressure value about the origin
-    mu0: float = 0.4
-    prior_com: float = 0.03  # m: standard deviations of the weak prior about (0, l0, mu0)
-    prior_l: float = 0.02
-    prior_mu: float = 0.5
-    r_pos: float = 0.002  # observation noise of the pose
-    r_rot_deg: float = 1.0
-    q_pos: float = 0.001  # model error of the pose prediction per push (2 mm: 90 % true
-    # success instead of 95 % on rig=analytic, random COM, mixed task; docs/results/robustness.md)
-    q_rot_deg: float = 1.5
-    gate: float = 16.3  # chi-square (3 dof, 99.9 %) beyond which a push or frame is an outlier
-    grid: int = 48  # COM candidates inside the outline for the global start
-    max_nfev: int = 20  # least-squares evaluations per start
+    """The MHE's settings. Those without a default here are written in one place,
+    conf/estimation/mhe.yaml (`from_conf`: its values, for code outside a composed
+    config)."""
+
+    window: int  # pushes kept in the fit
+    l0: float | None  # prior l; None: the uniform-pressure value about the origin
+    mu0: float
+    prior_com: float  # m: standard deviations of the weak prior about (0, l0, mu0)
+    prior_l: float
+    prior_mu: float
+    r_pos: float  # observation noise of the pose
+    r_rot_deg: float
+    q_pos: float  # model error of the pose prediction per push
+    q_rot_deg: float
+    gate: float  # chi-square (3 dof) beyond which a push or frame is an outlier
+    grid: int  # COM candidates inside the outline for the global start
+    max_nfev: int  # least-squares evaluations per start
+    substep: float
+    model_tolerance: float
+    seed: int = 0  # of the COM grid (the yaml's: the run's seed)
     l_range: tuple[float, float] = (0.005, 0.1)
     mu_range: tuple[float, float] = (0.05, 1.5)
     com_margin: float = 0.002
-    substep: float = 0.005
-    model_tolerance: float = 0.0002
-    seed: int = 0  # of the COM grid
+
+    @classmethod
+    def from_conf(cls, **overrides: Any) -> MHEConfig:
+        """conf/estimation/mhe.yaml's settings, with `overrides`."""
+        return cls(**{**conf_defaults("estimation/mhe.yaml", "mhe"), **overrides})
 
     def __post_init__(self):
         self.l_range, self.mu_range = tuple(self.l_range), tuple(self.mu_range)

@@ -1,35 +1,37 @@
-"""The moving-horizon estimator in the controller (estimation=mhe; pushaff.estimation.mhe): the
-same observations as the EKF's estimators, its filter replaced by `PushMHE`."""
+"""The moving-horizon estimator in the controller (estimation=mhe; pushaff.estimation.mhe):
+the same observations as the EKF's estimators, each holding a `PushMHE` as its filter."""
 
 from __future__ import annotations
 
-from pushaff.estimation.ekf import EKFConfig
-from pushaff.estimation.estimators import PerceivedEKF, PoseSensorEKF
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from pushaff.estimation.estimators import PerceivedEstimator, PoseSensorEstimator
 from pushaff.estimation.mhe import MHEConfig, PushMHE
+from pushaff.objects.shape import Shape
 
 
-class PoseSensorMHE(PoseSensorEKF):
+class PoseSensorMHE(PoseSensorEstimator):
     """c, l, mu re-fitted to all pushes so far; poses from the rig's pose sensor."""
 
-    def __init__(self, shape, mhe: MHEConfig, radius: float):
-        self.shape, self.mhe_cfg, self.radius = shape, mhe, radius
+    def __init__(self, shape: Shape, mhe: MHEConfig, radius: float):
+        super().__init__(shape, radius)
+        self.mhe_cfg = mhe
 
-    def start(self, obs) -> None:
-        self.measurement = self.first_pose = self._measure(obs)
-        self.ekf = PushMHE(self.shape, self.mhe_cfg, self.measurement, self.radius)
+    def make_filter(self, pose0: np.ndarray) -> PushMHE:
+        return PushMHE(self.shape, self.mhe_cfg, pose0, self.radius)
 
 
-class PerceivedMHE(PerceivedEKF):
+class PerceivedMHE(PerceivedEstimator):
     """Perception in the loop, c, l, mu re-fitted to all perceived pushes; the
     observation noise is perception's accuracy."""
 
-    def __init__(self, perception, mhe: MHEConfig, radius: float):
-        self.perception, self.radius = perception, radius
-        self.ekf_cfg = EKFConfig()  # PerceivedEKF.start builds one; replaced below
+    def __init__(self, perception: Any, mhe: MHEConfig, radius: float):
+        super().__init__(perception, radius)
         pc = perception.cfg
-        self.mhe_cfg = MHEConfig(**{**mhe.__dict__, "r_pos": pc.pos_std,
-                                    "r_rot_deg": pc.rot_std_deg})
+        self.mhe_cfg = replace(mhe, r_pos=pc.pos_std, r_rot_deg=pc.rot_std_deg)
 
-    def start(self, obs) -> None:
-        super().start(obs)  # perception's first frame, the shape, frames during pushes
-        self.ekf = PushMHE(self.shape, self.mhe_cfg, self.first_pose, self.radius)
+    def make_filter(self, pose0: np.ndarray) -> PushMHE:
+        return PushMHE(self.shape, self.mhe_cfg, pose0, self.radius)

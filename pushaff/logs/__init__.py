@@ -44,7 +44,7 @@ from pushaff.logs.reader import (  # noqa: F401
     CorruptLogError,
     Episode,
     Estimate,
-    Plan,
+    PlanRecord,
     Record,
     Step,
     check_head,

@@ -152,7 +152,9 @@ _PLAN_SHAPES = {"contact": (2,), "normal": (2,), "push": (2,), "predicted": (3,)
 
 
 @dataclass
-class Plan:
+class PlanRecord:
+    """A plan as a log holds it (`/pushaff/plan`): what a planner's Plan was when recorded."""
+
     time: float
     contact: np.ndarray | None = None  # (2,) world frame
     normal: np.ndarray | None = None  # (2,) inward unit normal
@@ -165,7 +167,7 @@ class Plan:
     extra: dict = field(default_factory=dict)  # any other keys, as parsed JSON
 
     @classmethod
-    def from_msg(cls, msg: dict) -> Plan:
+    def from_msg(cls, msg: dict) -> PlanRecord:
         msg = dict(msg)
         kw = {k: _array(msg.pop(k, None), s) for k, s in _PLAN_SHAPES.items()}
         kw["candidates"] = _points(msg.pop("candidates", None))
@@ -183,7 +185,7 @@ class Step:
     time: float
     observation: Observation
     estimate: Estimate | None = None  # the last estimate after the observation
-    plan: Plan | None = None
+    plan: PlanRecord | None = None
     action: PushResult | None = None
     metrics: dict = field(default_factory=dict)
     push_frames: list = field(default_factory=list)  # Observations during the push
@@ -233,7 +235,7 @@ def _attach(step: Step, topic: str, msg: dict) -> None:
         mean = _array(msg["mean"])
         step.estimate = Estimate(msg["time"], mean, _array(msg["cov"], (len(mean), len(mean))))
     elif topic == "/pushaff/plan":
-        step.plan = Plan.from_msg(msg)
+        step.plan = PlanRecord.from_msg(msg)
     elif topic == "/pushaff/push_frame":
         step.push_frames.append(Observation(
             time=msg["time"], pose=None, camera_K=_array(msg.get("camera_K"), (3, 3)),

@@ -51,7 +51,7 @@ import numpy as np
 
 from pushaff.core.errors import InputFileError, UserError
 from pushaff.core.geometry import pose_error, wrap
-from pushaff.logs import Plan, check_head, read_records
+from pushaff.logs import PlanRecord, check_head, read_records
 
 # ---- colours (RGB), those of the log's scene --------------------------------------------
 GOAL = (0, 204, 51)
@@ -85,7 +85,7 @@ class LogStep:
     rgb_msg: dict | None = None  # /camera/rgb, decoded on demand
     est_mean: np.ndarray | None = None  # (7,)
     est_outline: np.ndarray | None = None  # (V, 2) world, the estimate's outline in /scene
-    plan: Plan | None = None
+    plan: PlanRecord | None = None
     action: dict | None = None  # start (2,), end (2,), path (n, 2)
     metrics: dict = field(default_factory=dict)
     _rgb: np.ndarray | None = None
@@ -196,7 +196,7 @@ def load(path) -> LoggedEpisode:
                     pts = ent["lines"][0]["points"]
                     steps[-1].est_outline = np.array([[p["x"], p["y"]] for p in pts], float)
         elif r.topic == "/pushaff/plan":
-            steps[-1].plan = Plan.from_msg(d)
+            steps[-1].plan = PlanRecord.from_msg(d)
         elif r.topic == "/pushaff/action":
             steps[-1].action = {"start": _arr(d.get("start")), "end": _arr(d.get("end")),
                                 "path": _pts(d.get("path"))}

@@ -1,17 +1,18 @@
-"""Planning: contact reasoning and push optimisation over an affordance map, and the planner
-registry (`planner`); the learned affordance (`learned`); the Push-Net baseline
-(`pushnet`, registered as `planner=pushnet` on first use)."""
+"""Planning: contact reasoning and push optimisation over an affordance map, and what a
+planner is to the controller (`planner`); the learned affordance (`learned`); the Push-Net
+baseline (`pushnet`, built by conf/planner/pushnet.yaml's `_target_`)."""
 
 from pushaff.core.lazy import exports
 
 _WHERE = {
+    "ContactPlanner": "planner",
     "LearnedAffordance": "learned",
-    "PLANNERS": "planner",
+    "OPTIMISERS": "planner",
+    "PROPOSALS": "planner",
     "Plan": "planner",
     "Planner": "planner",
     "PlannerConfig": "planner",
     "Scorer": "planner",
-    "register_planner": "planner",
 }
 __getattr__, __dir__ = exports(__name__, _WHERE)
 __all__ = sorted(_WHERE)

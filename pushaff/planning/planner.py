@@ -1,20 +1,24 @@
 """Greedy push planning: contact proposal (eq. 1 + softmax, rdn, geo) and push optimisation.
 
-A planner method is a contact proposal composed with a push optimiser (and, outside this
-module, an affordance model): `METHODS` names the paper's, and `PROPOSALS`/`OPTIMISERS`
-hold the parts, so a new method is a new entry or a new part. A planner of another kind
-(a learned baseline) registers itself in `PLANNERS` (docs/reference/design.md §2). Scores are costs
-(lower is better): eq. 1 with translation error in `translation_unit` and rotation error
-in degrees weighted by lambda.
+A contact-reasoning planner (`ContactPlanner`) is a contact proposal composed with a push
+optimiser (and, outside this module, an affordance model): each is a small strategy class
+(`PROPOSALS`, `OPTIMISERS`: the names a planner config chooses them by), so a new method
+is a new conf/planner yaml or a new part. Any object with `plan(state, goal) -> Plan` is a
+planner to the controller (`Planner`; a learned baseline is one: its conf/planner yaml's
+`_target_` builds it, docs/reference/design.md §2). Scores are costs (lower is better):
+eq. 1 with translation error in `translation_unit` and rotation error in degrees weighted
+by lambda.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from typing import Any, Protocol
 
 import numpy as np
 
+from pushaff.core.config import conf_defaults
 from pushaff.core.errors import ConfigError
 from pushaff.core.geometry import cross as _cross
 from pushaff.core.geometry import rotate as _rotate
@@ -25,19 +29,17 @@ from pushaff.dynamics.quasistatic import rollout
 from pushaff.objects.shape import Shape
 
 UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
-# method -> (contact proposal, push optimiser); ana*/rdn/geo on analytical affordances,
-# lrn* on learned ones (pushaff.agent.build)
-METHODS = {"ana": ("eq1", "rollout"), "ana_direct": ("eq1", "direct"),
-           "lrn": ("eq1", "rollout"), "lrn_direct": ("eq1", "direct"),
-           "rdn": ("random", "rollout"), "geo": ("geometric", "rollout")}
 
 
-@dataclass
+@dataclass(kw_only=True)
 class PlannerConfig:
-    method: str = "ana"  # the name in tables; sets proposal and optimiser unless given
+    """A contact-reasoning planner's settings: its method (conf/planner, where each
+    method's proposal and optimiser are written) and the `planning` keys."""
+
+    method: str  # the name in tables
+    proposal: str  # eq1 | random | geometric (PROPOSALS)
+    optimiser: str  # rollout | direct (OPTIMISERS)
     contacts: int = 1  # k candidate contact points per step
-    proposal: str | None = None  # eq1 | random | geometric (PROPOSALS)
-    optimiser: str | None = None  # rollout | direct (OPTIMISERS)
     lam: float = 2.0  # eq. 1 weight of the rotation error (degrees)
     # Eq. 1 mixes a length and degrees and the paper leaves the length unit open; with
     # millimetres, lambda = 2 weighs 1 degree as 2 mm, "stronger" than translation as the
@@ -65,33 +67,40 @@ class PlannerConfig:
     # the sim rig (clearance 2 mm) repeated such a push for 30 steps (tri1 translation).
     approach: float = 0.0
 
+    @classmethod
+    def from_conf(cls, method: str, **overrides: Any) -> PlannerConfig:
+        """conf/planner/`method`.yaml's method, proposal and optimiser, with `overrides`
+        (the `planning` keys, `contacts`)."""
+        d = conf_defaults(f"planner/{method}.yaml", "")
+        return cls(**{k: d[k] for k in ("method", "proposal", "optimiser")}, **overrides)
+
     def __post_init__(self):
-        if self.method in METHODS:
-            p, o = METHODS[self.method]
-            self.proposal, self.optimiser = self.proposal or p, self.optimiser or o
-        elif self.proposal is None or self.optimiser is None:
-            raise ConfigError(f"planner method '{self.method}' unknown; one of "
-                             f"{list(METHODS)}, or give planner.proposal and optimiser")
         if self.proposal not in PROPOSALS:
             raise ConfigError(f"proposal '{self.proposal}' unknown; one of {list(PROPOSALS)}")
         if self.optimiser not in OPTIMISERS:
             raise ConfigError(f"optimiser '{self.optimiser}' unknown; one of "
                              f"{list(OPTIMISERS)}")
-        if self.translation_unit not in UNITS:
-            raise ConfigError(f"translation_unit must be one of {list(UNITS)}")
         if self.contacts < 1:
             raise ConfigError("contacts (k) must be >= 1")
-        if self.approach < 0:
-            raise ConfigError(f"approach={self.approach} must be >= 0 (m)")
-        for key in ("substep", "temperature", "min_length", "max_length", "pusher_radius"):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f"planning.{key}={getattr(self, key)} must be > 0")
-        if self.min_length > self.max_length:
-            raise ConfigError(f"planning.min_length={self.min_length} > max_length="
-                              f"{self.max_length}: the shortest push must not be longer "
-                              "than the longest")
-        if self.lam < 0:
-            raise ConfigError(f"planning.lam={self.lam} must be >= 0")
+        check_planning(self)
+
+
+def check_planning(p: Any) -> None:
+    """The `planning` keys every planner shares (attributes of `p`: a PlannerConfig, or the
+    composed `planning` node a planner of another kind is handed)."""
+    if p.translation_unit not in UNITS:
+        raise ConfigError(f"translation_unit must be one of {list(UNITS)}")
+    if p.approach < 0:
+        raise ConfigError(f"approach={p.approach} must be >= 0 (m)")
+    for key in ("substep", "temperature", "min_length", "max_length", "pusher_radius"):
+        if not getattr(p, key) > 0:
+            raise ConfigError(f"planning.{key}={getattr(p, key)} must be > 0")
+    if p.min_length > p.max_length:
+        raise ConfigError(f"planning.min_length={p.min_length} > max_length="
+                          f"{p.max_length}: the shortest push must not be longer "
+                          "than the longest")
+    if p.lam < 0:
+        raise ConfigError(f"planning.lam={p.lam} must be >= 0")
 
 
 @dataclass
@@ -109,13 +118,21 @@ class Plan:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
+class Planner(Protocol):
+    """What the controller asks of a planner: a push for the believed state towards the
+    goal. One that proposes contacts may also have `avoid` (ContactPlanner's), which the
+    controller sets to the contacts its pushes missed."""
+
+    def plan(self, state: State, goal: np.ndarray) -> Plan: ...
+
+
 class Scorer:
     """Eq. 1 for a fixed desired motion (v_d in some frame, theta_d)."""
 
-    def __init__(self, v_d, th_d, lam, unit):
+    def __init__(self, v_d: np.ndarray, th_d: float, lam: float, unit: str):
         self.v_d, self.th_d, self.lam, self.k = np.asarray(v_d, float), th_d, lam, UNITS[unit]
 
-    def __call__(self, v_p, th_p):
+    def __call__(self, v_p: np.ndarray, th_p: np.ndarray) -> np.ndarray:
         trans = np.linalg.norm(self.v_d - v_p, axis=-1) * self.k
         return trans + self.lam * np.degrees(np.abs(self.th_d - th_p))
 
@@ -132,10 +149,94 @@ def _parabola_min(x, y):
     return float(np.clip(-b / (2 * a), min(x), max(x)))
 
 
-class Planner:
-    def __init__(self, cfg: PlannerConfig, shape: Shape, affordance, rng: np.random.Generator):
+@dataclass
+class Step:
+    """One planning step, as its proposal and optimiser see it: the believed state, the
+    goal, the affordance map, eq. 1 in the object frame (`scorer`), the desired motion in
+    the world (`v_d_world`, `th_d`) and, once proposed, the candidates (`cand`: map
+    indices; `pts_w`, `nrm_w`: their world points and inward normals)."""
+
+    state: State
+    goal: np.ndarray
+    amap: AffordanceMap
+    scorer: Scorer
+    v_d_world: np.ndarray
+    th_d: float
+    cand: np.ndarray | None = None
+    pts_w: np.ndarray | None = None
+    nrm_w: np.ndarray | None = None
+
+
+class Eq1Proposal:
+    """Sample k points by the softmax of their eq. 1 scores (the paper's method)."""
+
+    def propose(self, planner: ContactPlanner, amap: AffordanceMap, scorer: Scorer,
+                state: State, goal: np.ndarray) -> np.ndarray:
+        scores = planner.contact_scores(amap, scorer)
+        p = np.exp(-(scores - scores.min()) / planner.cfg.temperature)
+        p = np.where(amap.feasible, p, 0.0)
+        n_ok = np.count_nonzero(p)
+        return planner.rng.choice(len(p), size=min(planner.cfg.contacts, n_ok), replace=False,
+                                  p=p / p.sum())
+
+
+def _random_points(planner: ContactPlanner, pool: np.ndarray) -> np.ndarray:
+    return planner.rng.choice(pool, size=min(planner.cfg.contacts, len(pool)), replace=False)
+
+
+class RandomProposal:
+    """rdn: k feasible points uniformly at random."""
+
+    def propose(self, planner: ContactPlanner, amap: AffordanceMap, scorer: Scorer,
+                state: State, goal: np.ndarray) -> np.ndarray:
+        return _random_points(planner, np.flatnonzero(amap.feasible))
+
+
+class GeometricProposal:
+    """geo: k random points among those the geometric heuristic allows (all feasible ones
+    where it allows none)."""
+
+    def propose(self, planner: ContactPlanner, amap: AffordanceMap, scorer: Scorer,
+                state: State, goal: np.ndarray) -> np.ndarray:
+        feas = amap.feasible
+        sel = np.flatnonzero(feas & planner.geo_mask(amap, state, goal))
+        return _random_points(planner, sel if len(sel) else np.flatnonzero(feas))
+
+
+class RolloutOptimiser:
+    """The paper's push optimisation, scored in the world frame."""
+
+    def optimise(self, planner: ContactPlanner, step: Step):
+        world_scorer = Scorer(step.v_d_world, step.th_d, planner.cfg.lam,
+                              planner.cfg.translation_unit)
+        return planner.optimise(step.state, step.pts_w, step.nrm_w, world_scorer)
+
+
+class DirectOptimiser:
+    """The direct variant, in the object frame, then turned into the world."""
+
+    def optimise(self, planner: ContactPlanner, step: Step):
+        pose = np.asarray(step.state.pose, float)
+        pushes_o, s_star, pred_o = planner.direct(step.amap, step.cand, step.scorer)
+        pred = np.concatenate([_rotate(pred_o[:, :2], pose[2]), pred_o[:, 2:]], axis=1)
+        return _rotate(pushes_o, pose[2]), s_star, pred
+
+
+# the names a planner config chooses its parts by (planner.proposal, planner.optimiser)
+PROPOSALS = {"eq1": Eq1Proposal, "random": RandomProposal, "geometric": GeometricProposal}
+OPTIMISERS = {"rollout": RolloutOptimiser, "direct": DirectOptimiser}
+
+
+class ContactPlanner:
+    """The paper's planner: a contact proposal and a push optimiser on an affordance
+    model (`predict(state) -> AffordanceMap`)."""
+
+    def __init__(self, cfg: PlannerConfig, shape: Shape, affordance: Any,
+                 rng: np.random.Generator):
         self.cfg, self.shape, self.affordance, self.rng = cfg, shape, affordance, rng
         self.angles = np.radians(ANGLES_DEG)
+        self.proposal = PROPOSALS[cfg.proposal]()
+        self.optimiser = OPTIMISERS[cfg.optimiser]()
         if cfg.optimiser == "rollout":  # the compiled rollout loaded now, not in a step
             from pushaff.dynamics.rollout_numba import warm
 
@@ -154,30 +255,10 @@ class Planner:
         return replace(amap, feasible=keep)
 
     # ---- contact proposal -------------------------------------------------------------
-    def propose(self, amap: AffordanceMap, scorer: Scorer, state: State, goal) -> np.ndarray:
+    def propose(self, amap: AffordanceMap, scorer: Scorer, state: State,
+                goal: np.ndarray) -> np.ndarray:
         """Indices of k candidate outline points (the configured proposal)."""
-        return PROPOSALS[self.cfg.proposal](self, amap, scorer, state, goal)
-
-    def propose_eq1(self, amap: AffordanceMap, scorer: Scorer, state: State, goal):
-        """Sample k points by the softmax of their eq. 1 scores (the paper's method)."""
-        scores = self.contact_scores(amap, scorer)
-        p = np.exp(-(scores - scores.min()) / self.cfg.temperature)
-        p = np.where(amap.feasible, p, 0.0)
-        n_ok = np.count_nonzero(p)
-        return self.rng.choice(len(p), size=min(self.cfg.contacts, n_ok), replace=False,
-                               p=p / p.sum())
-
-    def propose_random(self, amap: AffordanceMap, scorer, state, goal, pool=None):
-        """rdn: k feasible points uniformly at random (from `pool` if given)."""
-        pool = np.flatnonzero(amap.feasible) if pool is None else pool
-        return self.rng.choice(pool, size=min(self.cfg.contacts, len(pool)), replace=False)
-
-    def propose_geometric(self, amap: AffordanceMap, scorer, state, goal):
-        """geo: k random points among those the geometric heuristic allows."""
-        feas = amap.feasible
-        sel = np.flatnonzero(feas & self.geo_mask(amap, state, goal))
-        return self.propose_random(amap, scorer, state, goal,
-                                   sel if len(sel) else np.flatnonzero(feas))
+        return self.proposal.propose(self, amap, scorer, state, goal)
 
     @staticmethod
     def contact_scores(amap: AffordanceMap, scorer: Scorer) -> np.ndarray:
@@ -293,20 +374,8 @@ class Planner:
             pred.append(alpha[bi] * mi)
         return np.array(pushes), np.array(s_star), np.array(pred)
 
-    def optimise_rollout(self, state, amap, cand, pts_w, nrm_w, obj_scorer, v_d_world, th_d):
-        """The paper's push optimisation, scored in the world frame."""
-        world_scorer = Scorer(v_d_world, th_d, self.cfg.lam, self.cfg.translation_unit)
-        return self.optimise(state, pts_w, nrm_w, world_scorer)
-
-    def optimise_direct(self, state, amap, cand, pts_w, nrm_w, obj_scorer, v_d_world, th_d):
-        """The direct variant, in the object frame, then turned into the world."""
-        pose = np.asarray(state.pose, float)
-        pushes_o, s_star, pred_o = self.direct(amap, cand, obj_scorer)
-        pred = np.concatenate([_rotate(pred_o[:, :2], pose[2]), pred_o[:, 2:]], axis=1)
-        return _rotate(pushes_o, pose[2]), s_star, pred
-
     # ---- one planning step ------------------------------------------------------------
-    def plan(self, state: State, goal) -> Plan:
+    def plan(self, state: State, goal: np.ndarray) -> Plan:
         t0 = time.perf_counter()
         pose = np.asarray(state.pose, float)
         goal = np.asarray(goal, float)
@@ -318,24 +387,8 @@ class Planner:
         cand = self.propose(amap, obj_scorer, state, goal)
         pts_w = to_world(pose, amap.points[cand])
         nrm_w = _rotate(amap.normals[cand], pose[2])
-        pushes, s_star, pred = OPTIMISERS[self.cfg.optimiser](
-            self, state, amap, cand, pts_w, nrm_w, obj_scorer, v_d_world, th_d)
+        pushes, s_star, pred = self.optimiser.optimise(self, Step(
+            state, goal, amap, obj_scorer, v_d_world, th_d, cand, pts_w, nrm_w))
         i = int(np.argmin(s_star))
         return Plan(pts_w[i], nrm_w[i], pushes[i], float(s_star[i]), pred[i], pts_w, s_star,
                     (time.perf_counter() - t0) * 1e3)
-
-
-PROPOSALS = {"eq1": Planner.propose_eq1, "random": Planner.propose_random,
-             "geometric": Planner.propose_geometric}
-OPTIMISERS = {"rollout": Planner.optimise_rollout, "direct": Planner.optimise_direct}
-# planner kinds: a builder (planner config group, PlannerConfig, shape, rng) -> an object
-# with plan(state, goal) -> Plan; "contact_reasoning" is this module's (pushaff.agent.build)
-PLANNERS: dict = {}
-
-
-def register_planner(kind: str):
-    """Decorator: register a planner builder under `kind` (conf/planner/*.yaml `kind:`)."""
-    def add(builder):
-        PLANNERS[kind] = builder
-        return builder
-    return add

@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -21,7 +22,8 @@ import torch
 from pushaff.core.errors import ConfigError, InputFileError
 from pushaff.core.geometry import wrap
 from pushaff.core.paths import PROJECT_ROOT
-from pushaff.planning.planner import Plan, register_planner
+from pushaff.objects.shape import Shape
+from pushaff.planning.planner import Plan, check_planning
 from pushaff.planning.pushnet import images, released
 from pushaff.planning.pushnet.net import PushNet
 from pushaff.planning.pushnet.sampler import sample_pushes
@@ -157,12 +159,14 @@ class PushNetPlanner:
                     images.px_to_world(ends, c, res), cost, (time.perf_counter() - t0) * 1e3)
 
 
-@register_planner("pushnet")
-def pushnet(planner_cfg, pcfg, shape, rng) -> PushNetPlanner:
-    cfg = PushNetConfig(checkpoint=planner_cfg.get("checkpoint"),
-                        candidates=int(planner_cfg.get("candidates", 1000)),
-                        subgoal_pos=float(planner_cfg.get("subgoal_pos", 0.05)),
-                        subgoal_rot_deg=float(planner_cfg.get("subgoal_rot_deg", 10.0)),
-                        pusher_radius=pcfg.pusher_radius,
-                        px_size=float(planner_cfg.get("px_size") or images.RES))
+def pushnet_planner(method: str, checkpoint: str | None, candidates: int, subgoal_pos: float,
+                    subgoal_rot_deg: float, px_size: float | None, *, planning: Any,
+                    contacts: int, shape: Shape, rng: np.random.Generator) -> PushNetPlanner:
+    """conf/planner/pushnet.yaml's planner (its keys; `planning`, `contacts`, `shape` and
+    `rng` handed by the controller at build time: pushaff.agent.build.build_planner)."""
+    check_planning(planning)
+    cfg = PushNetConfig(checkpoint=checkpoint, candidates=int(candidates),
+                        subgoal_pos=float(subgoal_pos), subgoal_rot_deg=float(subgoal_rot_deg),
+                        pusher_radius=planning.pusher_radius,
+                        px_size=float(px_size or images.RES))
     return PushNetPlanner(shape, load_net(cfg.checkpoint), cfg, rng)
