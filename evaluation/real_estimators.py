@@ -31,6 +31,7 @@ from omegaconf import OmegaConf
 from evaluation.real_fit import segments
 from evaluation.real_models import Case, Params, by_object, load_cases, predict_rollout
 from evaluation.real_pushes import errors
+from pushaff.core.config import node_kwargs
 from pushaff.core.entry import hydra_entry
 from pushaff.core.errors import ConfigError
 from pushaff.core.geometry import pose_mul, wrap
@@ -73,9 +74,9 @@ def to_shifted(pose: np.ndarray, offset: np.ndarray) -> np.ndarray:
 
 def make_estimator(kind: str, shape: Shape, cfg, pose0: np.ndarray):
     if kind == "ekf":
-        ekf = EKFConfig(**OmegaConf.to_container(cfg.ekf.ekf, resolve=True))
+        ekf = EKFConfig(**node_kwargs(cfg.ekf.ekf))
         return PushEKF(shape, ekf, pose0, TIP_RADIUS)
-    mhe = MHEConfig(**OmegaConf.to_container(cfg.mhe.mhe, resolve=True))
+    mhe = MHEConfig(**node_kwargs(cfg.mhe.mhe))
     return PushMHE(shape, mhe, pose0, TIP_RADIUS)
 
 

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from omegaconf import OmegaConf
 
 from evaluation.real_fit import fit_params, fit_params_mhe, fit_shared
 from evaluation.real_models import (
@@ -34,6 +33,7 @@ from evaluation.real_models import (
     predict_static,
 )
 from evaluation.real_sim_fit import SimPoint
+from pushaff.core.config import node_kwargs
 from pushaff.core.entry import hydra_entry
 from pushaff.core.errors import ConfigError
 from pushaff.core.geometry import wrap
@@ -117,8 +117,7 @@ def fitter(cfg):
     if cfg.pool == "surface":
         return lambda cases, start: fit_shared(cases, start, cfg.fit_substep)
     if cfg.identifier == "mhe":
-        mhe = {**OmegaConf.to_container(cfg.estimation.mhe, resolve=True),
-               "substep": cfg.fit_substep}
+        mhe = {**node_kwargs(cfg.estimation.mhe), "substep": cfg.fit_substep}
         return lambda cases, start: fit_params_mhe(cases, start, mhe)
     return lambda cases, start: fit_params(cases, start, cfg.fit_substep)
 

@@ -249,6 +249,8 @@ def _entry_commands(bad, tmp: Path) -> dict[str, list[str]]:
         "training": ["-m", "training", "model=affordance", f"data={bad['garbage.h5']}",
                      f"hydra.run.dir={tmp}/tr"],
         "evaluation": ["-m", "evaluation", "planner=nope", f"hydra.run.dir={tmp}/ev"],
+        "evaluation.mistyped_key": ["-m", "evaluation", "estimation=ekf",
+                                    "+estimation.ekf.q_poss=1", f"hydra.run.dir={tmp}/ek"],
         "evaluation.demo": ["-m", "evaluation.demo", "nokey=1", "--out", str(tmp / "demo")],
         "pushaff.logs": ["-m", "pushaff.logs", str(bad["flipped.mcap"])],
         "evaluation.report": ["-m", "evaluation.report", str(bad["empty_dir"])],
@@ -262,6 +264,8 @@ def _entry_commands(bad, tmp: Path) -> dict[str, list[str]]:
 
 EXPECT = {  # what the one line must name
     "datagen": "nokey", "training": "garbage.h5", "evaluation": "planner/nope",
+    "evaluation.mistyped_key": "estimation.ekf.q_poss: not a key of "
+                               "pushaff.estimation.ekf.EKFConfig",
     "evaluation.demo": "nokey", "pushaff.logs": "flipped.mcap: corrupt",
     "evaluation.report": "empty", "evaluation.affordance_eval": "segmentation.pt",
     "evaluation.perception_eval": "garbage.h5",
