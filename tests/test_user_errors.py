@@ -249,6 +249,8 @@ def _entry_commands(bad, tmp: Path) -> dict[str, list[str]]:
         "training": ["-m", "training", "model=affordance", f"data={bad['garbage.h5']}",
                      f"hydra.run.dir={tmp}/tr"],
         "evaluation": ["-m", "evaluation", "planner=nope", f"hydra.run.dir={tmp}/ev"],
+        "evaluation.mistyped_key": ["-m", "evaluation", "estimation=ekf",
+                                    "+estimation.ekf.q_poss=1", f"hydra.run.dir={tmp}/ek"],
         "evaluation.demo": ["-m", "evaluation.demo", "nokey=1", "--out", str(tmp / "demo")],
         "pushaff.logs": ["-m", "pushaff.logs", str(bad["flipped.mcap"])],
         "evaluation.report": ["-m", "evaluation.report", str(bad["empty_dir"])],
@@ -262,6 +264,8 @@ def _entry_commands(bad, tmp: Path) -> dict[str, list[str]]:
 
 EXPECT = {  # what the one line must name
     "datagen": "nokey", "training": "garbage.h5", "evaluation": "planner/nope",
+    "evaluation.mistyped_key": "estimation.ekf.q_poss: not a key of "
+                               "pushaff.estimation.ekf.EKFConfig",
     "evaluation.demo": "nokey", "pushaff.logs": "flipped.mcap: corrupt",
     "evaluation.report": "empty", "evaluation.affordance_eval": "segmentation.pt",
     "evaluation.perception_eval": "garbage.h5",
@@ -305,8 +309,9 @@ def test_trace_variable_shows_the_traceback(entry_runs):
 
 
 @pytest.mark.parametrize("target, kwargs, key", [
-    ("pushaff.estimation.ekf:EKFConfig", {"substep": 0}, "estimation.ekf.substep"),
-    ("pushaff.estimation.ekf:EKFConfig", {"l_range": (0.1, 0.01)}, "estimation.ekf.l_range"),
+    ("pushaff.estimation.ekf:EKFConfig.from_conf", {"substep": 0}, "estimation.ekf.substep"),
+    ("pushaff.estimation.ekf:EKFConfig.from_conf", {"l_range": (0.1, 0.01)},
+     "estimation.ekf.l_range"),
     ("pushaff.perception.pipeline:PerceptionConfig", {"size": 0}, "perception.size"),
     ("pushaff.sim:SimConfig", {"time_step": 0}, "rig.time_step"),
     ("pushaff.sim:SimConfig", {"push_speed": -0.02}, "rig.push_speed"),
@@ -319,5 +324,8 @@ def test_config_values_that_divide_or_sample_are_checked_at_load(target, kwargs,
     from pushaff.core.errors import ConfigError
 
     module, name = target.split(":")
+    make = importlib.import_module(module)
+    for part in name.split("."):
+        make = getattr(make, part)
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-        getattr(importlib.import_module(module), name)(**kwargs)
+        make(**kwargs)

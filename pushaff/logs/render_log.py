@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from pushaff.core.errors import InputFileError
-from pushaff.logs.reader import Plan, check_head, read_records
+from pushaff.logs.reader import PlanRecord, check_head, read_records
 
 
 @dataclass
@@ -27,7 +27,7 @@ class LogStep:
     rgb_msg: dict | None = None  # /camera/rgb, decoded on demand
     est_mean: np.ndarray | None = None  # (7,)
     est_outline: np.ndarray | None = None  # (V, 2) world, the estimate's outline in /scene
-    plan: Plan | None = None
+    plan: PlanRecord | None = None
     action: dict | None = None  # start (2,), end (2,), path (n, 2)
     metrics: dict = field(default_factory=dict)
     _rgb: np.ndarray | None = None
@@ -138,7 +138,7 @@ def load(path) -> LoggedEpisode:
                     pts = ent["lines"][0]["points"]
                     steps[-1].est_outline = np.array([[p["x"], p["y"]] for p in pts], float)
         elif r.topic == "/pushaff/plan":
-            steps[-1].plan = Plan.from_msg(d)
+            steps[-1].plan = PlanRecord.from_msg(d)
         elif r.topic == "/pushaff/action":
             steps[-1].action = {"start": _arr(d.get("start")), "end": _arr(d.get("end")),
                                 "path": _pts(d.get("path"))}
