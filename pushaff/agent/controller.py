@@ -8,13 +8,22 @@ same object drives pybullet, a hardware rig and a replayed log (docs/reference/d
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from pushaff.agent.progress import ProgressConfig, ProgressMonitor
 from pushaff.core.errors import ConfigError
 from pushaff.core.geometry import pose_error
+
+if TYPE_CHECKING:
+    from pushaff.dynamics.affordance import State
+    from pushaff.estimation.estimators import Estimator
+    from pushaff.objects.shape import Shape
+    from pushaff.planning.planner import Plan
+    from pushaff.rig.base import Observation, PushResult
 
 log = logging.getLogger(__name__)
 
@@ -29,14 +38,14 @@ class Goal:
     pose: np.ndarray
     frame: str = "world"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self.pose = np.asarray(self.pose, float)
         if self.pose.shape != (3,):
             raise ValueError(f"a goal is (x, y, theta), got shape {self.pose.shape}")
         if self.frame not in ("world", "start"):
             raise ValueError(f"goal frame '{self.frame}' unknown; one of world, start")
 
-    def resolve(self, estimator) -> np.ndarray:
+    def resolve(self, estimator: Estimator) -> np.ndarray:
         """The target pose of the estimator's frame."""
         if self.frame == "start":
             return np.asarray(estimator.first_pose, float) + self.pose
@@ -52,16 +61,23 @@ class Region:
     rot_deg: float
     rotation: bool = True
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (self.pos > 0 and self.rot_deg > 0):
             raise ConfigError(f"goal region pos={self.pos} m, rot_deg={self.rot_deg}: both "
                              "must be > 0")
 
-    def reached(self, pose, goal, margin=(0.0, 0.0)) -> bool:
+    def reached(self, pose: np.ndarray, goal: np.ndarray,
+                margin: tuple[float, float] = (0.0, 0.0)) -> bool:
         """Inside the region, or with `margin` (m, degrees) inside its edge."""
         pos, rot = pose_error(pose, goal)
         return (pos + margin[0] < self.pos
                 and (rot + margin[1] < self.rot_deg or not self.rotation))
+
+
+class PushPlanner(Protocol):
+    """What the controller asks of a planner (pushaff.planning's, Push-Net, a policy)."""
+
+    def plan(self, state: State, goal: np.ndarray) -> Plan: ...
 
 
 class Controller:
@@ -76,18 +92,19 @@ class Controller:
     (pushaff.agent.progress; None: off).
     """
 
-    def __init__(self, estimator, planner, region: Region, stop_sd: float = 0.0,
-                 progress: ProgressConfig | None = None):
+    def __init__(self, estimator: Estimator, planner: PushPlanner | Callable[[Shape], PushPlanner],
+                 region: Region, stop_sd: float = 0.0,
+                 progress: ProgressConfig | None = None) -> None:
         if not stop_sd >= 0:
             raise ConfigError(f"stop_sd={stop_sd} must be >= 0 (standard deviations)")
         self.estimator, self._planner, self.region = estimator, planner, region
         self.stop_sd = float(stop_sd)
         self.progress = ProgressMonitor(progress or ProgressConfig())
-        self.planner = None
+        self.planner: PushPlanner | None = None  # built by start()
         self.goal: np.ndarray | None = None
-        self._last = None
+        self._last: tuple[Plan, np.ndarray] | None = None
 
-    def start(self, obs, goal) -> None:
+    def start(self, obs: Observation, goal: Goal | np.ndarray) -> None:
         self.estimator.start(obs)
         self.progress = ProgressMonitor(self.progress.cfg)  # a new episode's record
         goal = goal if hasattr(goal, "resolve") else Goal(goal)  # a Goal, or a world pose
@@ -103,7 +120,7 @@ class Controller:
         self._last = None  # (plan, observed pose before it)
 
     @property
-    def state(self):
+    def state(self) -> State:
         return self.estimator.state
 
     @property
@@ -123,7 +140,7 @@ class Controller:
         return self.stop_sd * float(np.hypot(sd[0], sd[1])), self.stop_sd * float(
             np.degrees(sd[2]))
 
-    def act(self, obs=None):
+    def act(self, obs: Observation | None = None) -> Plan | None:
         """The next push, or None when the estimate is inside the goal region."""
         if self.goal is None:
             raise RuntimeError("Controller.act() before start()")
@@ -142,7 +159,7 @@ class Controller:
         self._last = (plan, self._observed())
         return plan
 
-    def _idle_score(self, state, goal) -> float | None:
+    def _idle_score(self, state: State, goal: np.ndarray) -> float | None:
         """Eq. 1's score of not pushing at all, in the planner's units (None where the
         planner has no eq. 1 weights)."""
         cfg = getattr(self.planner, "cfg", None)
@@ -166,7 +183,7 @@ class Controller:
         lam = float(getattr(getattr(self.planner, "cfg", None), "lam", 2.0))
         return pos * 1e3 + (lam * rot if self.region.rotation else 0.0)
 
-    def update(self, result, obs) -> None:
+    def update(self, result: PushResult, obs: Observation) -> None:
         self.estimator.step(result, obs)
         self.progress.record(self.goal_cost(), bool(getattr(result, "contact_lost", False)))
         if self._last is not None:

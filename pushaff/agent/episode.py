@@ -7,27 +7,37 @@ rig's backend nor the truth (docs/reference/design.md §1).
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from pushaff.perception.pipeline import PerceptionError
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from pushaff.agent.controller import Controller, Goal
+    from pushaff.planning.planner import Plan
+    from pushaff.rig.base import Observation, Placement, PushResult, Rig
 
 
 class Hook:
     """Called by `run_episode`; override what you need. `controller` is the one running."""
 
-    def on_start(self, controller, obs) -> None:
+    def on_start(self, controller: Controller, obs: Observation) -> None:
         """After the controller's first estimate, before the first push."""
 
-    def on_observation(self, controller, obs) -> None:
+    def on_observation(self, controller: Controller, obs: Observation) -> None:
         """Every observation the controller decides on (the first, then one per push)."""
 
-    def on_plan(self, controller, obs, plan) -> None:
+    def on_plan(self, controller: Controller, obs: Observation, plan: Plan) -> None:
         """The plan the controller will execute."""
 
-    def on_action(self, controller, obs, plan, result) -> None:
+    def on_action(self, controller: Controller, obs: Observation, plan: Plan,
+                  result: PushResult) -> None:
         """After the push and the controller's update on the observation that followed."""
 
-    def on_end(self, controller, episode) -> None:
+    def on_end(self, controller: Controller, episode: EpisodeLog) -> None:
         """When the episode ends (goal reached or out of steps)."""
 
 
@@ -49,7 +59,7 @@ class EpisodeLog:
     error: str = ""  # why the episode ended early (a frame perception could not read)
 
 
-def perception_ms(controller) -> float:
+def perception_ms(controller: Controller) -> float:
     """The controller's perception time so far (`Perception.busy_ms`; 0 without one)."""
     return float(getattr(getattr(controller.estimator, "perception", None), "busy_ms", 0.0))
 
@@ -59,18 +69,21 @@ class Episode:
     then `finish()`. `run_episode` drives it with the controller's own plans; a caller that
     chooses the pushes itself (pushaff.envs) drives it with its own."""
 
-    def __init__(self, rig, controller, goal, placement=None, hooks=(), max_steps: int = 30):
+    def __init__(self, rig: Rig, controller: Controller, goal: Goal | np.ndarray,
+                 placement: Placement | None = None, hooks: Iterable[Hook] = (),
+                 max_steps: int = 30) -> None:
         self.rig, self.controller, self.goal, self.placement = rig, controller, goal, placement
         self.hooks, self.max_steps = list(hooks), int(max_steps)
         self.log = EpisodeLog()
-        self.obs = self.result = None
+        self.obs: Observation | None = None
+        self.result: PushResult | None = None
 
     @property
     def done(self) -> bool:
         """Out of steps, or ended by a frame perception could not read."""
         return bool(self.log.error) or self.log.steps >= self.max_steps
 
-    def start(self):
+    def start(self) -> Observation:
         """Reset the rig (a simulator places `placement`; a real rig asks its operator) and
         start the controller on the first observation."""
         self.obs = self.rig.reset(self.placement)
@@ -85,7 +98,7 @@ class Episode:
         for h in self.hooks:
             h.on_observation(self.controller, self.obs)
 
-    def step(self, plan):
+    def step(self, plan: Plan) -> PushResult:
         """Execute `plan` (contact, normal, push in the world) and update the controller on
         what followed; returns the rig's PushResult."""
         self.log.plan_ms.append(plan.plan_ms)
@@ -133,8 +146,9 @@ class Episode:
         return self.log
 
 
-def run_episode(rig, controller, goal, placement=None, hooks=(), max_steps: int = 30
-                ) -> EpisodeLog:
+def run_episode(rig: Rig, controller: Controller, goal: Goal | np.ndarray,
+                placement: Placement | None = None, hooks: Iterable[Hook] = (),
+                max_steps: int = 30) -> EpisodeLog:
     """Push until the controller says the goal is reached or `max_steps` pushes were made
     (`Episode`). A later frame perception cannot read ends the episode as failed
     (`EpisodeLog.error`), as a real rig's operator would stop it."""

@@ -16,13 +16,18 @@ Three rules, each with its own switch:
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pushaff.core.errors import ConfigError
 from pushaff.core.geometry import to_object, wrap
+
+if TYPE_CHECKING:
+    from pushaff.planning.planner import Plan
 
 
 @dataclass
@@ -40,7 +45,7 @@ class ProgressConfig:
     strikes: int = 2  # misses within avoid_radius (m, object frame) that rule points out
     avoid_radius: float = 0.01
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if min(self.patience, self.lost_in_row, self.boost, self.strikes,
                self.replan_contacts) < 1:
             raise ConfigError(f"stall: patience={self.patience}, lost_in_row="
@@ -58,7 +63,7 @@ class ProgressMonitor:
     """The goal error after each push, whether it lost contact, and the contacts (object
     frame) of pushes that missed their prediction."""
 
-    def __init__(self, cfg: ProgressConfig):
+    def __init__(self, cfg: ProgressConfig) -> None:
         self.cfg = cfg
         self.costs: list[float] = []
         self.lost: list[bool] = []
@@ -79,7 +84,7 @@ class ProgressMonitor:
         return len(self.lost) >= k and all(self.lost[-k:])
 
     @contextmanager
-    def boosted(self, planner, contacts: int | None = None):
+    def boosted(self, planner: Any, contacts: int | None = None) -> Iterator[None]:
         """The planner with k x boost contact candidates while stalled (with `enabled`),
         or with `contacts` candidates where given; only where it has a k."""
         cfg = getattr(planner, "cfg", None)
@@ -94,14 +99,15 @@ class ProgressMonitor:
         finally:
             cfg.contacts = k
 
-    def weak(self, plan, idle_score: float | None) -> bool:
+    def weak(self, plan: Plan | None, idle_score: float | None) -> bool:
         """Whether `plan` is predicted to gain less than min_gain of the score of not
         pushing (`idle_score`, the planner's units; None: unknown)."""
         if not self.cfg.replan or plan is None or idle_score is None:
             return False
         return plan.score > (1 - self.cfg.min_gain) * idle_score
 
-    def check_miss(self, plan, before, after, lam: float) -> bool:
+    def check_miss(self, plan: Plan | None, before: np.ndarray, after: np.ndarray,
+                   lam: float) -> bool:
         """Record the plan's contact (in the frame of the poses) where the observed motion
         `before` -> `after` misses the plan's predicted motion (world dx, dy, dtheta)."""
         if not self.cfg.avoid or plan is None:
