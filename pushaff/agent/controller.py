@@ -74,6 +74,13 @@ class Region:
                 and (rot + margin[1] < self.rot_deg or not self.rotation))
 
 
+class GoalSpec(Protocol):
+    """A goal the controller resolves in its estimator's frame at the start (`Goal`, the
+    harness's task goal)."""
+
+    def resolve(self, estimator: Estimator) -> np.ndarray: ...
+
+
 class PushPlanner(Protocol):
     """What the controller asks of a planner (pushaff.planning's, Push-Net, a policy)."""
 
@@ -104,7 +111,7 @@ class Controller:
         self.goal: np.ndarray | None = None
         self._last: tuple[Plan, np.ndarray] | None = None
 
-    def start(self, obs: Observation, goal: Goal | np.ndarray) -> None:
+    def start(self, obs: Observation, goal: GoalSpec | np.ndarray) -> None:
         self.estimator.start(obs)
         self.progress = ProgressMonitor(self.progress.cfg)  # a new episode's record
         goal = goal if hasattr(goal, "resolve") else Goal(goal)  # a Goal, or a world pose

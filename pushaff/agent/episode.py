@@ -16,7 +16,7 @@ from pushaff.perception.pipeline import PerceptionError
 if TYPE_CHECKING:
     import numpy as np
 
-    from pushaff.agent.controller import Controller, Goal
+    from pushaff.agent.controller import Controller, GoalSpec
     from pushaff.planning.planner import Plan
     from pushaff.rig.base import Observation, Placement, PushResult, Rig
 
@@ -69,7 +69,7 @@ class Episode:
     then `finish()`. `run_episode` drives it with the controller's own plans; a caller that
     chooses the pushes itself (pushaff.envs) drives it with its own."""
 
-    def __init__(self, rig: Rig, controller: Controller, goal: Goal | np.ndarray,
+    def __init__(self, rig: Rig, controller: Controller, goal: GoalSpec | np.ndarray,
                  placement: Placement | None = None, hooks: Iterable[Hook] = (),
                  max_steps: int = 30) -> None:
         self.rig, self.controller, self.goal, self.placement = rig, controller, goal, placement
@@ -146,7 +146,7 @@ class Episode:
         return self.log
 
 
-def run_episode(rig: Rig, controller: Controller, goal: Goal | np.ndarray,
+def run_episode(rig: Rig, controller: Controller, goal: GoalSpec | np.ndarray,
                 placement: Placement | None = None, hooks: Iterable[Hook] = (),
                 max_steps: int = 30) -> EpisodeLog:
     """Push until the controller says the goal is reached or `max_steps` pushes were made

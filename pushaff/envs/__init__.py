@@ -12,6 +12,7 @@ environment, which imports the harness (evaluation.run).
 """
 
 import importlib
+from typing import Any
 
 import gymnasium as gym
 
@@ -25,7 +26,7 @@ _NAMES = {"PushEnv": "push_env", "PlannerPolicy": "policy", "Policy": "policy",
 __all__ = ["ENV_ID", *_NAMES]
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     if name not in _NAMES:
         raise AttributeError(f"module 'pushaff.envs' has no attribute '{name}'")
     return getattr(importlib.import_module(f"pushaff.envs.{_NAMES[name]}"), name)

@@ -15,6 +15,7 @@ the rig moves.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from gymnasium import spaces
@@ -23,7 +24,10 @@ from pushaff.core.errors import UserError
 from pushaff.core.geometry import rotate, to_object, to_world
 from pushaff.dynamics.affordance import ANGLES_DEG
 from pushaff.objects.shape import Shape
-from pushaff.planning.planner import Plan
+from pushaff.planning.planner import Plan, PlannerConfig
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
 MAX_ANGLE = math.radians(max(abs(a) for a in ANGLES_DEG))
 
@@ -32,14 +36,14 @@ class ActionError(UserError):
     """An action the environment cannot execute (not a 3-vector of finite numbers)."""
 
 
-def action_space(planning) -> spaces.Box:
+def action_space(planning: PlannerConfig | DictConfig) -> spaces.Box:
     """(fraction, angle, length) bounded as the module says; `planning` gives the lengths."""
     low = np.array([0.0, -MAX_ANGLE, float(planning.min_length)], np.float32)
     high = np.array([1.0, MAX_ANGLE, float(planning.max_length)], np.float32)
     return spaces.Box(low, high, dtype=np.float32)
 
 
-def checked(action, space: spaces.Box) -> tuple[np.ndarray, bool]:
+def checked(action: object, space: spaces.Box) -> tuple[np.ndarray, bool]:
     """(the action as float64 inside `space`, whether it was clipped)."""
     try:
         a = np.asarray(action, dtype=np.float64)

@@ -3,6 +3,8 @@ the same groups the harness takes, so an environment episode is a harness trial.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, open_dict
@@ -11,7 +13,7 @@ from pushaff.core.entry import CONF_DIR
 from pushaff.core.errors import ConfigError
 
 
-def compose_eval(overrides) -> DictConfig:
+def compose_eval(overrides: Iterable[str]) -> DictConfig:
     """conf/eval.yaml with Hydra `overrides`, outside any Hydra app (no output directory,
     no progress bars, nothing recorded)."""
     if GlobalHydra.instance().is_initialized():
@@ -24,9 +26,11 @@ def compose_eval(overrides) -> DictConfig:
     return cfg
 
 
-def env_overrides(rig="analytic", objects="test", only=None, task="translation",
-                  goal="small", com="centred", estimation="ground_truth", planner="policy",
-                  contacts=1, extra=()) -> list[str]:
+def env_overrides(rig: str = "analytic", objects: str = "test",
+                  only: str | Iterable[str] | None = None, task: str = "translation",
+                  goal: str = "small", com: str = "centred",
+                  estimation: str = "ground_truth", planner: str = "policy",
+                  contacts: int = 1, extra: Iterable[str] = ()) -> list[str]:
     """Hydra overrides of the environment's options (each a config group's option, as on
     the `python -m evaluation` command line; `extra`: any further overrides)."""
     out = [f"rig={rig}", f"objects={objects}", f"task={task}", f"goal={goal}", f"com={com}",

@@ -12,14 +12,24 @@ from __future__ import annotations
 
 import importlib
 import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from pushaff.core.errors import ConfigError
 from pushaff.envs import actions
 from pushaff.envs.observations import state_observation
-from pushaff.planning.planner import register_planner
+from pushaff.planning.planner import Plan, PlannerConfig, register_planner
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
+
+    from pushaff.dynamics.affordance import State
+    from pushaff.envs.policy import Policy
+    from pushaff.objects.shape import Shape
 
 
-def load_target(target: str):
+def load_target(target: str) -> Any:
     """The object `module:Name` names."""
     mod, _, name = str(target).partition(":")
     if not mod or not name:
@@ -38,13 +48,14 @@ def load_target(target: str):
 class PolicyPlanner:
     """A policy behind the planner interface: plan(state, goal) -> Plan."""
 
-    def __init__(self, policy, shape, planning, rng):
+    def __init__(self, policy: Policy | None, shape: Shape,
+                 planning: PlannerConfig | DictConfig, rng: np.random.Generator) -> None:
         self.policy, self.shape = policy, shape
         self.space = actions.action_space(planning)
         if policy is not None and hasattr(policy, "reset"):
             policy.reset(rng, self.space)
 
-    def plan(self, state, goal):
+    def plan(self, state: State, goal: np.ndarray) -> Plan:
         if self.policy is None:
             raise ConfigError("planner=policy needs planner.target=module:Name (a policy); "
                               "without one only pushaff.envs.PushEnv's actions drive it")
@@ -57,7 +68,8 @@ class PolicyPlanner:
 
 
 @register_planner("policy")
-def policy_planner(planner_cfg, pcfg, shape, rng) -> PolicyPlanner:
+def policy_planner(planner_cfg: DictConfig, pcfg: PlannerConfig, shape: Shape,
+                   rng: np.random.Generator) -> PolicyPlanner:
     target = planner_cfg.get("target")
     policy = None
     if target:

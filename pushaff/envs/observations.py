@@ -13,11 +13,17 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from gymnasium import spaces
 
 from pushaff.core.geometry import wrap
 from pushaff.planning.pushnet import images
+
+if TYPE_CHECKING:
+    from pushaff.objects.shape import Shape
+    from pushaff.rig.base import Observation
 
 MODES = ("state", "pixels", "mask")
 
@@ -40,23 +46,23 @@ def observation_space(mode: str, height: int = 0, width: int = 0) -> spaces.Spac
     return spaces.Dict({"mask": mask, "goal": mask})
 
 
-def pose_vector(*poses) -> np.ndarray:
+def pose_vector(*poses: np.ndarray) -> np.ndarray:
     """Poses concatenated, angles wrapped to [-pi, pi], float32."""
     return np.concatenate([np.r_[p[:2], wrap(p[2])] for p in map(np.asarray, poses)]
                           ).astype(np.float32)
 
 
-def state_observation(pose, goal) -> np.ndarray:
+def state_observation(pose: np.ndarray, goal: np.ndarray) -> np.ndarray:
     return pose_vector(pose, goal)
 
 
-def pixels_observation(obs, pusher, goal) -> dict:
+def pixels_observation(obs: Observation, pusher: np.ndarray, goal: np.ndarray) -> dict:
     depth = np.nan_to_num(np.asarray(obs.depth, np.float32), nan=0.0, posinf=0.0)
     return {"rgb": np.asarray(obs.rgb, np.uint8), "depth": np.clip(depth, 0, None)[..., None],
             "pusher": np.asarray(pusher, np.float32), "goal": pose_vector(goal)}
 
 
-def mask_observation(shape, pose, goal) -> dict:
+def mask_observation(shape: Shape, pose: np.ndarray, goal: np.ndarray) -> dict:
     mask, _ = images.mask_of(shape, pose)
     pose, goal = np.asarray(pose, float), np.asarray(goal, float)
     shift = images.centroid_world(shape, goal) - images.centroid_world(shape, pose)

@@ -10,29 +10,36 @@ of every trial with the trial's generator, so a stochastic policy's trials repea
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+from gymnasium import spaces
+
+if TYPE_CHECKING:
+    import gymnasium as gym
 
 
 class Policy:
     """Base of a policy (optional: any callable observation -> action will do)."""
 
-    def reset(self, rng: np.random.Generator, action_space) -> None:
+    def reset(self, rng: np.random.Generator, action_space: spaces.Box) -> None:
         """A new episode; `rng` is the trial's generator in the harness."""
 
-    def __call__(self, observation) -> np.ndarray:
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
 
 class RandomPolicy(Policy):
     """Pushes drawn uniformly from the action space (a baseline)."""
 
-    def __init__(self, action_space=None, seed: int = 0):
+    def __init__(self, action_space: spaces.Box | None = None, seed: int = 0) -> None:
         self.space, self.rng = action_space, np.random.default_rng(seed)
 
-    def reset(self, rng, action_space) -> None:
+    def reset(self, rng: np.random.Generator, action_space: spaces.Box) -> None:
         self.rng, self.space = rng, action_space
 
-    def __call__(self, observation) -> np.ndarray:
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
         if self.space is None:
             raise RuntimeError("RandomPolicy without an action space: give it one, or "
                                "reset(rng, action_space)")
@@ -51,19 +58,20 @@ class PlannerPolicy(Policy):
     for push (in the same process; not through a vector environment)."""
 
     def __init__(self, planner: str = "ana", estimation: str | None = None,
-                 contacts: int = 1, overrides=(), env=None):
+                 contacts: int = 1, overrides: Iterable[str] = (), env: gym.Env | None = None
+                 ) -> None:
         self.planner, self.estimation = planner, estimation
         self.contacts, self.overrides = int(contacts), list(overrides)
-        self.env = None
+        self.env: Any = None  # the unwrapped PushEnv once attached
         if env is not None:
             self.attach(env)
 
-    def attach(self, env) -> PlannerPolicy:
+    def attach(self, env: gym.Env) -> PlannerPolicy:
         self.env = env.unwrapped
         self.env.configure(self.planner, self.contacts, self.estimation, self.overrides)
         return self
 
-    def __call__(self, observation=None, info=None) -> np.ndarray:
+    def __call__(self, observation: object = None, info: dict | None = None) -> np.ndarray:
         if self.env is None:
             raise RuntimeError("PlannerPolicy needs its environment: attach(env) before "
                                "env.reset()")

@@ -14,6 +14,8 @@ trials.csv row.
 from __future__ import annotations
 
 import copy
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -37,6 +39,11 @@ from pushaff.envs import actions, observations
 from pushaff.envs.config import compose_eval, env_overrides
 from pushaff.envs.rendering import EpisodeFrames
 
+if TYPE_CHECKING:
+    from pushaff.agent.controller import Controller
+    from pushaff.planning.planner import Plan
+    from pushaff.rig.base import PushResult
+
 
 class PushEnv(gym.Env):
     """Options: `rig` (analytic, sim, sim_real), `objects` (an object set of conf/objects)
@@ -50,12 +57,13 @@ class PushEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
-    def __init__(self, rig: str = "analytic", objects: str = "test", only=None,
+    def __init__(self, rig: str = "analytic", objects: str = "test",
+                 only: str | Iterable[str] | None = None,
                  task: str = "translation", goal: str = "small", com: str = "centred",
                  estimation: str = "ground_truth", max_steps: int | None = None,
                  obs_mode: str = "state", privileged: bool = False,
-                 render_mode: str | None = None, render_size: int = 256, overrides=(),
-                 cfg: DictConfig | None = None):
+                 render_mode: str | None = None, render_size: int = 256,
+                 overrides: Iterable[str] = (), cfg: DictConfig | None = None) -> None:
         if obs_mode not in observations.MODES:
             raise ConfigError(f"obs_mode '{obs_mode}' unknown; one of {observations.MODES}")
         if render_mode not in (None, "rgb_array"):
@@ -92,7 +100,7 @@ class PushEnv(gym.Env):
 
     # ---- the controller's choice of planner (PlannerPolicy) -----------------------------
     def configure(self, planner: str, contacts: int = 1, estimation: str | None = None,
-                  overrides=()) -> None:
+                  overrides: Iterable[str] = ()) -> None:
         """Use conf/planner/<planner> with `contacts` (and conf/estimation/<estimation>)
         from the next reset on; `overrides`: of those groups' keys (planner.temperature=1)."""
         groups = [f"planner={planner}", f"contacts={int(contacts)}", *overrides]
@@ -116,13 +124,13 @@ class PushEnv(gym.Env):
                         truth=lambda: None, hide_truth=hide_truth)
 
     @property
-    def controller(self):
+    def controller(self) -> Controller:
         """The controller of the running episode (estimator, planner, goal region)."""
         if self.trial is None:
             raise ResetNeeded("call reset() before asking for the controller")
         return self.trial.episode.controller
 
-    def hand_out(self, plan) -> np.ndarray:
+    def hand_out(self, plan: Plan) -> np.ndarray:
         """The action describing `plan`; stepping with it executes `plan` itself, its
         floats unchanged (what PlannerPolicy returns)."""
         est = self.controller.estimator
@@ -131,7 +139,8 @@ class PushEnv(gym.Env):
         return action
 
     # ---- gymnasium ----------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None
+              ) -> tuple[Any, dict]:
         super().reset(seed=seed)
         opts = dict(options or {})
         if set(opts) - {"object", "trial"}:
@@ -159,7 +168,7 @@ class PushEnv(gym.Env):
         self.frames.add(obs, None)
         return self._observation(), self._info(None, False)
 
-    def step(self, action):
+    def step(self, action: object) -> tuple[Any, float, bool, bool, dict]:
         if self.trial is None or self._ended:
             raise ResetNeeded("the episode has ended (or never started): call reset()")
         plan, clipped = self._plan_of(action)
@@ -178,18 +187,18 @@ class PushEnv(gym.Env):
             info["is_success"] = bool(info["trial_row"]["success"])
         return self._observation(), float(before - self._cost), terminated, truncated, info
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array" or self.trial is None:
             return None
         return self.frames.image()
 
-    def close(self):
+    def close(self) -> None:
         if getattr(self, "rig", None) is not None:
             self.rig.close()
             self.rig = None
 
     # ---- parts --------------------------------------------------------------------------
-    def _plan_of(self, action):
+    def _plan_of(self, action: object) -> tuple[Plan, bool]:
         if (self._plan is not None and isinstance(action, np.ndarray)
                 and np.array_equal(action, self._plan[0])):
             plan, self._plan = self._plan[1], None
@@ -219,7 +228,7 @@ class PushEnv(gym.Env):
             return self.trial.goal.true_in_frame(self.rig.truth().pose)
         return np.asarray(self.controller.state.pose, float)
 
-    def _observation(self):
+    def _observation(self) -> Any:
         pose, goal = self._pose(), np.asarray(self.controller.goal, float)
         if self.obs_mode == "state":
             return observations.state_observation(pose, goal)
@@ -229,7 +238,7 @@ class PushEnv(gym.Env):
         pusher = self._pusher if self._pusher is not None else np.zeros(2)
         return observations.pixels_observation(obs, pusher, goal)
 
-    def _info(self, result, clipped: bool) -> dict:
+    def _info(self, result: PushResult | None, clipped: bool) -> dict:
         c, truth = self.controller, self.rig.truth()
         pos, rot = pose_error(truth.pose, self.trial.goal.pose)
         est_pos, est_rot = pose_error(c.state.pose, c.goal)

@@ -4,17 +4,22 @@ an episode log would be: the true outline, the goal, the estimate and the last p
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pushaff.core.geometry import to_world
 from pushaff.logs.render import FrameSpec, LoggedEpisode, LogStep, Renderer, WorldView, transform
 
+if TYPE_CHECKING:
+    from evaluation.run import TrialEpisode
+    from pushaff.rig.base import Observation, PushResult
+
 
 class EpisodeFrames:
     """The steps of one environment episode, in the video renderer's form."""
 
-    def __init__(self, trial, size: int, metadata: dict):
+    def __init__(self, trial: TrialEpisode, size: int, metadata: dict) -> None:
         ep = trial.episode
         shape = ep.placement.shape
         self.trial, self.size = trial, int(size)
@@ -27,7 +32,7 @@ class EpisodeFrames:
                          transform(shape.outline, self.ep.goal)])
         self.view = WorldView.fit(pts, self.size, margin=0.25)
 
-    def add(self, obs, result) -> None:
+    def add(self, obs: Observation, result: PushResult | None) -> None:
         """The observation after `result` (the rig's PushResult; None: the first)."""
         ep, steps = self.trial.episode, self.ep.steps
         est = ep.controller.estimator
