@@ -13,7 +13,7 @@ from pushaff.logs.reader import CorruptLogError, check_head, read_records  # noq
 
 
 # ---- CLI --------------------------------------------------------------------------------
-def describe(path) -> str:
+def describe(path: str | Path) -> str:
     """Topics, message counts, duration, metadata and summary of a log, as text."""
     records, complete = read_records(path)
     counts: dict[tuple[str, str], int] = {}
@@ -34,7 +34,7 @@ def describe(path) -> str:
     return "\n".join(lines)
 
 
-def status_line(path) -> tuple[str, bool]:
+def status_line(path: str | Path) -> tuple[str, bool]:
     """One line about a log (OK / UNFINISHED / CORRUPT / UNREADABLE, messages, duration,
     object, summary) and whether it is usable (not corrupt nor unreadable)."""
     try:

@@ -35,7 +35,7 @@ class CorruptLogError(InputFileError):
     a finished file present): not merely unfinished; the message names the file."""
 
 
-def _ends_with_magic(path) -> bool:
+def _ends_with_magic(path: str | Path) -> bool:
     """Whether the file ends with MCAP's magic: the writer finished it (a file cut short by
     a crash, or a copy of one still being written, does not)."""
     with open(path, "rb") as f:
@@ -46,7 +46,7 @@ def _ends_with_magic(path) -> bool:
         return f.read() == MCAP_MAGIC
 
 
-def _summary_crc(path, footer: Footer) -> int:
+def _summary_crc(path: str | Path, footer: Footer) -> int:
     """The summary CRC of the file as it is, to compare with the footer's (the reader checks
     the data section's, not the summary's): CRC32 from the summary's start to the footer's
     summary_crc field; the footer's own value where it has none."""
@@ -93,7 +93,7 @@ class _Decoder:
                              always_print_fields_with_no_presence=True)
 
 
-def read_records(path) -> tuple[list[Record], bool]:
+def read_records(path: str | Path) -> tuple[list[Record], bool]:
     """All messages in file order, decoded, and whether the file was finished.
 
     A file cut short by a crash is read sequentially up to the last complete chunk (with a
@@ -250,7 +250,7 @@ def _attach(step: Step, topic: str, msg: dict) -> None:
         step.metrics.update({k: math.nan if v is None else v for k, v in msg["values"].items()})
 
 
-def check_head(path, head: dict | None) -> dict:
+def check_head(path: str | Path, head: dict | None) -> dict:
     """A log's /pushaff/metadata message, if there is one and its format version is one
     this pushaff reads; else InputFileError naming the file. The one check of every reader
     (read_episode, pushaff.logs.render.load, the status lines of `python -m pushaff.logs`)."""
@@ -265,7 +265,7 @@ def check_head(path, head: dict | None) -> dict:
     return head
 
 
-def read_episode(path) -> Episode:
+def read_episode(path: str | Path) -> Episode:
     """The episode in a log: metadata, object, goal and one Step per observation."""
     records, complete = read_records(path)
     head, summary, steps = None, None, []

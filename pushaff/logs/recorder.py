@@ -6,7 +6,8 @@ import json
 import sys
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING
+from types import TracebackType
+from typing import TYPE_CHECKING, Any
 
 import foxglove
 import numpy as np
@@ -62,7 +63,8 @@ class LiveView:
     the Foxglove app connected to ws://host:port (`viz=live`). One per run; binds to
     loopback unless told otherwise; `port=0` picks a free one (`.port`)."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 8765, name: str = "pushaff"):
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765, name: str = "pushaff"
+                 ) -> None:
         self.context = foxglove.Context()
         try:
             self.server = foxglove.start_server(name=name, host=host, port=port,
@@ -116,9 +118,9 @@ class EpisodeRecorder:
     32FC1 (metres, exact) or 16UC1 (millimetres, a third of the size compressed).
     """
 
-    def __init__(self, path, metadata: dict, shape: Shape, goal: np.ndarray,
+    def __init__(self, path: str | Path, metadata: dict, shape: Shape, goal: np.ndarray,
                  flush_every: int = 20, live: LiveView | None = None,
-                 depth_encoding: str = "32FC1"):
+                 depth_encoding: str = "32FC1") -> None:
         if depth_encoding not in ("32FC1", "16UC1"):
             raise ValueError(f"depth_encoding {depth_encoding!r}: one of 32FC1, 16UC1")
         self.path = Path(path)
@@ -164,7 +166,7 @@ class EpisodeRecorder:
         self._last_ns = ns
         return ns
 
-    def _write(self, topic: str, ns: int, msg) -> None:
+    def _write(self, topic: str, ns: int, msg: Any) -> None:
         """A Foxglove message object (protobuf) or a dict (JSON)."""
         if self._closed:
             raise RuntimeError(f"episode log {self.path} is closed")
@@ -370,6 +372,7 @@ class EpisodeRecorder:
     def __enter__(self) -> EpisodeRecorder:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
         # an episode that died still gets a finished file, with the error as its summary
         self.close(None if exc is None else {"error": repr(exc)})

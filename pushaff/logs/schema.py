@@ -11,6 +11,7 @@ from typing import Any
 import foxglove
 import numpy as np
 from foxglove import messages as fm
+from numpy.typing import ArrayLike
 
 FORMAT_VERSION = 2  # 1: Foxglove's schemas as JSON (the first log writer), still read
 READABLE_VERSIONS = (1, 2)
@@ -20,7 +21,7 @@ STATE_NAMES = ("px", "py", "theta", "cx", "cy", "l", "mu")
 
 
 # ---- JSON schemas of the /pushaff messages -----------------------------------------------
-def _obj(title: str | None = None, **props) -> dict:
+def _obj(title: str | None = None, **props: dict) -> dict:
     s: dict[str, Any] = {"type": "object", "properties": props}
     if title:
         s["title"] = title
@@ -127,17 +128,17 @@ def _jsonable(v: Any, strict: bool = True) -> Any:
     return str(v)
 
 
-def _flat(a) -> list | None:
+def _flat(a: ArrayLike | None) -> list | None:
     """A numeric array as a flat row-major list of floats (None stays None)."""
     return None if a is None else _jsonable(np.asarray(a, dtype=float).ravel())
 
 
-def _xy(a) -> list[dict]:
+def _xy(a: ArrayLike) -> list[dict]:
     """(n, 2) points as [{x, y}, ...]."""
     return [{"x": x, "y": y} for x, y in _jsonable(np.asarray(a, float).reshape(-1, 2))]
 
 
-def _array(v, shape: tuple | None = None) -> np.ndarray | None:
+def _array(v: list | None, shape: tuple | None = None) -> np.ndarray | None:
     """Back from a flat list; null entries are NaN."""
     if v is None:
         return None
@@ -145,12 +146,12 @@ def _array(v, shape: tuple | None = None) -> np.ndarray | None:
     return a.reshape(shape) if shape is not None else a
 
 
-def _points(v) -> np.ndarray | None:
+def _points(v: list[dict] | None) -> np.ndarray | None:
     """Back from [{x, y}, ...] to (n, 2)."""
     return None if v is None else _array([[p["x"], p["y"]] for p in v], (-1, 2))
 
 
-def _plan_value(key: str, v):
+def _plan_value(key: str, v: Any) -> Any:
     """A plan entry in its logged form: declared keys as the schema says, extras as JSON."""
     if key == "candidates":
         return _xy(v)
@@ -161,7 +162,7 @@ def _plan_value(key: str, v):
     return _jsonable(v)
 
 
-def _field_schema(v) -> dict | None:
+def _field_schema(v: object) -> dict | None:
     """Schema of a plain JSON value for a declared field, None for composite ones."""
     if isinstance(v, bool):
         return _BOOL
@@ -175,11 +176,11 @@ def _stamp(ns: int) -> fm.Timestamp:
     return fm.Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
 
 
-def _vec3(x=0.0, y=0.0, z=0.0) -> fm.Vector3:
+def _vec3(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> fm.Vector3:
     return fm.Vector3(x=float(x), y=float(y), z=float(z))
 
 
-def _point3(x=0.0, y=0.0, z=0.0) -> fm.Point3:
+def _point3(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> fm.Point3:
     return fm.Point3(x=float(x), y=float(y), z=float(z))
 
 
@@ -206,49 +207,52 @@ def _matrix_quat(R: np.ndarray) -> fm.Quaternion:
     return fm.Quaternion(**dict(zip("xyzw", map(float, q), strict=True)))
 
 
-def _pose(x=0.0, y=0.0, z=0.0, theta=0.0) -> fm.Pose:
+def _pose(x: float = 0.0, y: float = 0.0, z: float = 0.0, theta: float = 0.0) -> fm.Pose:
     return fm.Pose(position=_vec3(x, y, z), orientation=_yaw_quat(theta))
 
 
-def _color(r, g, b, a=1.0) -> fm.Color:
+def _color(r: float, g: float, b: float, a: float = 1.0) -> fm.Color:
     return fm.Color(r=float(r), g=float(g), b=float(b), a=float(a))
 
 
-def _transform(ns: int, child: str, translation, rotation) -> fm.FrameTransform:
+def _transform(ns: int, child: str, translation: fm.Vector3, rotation: fm.Quaternion
+               ) -> fm.FrameTransform:
     return fm.FrameTransform(timestamp=_stamp(ns), parent_frame_id=WORLD, child_frame_id=child,
                              translation=translation, rotation=rotation)
 
 
-def _entity(ns: int, id: str, **prims) -> fm.SceneEntity:
+def _entity(ns: int, id: str, **prims: list) -> fm.SceneEntity:
     """A world-frame SceneEntity (no primitives: it replaces, so removes, an old one)."""
     return fm.SceneEntity(timestamp=_stamp(ns), frame_id=WORLD, id=id,
                           lifetime=fm.Duration(sec=0, nsec=0), frame_locked=False, **prims)
 
 
-def _loop(pts: np.ndarray, z: float, color, thickness: float = 0.002) -> fm.LinePrimitive:
+def _loop(pts: np.ndarray, z: float, color: fm.Color, thickness: float = 0.002) -> fm.LinePrimitive:
     return fm.LinePrimitive(type=fm.LinePrimitiveLineType.LineLoop, pose=_pose(),
                             thickness=thickness, scale_invariant=False,
                             points=[_point3(x, y, z) for x, y in pts], color=color)
 
 
-def _sphere(xy, z: float, diameter: float, color) -> fm.SpherePrimitive:
+def _sphere(xy: np.ndarray, z: float, diameter: float, color: fm.Color
+            ) -> fm.SpherePrimitive:
     return fm.SpherePrimitive(pose=_pose(xy[0], xy[1], z),
                               size=_vec3(diameter, diameter, diameter), color=color)
 
 
-def _text(xy, z: float, text: str, color) -> fm.TextPrimitive:
+def _text(xy: np.ndarray, z: float, text: str, color: fm.Color) -> fm.TextPrimitive:
     return fm.TextPrimitive(pose=_pose(xy[0], xy[1], z), billboard=True, font_size=12.0,
                             scale_invariant=True, color=color, text=text)
 
 
-def _arrow(start, vec, z: float, color) -> fm.ArrowPrimitive:
+def _arrow(start: np.ndarray, vec: np.ndarray, z: float, color: fm.Color
+           ) -> fm.ArrowPrimitive:
     length = float(np.hypot(*vec))
     return fm.ArrowPrimitive(pose=_pose(start[0], start[1], z, math.atan2(vec[1], vec[0])),
                              shaft_length=0.75 * length, shaft_diameter=0.003,
                              head_length=0.25 * length, head_diameter=0.008, color=color)
 
 
-def _score_color(good: float):
+def _score_color(good: float) -> fm.Color:
     """Red (worst, 0) to green (best, 1); grey for unknown."""
     if not math.isfinite(good):
         return _color(0.6, 0.6, 0.6)
@@ -269,7 +273,7 @@ def _raw_image(ns: int, img: np.ndarray, encoding: str) -> fm.RawImage:
                        encoding=encoding, step=img.nbytes // h, data=img.tobytes())
 
 
-def depth_image(ns: int, depth, encoding: str) -> fm.RawImage:
+def depth_image(ns: int, depth: ArrayLike, encoding: str) -> fm.RawImage:
     """32FC1: metres as they are (NaN holes kept); 16UC1: millimetres, holes 0."""
     if encoding == "16UC1":
         mm = np.nan_to_num(np.asarray(depth, float) * 1e3, nan=0.0, posinf=0.0)
