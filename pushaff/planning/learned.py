@@ -18,8 +18,10 @@ model=affordance`.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import torch
 import torch.nn.functional as F
 
@@ -48,7 +50,7 @@ def encoding_channels(topdown: np.ndarray) -> np.ndarray:
 
 
 def contact_pixels(points: np.ndarray, theta: float, centroid: np.ndarray, size: int = 100,
-                   extent: float = 0.2):
+                   extent: float = 0.2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Object-frame points -> (rows, cols, valid) of the raster at theta around centroid."""
     px = extent / size
     w = rotate(np.asarray(points, float) - centroid, np.asarray(theta, float))
@@ -58,7 +60,8 @@ def contact_pixels(points: np.ndarray, theta: float, centroid: np.ndarray, size:
     return row, col, valid
 
 
-def centroid_motion_from_origin(motion: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
+def centroid_motion_from_origin(motion: np.ndarray, theta: npt.ArrayLike,
+                                centroid: np.ndarray) -> np.ndarray:
     """(..., 3) origin motion in the object frame -> centroid motion in the image frame."""
     motion = np.asarray(motion, float)
     dth = motion[..., 2]
@@ -67,7 +70,8 @@ def centroid_motion_from_origin(motion: np.ndarray, theta, centroid: np.ndarray)
     return np.concatenate([rotate(d_obj, np.asarray(theta, float)), dth[..., None]], axis=-1)
 
 
-def origin_motion_from_centroid(motion: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
+def origin_motion_from_centroid(motion: np.ndarray, theta: npt.ArrayLike,
+                                centroid: np.ndarray) -> np.ndarray:
     """Inverse of centroid_motion_from_origin."""
     motion = np.asarray(motion, float)
     dth = motion[..., 2]
@@ -76,12 +80,17 @@ def origin_motion_from_centroid(motion: np.ndarray, theta, centroid: np.ndarray)
     return np.concatenate([d_obj - rotate(c, dth) + c, dth[..., None]], axis=-1)
 
 
-def com_image(com: np.ndarray, theta, centroid: np.ndarray) -> np.ndarray:
+def com_image(com: np.ndarray, theta: npt.ArrayLike, centroid: np.ndarray) -> np.ndarray:
     """Object-frame COM -> image frame, relative to the raster centre (the centroid)."""
     return rotate(np.asarray(com, float) - centroid, np.asarray(theta, float))
 
 
-def head_plan(net: AffordanceNet, rows, cols, size: int):
+# (input rows, input columns, per conv its window indices): where head_at_pixels runs
+HeadPlan = tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]
+
+
+def head_plan(net: AffordanceNet, rows: npt.ArrayLike, cols: npt.ArrayLike, size: int
+              ) -> HeadPlan:
     """Where head_at_pixels evaluates the head for pixels (rows, cols) (K,) of a size x size
     encoding: (input pixels (rows, cols) on the image, and per conv the indices of its
     k x k input windows (pixel, kernel row, kernel column) into its input's pixels: the
@@ -118,7 +127,7 @@ def head_plan(net: AffordanceNet, rows, cols, size: int):
 
 
 def head_at_pixels(net: AffordanceNet, encoding: torch.Tensor, com: torch.Tensor,
-                   plan) -> torch.Tensor:
+                   plan: HeadPlan) -> torch.Tensor:
     """net.forward_at for one image at the pixels of `plan` (head_plan) -> (1, K, 10, 3),
     each head layer computed once per pixel it is needed at rather than once per patch.
 
@@ -150,7 +159,8 @@ def head_at_pixels(net: AffordanceNet, encoding: torch.Tensor, com: torch.Tensor
     return x.reshape(1, -1, N_PUSHES, 3)
 
 
-def load_checkpoint(path: str | Path | None = None, map_location="cpu"):
+def load_checkpoint(path: str | Path | None = None, map_location: str | torch.device = "cpu"
+                    ) -> tuple[AffordanceNet, dict[str, Any]]:
     """(AffordanceNet in eval mode, checkpoint dict) from a plain torch file."""
     path = Path(path) if path is not None else DEFAULT_CHECKPOINT
     hint = ("train with `python -m training model=affordance data=<dataset.h5>` (it exports "
@@ -182,8 +192,9 @@ class LearnedAffordance:
 
     def __init__(self, shape: Shape, checkpoint: str | Path | AffordanceNet | None = None,
                  pusher_radius: float = 0.0047, size: int = 100, extent: float = 0.2,
-                 cache_size: int = 64):
+                 cache_size: int = 64) -> None:
         self.shape = shape
+        self.meta: dict[str, Any]  # the checkpoint's (size, extent, ...)
         if isinstance(checkpoint, AffordanceNet):
             self.net, self.meta = checkpoint.eval(), {}
         else:

@@ -11,32 +11,36 @@ import math
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
 from pushaff.core.geometry import to_world
+from pushaff.objects.shape import Shape
 
 H, W = 106, 128
 RES = 0.3 / 42.4  # m per pixel
 CENTRE = np.array([W / 2.0, H / 2.0])  # (column, row) of the centroid
 
 
-def centroid_world(shape, pose) -> np.ndarray:
+def centroid_world(shape: Shape, pose: npt.ArrayLike) -> np.ndarray:
     """World position of the outline's area centroid at `pose`."""
     return to_world(np.asarray(pose, float), np.asarray(shape.centroid, float)[None])[0]
 
 
-def world_to_px(xy, centre_world, res: float = RES) -> np.ndarray:
+def world_to_px(xy: npt.ArrayLike, centre_world: npt.ArrayLike, res: float = RES
+                ) -> np.ndarray:
     """World points (..., 2) -> pixels (column, row) of the image centred at `centre_world`."""
     d = np.asarray(xy, float) - np.asarray(centre_world, float)
     return np.stack([CENTRE[0] - d[..., 1] / res, CENTRE[1] - d[..., 0] / res], -1)
 
 
-def px_to_world(px, centre_world, res: float = RES) -> np.ndarray:
+def px_to_world(px: npt.ArrayLike, centre_world: npt.ArrayLike, res: float = RES
+                ) -> np.ndarray:
     px = np.asarray(px, float)
     return np.stack([(CENTRE[1] - px[..., 1]) * res, (CENTRE[0] - px[..., 0]) * res],
                     -1) + np.asarray(centre_world, float)
 
 
-def mask_of(shape, pose, res: float = RES) -> tuple[np.ndarray, np.ndarray]:
+def mask_of(shape: Shape, pose: npt.ArrayLike, res: float = RES) -> tuple[np.ndarray, np.ndarray]:
     """(the centred (H, W) bool mask of `shape` at `pose`, the centroid in world metres)."""
     c = centroid_world(shape, pose)
     px = world_to_px(to_world(np.asarray(pose, float), shape.outline), c, res)
@@ -61,7 +65,8 @@ def mask_from_view(view: np.ndarray, extent: float, res: float = RES) -> np.ndar
     return out >= 0.5
 
 
-def goal_image(mask: np.ndarray, dtheta: float, dxy_world, res: float = RES) -> np.ndarray:
+def goal_image(mask: np.ndarray, dtheta: float, dxy_world: np.ndarray, res: float = RES
+               ) -> np.ndarray:
     """The sub-goal image: `mask` rotated by `dtheta` (rad, counter-clockwise) about the
     image centre, then shifted by the world displacement `dxy_world` (m)."""
     m = cv2.getRotationMatrix2D((float(CENTRE[0]), float(CENTRE[1])), math.degrees(dtheta), 1.0)
@@ -71,13 +76,14 @@ def goal_image(mask: np.ndarray, dtheta: float, dxy_world, res: float = RES) -> 
     return out > 0.5
 
 
-def action_vector(start_px, end_px) -> np.ndarray:
+def action_vector(start_px: npt.ArrayLike, end_px: npt.ArrayLike) -> np.ndarray:
     """The network's action input [sx/W, sy/H, ex/W, ey/H] (..., 4)."""
     s, e = np.asarray(start_px, float), np.asarray(end_px, float)
     return np.concatenate([s / (W, H), e / (W, H)], -1).astype(np.float32)
 
 
-def com_label(shape, pose, com, centre_world) -> np.ndarray:
+def com_label(shape: Shape, pose: npt.ArrayLike, com: npt.ArrayLike,
+              centre_world: npt.ArrayLike) -> np.ndarray:
     """The COM in normalised pixels (column / W, row / H) of the image centred there."""
     cw = to_world(np.asarray(pose, float), np.asarray(com, float)[None])[0]
     return (world_to_px(cw, centre_world) / (W, H)).astype(np.float32)

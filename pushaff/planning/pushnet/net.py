@@ -16,13 +16,16 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+# an LSTM's (h, c) after the executed pushes
+State = tuple[torch.Tensor, torch.Tensor]
+
 FEAT = 128
 HIDDEN = 80
 
 
 class PushNet(nn.Module):
-    def __init__(self, memory: bool = True, channels=(16, 16, 32, 32), coords: bool = False,
-                 com: bool = True):
+    def __init__(self, memory: bool = True, channels: tuple[int, ...] = (16, 16, 32, 32),
+                 coords: bool = False, com: bool = True) -> None:
         super().__init__()
         # coords: two more input channels, the pixel's normalised row and column
         # (CoordConv), so that the max-pooled features carry the mask's extent, i.e. its
@@ -60,11 +63,12 @@ class PushNet(nn.Module):
         c = torch.linspace(-1, 1, w, dtype=x.dtype).view(1, 1, 1, w).expand(n, 1, h, w)
         return torch.cat([r, c], 1)
 
-    def zero_state(self, batch: int = 1):
+    def zero_state(self, batch: int = 1) -> State:
         z = torch.zeros(1, batch, HIDDEN)
         return (z, z.clone())
 
-    def _predict(self, f_cur, actions, state):
+    def _predict(self, f_cur: torch.Tensor, actions: torch.Tensor, state: State | None
+                 ) -> tuple[torch.Tensor, torch.Tensor | None, State | None]:
         """f_cur (B, T, 128), actions (B, T, 4) -> (f_pred, com or None, new state)."""
         x = torch.cat([f_cur, self.act(actions)], -1)
         if not self.memory:
@@ -73,14 +77,15 @@ class PushNet(nn.Module):
         out, new = self.lstm(self.fuse(x), state)
         return self.next(out), self._com(out), new
 
-    def _com(self, h):
+    def _com(self, h: torch.Tensor) -> torch.Tensor | None:
         return None if self.com is None else torch.sigmoid(self.com(h))
 
-    def error(self, f_pred, f_goal) -> torch.Tensor:
+    def error(self, f_pred: torch.Tensor, f_goal: torch.Tensor) -> torch.Tensor:
         return torch.sigmoid(self.err((f_pred - f_goal).abs()))
 
     # ---- training: whole sequences ------------------------------------------------
-    def forward(self, cur, goal, actions):
+    def forward(self, cur: torch.Tensor, goal: torch.Tensor, actions: torch.Tensor
+                ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
         """cur, goal (B, T, 1, H, W), actions (B, T, 4) -> (e (B, T, 3), com (B, T, 2),
         f_pred (B, T, 128)); the memory starts at zero for every sequence."""
         b, t = actions.shape[:2]
@@ -92,7 +97,8 @@ class PushNet(nn.Module):
 
     # ---- planning ------------------------------------------------------------------
     @torch.no_grad()
-    def score(self, f_cur, f_goal, actions, state=None) -> torch.Tensor:
+    def score(self, f_cur: torch.Tensor, f_goal: torch.Tensor, actions: torch.Tensor,
+              state: State | None = None) -> torch.Tensor:
         """Remaining error (N, 3) of N candidate actions (N, 4) from the one current
         feature f_cur (1, 128) towards f_goal (1, 128), all from memory `state`."""
         n = actions.shape[0]
@@ -104,7 +110,8 @@ class PushNet(nn.Module):
         return self.error(f_pred[:, 0], f_goal)
 
     @torch.no_grad()
-    def step(self, f_cur, action, state=None):
+    def step(self, f_cur: torch.Tensor, action: torch.Tensor, state: State | None = None
+             ) -> State | None:
         """The memory after the executed push `action` (1, 4) from feature f_cur (1, 128)."""
         if not self.memory:
             return None

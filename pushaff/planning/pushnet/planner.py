@@ -14,17 +14,25 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 import torch
 
 from pushaff.core.errors import ConfigError, InputFileError
 from pushaff.core.geometry import wrap
 from pushaff.core.paths import PROJECT_ROOT
-from pushaff.planning.planner import Plan, register_planner
+from pushaff.planning.planner import Plan, PlannerConfig, register_planner
 from pushaff.planning.pushnet import images, released
 from pushaff.planning.pushnet.net import PushNet
 from pushaff.planning.pushnet.sampler import sample_pushes
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
+
+    from pushaff.dynamics.affordance import State
+    from pushaff.objects.shape import Shape
 
 DEFAULT_CHECKPOINT = PROJECT_ROOT / "pushaff" / "assets" / "checkpoints" / "pushnet.pt"
 
@@ -39,7 +47,7 @@ class PushNetConfig:
     pusher_radius: float = 0.0047
     px_size: float = images.RES  # m per pixel of the mask frame (docs/guide/pushnet.md)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if int(self.candidates) < 1:
             raise ConfigError(f"planner.candidates={self.candidates}: must be >= 1")
         if not self.px_size > 0:
@@ -48,7 +56,7 @@ class PushNetConfig:
             raise ConfigError("planner.subgoal_pos and subgoal_rot_deg must be > 0")
 
 
-def save_net(net: PushNet, path, **meta) -> Path:
+def save_net(net: PushNet, path: str | Path, **meta: Any) -> Path:
     """The plain-torch export: weights, the memory and coords flags and `meta` (how it was
     made)."""
     path = Path(path)
@@ -57,7 +65,7 @@ def save_net(net: PushNet, path, **meta) -> Path:
     return path
 
 
-def load_net(path=None) -> PushNet:
+def load_net(path: str | Path | None = None) -> PushNet:
     """The net of a plain-torch export (save_net; None: the committed one) or of a
     checkpoint the Push-Net authors released (`pushaff.planning.pushnet.released`); another kind of
     file, or weights of another layout, an InputFileError naming it."""
@@ -88,7 +96,8 @@ def load_net(path=None) -> PushNet:
     return net.eval()
 
 
-def subgoal(delta_xy, dtheta, step_pos: float, step_rot: float):
+def subgoal(delta_xy: npt.ArrayLike, dtheta: npt.ArrayLike, step_pos: float, step_rot: float
+            ) -> tuple[np.ndarray, float]:
     """The sub-goal (dxy, dtheta): at most `step_pos` m and `step_rot` rad toward the goal."""
     d = np.asarray(delta_xy, float)
     n = float(np.linalg.norm(d))
@@ -104,25 +113,27 @@ def _tensor(mask: np.ndarray) -> torch.Tensor:
 class PushNetPlanner:
     """plan(state, goal) -> Plan, as the contact-reasoning planner (pushaff.planning.planner)."""
 
-    def __init__(self, shape, net: PushNet, cfg: PushNetConfig, rng: np.random.Generator):
+    def __init__(self, shape: Shape, net: PushNet, cfg: PushNetConfig,
+                 rng: np.random.Generator) -> None:
         self.shape, self.net, self.cfg, self.rng = shape, net.eval(), cfg, rng
         self.memory = net.zero_state() if net.memory else None
 
-    def costs(self, mask, goal_mask, starts, ends) -> np.ndarray:
+    def costs(self, mask: np.ndarray, goal_mask: np.ndarray, starts: np.ndarray,
+              ends: np.ndarray) -> np.ndarray:
         """e_w + e_x + e_y of each candidate (pixels), from the current memory."""
         return self._costs(self._features(mask, goal_mask), starts, ends)
 
-    def _features(self, mask, goal_mask) -> torch.Tensor:
+    def _features(self, mask: np.ndarray, goal_mask: np.ndarray) -> torch.Tensor:
         """(2, 128): the current and the goal image's features, shared by all candidates."""
         with torch.no_grad():
             return self.net.features(torch.cat([_tensor(mask), _tensor(goal_mask)]))
 
-    def _costs(self, f, starts, ends) -> np.ndarray:
+    def _costs(self, f: torch.Tensor, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
         with torch.no_grad():
             a = torch.from_numpy(images.action_vector(starts, ends))
             return self.net.score(f[:1], f[1:], a, self.memory).sum(1).numpy()
 
-    def current_mask(self, state) -> tuple[np.ndarray, np.ndarray]:
+    def current_mask(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """(the centred mask, its centre in world metres): the frame's own top-down mask
         where the estimator gives one (estimation=perceived), else the outline it knows
         rasterised at its pose."""
@@ -133,7 +144,7 @@ class PushNetPlanner:
                 return mask, np.asarray(state.view_centre, float)
         return images.mask_of(self.shape, np.asarray(state.pose, float), self.cfg.px_size)
 
-    def plan(self, state, goal) -> Plan:
+    def plan(self, state: State, goal: np.ndarray) -> Plan:
         t0 = time.perf_counter()
         pose, goal = np.asarray(state.pose, float), np.asarray(goal, float)
         mask, c = self.current_mask(state)
@@ -158,7 +169,8 @@ class PushNetPlanner:
 
 
 @register_planner("pushnet")
-def pushnet(planner_cfg, pcfg, shape, rng) -> PushNetPlanner:
+def pushnet(planner_cfg: DictConfig, pcfg: PlannerConfig, shape: Shape,
+            rng: np.random.Generator) -> PushNetPlanner:
     cfg = PushNetConfig(checkpoint=planner_cfg.get("checkpoint"),
                         candidates=int(planner_cfg.get("candidates", 1000)),
                         subgoal_pos=float(planner_cfg.get("subgoal_pos", 0.05)),

@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import pickle
 import types
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -32,7 +34,7 @@ _ALLOWED = {("collections", "OrderedDict"), ("torch._utils", "_rebuild_tensor"),
 
 
 class _Unpickler(pickle.Unpickler):
-    def find_class(self, module, name):
+    def find_class(self, module: str, name: str) -> Any:
         if (module, name) not in _ALLOWED:
             raise pickle.UnpicklingError(f"{module}.{name} is not part of a checkpoint")
         return super().find_class(module, name)
@@ -45,13 +47,13 @@ _LAYERS = {"linear_act": "act", "linear_img_img": "err", "linear_fnext_out": "ne
            "linear_com_out": "com", **{f"cnn.conv{i + 1}.0": f"cnn.{3 * i}" for i in range(4)}}
 
 
-def is_released(ckpt) -> bool:
+def is_released(ckpt: object) -> bool:
     """Whether a loaded checkpoint dict has the released layout."""
     sd = ckpt.get("state_dict") if isinstance(ckpt, dict) else None
     return isinstance(sd, dict) and "cnn.conv1.0.weight" in sd
 
 
-def read(path) -> dict:
+def read(path: str | Path) -> dict:
     """The checkpoint dict of a released file (legacy or current torch format)."""
     path = Path(path)
     try:
@@ -61,7 +63,7 @@ def read(path) -> dict:
                              f"({type(e).__name__}: {str(e).splitlines()[0][:120]})") from None
 
 
-def variant(state_dict, arch: str = "") -> str:
+def variant(state_dict: Mapping[str, Any], arch: str = "") -> str:
     """'memory+com' (Push-Net), 'memory' (no COM loss or no COM head) or 'nomem'."""
     if not any(k.startswith("lstm.") for k in state_dict):
         return "nomem"
@@ -87,7 +89,7 @@ def _their_key(ours: str) -> str:
     return f"{back[layer]}.{param}" if layer in back else ours
 
 
-def load_released(path, ckpt: dict | None = None) -> PushNet:
+def load_released(path: str | Path, ckpt: dict | None = None) -> PushNet:
     """The PushNet holding a released checkpoint's weights, in eval mode, with
     `net.released` = {file, variant, epoch, arch}."""
     path = Path(path)

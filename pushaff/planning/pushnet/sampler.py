@@ -4,6 +4,8 @@ the image centre, the start a random pixel in the ring between the mask scaled 1
 
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
 
@@ -15,7 +17,8 @@ def _scaled(mask: np.ndarray, s: float) -> np.ndarray:
     return cv2.warpAffine(mask.astype(np.uint8), m, (W, H), flags=cv2.INTER_NEAREST) > 0
 
 
-def regions(mask: np.ndarray, inner=0.9, ring=(1.4, 2.0), pusher_px: int = 1):
+def regions(mask: np.ndarray, inner: float = 0.9, ring: tuple[float, float] = (1.4, 2.0),
+            pusher_px: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """(pixels where a push may end, pixels where it may start), each (n, 2) (col, row).
     Starts keep `pusher_px` pixels off the object (dilated mask)."""
     mask = np.asarray(mask, bool)
@@ -29,7 +32,8 @@ def regions(mask: np.ndarray, inner=0.9, ring=(1.4, 2.0), pusher_px: int = 1):
     return to_px(ends), to_px(starts)
 
 
-def sample_pushes(mask: np.ndarray, n: int, rng: np.random.Generator, **kw):
+def sample_pushes(mask: np.ndarray, n: int, rng: np.random.Generator, **kw: Any
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """(starts, ends): n pixel pairs (n, 2) each; ValueError for a mask with no room."""
     ends, starts = regions(mask, **kw)
     if len(ends) == 0 or len(starts) == 0:
