@@ -13,11 +13,15 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from pushaff.core.errors import UserError
+
+if TYPE_CHECKING:
+    from pushaff.objects.params import ObjectParams
+    from pushaff.rig.base import Placement
 
 
 class DeviceError(UserError):
@@ -110,17 +114,17 @@ class Operator(ABC):
     """Who sets up an episode: places the object on the table."""
 
     @abstractmethod
-    def place(self, shape_name: str, placement) -> None:
+    def place(self, shape_name: str, placement: Placement | None) -> None:
         """Place the object (`placement`: the pose a protocol asks for, or None)."""
 
 
 class ConsolePrompt(Operator):
     """Asks the person at the rig on the console and waits for Enter."""
 
-    def __init__(self, ask: Callable[[str], str] = input):
+    def __init__(self, ask: Callable[[str], str] = input) -> None:
         self.ask = ask
 
-    def place(self, shape_name: str, placement) -> None:
+    def place(self, shape_name: str, placement: Placement | None) -> None:
         where = ""
         if placement is not None:
             x, y, th = np.asarray(placement.pose, float)
@@ -137,7 +141,7 @@ class Tracker(ABC):
     def pose(self) -> np.ndarray | None:
         """(3,) the object's outline-frame pose (x, y, theta) on the table, or None."""
 
-    def params(self):
+    def params(self) -> ObjectParams | None:
         """The object's physical parameters where known (pushaff.objects.params.ObjectParams)."""
         return None
 

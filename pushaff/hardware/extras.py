@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import importlib
+from types import ModuleType
 
 from pushaff.core.errors import ConfigError
 
 EXTRAS = {"pyrealsense2": "realsense", "rtde_control": "ur", "rtde_receive": "ur"}
 
 
-def require_sdk(module: str, what: str):
+def require_sdk(module: str, what: str) -> ModuleType:
     """The SDK module, or a ConfigError naming the pip extra that installs it."""
     try:
         return importlib.import_module(module)

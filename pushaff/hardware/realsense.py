@@ -18,7 +18,8 @@ from pushaff.hardware.extras import require_sdk
 
 class RealSenseCamera(Camera):
     def __init__(self, serial: str | None = None, width: int = 640, height: int = 480,
-                 fps: int = 30, exposure: float | None = 8000.0, timeout_s: float = 2.0):
+                 fps: int = 30, exposure: float | None = 8000.0, timeout_s: float = 2.0
+                 ) -> None:
         rs = self.rs = require_sdk("pyrealsense2", "rig.camera.kind=realsense")
         cfg = rs.config()
         if serial:

@@ -11,9 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from pushaff.core.errors import ConfigError
-from pushaff.hardware.devices import Arm, Move, SafetyError
+from pushaff.hardware.devices import Arm, Move, Progress, SafetyError
 
 
 def _inside(poly: np.ndarray, pt: np.ndarray) -> bool:
@@ -35,7 +36,7 @@ class SafetyLimits:
     height: float = 0.01  # m, the pusher tip's fixed height above the table
     min_height: float = 0.002  # m, the lowest tip height ever commanded
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self.workspace = np.asarray(self.workspace, float)
         if self.workspace.ndim != 2 or self.workspace.shape[1] != 2 or len(self.workspace) < 3:
             raise ConfigError(f"rig.safety.workspace must be >= 3 [x, y] vertices, got "
@@ -46,10 +47,10 @@ class SafetyLimits:
             raise ConfigError(f"rig.safety.height={self.height} m is below min_height="
                               f"{self.min_height} m")
 
-    def contains(self, xy) -> bool:
+    def contains(self, xy: npt.ArrayLike) -> bool:
         return _inside(self.workspace, np.asarray(xy, float)[:2])
 
-    def check_push(self, start_xy, end_xy, speed: float) -> None:
+    def check_push(self, start_xy: np.ndarray, end_xy: np.ndarray, speed: float) -> None:
         """SafetyError unless the whole line and the speed are within the limits."""
         if speed > self.max_speed:
             raise SafetyError(f"push speed {speed} m/s exceeds rig.safety.max_speed="
@@ -70,11 +71,12 @@ class DryRunArm(Arm):
     """Wraps an arm (or none) and never moves it: each push is reported as executed along
     its line at the commanded speed, so a run plans, logs and draws as usual."""
 
-    def __init__(self, arm: Arm | None = None, home=(0.0, 0.0, 0.1)):
+    def __init__(self, arm: Arm | None = None, home: npt.ArrayLike = (0.0, 0.0, 0.1)) -> None:
         self.arm, self._tip = arm, np.asarray(home, float)
         self.commands: list[tuple[np.ndarray, np.ndarray, float]] = []
 
-    def move_line(self, start, end, speed, on_progress=None) -> Move:
+    def move_line(self, start: np.ndarray, end: np.ndarray, speed: float,
+                  on_progress: Progress | None = None) -> Move:
         start, end = np.asarray(start, float), np.asarray(end, float)
         self.commands.append((start, end, float(speed)))
         length = float(np.linalg.norm(end - start))

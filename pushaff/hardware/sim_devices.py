@@ -18,13 +18,28 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pushaff.hardware.devices import Arm, Camera, DeviceError, Frame, Move, Operator, Tracker
+from pushaff.hardware.devices import (
+    Arm,
+    Camera,
+    DeviceError,
+    Frame,
+    Move,
+    Operator,
+    Progress,
+    Tracker,
+)
 from pushaff.rig.sim_rig import add_residual, latency_taker
 from pushaff.sim import SimConfig, SimWorld
 from pushaff.sim.realism import Realism
+
+if TYPE_CHECKING:
+    from pushaff.objects.params import ObjectParams
+    from pushaff.objects.shape import Shape
+    from pushaff.rig.base import Placement
 
 log = logging.getLogger(__name__)
 _RETRIES = 10  # backing off 2 mm each, as SimRig does
@@ -35,20 +50,22 @@ class SimBench:
     realism knobs (`realism`: a `Realism`; None: none; its SimConfig fields are the
     caller's to merge into `cfg`, as `pushaff.hardware.rig` does)."""
 
-    def __init__(self, cfg: SimConfig, realism: Realism | None = None):
+    def __init__(self, cfg: SimConfig, realism: Realism | None = None) -> None:
         self.cfg = cfg
         self.realism = realism or Realism(None)
         self.draws = self.realism.draw(0, "")
         self.world = SimWorld(cfg)
         self.time = 0.0
         self.yaw_offset = 0.0  # the turn of the frame the world runs the push in, if any
-        self.stale = None  # (object pose, pusher xy) the next frame shows (realism.latency)
-        self.before = None  # the object's pose before the push not yet retracted from
-        self.params = None
-        self._loaded = None
-        self._l = None
+        # (object pose, pusher xy) the next frame shows (realism.latency)
+        self.stale: tuple | None = None
+        # the object's pose before the push not yet retracted from
+        self.before: np.ndarray | None = None
+        self.params: ObjectParams | None = None
+        self._loaded: tuple | None = None
+        self._l: float | None = None
 
-    def place(self, shape, placement) -> None:
+    def place(self, shape: Shape, placement: Placement) -> None:
         self.draws = d = self.realism.draw(placement.seed or 0, shape.name)
         params = dataclasses.replace(  # the drawn pusher friction is the truth
             placement.params, mu_pusher=placement.params.mu_pusher * d.mu_pusher_scale)
@@ -88,7 +105,7 @@ class SimCamera(Camera):
     """Renders the world's camera; `depth_format` "float" (float32 metres, scale 1, the
     sim rig's frames exactly) or "z16" (uint16 millimetres, as a RealSense streams)."""
 
-    def __init__(self, bench: SimBench, depth_format: str = "float"):
+    def __init__(self, bench: SimBench, depth_format: str = "float") -> None:
         if depth_format not in ("float", "z16"):
             raise ValueError(f"depth_format {depth_format!r}: one of float, z16")
         self.bench, self.depth_format = bench, depth_format
@@ -111,10 +128,11 @@ class SimArm(Arm):
     estimate was off) is backed off 2 mm at a time, as the pusher's compliance would let a
     real push start; the move must be at the world's push speed."""
 
-    def __init__(self, bench: SimBench):
+    def __init__(self, bench: SimBench) -> None:
         self.bench = bench
 
-    def move_line(self, start, end, speed, on_progress=None) -> Move:
+    def move_line(self, start: np.ndarray, end: np.ndarray, speed: float,
+                  on_progress: Progress | None = None) -> Move:
         w, c = self.bench.world, self.bench.cfg
         if not math.isclose(speed, c.push_speed, rel_tol=1e-9):
             raise DeviceError(f"SimArm: speed {speed} m/s differs from the simulated "
@@ -186,11 +204,11 @@ class SimArm(Arm):
 class SimOperator(Operator):
     """Answers the placement prompt: puts the object where the protocol asks."""
 
-    def __init__(self, bench: SimBench):
+    def __init__(self, bench: SimBench) -> None:
         self.bench = bench
         self.prompts: list[str] = []
 
-    def place(self, shape_name: str, placement) -> None:
+    def place(self, shape_name: str, placement: Placement | None) -> None:
         if placement is None:
             raise DeviceError("hardware_sim: the simulated operator needs a Placement")
         self.prompts.append(f"place '{shape_name}' at {np.round(placement.pose, 4).tolist()}")
@@ -201,7 +219,7 @@ class SimTracker(Tracker):
     """Motion capture of the simulated rig: the true pose (plus optional noise, seeded)."""
 
     def __init__(self, bench: SimBench, pos_std: float = 0.0, rot_std_deg: float = 0.0,
-                 seed: int = 0):
+                 seed: int = 0) -> None:
         self.bench, self.std = bench, np.array([pos_std, pos_std, np.radians(rot_std_deg)])
         self.rng = np.random.default_rng(seed)
 
@@ -209,7 +227,7 @@ class SimTracker(Tracker):
         p = self.bench.world.object_pose()
         return p + self.rng.normal(0.0, self.std) if self.std.any() else p
 
-    def params(self):
+    def params(self) -> ObjectParams | None:
         return self.bench.params
 
     def limit_surface_ratio(self) -> float:

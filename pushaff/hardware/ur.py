@@ -8,17 +8,19 @@ SDK and PUSHAFF_UR_HOST set). Another arm (ABB, as in the paper) implements
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 
-from pushaff.hardware.devices import Arm, DeviceError, Move
+from pushaff.hardware.devices import Arm, DeviceError, Move, Progress
 from pushaff.hardware.extras import require_sdk
 
 
 class URArm(Arm):
-    def __init__(self, host: str, tool_rotvec=(np.pi, 0.0, 0.0), acceleration: float = 0.5,
-                 approach_height: float = 0.05, park=(0.3, -0.3, 0.25),
-                 travel_speed: float = 0.1):
+    def __init__(self, host: str, tool_rotvec: Sequence[float] = (np.pi, 0.0, 0.0),
+                 acceleration: float = 0.5, approach_height: float = 0.05,
+                 park: npt.ArrayLike = (0.3, -0.3, 0.25), travel_speed: float = 0.1) -> None:
         ctrl = require_sdk("rtde_control", "rig.arm.kind=ur")
         recv = require_sdk("rtde_receive", "rig.arm.kind=ur")
         try:
@@ -30,7 +32,7 @@ class URArm(Arm):
         self.acc, self.up, self.travel = acceleration, approach_height, travel_speed
         self.park, self._parked = np.asarray(park, float), False
 
-    def _pose(self, xyz) -> list:
+    def _pose(self, xyz: np.ndarray) -> list:
         return [float(v) for v in xyz] + self.rot
 
     def _check(self) -> None:
@@ -40,13 +42,14 @@ class URArm(Arm):
                               f"(safety mode {self.r.getSafetyMode()}); clear it on the "
                               "pendant before the next episode")
 
-    def _move(self, xyz, speed: float) -> None:
+    def _move(self, xyz: np.ndarray, speed: float) -> None:
         self._check()
         if not self.c.moveL(self._pose(xyz), speed, self.acc):
             self._check()
             raise DeviceError(f"UR arm at {self.host}: moveL to {list(xyz)} refused")
 
-    def move_line(self, start, end, speed, on_progress=None) -> Move:
+    def move_line(self, start: np.ndarray, end: np.ndarray, speed: float,
+                  on_progress: Progress | None = None) -> Move:
         start, end = np.asarray(start, float), np.asarray(end, float)
         try:
             self._move(start + [0, 0, self.up], self.travel)  # above the start, then down
