@@ -22,8 +22,10 @@ import argparse
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import yaml
 
 from pushaff.core.errors import ConfigError, InputFileError, MissingFileError, UserError
@@ -41,7 +43,7 @@ class Board:
     marker: float = 0.022
     dictionary: str = "DICT_5X5_100"
 
-    def cv(self):
+    def cv(self) -> Any:
         import cv2
 
         d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
@@ -52,7 +54,8 @@ class Board:
         """(N, 3) chessboard corners in the board frame, by id."""
         return np.asarray(self.cv().getChessboardCorners(), float).reshape(-1, 3)
 
-    def table_points(self, ids, offset=(0.0, 0.0)) -> np.ndarray:
+    def table_points(self, ids: npt.ArrayLike, offset: npt.ArrayLike = (0.0, 0.0)
+                     ) -> np.ndarray:
         """Board corners `ids` in the table frame."""
         pts = self.corners()[np.asarray(ids, int)]
         return _apply(BOARD_TO_TABLE, pts) + np.r_[offset, 0.0]
@@ -98,7 +101,7 @@ def board_pose(image: np.ndarray, K: np.ndarray, board: Board,
     return BoardPose(_rt(R, tvec), rms, len(ids))
 
 
-def camera_to_table(bp: BoardPose, offset=(0.0, 0.0)) -> np.ndarray:
+def camera_to_table(bp: BoardPose, offset: npt.ArrayLike = (0.0, 0.0)) -> np.ndarray:
     """camera_T_table: the camera's pose in the table frame."""
     board_T_table = _rt(np.eye(3), np.r_[offset, 0.0]) @ BOARD_TO_TABLE
     return board_T_table @ np.linalg.inv(bp.board_T_camera)
@@ -111,7 +114,8 @@ def table_plane(camera_T_table: np.ndarray) -> np.ndarray:
     return np.r_[n, -n @ table_T_camera[:3, 3]]
 
 
-def fit_touch_points(arm_pts, table_pts) -> tuple[np.ndarray, np.ndarray]:
+def fit_touch_points(arm_pts: npt.ArrayLike, table_pts: npt.ArrayLike
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """arm_T_table (4, 4) from >= 3 non-collinear pairs (Kabsch) and the residuals (m)."""
     a, b = np.asarray(arm_pts, float), np.asarray(table_pts, float)
     if a.shape != b.shape or a.ndim != 2 or a.shape[1] != 3:
@@ -149,13 +153,13 @@ class Calibration:
         """The pusher's (arm base) frame in the camera frame."""
         return np.linalg.inv(self.camera_T_table) @ self.arm_T_table
 
-    def to_arm(self, xyz) -> np.ndarray:
+    def to_arm(self, xyz: npt.ArrayLike) -> np.ndarray:
         return _apply(np.linalg.inv(self.arm_T_table), np.atleast_2d(xyz))[0]
 
-    def to_table(self, xyz) -> np.ndarray:
+    def to_table(self, xyz: npt.ArrayLike) -> np.ndarray:
         return _apply(self.arm_T_table, np.atleast_2d(xyz))[0]
 
-    def save(self, path) -> Path:
+    def save(self, path: str | Path) -> Path:
         path = Path(path)
         d = {"format": FORMAT, "source": self.source,
              "camera_T_table": self.camera_T_table.tolist(),  # full precision: a sim rig
@@ -219,7 +223,7 @@ def check_calibration(cal: Calibration, where: str, max_reproj_px: float = 1.0,
     return cal
 
 
-def load_calibration(path, max_reproj_px: float = 1.0, max_touch_mm: float = 2.0
+def load_calibration(path: str | Path, max_reproj_px: float = 1.0, max_touch_mm: float = 2.0
                      ) -> Calibration:
     """A calibration YAML, refused (naming the file) when missing, of another format, or
     implausible (`check_calibration`: residuals above the limits among them)."""
@@ -242,8 +246,9 @@ def load_calibration(path, max_reproj_px: float = 1.0, max_touch_mm: float = 2.0
     return check_calibration(cal, str(path), max_reproj_px, max_touch_mm)
 
 
-def calibrate(image, K, board: Board, arm_pts=None, table_pts=None, offset=(0.0, 0.0),
-              source: str = "") -> Calibration:
+def calibrate(image: np.ndarray, K: npt.ArrayLike, board: Board,
+              arm_pts: npt.ArrayLike | None = None, table_pts: npt.ArrayLike | None = None,
+              offset: npt.ArrayLike = (0.0, 0.0), source: str = "") -> Calibration:
     """Both fits: the board image gives camera_T_table, the touch points arm_T_table
     (identity when none are given)."""
     bp = board_pose(np.asarray(image), np.asarray(K, float), board)
@@ -263,7 +268,7 @@ TOUCH_HEADERS = (("corner", "arm_x", "arm_y", "arm_z"),
                  ("table_x", "table_y", "table_z", "arm_x", "arm_y", "arm_z"))
 
 
-def _read_touch(path: Path, board: Board, offset) -> tuple[np.ndarray, np.ndarray]:
+def _read_touch(path: Path, board: Board, offset: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """CSV with a header: `corner,arm_x,arm_y,arm_z` (a board corner id) or
     `table_x,table_y,table_z,arm_x,arm_y,arm_z` (metres); InputFileError naming the file
     and the row of a bad value."""
@@ -318,7 +323,7 @@ def _numbers(text: str, n: int, what: str) -> list[float]:
     return vals
 
 
-def _board(a) -> Board:
+def _board(a: argparse.Namespace) -> Board:
     """The board of the arguments, checked: squares AxB (>= 2 each), sides > 0 with the
     marker inside its square, a dictionary OpenCV knows."""
     import cv2
@@ -340,7 +345,7 @@ def _board(a) -> Board:
     return Board(squares, a.square, a.marker, a.dictionary)
 
 
-def _intrinsics(text: str, shape) -> np.ndarray:
+def _intrinsics(text: str, shape: tuple[int, ...]) -> np.ndarray:
     """K of `--K fx,fy,cx,cy`: focal lengths > 0, the principal point inside the image."""
     fx, fy, cx, cy = _numbers(text, 4, "--K")
     h, w = shape[:2]

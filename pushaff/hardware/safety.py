@@ -31,7 +31,7 @@ def _inside(poly: np.ndarray, pt: np.ndarray) -> bool:
 
 @dataclass
 class SafetyLimits:
-    workspace: list  # [[x, y], ...] table frame, metres: the pusher centre stays inside
+    workspace: np.ndarray  # [[x, y], ...] table frame, metres: the pusher centre stays inside
     max_speed: float = 0.05  # m/s
     height: float = 0.01  # m, the pusher tip's fixed height above the table
     min_height: float = 0.002  # m, the lowest tip height ever commanded
