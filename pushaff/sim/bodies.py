@@ -12,6 +12,8 @@ these into a body.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from pushaff.core.geometry import turn
@@ -284,7 +286,8 @@ def prism_obj(poly: np.ndarray, z0: float, z1: float) -> str:
     return "\n".join(v + f) + "\n"
 
 
-def extrusion_obj(outline: np.ndarray, z0: float, z1: float, tris=None) -> str:
+def extrusion_obj(outline: np.ndarray, z0: float, z1: float,
+                  tris: list[tuple[int, int, int]] | None = None) -> str:
     """OBJ text with normals of a (possibly concave) outline extruded from z0 to z1."""
     k = len(outline)
     tris = triangulate(outline) if tris is None else tris
@@ -317,5 +320,5 @@ def slab_inertia(shape: Shape, samples: np.ndarray, com: np.ndarray,
                 ixy=0.0, ixz=0.0, iyz=0.0)
 
 
-def _origin(xyz) -> str:
+def _origin(xyz: Sequence[float] | np.ndarray) -> str:
     return '<origin xyz="{:.9g} {:.9g} {:.9g}" rpy="0 0 0"/>'.format(*xyz)

@@ -149,7 +149,8 @@ class Realism:
             0, math.pi)
         return d
 
-    def executed(self, d: Draws, start: np.ndarray, end: np.ndarray):
+    def executed(self, d: Draws, start: np.ndarray, end: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """(start, end) of a push line as the arm executes it: each off by the tracking
         error (gaussian std per axis; end drawn first). Unchanged with the knob off."""
         std = self.get("tracking", "std")
