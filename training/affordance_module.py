@@ -19,7 +19,7 @@ from training.module import NetModule
 class AffordanceModule(NetModule):
     def __init__(self, net: dict, optimizer: dict | None = None,
                  loss: str = "huber", huber_delta: float = 1.0,
-                 lr: float | None = None, weight_decay: float | None = None):
+                 lr: float | None = None, weight_decay: float | None = None) -> None:
         super().__init__(AffordanceNet(**net))
         self.save_hyperparameters()
         if loss not in ("huber", "mse"):

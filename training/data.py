@@ -117,7 +117,7 @@ def make_loader(ds: Dataset, batch_size: int, num_workers: int, sampler=None) ->
 
 class AffordanceDataset(Dataset):
     @as_data_errors
-    def __init__(self, path, split: str = "train", indices=None, chunk_cache_mb: int = 64):
+    def __init__(self, path, split: str = "train", indices=None, chunk_cache_mb: int = 64) -> None:
         self.path = check_dataset(path)
         self.reader = open_reader(
             self.path, ("samples/topdown", "samples/contacts/motion", f"splits/{split}"),
@@ -158,7 +158,7 @@ class AffordanceDataset(Dataset):
 class ChunkShuffleSampler(Sampler):
     """Random order of HDF5 chunks, then random order inside each chunk (seeded per epoch)."""
 
-    def __init__(self, dataset: AffordanceDataset, seed: int = 0):
+    def __init__(self, dataset: AffordanceDataset, seed: int = 0) -> None:
         self.ds, self.seed, self.epoch = dataset, int(seed), 0
 
     def __len__(self) -> int:
@@ -176,7 +176,7 @@ class ChunkShuffleSampler(Sampler):
 
 class AffordanceDataModule(L.LightningDataModule):
     def __init__(self, path, batch_size: int = 16, num_workers: int = 0, seed: int = 0,
-                 train_indices=None, val_indices=None, chunk_cache_mb: int = 64):
+                 train_indices=None, val_indices=None, chunk_cache_mb: int = 64) -> None:
         super().__init__()
         self.path = check_dataset(path)
         self.batch_size, self.num_workers, self.seed = int(batch_size), int(num_workers), seed

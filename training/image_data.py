@@ -126,7 +126,7 @@ class _H5Images(Dataset):
 
     @as_data_errors
     def __init__(self, path, split: str = "train", indices=None, max_samples: int | None = None,
-                 chunk_cache_mb: int = 64):
+                 chunk_cache_mb: int = 64) -> None:
         self.path = Path(path)
         self.reader = open_reader(self.path, self.keys, chunk_cache_mb)
         idx = self.reader.split_rows(split) if indices is None else np.asarray(list(indices))
@@ -159,7 +159,7 @@ class SegmentationDataset(_H5Images):
 class McapSegmentationDataset(Dataset):
     """All frames with rgb, depth and mask of some MCAP episode logs, held in memory."""
 
-    def __init__(self, logs: list[Path], max_samples: int | None = None):
+    def __init__(self, logs: list[Path], max_samples: int | None = None) -> None:
         from pushaff.logs import read_episode
 
         self.frames, self.sources = [], []
@@ -217,7 +217,7 @@ class ShapeDataset(_H5Images):
 
 
 class _ShuffleSampler(torch.utils.data.Sampler):
-    def __init__(self, dataset, seed: int = 0):
+    def __init__(self, dataset, seed: int = 0) -> None:
         self.ds, self.seed, self.epoch = dataset, int(seed), 0
 
     def __len__(self) -> int:
@@ -234,7 +234,7 @@ class AugmentSampler(torch.utils.data.Sampler):
     that item, drawn in the main process from (seed, epoch), so augmentation is seeded and
     independent of the number of workers (which keep their own dataset copies)."""
 
-    def __init__(self, base, seed: int = 0):
+    def __init__(self, base, seed: int = 0) -> None:
         self.base, self.seed, self.epoch = base, int(seed), 0
 
     def __len__(self) -> int:
@@ -256,7 +256,7 @@ class _ImageDataModule(L.LightningDataModule):
 
     def __init__(self, data, batch_size: int = 16, num_workers: int = 0, seed: int = 0,
                  train_indices=None, val_indices=None, max_samples: int | None = None,
-                 chunk_cache_mb: int = 64, augment: bool = False, val_every: int = 5):
+                 chunk_cache_mb: int = 64, augment: bool = False, val_every: int = 5) -> None:
         super().__init__()
         self.source = check_source(data, self.mcap_ok)
         self.batch_size, self.num_workers, self.seed = int(batch_size), int(num_workers), seed

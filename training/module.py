@@ -42,7 +42,7 @@ class NetModule(L.LightningModule):
     `optimizer`, `lr`, `weight_decay` (subclasses take them and call
     save_hyperparameters())."""
 
-    def __init__(self, net: torch.nn.Module):
+    def __init__(self, net: torch.nn.Module) -> None:
         super().__init__()
         self.net = net
 

@@ -40,7 +40,7 @@ def check_pushnet(path) -> None:
 
 class PushNetSequences(Dataset):
     def __init__(self, path, split: str, seed: int = 0, pos_scale=0.05, rot_scale_deg=30.0,
-                 goal_pos=0.05, goal_rot_deg=10.0, redraw: bool = True):
+                 goal_pos=0.05, goal_rot_deg=10.0, redraw: bool = True) -> None:
         with h5py.File(path, "r") as f:
             self.rows = f[f"splits/{split}"][:]
             names = [n.decode() if isinstance(n, bytes) else str(n)
@@ -96,7 +96,7 @@ class PushNetSequences(Dataset):
 
 class PushNetDataModule(L.LightningDataModule):
     def __init__(self, path, batch_size: int = 16, num_workers: int = 0, seed: int = 0,
-                 train_indices=None, val_indices=None, chunk_cache_mb: int = 64, **targets):
+                 train_indices=None, val_indices=None, chunk_cache_mb: int = 64, **targets) -> None:
         super().__init__()
         check_pushnet(path)
         self.path, self.batch_size, self.seed = str(path), int(batch_size), int(seed)

@@ -16,7 +16,7 @@ from training.module import NetModule
 class PushNetModule(NetModule):
     def __init__(self, net: dict, optimizer: dict | None = None, err_weight: float = 100.0,
                  com_weight: float = 1000.0, lr: float | None = None,
-                 weight_decay: float | None = None):
+                 weight_decay: float | None = None) -> None:
         super().__init__(PushNet(memory=bool(net.get("memory", True)),
                                  coords=bool(net.get("coords", False))))
         self.save_hyperparameters()

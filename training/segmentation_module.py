@@ -18,7 +18,7 @@ from training.module import NetModule
 class SegmentationModule(NetModule):
     def __init__(self, net: dict, optimizer: dict | None = None,
                  pos_weight: float = 1.0, dice_weight: float = 1.0,
-                 lr: float | None = None, weight_decay: float | None = None):
+                 lr: float | None = None, weight_decay: float | None = None) -> None:
         super().__init__(SegmentationNet(**net))
         self.save_hyperparameters()
         self._iou: list[torch.Tensor] = []

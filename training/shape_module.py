@@ -19,7 +19,7 @@ from training.module import NetModule
 class ShapeModule(NetModule):
     def __init__(self, net: dict, optimizer: dict | None = None,
                  pos_weight: float = 10.0, normal_weight: float = 1.0,
-                 lr: float | None = None, weight_decay: float | None = None):
+                 lr: float | None = None, weight_decay: float | None = None) -> None:
         super().__init__(ShapeNet(**net))
         self.save_hyperparameters()
         self._val: list[torch.Tensor] = []

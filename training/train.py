@@ -186,7 +186,7 @@ class SaveLast(Callback):
     saves a top-k checkpoint, i.e. when the monitor improved, so its last.ckpt can be many
     epochs old; resume needs the real last state."""
 
-    def __init__(self, dirpath: Path):
+    def __init__(self, dirpath: Path) -> None:
         self.path = Path(dirpath) / "last.ckpt"
 
     def on_train_epoch_end(self, trainer, pl_module) -> None:
