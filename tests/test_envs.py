@@ -133,20 +133,24 @@ def test_user_policy_in_harness_appears_in_report(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
     common = ["only=[hex]", "trials=2", "task=rotation"]
     evaluate(cfg_for(tmp_path, [*common, "planner=policy",
-                                "planner.target=my_policies:Straight",
-                                "+planner.kwargs.fraction=0.25", "planner.method=straight"],
+                                "+planner.policy._target_=my_policies.Straight",
+                                "+planner.policy.fraction=0.25", "planner.method=straight"],
                      "sweep/straight"))
     evaluate(cfg_for(tmp_path, [*common, "planner=policy",
-                                "planner.target=pushaff.envs:RandomPolicy",
+                                "+planner.policy._target_=pushaff.envs.RandomPolicy",
                                 "planner.method=random"], "sweep/random"))
     evaluate(cfg_for(tmp_path, common, "sweep/ana"))
     t = pd.read_csv(tmp_path / "sweep/straight/trials.csv")
     assert (t.planner == "straight").all() and (t.mean_plan_ms > 0).all()
     table = report(tmp_path / "sweep")["table"].read_text()
     assert all(f"| {m} |" in table for m in ("straight", "random", "ana"))
-    with pytest.raises(ValueError, match="planner.target=nowhere:X: cannot import"):
-        evaluate(cfg_for(tmp_path, [*common, "planner=policy", "planner.target=nowhere:X"],
-                         "bad"))
+    with pytest.raises(ValueError, match="_target_ 'nowhere.X' names nothing importable"):
+        evaluate(cfg_for(tmp_path, [*common, "planner=policy",
+                                    "+planner.policy._target_=nowhere.X"], "bad"))
+    with pytest.raises(ValueError, match=r"planner\.policy\.fractoin: .*'fraction'"):
+        evaluate(cfg_for(tmp_path, [*common, "planner=policy",
+                                    "+planner.policy._target_=my_policies.Straight",
+                                    "+planner.policy.fractoin=0.2"], "typo"))
 
 
 def test_async_vector_env_of_two_processes():
@@ -180,8 +184,9 @@ def test_policy_errors_in_harness(tmp_path, monkeypatch):
         "def nan_policy(obs):\n    return [float('nan'), 0.0, 0.02]\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     common = ["only=[hex]", "trials=1", "planner=policy"]
-    with pytest.raises(ValueError, match="planner=policy needs planner.target"):
+    with pytest.raises(ValueError, match="planner=policy needs \\+planner.policy._target_"):
         evaluate(cfg_for(tmp_path, common, "none"))
-    evaluate(cfg_for(tmp_path, [*common, "planner.target=bad_policies:nan_policy"], "nan"))
+    evaluate(cfg_for(tmp_path, [*common, "+planner.policy._target_=bad_policies.nan_policy",
+                              "+planner.policy._partial_=true"], "nan"))
     t = pd.read_csv(tmp_path / "nan/trials.csv")
     assert t.success.tolist() == [0] and t.error[0].startswith("ActionError: action [nan")

@@ -1,8 +1,9 @@
 """`planner=policy`: a user policy run by the evaluation harness as a planner
 (conf/planner/policy.yaml; pushaff.envs.policy says what a policy is).
 
-`planner.target=module:Name` names the policy's class (built with `planner.kwargs`) or a
-function; each trial gets a fresh one. Its actions become plans as in the environment
+`+planner.policy._target_=<module.Name>` names the policy's class (built with the node's
+other keys) or a function (with `+planner.policy._partial_=true`); each trial gets a fresh
+one. Its actions become plans as in the environment
 (pushaff.envs.actions, clipped alike), so it is scored with every metric of the built-in
 planners. Without a target the planner has no plans of its own: the environment's actions
 drive it (pushaff.envs.PushEnv).
@@ -10,11 +11,11 @@ drive it (pushaff.envs.PushEnv).
 
 from __future__ import annotations
 
-import importlib
 import time
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from omegaconf import DictConfig
 
 from pushaff.core.errors import ConfigError
 from pushaff.envs import actions
@@ -22,35 +23,26 @@ from pushaff.envs.observations import state_observation
 from pushaff.objects.shape import Shape
 from pushaff.planning.planner import check_planning
 
-
-def load_target(target: str):
-    """The object `module:Name` names."""
-    mod, _, name = str(target).partition(":")
-    if not mod or not name:
-        raise ConfigError(f"planner.target={target}: give module:Name, e.g. "
-                          "planner.target=my_pkg.my_module:MyPolicy")
-    try:
-        module = importlib.import_module(mod)
-    except ImportError as e:
-        raise ConfigError(f"planner.target={target}: cannot import {mod} ({e}); is it on "
-                          "the Python path (PYTHONPATH)?") from None
-    if not hasattr(module, name):
-        raise ConfigError(f"planner.target={target}: {mod} has no {name}")
-    return getattr(module, name)
+if TYPE_CHECKING:
+    from pushaff.dynamics.affordance import State
+    from pushaff.envs.policy import Policy
+    from pushaff.planning.planner import Plan, PlannerConfig
 
 
 class PolicyPlanner:
     """A policy behind the planner interface: plan(state, goal) -> Plan."""
 
-    def __init__(self, policy, shape, planning, rng):
+    def __init__(self, policy: Policy | None, shape: Shape,
+                 planning: PlannerConfig | DictConfig, rng: np.random.Generator) -> None:
         self.policy, self.shape = policy, shape
         self.space = actions.action_space(planning)
         if policy is not None and hasattr(policy, "reset"):
             policy.reset(rng, self.space)
 
-    def plan(self, state, goal):
+    def plan(self, state: State, goal: np.ndarray) -> Plan:
         if self.policy is None:
-            raise ConfigError("planner=policy needs planner.target=module:Name (a policy); "
+            raise ConfigError("planner=policy needs +planner.policy._target_=<module.Name> "
+                              "(a policy); "
                               "without one only pushaff.envs.PushEnv's actions drive it")
         t0 = time.perf_counter()
         action = self.policy(state_observation(state.pose, goal))
@@ -60,13 +52,16 @@ class PolicyPlanner:
         return plan
 
 
-def policy_planner(method: str, target: str | None, kwargs: Any, *, planning: Any,
+def policy_planner(method: str, policy: Policy | DictConfig | None, *, planning: DictConfig,
                    contacts: int, shape: Shape, rng: np.random.Generator) -> PolicyPlanner:
     """conf/planner/policy.yaml's planner (its keys; `planning`, `contacts`, `shape` and
-    `rng` handed by the controller at build time: pushaff.agent.build.build_planner)."""
+    `rng` handed by the controller at build time: pushaff.agent.build.build_planner).
+    `policy` arrives built from its `_target_` node (a class's instance, or a function
+    given with `_partial_: true`); an empty node: no policy."""
     check_planning(planning)
-    policy = None
-    if target:
-        obj = load_target(target)
-        policy = obj(**dict(kwargs or {})) if isinstance(obj, type) else obj
+    if policy is None or isinstance(policy, (dict, DictConfig)):
+        return PolicyPlanner(None, shape, planning, rng)
+    if not callable(policy):
+        raise ConfigError(f"planner.policy: {type(policy).__name__} is not callable "
+                          "(a policy maps an observation to an action)")
     return PolicyPlanner(policy, shape, planning, rng)

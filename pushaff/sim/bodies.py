@@ -290,7 +290,8 @@ def prism_obj(poly: np.ndarray, z0: float, z1: float) -> str:
     return "\n".join(v + f) + "\n"
 
 
-def extrusion_obj(outline: np.ndarray, z0: float, z1: float, tris=None) -> str:
+def extrusion_obj(outline: np.ndarray, z0: float, z1: float,
+                  tris: list[tuple[int, int, int]] | None = None) -> str:
     """OBJ text with normals of a (possibly concave) outline extruded from z0 to z1."""
     k = len(outline)
     tris = triangulate(outline) if tris is None else tris
