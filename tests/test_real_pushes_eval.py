@@ -90,9 +90,8 @@ def test_bad_files_are_named_in_the_error_column(tmp_path):
 def test_mhe_identifier_recovers_known_parameters():
     """pushaff.estimation.mhe's fit over the 1 cm segments of real starts and tip paths whose poses
     are the rollout's under known parameters."""
-    from omegaconf import OmegaConf
-
     from evaluation.real_fit import fit_params_mhe
+    from pushaff.core.config import conf_defaults
 
     pushes, _ = read_pushes(DATA / "abs/ellip1", mit_shapes())
     cases = [make_case(p) for p in pushes]
@@ -100,7 +99,7 @@ def test_mhe_identifier_recovers_known_parameters():
     truth = Params(0.5, 0.7, tuple(shape.centroid + [0.008, -0.004]))
     for c, pred in zip(cases, rollout_many(cases, truth, 0.002)):
         c.measured = pred
-    mhe = OmegaConf.to_container(OmegaConf.load(ROOT / "conf/estimation/mhe.yaml").mhe)
+    mhe = conf_defaults("estimation/mhe.yaml", "mhe")
     fit = fit_params_mhe(cases, Params(), {**mhe, "seed": 0, "substep": 0.002})
     assert np.linalg.norm(np.subtract(fit.com, truth.com)) < 0.003
     assert abs(fit.mu - truth.mu) < 0.15 and abs(fit.l_scale - truth.l_scale) < 0.15

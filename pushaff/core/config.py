@@ -105,6 +105,13 @@ def conf_defaults(file: str, key: str) -> dict:
             if str(k) not in HYDRA_KEYS and not node._get_node(k)._is_interpolation()}
 
 
+def full_key(node: Any) -> str:
+    """A config node's dotted key in its root config ("" for a root or a plain dict)."""
+    from omegaconf import DictConfig
+
+    return str(node._get_full_key(None)) if isinstance(node, DictConfig) else ""
+
+
 def build(node: Any, **runtime: Any) -> Any:
     """The object a `_target_` node builds, its target also handed `runtime`: what only the
     caller has at build time (a shape, an rng, perception), passed to the target as it is
@@ -116,7 +123,7 @@ def build(node: Any, **runtime: Any) -> Any:
 
     from pushaff.core.errors import UserError
 
-    check_targets(node)  # a mistyped key or target named as such, not as Hydra words it
+    check_targets(node, full_key(node))  # a mistyped key named as such, not as Hydra words it
     try:
         made = instantiate(node, _partial_=True) if runtime else instantiate(node)
         return made(**runtime) if runtime else made
