@@ -65,6 +65,7 @@ def measure(repeats: int) -> list[dict]:
     from pushaff.core.paths import PROJECT_ROOT
     from pushaff.dynamics.affordance import AnalyticalAffordance, State
     from pushaff.estimation.ekf import EKFConfig, PushEKF
+    from pushaff.objects.params import PUSHER_RADIUS
     from pushaff.objects.sets import load_object_set
     from pushaff.planning.learned import LearnedAffordance
     from pushaff.planning.planner import Planner, PlannerConfig
@@ -90,7 +91,7 @@ def measure(repeats: int) -> list[dict]:
         st.pose[2] = 0.4
         plan = Planner(PlannerConfig(method="ana", contacts=1), shape, aff,
                        np.random.default_rng(0)).plan(st, goal)
-        start = plan.contact - 0.0047 * plan.normal
+        start = plan.contact - PUSHER_RADIUS * plan.normal
         ekf = PushEKF(shape, EKFConfig(), st.pose)
 
         def ekf_step(p=plan, s=st, ekf=ekf, start=start):

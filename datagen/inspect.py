@@ -38,6 +38,7 @@ from pushaff.data.dataset import (
 )
 from pushaff.dynamics.affordance import origin_motion, representative_pushes
 from pushaff.dynamics.quasistatic import push_motion, rollout
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.shape import Shape
 
 ON_OUTLINE_TOL = 1e-6  # m
@@ -203,7 +204,7 @@ def summary(f: h5py.File) -> str:
 def predictions(f: h5py.File, rows: np.ndarray, substep: float = 0.005):
     """(analytical, rollout, pybullet) motions (R, K, 10, 3) of the given sample rows."""
     shapes = shapes_of(f)
-    radius = float(f.attrs.get("pusher_radius", 0.0047))
+    radius = float(f.attrs.get("pusher_radius", PUSHER_RADIUS))
     ana, rol, sim = [], [], []
     for r in rows:
         shape = shapes[int(f["samples/object_id"][r])]

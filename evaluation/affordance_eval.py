@@ -61,6 +61,7 @@ from pushaff.dynamics.affordance import (
     representative_pushes,
 )
 from pushaff.dynamics.quasistatic import push_motion, rollout
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.sets import load_object_set
 from pushaff.objects.shape import Shape, rasterise
 from pushaff.planning.learned import (
@@ -230,7 +231,8 @@ def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: 
     return p, a["l_world"], a["mu_world"]
 
 
-def rollout_motion(p: Pushes, radius: float = 0.0047, substep: float = 0.005) -> np.ndarray:
+def rollout_motion(p: Pushes, radius: float = PUSHER_RADIUS,
+                   substep: float = 0.005) -> np.ndarray:
     """(R, K, 10, 3) substep rollout (pushaff.dynamics.quasistatic.rollout) of every push, with the
     Pushes' COM, l and mu (as datagen.inspect.predictions does for a dataset)."""
     out = np.empty(p.motion.shape)

@@ -22,10 +22,11 @@ from pushaff.core.paths import PROJECT_ROOT
 from pushaff.dynamics.quasistatic import rollout
 from pushaff.estimation.ekf import EKFConfig, PushEKF
 from pushaff.estimation.mhe import MHEConfig, PushMHE
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.sets import load_object_set
 
 
-def random_push(shape, pose, rng, radius=0.0047, length=0.03):
+def random_push(shape, pose, rng, radius=PUSHER_RADIUS, length=0.03):
     i = rng.integers(len(shape.points))
     n = rotate(shape.normals[i], pose[2])
     start = to_world(pose, shape.points[i]) - radius * n

@@ -13,6 +13,7 @@ import numpy as np
 
 from pushaff.core.geometry import rotate
 from pushaff.dynamics.quasistatic import push_motion
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.shape import Shape
 
 ANGLES_DEG = (-60.0, -30.0, 0.0, 30.0, 60.0)  # push direction relative to the inward normal
@@ -79,7 +80,7 @@ class AnalyticalAffordance:
 
     name = "ana"
 
-    def __init__(self, shape: Shape, pusher_radius: float = 0.0047):
+    def __init__(self, shape: Shape, pusher_radius: float = PUSHER_RADIUS):
         self.shape = shape
         self.pushes = representative_pushes(shape.normals)
         self.feasible = pusher_fits(shape, pusher_radius)

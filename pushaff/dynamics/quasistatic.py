@@ -16,6 +16,7 @@ import numpy as np
 
 # to_object and to_world stay importable from here (callers: evaluation, tests)
 from pushaff.core.geometry import cross, dot, pair, rotate, rotate_cs, to_world
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.shape import Shape
 
 
@@ -121,7 +122,7 @@ def _batch(pose, com, l, mu, start, u, substep, n_steps):
 
 
 def rollout(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
-            radius: float = 0.0047, n_steps: int | None = None, contact_tol: float = 0.001,
+            radius: float = PUSHER_RADIUS, n_steps: int | None = None, contact_tol: float = 0.001,
             ) -> Rollout:
     """Roll the one-step model out over substeps of a straight pusher motion (compiled).
 
@@ -156,7 +157,7 @@ def _own(a) -> np.ndarray:
 
 
 def rollout_reference(shape: Shape, pose, com, l, mu, start, u, substep: float = 0.005,
-                      radius: float = 0.0047, n_steps: int | None = None,
+                      radius: float = PUSHER_RADIUS, n_steps: int | None = None,
                       contact_tol: float = 0.001) -> Rollout:
     """Roll the one-step model out over substeps of a straight pusher motion.
 

@@ -16,6 +16,7 @@ from pushaff.core.errors import ConfigError, require
 from pushaff.core.geometry import wrap
 from pushaff.dynamics.affordance import State
 from pushaff.dynamics.quasistatic import rollout
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.polygon import simplify_outline
 from pushaff.objects.shape import Shape
 
@@ -89,7 +90,7 @@ def _diag(*std):
 class PushEKF:
     """Tracks one object through an episode."""
 
-    def __init__(self, shape: Shape, cfg: EKFConfig, pose0, pusher_radius: float = 0.0047):
+    def __init__(self, shape: Shape, cfg: EKFConfig, pose0, pusher_radius: float = PUSHER_RADIUS):
         shape = model_shape(shape, cfg.model_tolerance)
         # filterpy imports scipy.stats (0.6 s): only in runs that build an EKF
         from filterpy.kalman import ExtendedKalmanFilter

@@ -35,6 +35,7 @@ from pushaff.core.geometry import wrap
 from pushaff.dynamics.affordance import State
 from pushaff.dynamics.quasistatic import rollout
 from pushaff.estimation.ekf import check_latent_bounds, model_shape
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.shape import Shape
 
 
@@ -75,7 +76,7 @@ class PushMHE:
 
     FD = np.array([2e-4, 2e-4, 2e-4, 5e-3])  # finite-difference steps of (cx, cy, l, mu)
 
-    def __init__(self, shape: Shape, cfg: MHEConfig, pose0, pusher_radius: float = 0.0047):
+    def __init__(self, shape: Shape, cfg: MHEConfig, pose0, pusher_radius: float = PUSHER_RADIUS):
         shape = model_shape(shape, cfg.model_tolerance)
         self.shape, self.cfg, self.radius = shape, cfg, pusher_radius
         l0 = cfg.l0 if cfg.l0 is not None else shape.limit_surface_ratio(np.zeros(2))

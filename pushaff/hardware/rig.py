@@ -33,6 +33,7 @@ from pushaff.hardware.devices import (
     Tracker,
 )
 from pushaff.hardware.safety import DryRunArm, SafetyLimits
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.rig.base import Observation, Placement, PushResult, Rig, Truth
 
 log = logging.getLogger(__name__)
@@ -46,7 +47,7 @@ class HardwareRig(Rig):
 
     def __init__(self, camera: Camera, arm: Arm, calibration: Calibration,
                  safety: SafetyLimits, operator: Operator, tracker: Tracker | None = None,
-                 push_speed: float = 0.02, pusher_radius: float = 0.0047,
+                 push_speed: float = 0.02, pusher_radius: float = PUSHER_RADIUS,
                  clearance: float = 0.002, retract: bool = True, closers=()):
         self.camera, self.arm, self.cal, self.safety = camera, arm, calibration, safety
         self.operator, self.tracker = operator, tracker

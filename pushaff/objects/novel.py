@@ -21,11 +21,9 @@ import numpy as np
 
 from pushaff.core.errors import ConfigError
 from pushaff.core.geometry import cross
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.polygon import ShapeError, signed_area
 from pushaff.objects.shape import Shape
-
-PUSHER_RADIUS = 0.0047
-
 
 MAX_SHAPES = 1000  # a larger set is a mistyped count (1000 take ~8 s to draw)
 PROGRESS_FROM = 100

@@ -1,10 +1,14 @@
-"""An object's physical properties: centre of mass, mass and friction."""
+"""An object's physical properties (centre of mass, mass and friction) and the pusher's
+that touches it."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+
+# m: the pusher tip's radius, the MIT Push Dataset's (conf: conf/pusher.yaml)
+PUSHER_RADIUS = 0.0047
 
 
 @dataclass

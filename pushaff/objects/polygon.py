@@ -13,9 +13,10 @@ import numpy as np
 
 from pushaff.core.errors import UserError
 from pushaff.core.geometry import cross, turn
+from pushaff.objects.params import PUSHER_RADIUS
 
 MAX_ACROSS = 0.5  # m: a loaded outline larger than this is refused (millimetres?)
-MIN_ACROSS = 2 * 0.0047  # m: nor one smaller than the pusher (its diameter)
+MIN_ACROSS = 2 * PUSHER_RADIUS  # m: nor one smaller than the pusher (its diameter)
 
 
 class ShapeError(UserError):

@@ -33,6 +33,7 @@ from pushaff.dynamics.affordance import (
     pusher_fits,
     representative_pushes,
 )
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.shape import Shape, rasterise
 from pushaff.perception.nets import AffordanceNet, checkpoint_kind, first_sentence, torch_load
 
@@ -181,7 +182,7 @@ class LearnedAffordance:
     name = "lrn"
 
     def __init__(self, shape: Shape, checkpoint: str | Path | AffordanceNet | None = None,
-                 pusher_radius: float = 0.0047, size: int = 100, extent: float = 0.2,
+                 pusher_radius: float = PUSHER_RADIUS, size: int = 100, extent: float = 0.2,
                  cache_size: int = 64):
         self.shape = shape
         if isinstance(checkpoint, AffordanceNet):

@@ -22,6 +22,7 @@ from pushaff.core.geometry import to_world, wrap
 from pushaff.dynamics.affordance import ANGLES_DEG, LENGTHS, AffordanceMap, State
 from pushaff.dynamics.push_path import approach_start
 from pushaff.dynamics.quasistatic import rollout
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.shape import Shape
 
 UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
@@ -56,7 +57,7 @@ class PlannerConfig:
     geo_rotation_deg: float = 2.0  # geo: below this rotation, stay near the line m
     geo_band: float = 0.02  # geo: half-width of the band around m (2 cm)
     geo_min_translation: float = 0.005  # geo: below this, select by torque sign only
-    pusher_radius: float = 0.0047
+    pusher_radius: float = PUSHER_RADIUS
     # The rig's approach (its `clearance`): a push into the surface starts this far back
     # along the push line. The rollouts start there too, so they predict the push the rig
     # executes: at an acute corner, a pusher that approaches along a line close to the

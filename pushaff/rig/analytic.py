@@ -14,6 +14,7 @@ import numpy as np
 from pushaff.core.errors import require
 from pushaff.dynamics.push_path import approach, back_off, gap_clear
 from pushaff.dynamics.quasistatic import rollout
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.rig.base import Observation, Placement, PoseSensor, PushResult, Rig, Truth
 
 
@@ -22,7 +23,7 @@ class AnalyticRig(Rig):
     margin, so only a start that overlaps the object (a wrong pose estimate) backs off."""
 
     def __init__(self, substep: float = 0.001, clearance: float = 0.0,
-                 pusher_radius: float = 0.0047, push_speed: float = 0.02,
+                 pusher_radius: float = PUSHER_RADIUS, push_speed: float = 0.02,
                  min_gap: float = -1e-4, hide_truth: bool = False, pose_sensor=None):
         self.substep, self.clearance, self.min_gap = substep, clearance, min_gap
         self.pusher_radius, self.push_speed = pusher_radius, push_speed

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pushaff.core.errors import require
-from pushaff.objects.params import ObjectParams
+from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.objects.shape import Shape
 
 
@@ -95,7 +95,7 @@ class Rig(ABC):
     has them); `truth()` still does. `pose_sensor`: the noise model of `measured_pose`.
     """
 
-    pusher_radius: float = 0.0047
+    pusher_radius: float = PUSHER_RADIUS
     push_speed: float = 0.02  # m/s
     frames_every: float = 0.0  # m of pusher travel between camera frames during a push
     # (PushResult.frames; 0: none). Perception sets it to track symmetric objects.

@@ -50,7 +50,7 @@ import pybullet as p
 
 from pushaff.core.errors import ConfigError, require
 from pushaff.core.geometry import rotate_cs, wrap
-from pushaff.objects.params import ObjectParams
+from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.objects.polygon import (
     ShapeError,
     area_samples,
@@ -88,7 +88,7 @@ class SimConfig:
     solver_iterations: int = 20
     gravity: float = 9.81
     push_speed: float = 0.02  # m/s
-    pusher_radius: float = 0.0047  # m, the MIT Push Dataset tip
+    pusher_radius: float = PUSHER_RADIUS  # m, the MIT Push Dataset tip
     pusher_length: float = 0.04  # m
     pusher_gap: float = 0.002  # m between the table and the pusher's lower end
     pusher_mass: float = 0.001  # kg of the tip link: friction hangs ~75 % of its weight

@@ -21,6 +21,7 @@ import torch
 from pushaff.core.errors import ConfigError, InputFileError
 from pushaff.core.geometry import wrap
 from pushaff.core.paths import PROJECT_ROOT
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.planning.planner import Plan, register_planner
 from pushaff.planning.pushnet import images, released
 from pushaff.planning.pushnet.net import PushNet
@@ -36,7 +37,7 @@ class PushNetConfig:
     candidates: int = 1000
     subgoal_pos: float = 0.05  # m, sub-goal translation step (the paper: 5 cm)
     subgoal_rot_deg: float = 10.0  # sub-goal rotation step (the paper: 10 deg)
-    pusher_radius: float = 0.0047
+    pusher_radius: float = PUSHER_RADIUS
     px_size: float = images.RES  # m per pixel of the mask frame (docs/guide/pushnet.md)
 
     def __post_init__(self):
