@@ -2,7 +2,7 @@
 
 python benchmarks/bench_datagen.py [--samples N] [--contacts K] [--cores C] [overrides]
 
-(overrides: datagen config, e.g. sim.push_speed=0.02 for the sim rig's slower push speed)
+(overrides: datagen config, e.g. sim.world.push_speed=0.02 for the sim rig's slower push speed)
 
 Generates N full samples (K contacts x 5 pybullet pushes of 5 cm each, render, top-down
 encoding, HDF5 write) with the datagen config into a temporary directory and prints
@@ -25,7 +25,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import h5py  # noqa: E402
 from hydra import compose, initialize_config_dir  # noqa: E402
 
-from datagen.generate import generate, n_total  # noqa: E402
+from datagen.generate import generate, n_total, sim_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 BUDGET_PPS, BUDGET_H = 120, 2.0  # docs/reference/design.md §8
@@ -50,12 +50,13 @@ def main() -> None:
         with h5py.File(path, "r") as f:
             st = json.loads(f.attrs["stats"])
         size = Path(path).stat().st_size
+    world = sim_config(cfg)
     pps = st["pushes"] / st["push_s"]
     sps = args.samples / wall
     per_sample = wall / args.samples
     print(f"datagen: {args.samples} samples x {args.contacts} contacts x 5 pushes "
-          f"({st['pushes']} pybullet pushes of 5 cm at {cfg.sim.push_speed * 1e3:.0f} mm/s, "
-          f"{1 / cfg.sim.time_step:.0f} Hz)")
+          f"({st['pushes']} pybullet pushes of 5 cm at {world.push_speed * 1e3:.0f} mm/s, "
+          f"{1 / world.time_step:.0f} Hz)")
     cpu = st["pushes"] / st["push_cpu_s"]
     print(f"  pushes/s per core (push loop):   {pps:8.1f}")
     print(f"  pushes/s per CPU-second (push loop, process_time; contention-free estimate): "

@@ -20,8 +20,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # budgets are per core
 import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
+from pushaff.core.config import instantiate
 from pushaff.core.paths import PROJECT_ROOT
-from pushaff.objects.params import ObjectParams
+from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.objects.sets import load_object_set
 from pushaff.perception.pipeline import Perception, PerceptionConfig, locate, match_rotation
 from pushaff.perception.runtime import RUNTIMES, use_runtime
@@ -93,10 +94,9 @@ def main(argv=None):
     pcfg = PerceptionConfig(crop=cnn.crop if args.crop is None else args.crop,
                             crop_margin=cnn.crop_margin)
     print(f"segmentation window: {pcfg.crop or 'the whole frame'}")
-    cfg = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim.yaml")
-    sim = {k: v for k, v in OmegaConf.to_container(cfg, resolve=False).items()
-           if k not in ("name", "render", "retract")}
-    rig = SimRig(render=True, **sim)
+    world = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim.yaml").world  # the rig=sim world
+    world.pusher_radius = PUSHER_RADIUS  # (interpolated in a composed config)
+    rig = SimRig(instantiate(world), render=True)
     shapes = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)
     print(f"{'object':7s} {'segment':>8s} {'pose+view':>9s} {'orient':>7s} {'frame':>7s} "
           f"{'p90':>6s} {'shape (once)':>12s}  ms; budget per frame 50")

@@ -37,20 +37,20 @@ VARIANTS = {  # overrides of the datagen default (40 mm/s, 120 Hz, 12 feet, 20 i
     "default": [],
     # push speed: kinetic energy 1/2 m v^2 against the friction work mu_s m g per mm
     # (mu_s >= 0.15): v^2 / (2 mu_s g) = 0.14 mm of coasting at 20 mm/s, 0.54 at 40, 1.2 at 60
-    "speed20": ["sim.push_speed=0.02"],  # the sim rig's slower push speed
-    "speed30": ["sim.push_speed=0.03"],
-    "speed45": ["sim.push_speed=0.045"],
-    "speed50": ["sim.push_speed=0.05"],
-    "speed60": ["sim.push_speed=0.06"],
-    "hz100": ["sim.time_step=0.01"],
-    "hz160": ["sim.time_step=0.00625"],
-    "hz240": ["sim.time_step=0.004166666666666667"],
-    "feet9": ["sim.n_feet=9"],
-    "feet9_hz100": ["sim.n_feet=9", "sim.time_step=0.01"],
-    "iter10": ["sim.solver_iterations=10"],
+    "speed20": ["sim.world.push_speed=0.02"],  # the sim rig's slower push speed
+    "speed30": ["sim.world.push_speed=0.03"],
+    "speed45": ["sim.world.push_speed=0.045"],
+    "speed50": ["sim.world.push_speed=0.05"],
+    "speed60": ["sim.world.push_speed=0.06"],
+    "hz100": ["sim.world.time_step=0.01"],
+    "hz160": ["sim.world.time_step=0.00625"],
+    "hz240": ["sim.world.time_step=0.004166666666666667"],
+    "feet9": ["sim.world.n_feet=9"],
+    "feet9_hz100": ["sim.world.n_feet=9", "sim.world.time_step=0.01"],
+    "iter10": ["sim.world.solver_iterations=10"],
 }
 # 960 Hz at 20 mm/s: the quasi-static outcome every variant is measured against
-REFERENCE = ["sim.time_step=0.0010416666666666667", "sim.push_speed=0.02"]
+REFERENCE = ["sim.world.time_step=0.0010416666666666667", "sim.world.push_speed=0.02"]
 
 
 def simulate(overrides: list[str], indices: list[int]) -> tuple[np.ndarray, np.ndarray, float]:
@@ -63,7 +63,7 @@ def simulate(overrides: list[str], indices: list[int]) -> tuple[np.ndarray, np.n
     motion, lost = [], []
     with SimWorld(sc) as world:
         for index in indices:
-            draw = draw_params(cfg, index, shapes, train, test, sc.camera_target)
+            draw = draw_params(cfg, index, shapes, train, test, sc)
             world.seed_render(int(cfg.seed), index)
             s = simulate_sample(world, cfg, draw, stats)
             motion.append(s["motion"])

@@ -8,7 +8,8 @@
 #       # light and D415-like depth: the segmentation fine-tuning set (conf/rig/sim_shifted)
 # Rerunning the same command resumes an interrupted run (the output dir is deterministic).
 defaults:
-  - rig@sim: sim                   # the pybullet world (SimConfig fields, as the sim rig)
+  - pusher                         # planning.pusher_radius: the world's pusher
+  - rig@sim: sim                   # the pybullet world: a sim rig config's world and realism
   - _self_  # after the rig (its `sim` keys below win), before scale / datagen_scale files
   - objects@train_objects: train   # train and val samples
   - objects@test_objects: test     # test samples only: test objects never in train/val
@@ -19,9 +20,10 @@ defaults:
 # Datagen pushes at 40 mm/s, the sim rig at 20: 1.7-1.9x the pushes per CPU-second, and
 # 5 cm outcomes closer to the 960 Hz reference (p90 1.9 mm / 1.5 deg against 3.3 / 2.4;
 # 1 cm: 0.67 / 0.73 against 0.62 / 0.46). Table: README "Benchmarks";
-# sim.push_speed=0.02 reproduces datasets made at 20 mm/s (docs/results/performance.md).
+# sim.world.push_speed=0.02 reproduces datasets made at 20 mm/s (docs/results/performance.md).
 sim:
-  push_speed: 0.04
+  world:
+    push_speed: 0.04
 
 seed: 0
 n_train: 200         # set by datagen_scale

@@ -1,6 +1,7 @@
 # python -m evaluation [overrides]: closed-loop pushing trials -> trials.csv, summary.csv
 defaults:
-  - _self_  # first, so that scale, system and experiment files can set top-level values
+  - pusher  # planning.pusher_radius
+  - _self_  # before the groups, so that scale, system and experiment files can set top-level values
   - objects: test
   - planner: ana
   - task: translation
@@ -64,8 +65,8 @@ planning:
   substep: 0.005
   max_length: 0.05
   min_length: 0.01
-  pusher_radius: 0.0047
-  approach: ${oc.select:rig.clearance,0.0}  # rollouts start where the rig starts a push
+  # rollouts start where the rig starts a push: its clearance (a sim rig: its world's)
+  approach: ${oc.select:rig.clearance,${oc.select:rig.world.clearance,0.0}}
 
 output_dir: ${hydra:runtime.output_dir}
 

@@ -2,6 +2,7 @@
 #     [identifier=direct|mhe] [pool=object|surface] [record=true]
 # The push models against real pushes of the MIT Push Dataset (docs/results/real_pushes.md).
 defaults:
+  - pusher                # planning.pusher_radius: the pybullet world's pusher
   - _self_
   - objects: mit_push
   - rig@sim: sim          # the pybullet world of model `pybullet`, as datagen builds it
@@ -33,7 +34,8 @@ pybullet:
     mu_surface: [0.15, 0.2, 0.3, 0.4]
     l_scale: [0.85, 1.0, 1.15, 1.3]   # SimConfig.pressure_l_scale: the support's spread
 sim:                      # datagen's settings of the world (conf/datagen.yaml)
-  push_speed: 0.04
+  world:
+    push_speed: 0.04
 reader:                   # pushaff.data.mitpush.ReaderConfig
   rate: 250.0             # Hz of the common clock
   max_gap_mm: 10.0        # longest stream dropout bridged, in pusher travel

@@ -1,6 +1,7 @@
 # python -m evaluation.real_structure data=<dir> [variants=...] [fits=[...]]
 # Structural variants of the rollout judged on held-out real pushes (docs/results/real_estimators.md).
 defaults:
+  - pusher                # planning.pusher_radius
   - _self_
   - objects: mit_push
 
@@ -9,7 +10,7 @@ holdout: 5                # evaluation.real_pushes' held-out rule (conf/real_pus
 variants:                 # name: rollout keywords (radius, contact_tol) and pressure
   today: {}               # the disk tip of 4.75 mm, contact_tol 1 mm, uniform pressure
   point_tip: {radius: 0.0}
-  radius_4.7mm: {radius: 0.0047}        # pushaff.dynamics.quasistatic.rollout's default radius
+  radius_4.7mm: {radius: '${planning.pusher_radius}'}   # the rigs' pusher (rollout's default)
   contact_tol_0.5mm: {contact_tol: 0.0005}
   contact_tol_2mm: {contact_tol: 0.002}
   contact_tol_3mm: {contact_tol: 0.003}

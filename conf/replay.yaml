@@ -3,6 +3,7 @@
 # replay_episodes.csv, report.md + replay.png, and one MCAP per episode with the
 # re-estimates beside the originals (evaluation/replay.py, docs/guide/hardware.md).
 defaults:
+  - pusher  # planning.pusher_radius
   - _self_
   - planner: ana
   - goal: small
@@ -27,7 +28,6 @@ planning:            # as conf/eval.yaml; approach: the recording rig's clearanc
   substep: 0.005
   max_length: 0.05
   min_length: 0.01
-  pusher_radius: 0.0047
   approach: 0.002
 
 output_dir: ${hydra:runtime.output_dir}

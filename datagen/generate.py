@@ -53,6 +53,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from datagen import parts
+from pushaff.core.config import instantiate
 from pushaff.core.errors import ConfigError, InputFileError
 from pushaff.core.geometry import wrap
 from pushaff.core.lock import OutputLock
@@ -64,6 +65,7 @@ from pushaff.dynamics.push_path import approach_start, back_off
 from pushaff.objects.params import ObjectParams
 from pushaff.objects.sets import load_object_set
 from pushaff.objects.shape import ENCODING_CHANNELS, Shape, rasterise
+from pushaff.rig.sim_rig import with_realism
 from pushaff.sim import SimConfig, SimWorld
 from pushaff.sim.realism import Realism
 
@@ -73,10 +75,9 @@ ALGORITHM_VERSION = 3  # bump when the draws or the simulation of a sample chang
 N_DIRS = N_PUSHES // 2
 COM_TRIES = 8
 RETRY_BACKOFF = (0.0, 0.001, 0.002, 0.003, -0.001, -0.0015)  # m, added to the clearance
-RIG_ONLY_KEYS = ("name", "render", "retract", "min_gap", "hide_truth", "pose_sensor",
-                 "segmentation")
-# rig keys that do not reach datagen's samples (left out of the fingerprint)
-RIG_EVAL_KEYS = ("hide_truth", "pose_sensor")
+# what of the sim rig config (rig@sim) reaches the samples (the rest, fingerprinted or not,
+# is the rig's in the loop: pose sensor, hidden truth, retract, ...)
+WORLD_KEYS = ("world", "realism")
 L_METHOD = ("foot loads: sum_i w_i |f_i - c| over the pybullet object's support feet f_i "
             "with their loads w_i (rigid body on equal springs; pushaff.sim.SimWorld."
             "limit_surface_ratio), the feet spread to the linear pressure of a rigid object "
@@ -90,12 +91,16 @@ VOLATILE_KEYS = ("stop_after", "flush_every", "progress", "output_dir", "file", 
 
 # ---- configuration helpers -----------------------------------------------------------
 def sim_config(cfg) -> SimConfig:
-    d = {k: v for k, v in OmegaConf.to_container(cfg.sim, resolve=False).items()
-         if k not in RIG_ONLY_KEYS}
-    # rig@sim=sim_real: its world-level knobs (pressure, compliance, camera); the per-push
-    # draws (friction, tracking, speed) are the sim rig's (pushaff.sim.realism)
-    realism = Realism(d.pop("realism", None))
-    return SimConfig.from_config(d, **realism.sim_fields())
+    """The pybullet world of the sim rig config `cfg.sim` (rig@sim): its `world` with the
+    world-level fields of its realism knobs (rig@sim=sim_real: pressure, compliance,
+    camera); the per-push draws (friction, tracking, speed) are the sim rig's
+    (pushaff.sim.realism)."""
+    node = cfg.sim.get("world")
+    if node is None:
+        raise ConfigError(f"rig@sim={cfg.sim.get('name')}: datagen needs a pybullet world "
+                          "(a sim rig config with `world`: sim, sim_shifted, sim_real, "
+                          "sim_real_v1)")
+    return with_realism(instantiate(node), Realism(cfg.sim.get("realism")))
 
 
 def object_library(cfg) -> tuple[list[str], dict[str, Shape], list[str], list[str]]:
@@ -149,8 +154,7 @@ def fingerprint(cfg) -> str:
     d = OmegaConf.to_container(cfg, resolve=False)
     for k in (*VOLATILE_KEYS, "shard", "num_shards"):
         d.pop(k, None)
-    for k in RIG_EVAL_KEYS:
-        d.get("sim", {}).pop(k, None)
+    d["sim"] = {k: v for k, v in d.get("sim", {}).items() if k in WORLD_KEYS}
     d["_algorithm"] = ALGORITHM_VERSION
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -175,14 +179,15 @@ def sample_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
 
 
-def draw_params(cfg, index: int, shapes: dict, train: list, test: list, target) -> dict:
-    """The random draws of sample `index` (everything but the simulation)."""
+def draw_params(cfg, index: int, shapes: dict, train: list, test: list,
+                world: SimConfig) -> dict:
+    """The random draws of sample `index` (everything but the simulation) in `world`."""
     rng = sample_rng(cfg.seed, index)
     names = test if split_of(cfg, index) == 2 else train
     name = names[int(rng.integers(len(names)))]
     shape = shapes[name]
     s = cfg.sample
-    xy = np.asarray(target, float) + rng.uniform(-s.pose_xy, s.pose_xy, 2)
+    xy = np.asarray(world.camera_target, float) + rng.uniform(-s.pose_xy, s.pose_xy, 2)
     pose = np.array([xy[0], xy[1], rng.uniform(-math.pi, math.pi)])
     # COM uniform inside the outline shrunk by com_margin; spare draws (own stream) in
     # case the world cannot build the object for one (simulate_sample)
@@ -193,8 +198,8 @@ def draw_params(cfg, index: int, shapes: dict, train: list, test: list, target) 
         if shape.signed_distance(c) < -s.com_margin:
             coms.append(c)
     mass, mu_s, mu_p = (float(rng.uniform(*s[k])) for k in ("mass", "mu_surface", "mu_pusher"))
-    fits = np.flatnonzero(feasible_contacts(shape, float(cfg.sim.pusher_radius),
-                                            float(cfg.sim.clearance),
+    fits = np.flatnonzero(feasible_contacts(shape, float(world.pusher_radius),
+                                            float(world.clearance),
                                             float(cfg.contacts.min_gap)))
     if len(fits) == 0:
         raise ValueError(f"datagen: the pusher fits nowhere on '{name}'")
@@ -346,7 +351,8 @@ def image_sample(world: SimWorld, cfg, draw: dict, stats: dict) -> dict:
 # ---- file layout (pushaff.data.dataset) ------------------------------------------------------
 def layout(cfg) -> dict[str, tuple[tuple, str]]:
     """Per-sample datasets of `cfg`: name -> (shape without the sample axis, dtype)."""
-    return dataset.layout(height=int(cfg.sim.image_height), width=int(cfg.sim.image_width),
+    world = sim_config(cfg)
+    return dataset.layout(height=int(world.image_height), width=int(world.image_width),
                           topdown=int(cfg.topdown.size), contacts=int(cfg.contacts.n))
 
 
@@ -363,6 +369,7 @@ def write_objects(f: h5py.File, names: list[str], shapes: dict, test: list[str])
 def header_attrs(cfg, n_shard: int) -> dict:
     """The root attributes of the run's files (the final one adds n_done, complete,
     stats)."""
+    world = sim_config(cfg)
     return dict(format_version=FORMAT_VERSION,
                 created=datetime.datetime.now(datetime.timezone.utc).isoformat(),
                 config=config_yaml(cfg), seed=int(cfg.seed), git_rev=git_rev(),
@@ -371,8 +378,8 @@ def header_attrs(cfg, n_shard: int) -> dict:
                 n_done=0, complete=False,
                 n_train=int(cfg.n_train), n_val=int(cfg.n_val), n_test=int(cfg.n_test),
                 push_lengths=[0.01, 0.05], push_angles_deg=[-60, -30, 0, 30, 60],
-                pusher_radius=float(cfg.sim.pusher_radius),
-                clearance=float(cfg.sim.clearance), push_speed=float(cfg.sim.push_speed),
+                pusher_radius=float(world.pusher_radius), clearance=float(world.clearance),
+                push_speed=float(world.push_speed),
                 stats=json.dumps(new_stats()))
 
 
@@ -555,7 +562,7 @@ def run_shard(cfg: DictConfig, path: Path, kind: SampleKind) -> Path:
 
     try:
         for index in todo:
-            draw = draw_params(cfg, int(index), shapes, train, test, sc.camera_target)
+            draw = draw_params(cfg, int(index), shapes, train, test, sc)
             row = kind.sample(world, cfg, draw, int(index), stats)
             row.update(index=int(index), split=split_of(cfg, int(index)),
                        object_id=ids[draw["name"]])

@@ -188,7 +188,7 @@ def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: 
     names = list(shapes)
     rig = make_rig(rig_cfg.copy() if hasattr(rig_cfg, "copy") else rig_cfg)
     rig.render = False
-    radius = float(rig_cfg.pusher_radius)
+    radius, clearance = float(rig.pusher_radius), float(rig.clearance)
     out = {k: [] for k in ("object_id", "pose", "com", "l", "point", "normal", "push",
                            "motion", "lost", "l_world", "mu_world")}
     try:
@@ -197,7 +197,7 @@ def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: 
             shape = shapes[names[oid]]
             mass, com = shape.mass_properties() if shape.is_weighted else (0.5, shape.centroid)
             pose = np.r_[rng.uniform(-0.03, 0.03, 2), rng.uniform(-np.pi, np.pi)]
-            ok = np.flatnonzero(feasible_contacts(shape, radius, float(rig_cfg.clearance),
+            ok = np.flatnonzero(feasible_contacts(shape, radius, clearance,
                                                   0.001))
             idx = rng.choice(ok, n_contacts, replace=False)
             pts, nrm = shape.points[idx], shape.normals[idx]

@@ -11,7 +11,7 @@
 #   python -m evaluation experiment=real_rig_full_system system=best   # one system
 #   python -m evaluation experiment=real_rig_full_system rig=sim    # the plain sim, contrast
 #   python -m evaluation experiment=real_rig_full_system \
-#       rig.segmentation=pushaff/assets/checkpoints/segmentation.pt   # not fine-tuned
+#       perception.segmentation=pushaff/assets/checkpoints/segmentation.pt   # not fine-tuned
 #   python -m evaluation.report <sweep dir> --bars estimation       # a row per system
 # An ablation sweeps on top of the systems: rig.realism.only=... \
 #   'hydra.sweep.subdir=${hydra:runtime.choices.system}_${rig.realism.only}'

@@ -6,8 +6,12 @@ defaults:
   - oracle
   - _self_
 name: cnn
-# the rig's own segmentation checkpoint where it names one (rig=sim_real: fine-tuned on its look)
-segmentation: ${oc.select:rig.segmentation,pushaff/assets/checkpoints/segmentation.pt}
+# the segmentation checkpoint fine-tuned on the rig's look where `fine_tuned` names one for
+# the rig (rig=hardware_sim: for the sim rig config under rig.sim), else the plain one
+segmentation: ${oc.select:.fine_tuned.${oc.select:rig.sim.name,${oc.select:rig.name,none}},pushaff/assets/checkpoints/segmentation.pt}
+fine_tuned:           # rig name -> checkpoint (recipe: pushaff/assets/checkpoints/README.md)
+  sim_real: pushaff/assets/checkpoints/segmentation_sim_real.pt
+  sim_real_v1: pushaff/assets/checkpoints/segmentation_sim_real.pt
 shape: pushaff/assets/checkpoints/shape.pt
 # what runs the two nets: onnxruntime (exported once per machine and cached: ~/.cache/pushaff,
 # or $PUSHAFF_CACHE_DIR; same masks, 1.6-2x faster on one core) or torch (eager mode)

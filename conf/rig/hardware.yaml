@@ -1,6 +1,8 @@
 # The real rig (pushaff.hardware.rig): a RealSense camera and a UR arm (pip install -e
 # '.[realsense,ur]'), a calibration from `python -m pushaff.hardware.calibration`, safety limits and an
 # operator who places the object. docs/guide/hardware.md. Table (world) frame: the calibration's.
+_target_: pushaff.hardware.rig.make_hardware_rig
+_recursive_: false      # the builder reads its nested groups (camera, arm, sim, ...) itself
 name: hardware
 render: true            # a camera rig: perception is in the loop
 hide_truth: true        # observations never carry a pose or mask on a real rig
@@ -26,7 +28,7 @@ operator: console       # prompts the person at the rig to place the object
 dry_run: false          # true: plan, log and draw, never move the arm
 retract: true           # park the arm out of view after each push
 push_speed: 0.02
-pusher_radius: 0.0047
+pusher_radius: ${planning.pusher_radius}
 clearance: 0.002
 safety:
   workspace: [[-0.15, -0.2], [0.35, -0.2], [0.35, 0.2], [-0.15, 0.2]]   # table frame, m

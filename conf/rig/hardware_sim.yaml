@@ -1,7 +1,9 @@
 # The hardware code path on the pybullet world (pushaff.hardware.sim_devices): streamed
 # frames, a calibration file, the operator prompt answered by the simulator, safety limits,
-# recording. `sim` holds the world's settings, from a sim rig config (default: sim, the
-# rig=sim world); another one is merged over it with +rig@rig.sim=sim_shifted (or sim_real).
+# recording. `sim` is the sim rig config whose world (its `world` and `realism`) the
+# devices simulate (default: sim, the rig=sim world); another one is merged over it with
+# +rig@rig.sim=sim_shifted (or sim_real). The arm's push_speed, pusher_radius and clearance
+# are this rig's own (hardware.yaml), set on that world.
 defaults:
   - hardware
   - sim@sim
@@ -19,9 +21,3 @@ tracker:
   pos_std: 0.0
   rot_std_deg: 0.0
 operator: auto
-# perception=cnn|auto: the segmentation checkpoint of the sim world's look (sim_real: the
-# fine-tuned one), as on that sim rig itself
-segmentation: ${oc.select:rig.sim.segmentation,pushaff/assets/checkpoints/segmentation.pt}
-push_speed: ${.sim.push_speed}
-pusher_radius: ${.sim.pusher_radius}
-clearance: ${.sim.clearance}

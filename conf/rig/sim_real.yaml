@@ -14,9 +14,8 @@ defaults:
   - _self_
 
 name: sim_real
-# perception=cnn|auto on this rig: segmentation fine-tuned on its look (its recipe:
-# pushaff/assets/checkpoints/README.md); ...checkpoints/segmentation.pt: not fine-tuned
-segmentation: pushaff/assets/checkpoints/segmentation_sim_real.pt
+# (perception=cnn|auto on this rig: the segmentation fine-tuned on its look, named in
+# conf/perception/cnn.yaml's fine_tuned)
 hide_truth: true        # a real rig has no true pose, mask or parameters to show
 pose_sensor:            # estimation=tracker: an external tracker (motion capture / markers)
   pos_std: 0.0005       # m: 0.5 mm

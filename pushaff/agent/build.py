@@ -127,21 +127,11 @@ def build_controller(cfg, shape: Shape | None, rng, perception=None, truth=None,
 
 
 def make_rig(cfg) -> Rig:
-    """Build the rig named by the `rig` config group (`name` plus backend kwargs; the
-    hardware rigs read their nested groups themselves)."""
-    kwargs = {k: v for k, v in dict(cfg).items() if k != "name"}
-    if cfg.name == "analytic":
-        from pushaff.rig.analytic import AnalyticRig
+    """The rig its config group's `_target_` names, built from its keys (conf/rig/*.yaml;
+    a sim rig's `world` node is its SimConfig)."""
+    from pushaff.core.config import instantiate
 
-        return AnalyticRig(**kwargs)
-    if cfg.name in ("sim", "sim_real", "sim_real_v1"):
-        from pushaff.rig.sim_rig import SimRig
-
-        return SimRig(**kwargs)
-    if cfg.name in ("hardware", "hardware_sim"):
-        from pushaff.hardware.rig import make_hardware_rig
-
-        return make_hardware_rig(cfg)
-    raise ValueError(
-        f"rig '{cfg.name}' unknown; one of analytic, sim, sim_real, sim_real_v1, hardware, "
-        "hardware_sim")
+    if "_target_" not in cfg:
+        raise ConfigError("rig: a rig config names its class or builder in _target_ "
+                          "(conf/rig/*.yaml)")
+    return instantiate(cfg)

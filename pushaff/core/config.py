@@ -32,6 +32,24 @@ def locate(path: str) -> Any:
     raise ConfigError(f"_target_ '{path}' names nothing importable")
 
 
+def instantiate(node: Any, **kwargs: Any) -> Any:
+    """`hydra.utils.instantiate(node, **kwargs)`, an error of the target raised as itself:
+    Hydra wraps it in its InstantiationException, which would turn a ConfigError (one line,
+    exit 2: core.entry) into a traceback and hide its type from callers."""
+    from hydra.errors import InstantiationException
+    from hydra.utils import instantiate as hydra_instantiate
+
+    try:
+        return hydra_instantiate(node, **kwargs)
+    except InstantiationException as e:
+        cause = e.__cause__
+        while isinstance(cause, InstantiationException) and cause.__cause__ is not None:
+            cause = cause.__cause__
+        if cause is None:
+            raise
+        raise cause from None
+
+
 def accepted_keys(target: Any) -> set[str] | None:
     """The keyword arguments `target` takes (None: any: it has **kwargs, or no signature
     Python can read, as some builtins)."""

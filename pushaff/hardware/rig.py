@@ -147,24 +147,31 @@ class _Closed:
 
 
 # ---- construction from the `rig` config group ------------------------------------------
-def _sim_bench(cfg):
+def _sim_bench(sim, retract: bool, push_speed: float, pusher_radius: float,
+               clearance: float):
+    """The pybullet devices of rig=hardware_sim: the world of the sim rig config `sim`
+    (its `world` and `realism`), pushed at the hardware rig's own speed, radius and
+    clearance."""
+    from pushaff.core.config import instantiate
     from pushaff.hardware.sim_devices import SimBench
     from pushaff.sim import SimConfig
     from pushaff.sim.realism import Realism
 
-    fields = {f.name for f in dataclasses.fields(SimConfig)}
-    world = dict(cfg.get("sim") or {})
-    sim = {k: v for k, v in world.items() if k in fields}
-    realism = Realism(world.get("realism"))  # rig.sim=sim_real: its knobs, as SimRig's
-    if realism.on("latency") and not cfg.get("retract", True):
+    realism = Realism(sim.get("realism"))  # rig.sim=sim_real: its knobs, as SimRig's
+    if realism.on("latency") and not retract:
         raise ConfigError("rig.sim.realism.latency needs rig.retract=true (the stale frame "
                           "is rendered with the pusher parked)")
-    if realism.on("residual") and not cfg.get("retract", True):
+    if realism.on("residual") and not retract:
         raise ConfigError("rig.sim.realism.residual needs rig.retract=true (the object is "
                           "moved with the pusher parked)")
-    sim.update(realism.sim_fields())
-    sim.update(push_speed=float(cfg.push_speed), pusher_radius=float(cfg.pusher_radius))
-    return SimBench(SimConfig.from_config(sim), realism)
+    node = sim.get("world")
+    own = dict(push_speed=push_speed, pusher_radius=pusher_radius, clearance=clearance)
+    for key, value in own.items():
+        if node is not None and key in node and float(node[key]) != value:
+            raise ConfigError(f"rig.sim.world.{key}={node[key]}: the arm's rig.{key}={value} "
+                              f"sets it on rig=hardware_sim (override rig.{key})")
+    world = instantiate(node) if node is not None else SimConfig()
+    return SimBench(dataclasses.replace(world, **realism.sim_fields(), **own), realism)
 
 
 def _camera(c, bench) -> Camera:
@@ -238,16 +245,25 @@ def sim_calibration(bench, path) -> Path:
                        source="hardware_sim: the simulated camera's exact pose").save(path)
 
 
-def make_hardware_rig(cfg) -> HardwareRig:
-    """`rig=hardware` or `rig=hardware_sim` from its config group (conf/rig/hardware*.yaml)."""
-    if cfg.get("hide_truth") is False:
+def make_hardware_rig(*, name: str, render: bool, hide_truth: bool, calibration,
+                      calibration_limits, camera, arm, tracker, operator, dry_run: bool,
+                      retract: bool, push_speed: float, pusher_radius: float,
+                      clearance: float, safety, sim=None) -> HardwareRig:
+    """`rig=hardware` or `rig=hardware_sim` from its config group (conf/rig/hardware*.yaml,
+    `_target_` this builder, `_recursive_: false`: the nested groups are read here); `sim`:
+    the sim rig config whose world rig=hardware_sim's devices simulate (None: real
+    devices); `name`: the config's label."""
+    if hide_truth is False:
         raise ConfigError("rig.hide_truth=false: a hardware rig has no true pose or mask to "
                           "show the controller (its tracker is for evaluation only)")
-    bench = _sim_bench(cfg) if cfg.name == "hardware_sim" else None
+    if not render:
+        raise ConfigError("rig.render=false: a hardware rig observes only through its camera")
+    bench = (_sim_bench(sim, bool(retract), float(push_speed), float(pusher_radius),
+                        float(clearance)) if sim is not None else None)
     extra = [bench] if bench is not None else []  # closed after the camera and the arm
     opened = []  # closed, newest first, if building fails
     try:
-        path = cfg.get("calibration")
+        path = calibration
         if path is None and bench is not None:
             tmp = _TempDir()
             extra.append(tmp)
@@ -255,18 +271,18 @@ def make_hardware_rig(cfg) -> HardwareRig:
         if path is None:
             raise ConfigError("rig.calibration: give the calibration YAML of this rig "
                               "(python -m pushaff.hardware.calibration)")
-        cal = load_calibration(path, **dict(cfg.get("calibration_limits") or {}))
-        safety = SafetyLimits(**dict(cfg.safety))
-        camera = _camera(cfg.camera, bench)
-        opened.append(camera)
-        arm = _arm(cfg.arm, bench, bool(cfg.get("dry_run")))
-        if cfg.get("dry_run"):
-            arm = DryRunArm(arm)
-        opened.append(arm)
-        return HardwareRig(camera, arm, cal, safety, _operator(cfg.operator, bench),
-                           _tracker(cfg.get("tracker"), bench), float(cfg.push_speed),
-                           float(cfg.pusher_radius), float(cfg.clearance),
-                           bool(cfg.get("retract", True)), closers=extra)
+        cal = load_calibration(path, **dict(calibration_limits or {}))
+        limits = SafetyLimits(**dict(safety))
+        cam = _camera(camera, bench)
+        opened.append(cam)
+        robot = _arm(arm, bench, bool(dry_run))
+        if dry_run:
+            robot = DryRunArm(robot)
+        opened.append(robot)
+        return HardwareRig(cam, robot, cal, limits, _operator(operator, bench),
+                           _tracker(tracker, bench), float(push_speed),
+                           float(pusher_radius), float(clearance), bool(retract),
+                           closers=extra)
     except BaseException:
         for c in [*reversed(opened), *extra]:
             c.close()

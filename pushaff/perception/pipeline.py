@@ -540,10 +540,11 @@ def make_perception(cfg) -> Perception | None:
     """From the `perception` config group: name none | oracle | cnn; `segmentation` and
     `shape`: checkpoint paths (pushaff.perception.nets.save_net files) or null; `runtime`: what runs
     the nets, onnxruntime (the default) or torch (pushaff.perception.runtime); the rest are
-    PerceptionConfig fields."""
+    PerceptionConfig fields; `fine_tuned`: the segmentation checkpoint per rig, which the
+    config's `segmentation` selects (conf/perception/cnn.yaml)."""
     if cfg is None or cfg.get("name", "none") == "none":
         return None
-    own = ("name", "segmentation", "shape", "runtime")
+    own = ("name", "segmentation", "shape", "runtime", "fine_tuned")
     d = {k: v for k, v in dict(cfg).items() if k not in own}
     names = {f.name for f in PerceptionConfig.__dataclass_fields__.values()}
     unknown = set(d) - names

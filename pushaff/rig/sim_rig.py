@@ -28,25 +28,30 @@ log = logging.getLogger(__name__)
 _RETRIES = 10  # backing off 2 mm each
 
 
+def with_realism(world: SimConfig | None, realism: Realism) -> SimConfig:
+    """A copy of `world` (None: SimConfig's defaults; the rig changes its copy's push speed
+    and pressure per push) with the realism knobs' world-level fields."""
+    return dataclasses.replace(world or SimConfig(), **realism.sim_fields())
+
+
 class SimRig(Rig):
-    """Simulated rig. `retract`: park the pusher out of view after each push (as a robot
-    clears the camera's view before the next image); `render`: observations carry images;
-    `min_gap`: the least pusher-object gap a push may start with; `hide_truth`,
-    `pose_sensor`: see `Rig`; `realism`: the knobs of rig=sim_real (pushaff.sim.realism;
-    None: none); `segmentation`: the checkpoint perception uses on this rig's look (read
-    by conf/perception/cnn.yaml, not by the rig); `reload`: rebuild the object at every
-    reset, so that an episode is the same bit for bit whatever ran before it (Bullet's
-    contact caches survive a reset of the pose: the same push then ends ~5e-8 rad off;
-    ~50 ms a reset; pushaff.envs sets it, `+rig.reload=true` in the harness). Other
-    keyword arguments are `SimConfig` fields (overriding `cfg`), so
-    `pushaff.agent.build.make_rig` can pass a `rig` config group straight through:
-    `SimRig(clearance=0.002, push_speed=0.02, ...)`.
+    """Simulated rig. `world`: the simulator's settings (conf/rig/sim.yaml's `world`,
+    built as a `SimConfig`; None: its defaults); `name`: the rig config's label;
+    `retract`: park the pusher out of view after each push (as a robot clears the camera's
+    view before the next image); `render`: observations carry images; `min_gap`: the least
+    pusher-object gap a push may start with; `hide_truth`, `pose_sensor`: see `Rig`;
+    `realism`: the knobs of rig=sim_real (pushaff.sim.realism; None: none), whose
+    world-level fields are set on `world`; `reload`: rebuild the object at every reset, so
+    that an episode is the same bit for bit whatever ran before it (Bullet's contact caches
+    survive a reset of the pose: the same push then ends ~5e-8 rad off; ~50 ms a reset;
+    pushaff.envs sets it, `+rig.reload=true` in the harness).
     """
 
-    def __init__(self, cfg: SimConfig | None = None, *, retract: bool = True,
-                 render: bool = True, min_gap: float = 0.0005, hide_truth: bool = False,
-                 pose_sensor=None, realism=None, segmentation=None, reload: bool = False,
-                 **sim):
+    def __init__(self, world: SimConfig | None = None, *, name: str = "sim",
+                 retract: bool = True, render: bool = True, min_gap: float = 0.0005,
+                 hide_truth: bool = False, pose_sensor=None, realism=None,
+                 reload: bool = False):
+        self.name = name
         self.realism = Realism(realism)
         if self.realism.on("latency") and not retract:
             raise ConfigError("rig.realism.latency needs rig.retract=true (the stale frame "
@@ -54,12 +59,10 @@ class SimRig(Rig):
         if self.realism.on("residual") and not retract:
             raise ConfigError("rig.realism.residual needs rig.retract=true (the object is "
                               "moved with the pusher parked)")
-        sim.update(self.realism.sim_fields())
-        base = {} if cfg is None else dataclasses.asdict(cfg)
-        self.cfg = SimConfig.from_config(base, **sim) if (sim or cfg is None) else cfg
+        self.cfg = with_realism(world, self.realism)
         self.world = SimWorld(self.cfg)
         self.pusher_radius = self.cfg.pusher_radius
-        self.push_speed = self.cfg.push_speed
+        self.push_speed, self.clearance = self.cfg.push_speed, self.cfg.clearance
         self.retract, self.render, self.min_gap = retract, render, min_gap
         self.reload = bool(reload)
         self.hide_truth = bool(hide_truth)
@@ -69,12 +72,6 @@ class SimRig(Rig):
         self.time = 0.0
         self.last: SimPushResult | None = None  # the full result of the latest push
         self._loaded: tuple | None = None
-
-    @classmethod
-    def from_config(cls, cfg=None) -> "SimRig":
-        """From a `rig` config group (mapping); `name` is ignored."""
-        d = {k: v for k, v in dict(cfg or {}).items() if k != "name"}
-        return cls(**d)
 
     def reset(self, placement: Placement | None) -> Observation:
         if placement is None:

@@ -81,8 +81,8 @@ from pushaff.sim.camera import depth_sensor_model, rgb_sensor_model, table_textu
 
 @dataclass
 class SimConfig:
-    """Simulation settings, SI units; `SimConfig(**cfg)` or `SimConfig.from_config(cfg)`
-    take a Hydra config group directly."""
+    """Simulation settings, SI units: a sim rig config's `world` (conf/rig/sim.yaml), which
+    states only what differs from these defaults."""
 
     time_step: float = 1.0 / 120.0  # s; 120 Hz with 20 iterations matches 960 Hz (notes)
     solver_iterations: int = 20
@@ -164,7 +164,7 @@ class SimConfig:
         for k in ("light_direction", "light_color"):
             if getattr(self, k) is not None:
                 setattr(self, k, tuple(float(v) for v in getattr(self, k)))
-        require(self, "rig", positive=(
+        require(self, "rig.world", positive=(
             "time_step", "solver_iterations", "push_speed", "pusher_radius", "pusher_length",
             "image_width", "image_height", "camera_height", "camera_fov", "n_feet",
             "foot_radius", "settle_time"), non_negative=(
@@ -174,7 +174,7 @@ class SimConfig:
             "pusher_lateral_return"))
         self._check_camera()
         if self.pressure not in ("elastic", "mass"):
-            raise ConfigError(f"rig.pressure={self.pressure!r} is not 'elastic' or 'mass'")
+            raise ConfigError(f"rig.world.pressure={self.pressure!r} is not 'elastic' or 'mass'")
         if self.table_texture not in (None, "noise"):
             raise ConfigError(f"SimConfig: table_texture {self.table_texture!r} is not "
                              "None or 'noise'")
@@ -184,13 +184,13 @@ class SimConfig:
         down), a field of view under 180 deg, and the table point it looks at between its
         clipping planes (a camera that renders no table runs every trial blind)."""
         if not abs(self.camera_tilt) < MAX_TILT_DEG:
-            raise ConfigError(f"rig.camera_tilt={self.camera_tilt} deg: the camera must look "
+            raise ConfigError(f"rig.world.camera_tilt={self.camera_tilt} deg: the camera must look "
                               f"down at the table, |tilt| < {MAX_TILT_DEG} deg")
         if not 0 < self.camera_fov < 180:
-            raise ConfigError(f"rig.camera_fov={self.camera_fov} deg must be in (0, 180)")
+            raise ConfigError(f"rig.world.camera_fov={self.camera_fov} deg must be in (0, 180)")
         dist = self.camera_height / math.cos(math.radians(self.camera_tilt))
         if not 0 < self.near < dist < self.far:
-            raise ConfigError(f"rig.near={self.near} m, far={self.far} m: the table is "
+            raise ConfigError(f"rig.world.near={self.near} m, far={self.far} m: the table is "
                               f"{dist:.3g} m from the camera (camera_height="
                               f"{self.camera_height}), outside its clipping planes; "
                               "need 0 < near < distance < far")
