@@ -28,7 +28,7 @@ def ushape() -> Shape:
 
 # A handful of annotated samples, shared by the learned-affordance tests.
 TINY_DATASET = ["progress=false", "n_train=8", "n_val=2", "n_test=1", "contacts.n=4",
-                "sim.image_width=64", "sim.image_height=64", "flush_every=4"]
+                "+sim.world.image_width=64", "+sim.world.image_height=64", "flush_every=4"]
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,7 @@ from hydra import compose, initialize_config_dir
 from pushaff.agent import Controller, Goal, Hook, Region, build_controller, run_episode
 from pushaff.estimation.ekf import EKFConfig
 from pushaff.estimation.estimators import PoseSensorEKF
-from pushaff.objects.params import ObjectParams
+from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.planning.planner import PLANNERS, Planner, PlannerConfig, register_planner
 from pushaff.rig import Placement
 from pushaff.rig.analytic import AnalyticRig
@@ -46,7 +46,7 @@ class Seen(Hook):
 def blind_controller(shape, rng):
     from pushaff.dynamics.affordance import AnalyticalAffordance
 
-    est = PoseSensorEKF(shape, EKFConfig(), 0.0047)
+    est = PoseSensorEKF(shape, EKFConfig(), PUSHER_RADIUS)
     planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
                       AnalyticalAffordance(shape), rng)
     return Controller(est, planner, Region(0.0075, 5.0))
@@ -163,8 +163,8 @@ def test_stop_sd_stops_only_well_inside_the_region(test_shapes):
                               sensor_rng=rng)
         planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
                           AnalyticalAffordance(shape), rng)
-        c = Controller(PoseSensorEKF(shape, EKFConfig(), 0.0047), planner, Region(0.0075, 5.0),
-                       stop_sd=2.0)
+        c = Controller(PoseSensorEKF(shape, EKFConfig(), PUSHER_RADIUS), planner,
+                       Region(0.0075, 5.0), stop_sd=2.0)
         log = run_episode(rig, c, Goal([0.06, 0.02, 0.3], frame="start"), placement, (), 30)
         margin = c.stop_margin()
         sd = np.sqrt(np.diag(c.estimator.covariance)[:3])

@@ -60,9 +60,10 @@ def compose_cfg(primary: str, *overrides):
 
 # options a primary config does not take, with the error building them gives
 NOT_FOR = {
-    ("datagen", "rig@sim", "analytic"): (TypeError, "SimConfig: unknown keys"),  # pybullet only
-    ("datagen", "rig@sim", "hardware"): (TypeError, "SimConfig: unknown keys"),  # a real rig
-    ("datagen", "rig@sim", "hardware_sim"): (TypeError, "SimConfig: unknown keys"),
+    # pybullet only: a sim rig config's world (hardware_sim nests one under `sim`)
+    ("datagen", "rig@sim", "analytic"): (ConfigError, "datagen needs a pybullet world"),
+    ("datagen", "rig@sim", "hardware"): (ConfigError, "datagen needs a pybullet world"),
+    ("datagen", "rig@sim", "hardware_sim"): (ConfigError, "datagen needs a pybullet world"),
     # the real rig needs its calibration file (the rest of it: tests/test_hardware.py)
     ("eval", "rig", "hardware"): (FileNotFoundError, "calibration file not found"),
     # perception's pose of each frame: needs a camera rig (tests/test_goal_sizes.py)
@@ -195,10 +196,11 @@ class Datagen:
         from datagen.generate import sim_config
         from pushaff.sim import SimWorld
 
-        world = SimWorld(sim_config(cfg))
+        sc = sim_config(cfg)
+        world = SimWorld(sc)
         try:
             img = world.render()
-            assert img["rgb"].shape == (int(node.image_height), int(node.image_width), 3)
+            assert img["rgb"].shape == (sc.image_height, sc.image_width, 3)
         finally:
             world.close()
 

@@ -22,7 +22,8 @@ from datagen.parts import parts_dir, scan
 from pushaff.data.dataset import SPLITS
 
 ROOT = Path(__file__).resolve().parent.parent
-SMALL = ["progress=false", "sim.image_width=32", "sim.image_height=32", "topdown.size=32"]
+SMALL = ["progress=false", "+sim.world.image_width=32", "+sim.world.image_height=32",
+         "topdown.size=32"]
 PUSH = [*SMALL, "n_train=4", "n_val=1", "n_test=1", "contacts.n=2", "flush_every=2"]
 IMAGES = [*SMALL, "n_train=16", "n_val=2", "n_test=2", "contacts.n=0", "flush_every=3",
           "storage.compression=lzf"]

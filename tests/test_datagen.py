@@ -16,13 +16,14 @@ from datagen.generate import generate, split_table
 from datagen.merge import MergeError, merge
 from datagen.parts import open_partial, part_name, parts_dir, scan
 from pushaff.data.dataset import SPLITS
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.polygon import area_samples
 from pushaff.objects.shape import Shape
 from pushaff.sim import pressure_limit_surface_ratio
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["progress=false", "n_train=3", "n_val=1", "n_test=2", "contacts.n=4",
-        "sim.image_width=64", "sim.image_height=64", "flush_every=2"]
+        "+sim.world.image_width=64", "+sim.world.image_height=64", "flush_every=2"]
 
 
 def make_cfg(out: Path, *overrides):
@@ -209,12 +210,12 @@ def test_feasible_contacts_avoid_inner_corners(ushape):
     from datagen.generate import feasible_contacts, push_starts
     from pushaff.dynamics.affordance import representative_pushes
 
-    ok = feasible_contacts(ushape, 0.0047, 0.002, 0.001)
+    ok = feasible_contacts(ushape, PUSHER_RADIUS, 0.002, 0.001)
     assert 0 < ok.sum() < len(ok)
     pts, nrm = ushape.points[ok], ushape.normals[ok]
     start, _, back = push_starts(ushape, pts[:, None], nrm[:, None],
-                                 representative_pushes(nrm)[:, 1::2], 0.0047, 0.002, 0.001)
-    assert np.all(ushape.signed_distance(start) - 0.0047 >= 0.001 - 1e-12)
+                                 representative_pushes(nrm)[:, 1::2], PUSHER_RADIUS, 0.002, 0.001)
+    assert np.all(ushape.signed_distance(start) - PUSHER_RADIUS >= 0.001 - 1e-12)
     assert np.allclose(back, 0.002)  # no back-off needed for drawn contacts
     # next to the notch's inner corners (-0.02, -0.01) and (0.02, -0.01): excluded
     near = np.min(np.linalg.norm(ushape.points[:, None] - [[-0.02, -0.01], [0.02, -0.01]],

@@ -26,7 +26,7 @@ from training.data import AffordanceDataset, DataError
 
 ROOT = Path(__file__).resolve().parent.parent
 IMAGES_ONLY = ["progress=false", "n_train=2", "n_val=1", "n_test=1", "contacts.n=0",
-               "sim.image_width=48", "sim.image_height=32", "topdown.size=40",
+               "+sim.world.image_width=48", "+sim.world.image_height=32", "topdown.size=40",
                "storage.compression=lzf"]
 
 

@@ -4,9 +4,10 @@ import pytest
 from pushaff.core.geometry import wrap
 from pushaff.dynamics.quasistatic import rollout, to_world
 from pushaff.estimation.ekf import EKFConfig, PushEKF
+from pushaff.objects.params import PUSHER_RADIUS
 
 
-def push_at(shape, pose, i, angle=0.0, length=0.03, radius=0.0047):
+def push_at(shape, pose, i, angle=0.0, length=0.03, radius=PUSHER_RADIUS):
     """World start of the pusher and its displacement for outline sample i."""
     p = to_world(np.asarray(pose), shape.points[i])
     c, s = np.cos(pose[2]), np.sin(pose[2])

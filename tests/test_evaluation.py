@@ -149,8 +149,8 @@ def test_pybullet_rig_closed_loop_with_images_in_log(tmp_path):
     from pushaff.logs import read_episode
 
     cfg = cfg_for(tmp_path, ["rig=sim", "trials=2", "only=[hex]", "task=rotation",
-                             "record=true", "record_limit=1", "rig.image_width=64",
-                             "rig.image_height=48"])
+                             "record=true", "record_limit=1", "+rig.world.image_width=64",
+                             "+rig.world.image_height=48"])
     summary = evaluate(cfg)
     assert summary.success_rate[0] == 1.0
     logs = list((tmp_path / "run/logs").glob("*.mcap"))

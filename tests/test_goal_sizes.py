@@ -17,7 +17,7 @@ from pushaff.core.errors import ConfigError, UserError
 from pushaff.core.geometry import to_object
 from pushaff.estimation.estimators import PerceivedEKF
 from pushaff.estimation.perceived import PerceivedPose, PerceivedState
-from pushaff.objects.params import ObjectParams
+from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.perception.pipeline import Perception, PerceptionConfig, view_grid
 from pushaff.planning.pushnet import images
 from pushaff.planning.pushnet.net import PushNet
@@ -128,7 +128,7 @@ def test_perceived_pose_is_perceptions_pose_each_step_without_truth(test_shapes)
 def test_perceived_needs_perception(test_shapes):
     cfg = compose_eval("estimation=perceived")
     with pytest.raises(ConfigError, match="needs perception"):
-        build_estimator(cfg.estimation, test_shapes["tri1"], 0.0047)
+        build_estimator(cfg.estimation, test_shapes["tri1"], PUSHER_RADIUS)
 
 
 # ---- experiment=goal_sizes: one sweep, the right estimator per planner -------------------

@@ -155,10 +155,11 @@ def test_sim_rig_takes_frames_during_a_push(test_shapes):
     from pushaff.objects.params import ObjectParams
     from pushaff.rig.base import Placement
     from pushaff.rig.sim_rig import SimRig
+    from pushaff.sim import SimConfig
 
     hexagon = test_shapes["hex"]
-    with SimRig(camera_fov=20.0, camera_target=(0.08, 0.0), image_width=64,
-                image_height=64) as rig:
+    with SimRig(SimConfig(camera_fov=20.0, camera_target=(0.08, 0.0), image_width=64,
+                          image_height=64)) as rig:
         rig.reset(Placement(hexagon, np.array([0.05, 0.0, 0.0]), ObjectParams(hexagon.centroid)))
         pts, nrm = hexagon.points, hexagon.normals
         contact = pts[0] + np.array([0.05, 0.0])

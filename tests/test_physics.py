@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from pushaff.dynamics.quasistatic import push_motion, rollout, sticks
+from pushaff.objects.params import PUSHER_RADIUS
 
 L, MU = 0.035, 0.5
 
@@ -89,7 +90,7 @@ def test_hand_computed_offset_push():
 
 def test_rollout_of_tiny_push_matches_one_step(square):
     r0 = np.array([-0.045, 0.02])
-    start = r0 - [0.0047, 0]
+    start = r0 - [PUSHER_RADIUS, 0]
     ro = rollout(square, [0, 0, 0], [0, 0], L, MU, start, [0.001, 0], substep=0.0005)
     dxy, dth = push_motion(r0, [1, 0], [0.001, 0], L, MU)
     assert np.allclose(ro.poses[0, -1, :2], dxy, atol=2e-6)
@@ -100,7 +101,7 @@ def test_rollout_centred_push_is_straight(test_shapes):
     hexagon = test_shapes["hex"]
     mid = hexagon.outline[:2].mean(axis=0)  # edge midpoint: its normal passes the centroid
     n = hexagon.edge_normals[0]
-    ro = rollout(hexagon, [0, 0, 0], hexagon.centroid, 0.037, MU, mid - 0.0047 * n, 0.05 * n)
+    ro = rollout(hexagon, [0, 0, 0], hexagon.centroid, 0.037, MU, mid - PUSHER_RADIUS * n, 0.05 * n)
     assert abs(ro.poses[0, -1, 2]) < 2e-4  # < 0.01 deg
     assert np.allclose(ro.poses[0, -1, :2], 0.05 * n, atol=1e-4)
     assert not ro.lost.any()
@@ -110,7 +111,7 @@ def test_rollout_loses_contact_at_60_deg_near_corner(square):
     # 1 cm from the corner, pushing at 60 deg towards it: the pusher slides off the edge.
     r0 = np.array([-0.045, 0.035])
     u = 0.05 * np.array([np.cos(np.pi / 3), np.sin(np.pi / 3)])
-    ro = rollout(square, [0, 0, 0], [0, 0], L, 0.3, r0 - [0.0047, 0], u)
+    ro = rollout(square, [0, 0, 0], [0, 0], L, 0.3, r0 - [PUSHER_RADIUS, 0], u)
     assert ro.lost[0, -1] and not ro.lost[0, 0]
     # once lost, the object does not move
     k = np.argmax(ro.lost[0])
@@ -126,13 +127,13 @@ def test_rollout_concave_finds_inner_face(ushape):
     moved = np.abs(ro.poses[0, :, 1]) > 1e-6
     first = np.argmax(moved)
     # first motion happens once the pusher centre is within its radius of y = -0.01
-    assert ro.pusher[0, first - 1, 1] == pytest.approx(-0.01 + 0.0047, abs=0.0015)
+    assert ro.pusher[0, first - 1, 1] == pytest.approx(-0.01 + PUSHER_RADIUS, abs=0.0015)
     assert ro.poses[0, -1, 1] < -0.02
 
 
 def test_rollout_approach_from_clearance_then_push(square):
     # starting 2 mm off the surface: free motion for 2 mm, then the object moves 3 cm
-    ro = rollout(square, [0, 0, 0], [0, 0], L, MU, [-0.045 - 0.0047 - 0.002, 0.0],
+    ro = rollout(square, [0, 0, 0], [0, 0], L, MU, [-0.045 - PUSHER_RADIUS - 0.002, 0.0],
                  [0.032, 0.0], substep=0.001)
     assert ro.poses[0, -1, 0] == pytest.approx(0.030, abs=2e-4)
     assert not ro.lost[0, -1]

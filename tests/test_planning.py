@@ -10,6 +10,7 @@ from pushaff.dynamics.affordance import (
     representative_pushes,
 )
 from pushaff.dynamics.quasistatic import push_motion, rollout
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.planning.planner import Planner, PlannerConfig, Scorer
 
 
@@ -136,7 +137,7 @@ def test_planned_motion_is_that_of_the_push_the_rig_executes(test_shapes):
     (contact - r n - a d) over the push plus the approach."""
     tri = test_shapes["tri1"]
     st = state_of(tri, pose=(0.05, 0.02, -0.4))
-    a, r = 0.002, 0.0047
+    a, r = 0.002, PUSHER_RADIUS
     planner = Planner(PlannerConfig(method="ana", contacts=3, approach=a), tri,
                       AnalyticalAffordance(tri), np.random.default_rng(1))
     plan = planner.plan(st, np.array([0.2, 0.0, -0.4]))
@@ -162,7 +163,7 @@ def test_pushing_an_acute_corner_along_its_edge_slides_off(test_shapes):
     n = bis / np.linalg.norm(bis)  # the corner's inward normal
     t = np.radians(3.0)
     d = np.cos(t) * along + np.sin(t) * inward_edge
-    com, l, mu, r = tri.centroid, tri.limit_surface_ratio(), 0.5, 0.0047
+    com, l, mu, r = tri.centroid, tri.limit_surface_ratio(), 0.5, PUSHER_RADIUS
     touching = corner - r * n
     full = rollout(tri, np.zeros(3), com, l, mu, touching, 0.05 * d)
     slid = rollout(tri, np.zeros(3), com, l, mu, touching - 0.002 * d, 0.052 * d)

@@ -9,7 +9,7 @@ from pushaff.core.errors import ConfigError
 from pushaff.dynamics.affordance import AnalyticalAffordance
 from pushaff.estimation.ekf import EKFConfig
 from pushaff.estimation.estimators import PoseSensorEKF
-from pushaff.objects.params import ObjectParams
+from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.planning.planner import Planner, PlannerConfig
 from pushaff.rig import Placement
 from pushaff.rig.analytic import AnalyticRig
@@ -40,7 +40,8 @@ def controller(shape, enabled):
     rng = np.random.default_rng(0)
     planner = Planner(PlannerConfig(method="ana", contacts=3), shape,
                       AnalyticalAffordance(shape), rng)
-    return Controller(PoseSensorEKF(shape, EKFConfig(), 0.0047), planner, Region(0.0075, 5.0),
+    return Controller(PoseSensorEKF(shape, EKFConfig(), PUSHER_RADIUS), planner,
+                      Region(0.0075, 5.0),
                       progress=ProgressConfig(enabled=enabled)), rng
 
 

@@ -5,12 +5,13 @@ import pytest
 
 from pushaff.dynamics.push_path import approach, approach_start, back_off
 from pushaff.dynamics.quasistatic import rollout
-from pushaff.objects.params import ObjectParams
+from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.rig import Placement
 from pushaff.rig.analytic import AnalyticRig
 from pushaff.rig.sim_rig import SimRig
+from pushaff.sim import SimConfig
 
-R, CLR = 0.0047, 0.002
+R, CLR = PUSHER_RADIUS, 0.002
 
 
 @pytest.mark.parametrize("angle_deg", [0.0, 25.0, -40.0])
@@ -69,7 +70,7 @@ def test_the_same_push_starts_and_touches_alike_in_the_analytic_and_the_sim_rig(
     ana = AnalyticRig(clearance=CLR, substep=0.0002)
     ana.reset(Placement(square, pose, params))
     ra = ana.push(contact, n, u)
-    with SimRig(clearance=CLR, render=False) as sim:
+    with SimRig(SimConfig(clearance=CLR), render=False) as sim:
         sim.reset(Placement(square, pose, params))
         rs = sim.push(contact, n, u)
         gap0 = sim.last.start_distance

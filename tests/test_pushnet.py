@@ -10,6 +10,7 @@ from hydra import compose, initialize_config_dir
 
 from pushaff.core.errors import ConfigError
 from pushaff.dynamics.affordance import State
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.planning.pushnet import images
 from pushaff.planning.pushnet.net import PushNet
 from pushaff.planning.pushnet.planner import (
@@ -116,8 +117,8 @@ def test_planner_steps_memory_once_with_the_chosen_push(test_shapes):
     before = (p.memory[0].clone(), p.memory[1].clone())
     plan = p.plan(st, np.array([0.1, 0.0, 0.3]))
     mask, c = images.mask_of(shape, st.pose)
-    s = images.world_to_px(plan.contact - 0.0047 * plan.normal, c)
-    e = images.world_to_px(plan.contact - 0.0047 * plan.normal + plan.push, c)
+    s = images.world_to_px(plan.contact - PUSHER_RADIUS * plan.normal, c)
+    e = images.world_to_px(plan.contact - PUSHER_RADIUS * plan.normal + plan.push, c)
     want = net.step(net.features(torch.from_numpy(mask[None, None].astype(np.float32))),
                     torch.from_numpy(images.action_vector(s[None], e[None])), before)
     assert torch.allclose(p.memory[0], want[0], atol=1e-5)

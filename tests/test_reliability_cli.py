@@ -66,7 +66,7 @@ CASES = [
          r"error: cannot write .*a_file/out: Not a directory; what finished before is kept"),
     Case("trial_fault", "a frame perception cannot read (a trial-level fault: a row)",
          [*EVAL, "trials=1", "only=[hex]", "rig=sim", "estimation=ekf", "perception=cnn",
-          "rig.camera_target=[1.0,1.0]"], 0,
+          "rig.world.camera_target=[1.0,1.0]"], 0,
          r"warning: 1 of 1 trials failed on an error \(raised, or a frame perception could "
          r"not read\); their errors are in the error column of trials\.csv"),
     Case("resume_task", "resume=true with another task",
@@ -124,9 +124,9 @@ CASES = [
           "--touch", "{tmp}/touch_mm.csv", "--out", "{tmp}/cal_mm.yaml"], 2,
          r"error: .*touch_mm\.csv: a touch-point coordinate of \d+ m: .*millimetres\? "
          r"divide by 1000"),
-    Case("sim_camera", "a `rig.sim` camera that renders no table",
-         [*EVAL, "trials=1", "only=[hex]", "rig=sim", "rig.camera_height=5"], 2,
-         r"error: rig\.near=0\.5 m, far=3\.0 m: the table is 5 m from the camera"),
+    Case("sim_camera", "a `rig.world` camera that renders no table",
+         [*EVAL, "trials=1", "only=[hex]", "rig=sim", "+rig.world.camera_height=5"], 2,
+         r"error: rig\.world\.near=0\.5 m, far=3\.0 m: the table is 5 m from the camera"),
     Case("calibration_below", "a calibration file with the camera below the table",
          [*EVAL, "trials=1", "only=[hex]", "rig=hardware_sim",
           "rig.calibration={tmp}/below.yaml"], 2,

@@ -17,7 +17,7 @@ from pushaff.sim import SimConfig, SimWorld, depth_sensor_model, rgb_sensor_mode
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["progress=false", "n_train=3", "n_val=1", "n_test=2", "contacts.n=0",
-        "sim.image_width=64", "sim.image_height=64", "flush_every=2"]
+        "+sim.world.image_width=64", "+sim.world.image_height=64", "flush_every=2"]
 
 
 def compose_datagen(*overrides):

@@ -5,6 +5,7 @@ import pytest
 
 from pushaff.core.geometry import rotate, to_world
 from pushaff.dynamics.quasistatic import rollout, rollout_reference
+from pushaff.objects.params import PUSHER_RADIUS
 
 
 def random_pushes(shape, rng, b=48):
@@ -16,7 +17,7 @@ def random_pushes(shape, rng, b=48):
     d = rotate(n, rng.uniform(-1.2, 1.2, b))
     d[: b // 8] *= -1  # away from the surface: the object must stay put
     back = rng.uniform(-0.002, 0.004, b)[:, None]
-    start = to_world(pose, shape.points[i]) - 0.0047 * n - back * d
+    start = to_world(pose, shape.points[i]) - PUSHER_RADIUS * n - back * d
     u = d * rng.uniform(0.005, 0.06, b)[:, None]
     com = shape.centroid + rng.normal(0.0, 0.005, (b, 2))
     return pose, com, rng.uniform(0.01, 0.06, b), rng.uniform(0.05, 1.2, b), start, u

@@ -16,7 +16,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from pushaff.core.paths import PROJECT_ROOT
-from pushaff.objects.params import ObjectParams
+from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.objects.polygon import foot_loads, signed_area, simplify_outline, triangulate
 from pushaff.objects.sets import load_object_set
 from pushaff.objects.shape import Shape
@@ -34,7 +34,7 @@ from pushaff.sim import (
     support_margin,
 )
 
-R = 0.0047
+R = PUSHER_RADIUS
 
 
 @pytest.fixture(scope="module")
@@ -450,17 +450,20 @@ def test_sim_config_from_hydra_style_mapping():
     assert cfg.time_step == 0.005 and cfg.camera_target == (0.1, 0.2)
     with pytest.raises(TypeError):
         SimConfig.from_config({"time_stepp": 0.1})
-    rig = SimRig.from_config({"name": "sim", "retract": False, "render": False,
-                              "push_speed": 0.04})
+    world = SimConfig(push_speed=0.04)
+    rig = SimRig(world, retract=False, render=False)
     try:
         assert rig.push_speed == 0.04 and not rig.retract and not rig.render
+        assert rig.cfg == world and rig.cfg is not world  # its own copy: it changes it
     finally:
         rig.close()
-    # the way pushaff.agent.build.make_rig builds it: the group's keys as keyword arguments
+    # the way pushaff.agent.build.make_rig builds it: `_target_` nodes, the world nested
     from pushaff.agent.build import make_rig
-    with make_rig(OmegaConf.create({"name": "sim", "clearance": 0.003,
-                                    "image_width": 32})) as rig:
-        assert rig.cfg.clearance == 0.003 and rig.cfg.image_width == 32
+    with make_rig(OmegaConf.create({
+            "_target_": "pushaff.rig.sim_rig.SimRig", "name": "sim",
+            "world": {"_target_": "pushaff.sim.SimConfig", "clearance": 0.003,
+                      "image_width": 32}})) as rig:
+        assert rig.cfg.clearance == rig.clearance == 0.003 and rig.cfg.image_width == 32
 
 
 def test_files_in_temp_dir_are_removed():

@@ -12,7 +12,7 @@ from omegaconf import OmegaConf
 
 from pushaff.core.errors import ConfigError
 from pushaff.core.paths import PROJECT_ROOT
-from pushaff.objects.params import ObjectParams
+from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.objects.polygon import ShapeError, foot_loads
 from pushaff.objects.sets import load_object_set
 from pushaff.objects.shape import Shape
@@ -229,7 +229,8 @@ def test_compliance_lets_the_tip_yield_sideways():
     shape = Shape("sq", SQUARE)
     dev = {}
     for knob in ("none", "compliance"):
-        with SimRig(realism=only(knob), render=False, pusher_lateral_return=0.1) as rig:
+        with SimRig(SimConfig(pusher_lateral_return=0.1), realism=only(knob),
+                    render=False) as rig:
             rig.reset(Placement(shape, np.zeros(3), ObjectParams(shape.centroid,
                                                                  mu_pusher=0.9), seed=0))
             rig.push(np.array([-0.04, 0.03]), np.array([1.0, 0.0]), np.array([0.04, 0.0]))
@@ -439,7 +440,7 @@ def test_latency_shows_the_world_speed_times_latency_before_the_push_ended():
     assert 0.5 * lag[0] < shift[0] < 1.2 * lag[0] and abs(shift[1]) < 5e-4
     # the pusher was in contact and in view: against the object's back face
     np.testing.assert_array_equal(obs.pusher, pusher)
-    assert pusher[0] == pytest.approx(pose[0] - 0.04 - 0.0047, abs=1e-3)
+    assert pusher[0] == pytest.approx(pose[0] - 0.04 - PUSHER_RADIUS, abs=1e-3)
     # the frame is stale, the rig's truth is not (put back to the last bit of its quaternion)
     np.testing.assert_allclose(obs.pose, rest, rtol=0, atol=1e-12)
 

@@ -308,8 +308,8 @@ def test_trace_variable_shows_the_traceback(entry_runs):
     ("pushaff.estimation.ekf:EKFConfig", {"substep": 0}, "estimation.ekf.substep"),
     ("pushaff.estimation.ekf:EKFConfig", {"l_range": (0.1, 0.01)}, "estimation.ekf.l_range"),
     ("pushaff.perception.pipeline:PerceptionConfig", {"size": 0}, "perception.size"),
-    ("pushaff.sim:SimConfig", {"time_step": 0}, "rig.time_step"),
-    ("pushaff.sim:SimConfig", {"push_speed": -0.02}, "rig.push_speed"),
+    ("pushaff.sim:SimConfig", {"time_step": 0}, "rig.world.time_step"),
+    ("pushaff.sim:SimConfig", {"push_speed": -0.02}, "rig.world.push_speed"),
     ("pushaff.rig.analytic:AnalyticRig", {"substep": 0}, "rig.substep"),
     ("pushaff.rig.base:PoseSensor", {"pos_std": -1}, "rig.pose_sensor.pos_std"),
 ])

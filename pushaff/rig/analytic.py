@@ -21,12 +21,12 @@ from pushaff.rig.base import Observation, Placement, PoseSensor, PushResult, Rig
 class AnalyticRig(Rig):
     """`min_gap`: the least pusher-object gap a push may start with; the model needs no
     margin, so only a start that overlaps the object (a wrong pose estimate) backs off;
-    `name`: the rig config's label."""
+    `name`: the rig config's label (None: a rig made in code)."""
 
     def __init__(self, substep: float = 0.001, clearance: float = 0.0,
                  pusher_radius: float = PUSHER_RADIUS, push_speed: float = 0.02,
                  min_gap: float = -1e-4, hide_truth: bool = False, pose_sensor=None,
-                 name: str = "analytic"):
+                 name: str | None = None):
         self.name = name
         self.substep, self.clearance, self.min_gap = substep, clearance, min_gap
         self.pusher_radius, self.push_speed = pusher_radius, push_speed

@@ -36,18 +36,18 @@ def with_realism(world: SimConfig | None, realism: Realism) -> SimConfig:
 
 class SimRig(Rig):
     """Simulated rig. `world`: the simulator's settings (conf/rig/sim.yaml's `world`,
-    built as a `SimConfig`; None: its defaults); `name`: the rig config's label;
-    `retract`: park the pusher out of view after each push (as a robot clears the camera's
-    view before the next image); `render`: observations carry images; `min_gap`: the least
-    pusher-object gap a push may start with; `hide_truth`, `pose_sensor`: see `Rig`;
-    `realism`: the knobs of rig=sim_real (pushaff.sim.realism; None: none), whose
-    world-level fields are set on `world`; `reload`: rebuild the object at every reset, so
-    that an episode is the same bit for bit whatever ran before it (Bullet's contact caches
-    survive a reset of the pose: the same push then ends ~5e-8 rad off; ~50 ms a reset;
-    pushaff.envs sets it, `+rig.reload=true` in the harness).
+    built as a `SimConfig`; None: its defaults); `name`: the rig config's label (None: a
+    rig made in code); `retract`: park the pusher out of view after each push (as a robot
+    clears the camera's view before the next image); `render`: observations carry images;
+    `min_gap`: the least pusher-object gap a push may start with; `hide_truth`,
+    `pose_sensor`: see `Rig`; `realism`: the knobs of rig=sim_real (pushaff.sim.realism;
+    None: none), whose world-level fields are set on `world`; `reload`: rebuild the object
+    at every reset, so that an episode is the same bit for bit whatever ran before it
+    (Bullet's contact caches survive a reset of the pose: the same push then ends ~5e-8
+    rad off; ~50 ms a reset; pushaff.envs sets it, `+rig.reload=true` in the harness).
     """
 
-    def __init__(self, world: SimConfig | None = None, *, name: str = "sim",
+    def __init__(self, world: SimConfig | None = None, *, name: str | None = None,
                  retract: bool = True, render: bool = True, min_gap: float = 0.0005,
                  hide_truth: bool = False, pose_sensor=None, realism=None,
                  reload: bool = False):
