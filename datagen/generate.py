@@ -96,7 +96,7 @@ def sim_config(cfg) -> SimConfig:
     camera); the per-push draws (friction, tracking, speed) are the sim rig's
     (pushaff.sim.realism)."""
     node = cfg.sim.get("world")
-    if node is None:
+    if node is None or "_target_" not in node:  # (datagen.yaml's own sim.world keys alone)
         raise ConfigError(f"rig@sim={cfg.sim.get('name')}: datagen needs a pybullet world "
                           "(a sim rig config with `world`: sim, sim_shifted, sim_real, "
                           "sim_real_v1)")

@@ -171,6 +171,12 @@ def rig_config(world: str, objects: str = "real_rig"):
     return cfg.rig, load_object_set(cfg.objects.shapes)
 
 
+def rig_pusher_radius(rig_cfg) -> float:
+    """The pusher radius of a rig config: a sim rig's world's, else the rig's own."""
+    world = rig_cfg.get("world")
+    return float((world if world is not None else rig_cfg).pusher_radius)
+
+
 def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: int = 4,
                  seed: int = 0, mu: float = 0.5, mu_surface: float = 0.3):
     """(Pushes, world l (R, K, 10), world mu (R, K, 10)): `n_samples` random poses (objects
@@ -254,7 +260,7 @@ def world_errors(world: str, objects: str, n_samples: int, net=None, meta=None,
     dxy, dth = push_motion(r, p.normal[:, :, None], p.push, l_w, mu_w)
     preds = {"ana": analytical_motion(p),
              "ana_true": origin_motion(dxy, dth, p.com[:, None, None]),
-             "rollout": rollout_motion(p, float(rig_cfg.pusher_radius))}
+             "rollout": rollout_motion(p, rig_pusher_radius(rig_cfg))}
     if net is not None:
         preds["lrn"] = learned_motion(p, net, int(meta.get("size", 100)),
                                       float(meta.get("extent", 0.2)))
