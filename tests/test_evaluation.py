@@ -229,7 +229,7 @@ def test_hidden_truth_gives_the_same_trials(tmp_path):
     base = ["rig=sim", "estimation=ekf", "contacts=3", "task=mixed", "trials=2",
             "only=[tri1]", "orientations=2"]
     evaluate(cfg_for(tmp_path, base, "shown"))
-    evaluate(cfg_for(tmp_path, [*base, "rig.hide_truth=true"], "hidden"))
+    evaluate(cfg_for(tmp_path, [*base, "+rig.hide_truth=true"], "hidden"))
     a, b = (pd.read_csv(tmp_path / n / "trials.csv") for n in ("shown", "hidden"))
     cols = ["success", "steps", "end_pos_err_mm", "end_rot_err_deg", "com_err_mm",
             "perc_pos_err_mm", "true_success"]
@@ -237,7 +237,7 @@ def test_hidden_truth_gives_the_same_trials(tmp_path):
     for bad, msg in [("estimation=ground_truth", "ground_truth"),
                      ("perception=oracle", "true mask")]:
         with pytest.raises(ValueError, match=msg):
-            evaluate(cfg_for(tmp_path, [*base, "rig.hide_truth=true", bad], "bad"))
+            evaluate(cfg_for(tmp_path, [*base, "+rig.hide_truth=true", bad], "bad"))
 
 
 def test_a_trial_that_raises_is_recorded_and_the_run_goes_on(tmp_path, monkeypatch):

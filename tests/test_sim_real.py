@@ -343,9 +343,7 @@ def test_the_fine_tuned_segmentation_reads_the_sim_real_look(real_rig):
 
     rig_cfg = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim_real.yaml")
     shifted = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim_shifted.yaml")
-    look = {k: v for k, v in OmegaConf.to_container(shifted).items()
-            if k not in ("defaults", "name", "render", "retract", "hide_truth",
-                         "pose_sensor")}
+    look = OmegaConf.to_container(shifted.world)  # the look sim_real takes from it
     look.update(Realism(rig_cfg.realism).sim_fields())
     seg = {n: _load(f"pushaff/assets/checkpoints/{n}.pt", "segmentation")
            for n in ("segmentation", "segmentation_sim_real")}

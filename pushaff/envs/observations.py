@@ -4,7 +4,7 @@
   the world (m, rad in [-pi, pi]): the estimate, or with `privileged` the true pose.
 - `pixels`: the rig's camera frame, {"rgb": (H, W, 3) uint8, "depth": (H, W, 1) float32
   metres, "pusher": (2,) where the pusher last stopped (0, 0 before the first
-  push; the rig parks it out of view between pushes, unless overrides=["rig.retract=false"]),
+  push; the rig parks it out of view between pushes, unless overrides=["+rig.retract=false"]),
   "goal": as in state}.
 - `mask`: Push-Net's top-down frame (pushaff.planning.pushnet.images: 106 x 128, re-centred on the
   object's centroid, ~7.1 mm per pixel), {"mask": the object, "goal": the object moved to
