@@ -75,8 +75,8 @@ ALGORITHM_VERSION = 3  # bump when the draws or the simulation of a sample chang
 N_DIRS = N_PUSHES // 2
 COM_TRIES = 8
 RETRY_BACKOFF = (0.0, 0.001, 0.002, 0.003, -0.001, -0.0015)  # m, added to the clearance
-# what of the sim rig config (rig@sim) reaches the samples (the rest, fingerprinted or not,
-# is the rig's in the loop: pose sensor, hidden truth, retract, ...)
+# what of the sim rig config (rig@sim) reaches the samples, so the resume fingerprint (the
+# rest is the rig's in the evaluation loop: pose sensor, hidden truth, retract, ...)
 WORLD_KEYS = ("world", "realism")
 L_METHOD = ("foot loads: sum_i w_i |f_i - c| over the pybullet object's support feet f_i "
             "with their loads w_i (rigid body on equal springs; pushaff.sim.SimWorld."
