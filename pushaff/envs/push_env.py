@@ -83,9 +83,10 @@ class PushEnv(gym.Env):
             self.rig.reload = True
         check_truth(self.cfg, self.rig, self.perception)
         self.action_space = actions.action_space(self.cfg.planning)
-        rc = self.cfg.rig
+        world = getattr(self.rig, "cfg", None)  # a sim rig's SimConfig: its image size
         self.observation_space = observations.observation_space(
-            obs_mode, int(rc.get("image_height", 0)), int(rc.get("image_width", 0)))
+            obs_mode, *((int(world.image_height), int(world.image_width)) if world is not None
+                        else (0, 0)))
         self.trial = None  # evaluation.run.TrialEpisode of the episode
         self._plan = None  # (action, plan) a PlannerPolicy handed out
         self._ended = False
