@@ -12,6 +12,7 @@ from datagen.settings import split_of
 from pushaff.dynamics.affordance import pusher_fits, representative_pushes
 from pushaff.dynamics.push_path import approach_start
 from pushaff.objects.shape import Shape
+from pushaff.sim import SimConfig
 
 COM_TRIES = 8
 
@@ -20,14 +21,15 @@ def sample_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
 
 
-def draw_params(cfg, index: int, shapes: dict, train: list, test: list, target) -> dict:
-    """The random draws of sample `index` (everything but the simulation)."""
+def draw_params(cfg, index: int, shapes: dict, train: list, test: list,
+                world: SimConfig) -> dict:
+    """The random draws of sample `index` (everything but the simulation) in `world`."""
     rng = sample_rng(cfg.seed, index)
     names = test if split_of(cfg, index) == 2 else train
     name = names[int(rng.integers(len(names)))]
     shape = shapes[name]
     s = cfg.sample
-    xy = np.asarray(target, float) + rng.uniform(-s.pose_xy, s.pose_xy, 2)
+    xy = np.asarray(world.camera_target, float) + rng.uniform(-s.pose_xy, s.pose_xy, 2)
     pose = np.array([xy[0], xy[1], rng.uniform(-math.pi, math.pi)])
     # COM uniform inside the outline shrunk by com_margin; spare draws (own stream) in
     # case the world cannot build the object for one (simulate_sample)
@@ -38,8 +40,8 @@ def draw_params(cfg, index: int, shapes: dict, train: list, test: list, target) 
         if shape.signed_distance(c) < -s.com_margin:
             coms.append(c)
     mass, mu_s, mu_p = (float(rng.uniform(*s[k])) for k in ("mass", "mu_surface", "mu_pusher"))
-    fits = np.flatnonzero(feasible_contacts(shape, float(cfg.sim.pusher_radius),
-                                            float(cfg.sim.clearance),
+    fits = np.flatnonzero(feasible_contacts(shape, float(world.pusher_radius),
+                                            float(world.clearance),
                                             float(cfg.contacts.min_gap)))
     if len(fits) == 0:
         raise ValueError(f"datagen: the pusher fits nowhere on '{name}'")

@@ -83,7 +83,8 @@ L_METHOD = ("foot loads: sum_i w_i |f_i - c| over the pybullet object's support 
 # ---- file layout (pushaff.data.dataset) ------------------------------------------------------
 def layout(cfg) -> dict[str, tuple[tuple, str]]:
     """Per-sample datasets of `cfg`: name -> (shape without the sample axis, dtype)."""
-    return dataset.layout(height=int(cfg.sim.image_height), width=int(cfg.sim.image_width),
+    world = sim_config(cfg)
+    return dataset.layout(height=int(world.image_height), width=int(world.image_width),
                           topdown=int(cfg.topdown.size), contacts=int(cfg.contacts.n))
 
 
@@ -100,6 +101,7 @@ def write_objects(f: h5py.File, names: list[str], shapes: dict, test: list[str])
 def header_attrs(cfg, n_shard: int) -> dict:
     """The root attributes of the run's files (the final one adds n_done, complete,
     stats)."""
+    world = sim_config(cfg)
     return dict(format_version=FORMAT_VERSION,
                 created=datetime.datetime.now(datetime.timezone.utc).isoformat(),
                 config=config_yaml(cfg), seed=int(cfg.seed), git_rev=git_rev(),
@@ -108,8 +110,8 @@ def header_attrs(cfg, n_shard: int) -> dict:
                 n_done=0, complete=False,
                 n_train=int(cfg.n_train), n_val=int(cfg.n_val), n_test=int(cfg.n_test),
                 push_lengths=[0.01, 0.05], push_angles_deg=[-60, -30, 0, 30, 60],
-                pusher_radius=float(cfg.sim.pusher_radius),
-                clearance=float(cfg.sim.clearance), push_speed=float(cfg.sim.push_speed),
+                pusher_radius=float(world.pusher_radius), clearance=float(world.clearance),
+                push_speed=float(world.push_speed),
                 stats=json.dumps(new_stats()))
 
 
@@ -251,7 +253,7 @@ def run_shard(cfg: DictConfig, path: Path, kind: SampleKind) -> Path:
 
     try:
         for index in todo:
-            draw = draw_params(cfg, int(index), shapes, train, test, sc.camera_target)
+            draw = draw_params(cfg, int(index), shapes, train, test, sc)
             row = kind.sample(world, cfg, draw, int(index), stats)
             row.update(index=int(index), split=split_of(cfg, int(index)),
                        object_id=ids[draw["name"]])

@@ -13,30 +13,35 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
+from pushaff.core.config import instantiate
 from pushaff.core.errors import ConfigError
 from pushaff.core.paths import PROJECT_ROOT
 from pushaff.objects.sets import load_object_set
 from pushaff.objects.shape import Shape
+from pushaff.rig.sim_rig import with_realism
 from pushaff.sim import SimConfig
 from pushaff.sim.realism import Realism
 
 ALGORITHM_VERSION = 3  # bump when the draws or the simulation of a sample change (resume)
-RIG_ONLY_KEYS = ("name", "render", "retract", "min_gap", "hide_truth", "pose_sensor",
-                 "segmentation")
-# rig keys that do not reach datagen's samples (left out of the fingerprint)
-RIG_EVAL_KEYS = ("hide_truth", "pose_sensor")
+# what of the sim rig config (rig@sim) reaches the samples, so the resume fingerprint (the
+# rest is the rig's in the evaluation loop: pose sensor, hidden truth, retract, ...)
+WORLD_KEYS = ("world", "realism")
 # keys that do not change the generated samples (excluded from the resume fingerprint)
 VOLATILE_KEYS = ("stop_after", "flush_every", "progress", "output_dir", "file", "storage",
                  "hydra")
 
 
 def sim_config(cfg) -> SimConfig:
-    d = {k: v for k, v in OmegaConf.to_container(cfg.sim, resolve=False).items()
-         if k not in RIG_ONLY_KEYS}
-    # rig@sim=sim_real: its world-level knobs (pressure, compliance, camera); the per-push
-    # draws (friction, tracking, speed) are the sim rig's (pushaff.sim.realism)
-    realism = Realism(d.pop("realism", None))
-    return SimConfig.from_config(d, **realism.sim_fields())
+    """The pybullet world of the sim rig config `cfg.sim` (rig@sim): its `world` with the
+    world-level fields of its realism knobs (rig@sim=sim_real: pressure, compliance,
+    camera); the per-push draws (friction, tracking, speed) are the sim rig's
+    (pushaff.sim.realism)."""
+    node = cfg.sim.get("world")
+    if node is None or "_target_" not in node:  # (datagen.yaml's own sim.world keys alone)
+        raise ConfigError(f"rig@sim={cfg.sim.get('name')}: datagen needs a pybullet world "
+                          "(a sim rig config with `world`: sim, sim_shifted, sim_real, "
+                          "sim_real_v1)")
+    return with_realism(instantiate(node), Realism(cfg.sim.get("realism")))
 
 
 def object_library(cfg) -> tuple[list[str], dict[str, Shape], list[str], list[str]]:
@@ -90,8 +95,7 @@ def fingerprint(cfg) -> str:
     d = OmegaConf.to_container(cfg, resolve=False)
     for k in (*VOLATILE_KEYS, "shard", "num_shards"):
         d.pop(k, None)
-    for k in RIG_EVAL_KEYS:
-        d.get("sim", {}).pop(k, None)
+    d["sim"] = {k: v for k, v in d.get("sim", {}).items() if k in WORLD_KEYS}
     d["_algorithm"] = ALGORITHM_VERSION
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 

@@ -61,6 +61,7 @@ from pushaff.dynamics.affordance import (
     representative_pushes,
 )
 from pushaff.dynamics.quasistatic import push_motion, rollout
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.sets import load_object_set
 from pushaff.objects.shape import Shape, rasterise
 from pushaff.planning.learned import (
@@ -170,6 +171,12 @@ def rig_config(world: str, objects: str = "real_rig"):
     return cfg.rig, load_object_set(cfg.objects.shapes)
 
 
+def rig_pusher_radius(rig_cfg) -> float:
+    """The pusher radius of a rig config: a sim rig's world's, else the rig's own."""
+    world = rig_cfg.get("world")
+    return float((world if world is not None else rig_cfg).pusher_radius)
+
+
 def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: int = 4,
                  seed: int = 0, mu: float = 0.5, mu_surface: float = 0.3):
     """(Pushes, world l (R, K, 10), world mu (R, K, 10)): `n_samples` random poses (objects
@@ -187,7 +194,7 @@ def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: 
     names = list(shapes)
     rig = make_rig(rig_cfg.copy() if hasattr(rig_cfg, "copy") else rig_cfg)
     rig.render = False
-    radius = float(rig_cfg.pusher_radius)
+    radius, clearance = float(rig.pusher_radius), float(rig.clearance)
     out = {k: [] for k in ("object_id", "pose", "com", "l", "point", "normal", "push",
                            "motion", "lost", "l_world", "mu_world")}
     try:
@@ -196,7 +203,7 @@ def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: 
             shape = shapes[names[oid]]
             mass, com = shape.mass_properties() if shape.is_weighted else (0.5, shape.centroid)
             pose = np.r_[rng.uniform(-0.03, 0.03, 2), rng.uniform(-np.pi, np.pi)]
-            ok = np.flatnonzero(feasible_contacts(shape, radius, float(rig_cfg.clearance),
+            ok = np.flatnonzero(feasible_contacts(shape, radius, clearance,
                                                   0.001))
             idx = rng.choice(ok, n_contacts, replace=False)
             pts, nrm = shape.points[idx], shape.normals[idx]
@@ -230,7 +237,8 @@ def world_pushes(rig_cfg, shapes: dict[str, Shape], n_samples: int, n_contacts: 
     return p, a["l_world"], a["mu_world"]
 
 
-def rollout_motion(p: Pushes, radius: float = 0.0047, substep: float = 0.005) -> np.ndarray:
+def rollout_motion(p: Pushes, radius: float = PUSHER_RADIUS,
+                   substep: float = 0.005) -> np.ndarray:
     """(R, K, 10, 3) substep rollout (pushaff.dynamics.quasistatic.rollout) of every push, with the
     Pushes' COM, l and mu (as datagen.inspect.predictions does for a dataset)."""
     out = np.empty(p.motion.shape)
@@ -252,7 +260,7 @@ def world_errors(world: str, objects: str, n_samples: int, net=None, meta=None,
     dxy, dth = push_motion(r, p.normal[:, :, None], p.push, l_w, mu_w)
     preds = {"ana": analytical_motion(p),
              "ana_true": origin_motion(dxy, dth, p.com[:, None, None]),
-             "rollout": rollout_motion(p, float(rig_cfg.pusher_radius))}
+             "rollout": rollout_motion(p, rig_pusher_radius(rig_cfg))}
     if net is not None:
         preds["lrn"] = learned_motion(p, net, int(meta.get("size", 100)),
                                       float(meta.get("extent", 0.2)))

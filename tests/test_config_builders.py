@@ -16,6 +16,7 @@ from pushaff.estimation.ekf import EKFConfig
 from pushaff.estimation.estimators import Estimator, PoseSensorEKF
 from pushaff.estimation.mhe import MHEConfig
 from pushaff.estimation.mhe_estimators import PoseSensorMHE
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.planning.planner import OPTIMISERS, PROPOSALS, ContactPlanner, PlannerConfig
 from tests.conftest import ROOT
 
@@ -46,7 +47,7 @@ def test_an_unknown_target_fails_with_a_clear_message():
         check_targets(cfg)
     # the builders say so too, not Hydra's wrapped ImportError
     with pytest.raises(ConfigError, match="names nothing importable"):
-        build_estimator(cfg.estimation, None, 0.0047)
+        build_estimator(cfg.estimation, None, PUSHER_RADIUS)
     bad = eval_cfg("planner._target_=pushaff.planning.planner.NoPlanner")
     with pytest.raises(ConfigError, match="NoPlanner' names nothing importable"):
         build_planner(bad, None, np.random.default_rng(0))
@@ -55,24 +56,24 @@ def test_an_unknown_target_fails_with_a_clear_message():
 def test_the_builders_checks_stay_config_errors(test_shapes):
     cfg = eval_cfg("estimation=ground_truth")
     with pytest.raises(ConfigError, match="perception in the loop needs"):
-        build_estimator(cfg.estimation, test_shapes["tri1"], 0.0047, perception=object(),
+        build_estimator(cfg.estimation, test_shapes["tri1"], PUSHER_RADIUS, perception=object(),
                         truth=lambda: None)
     with pytest.raises(ConfigError, match="rig.hide_truth=true withholds"):
-        build_estimator(cfg.estimation, test_shapes["tri1"], 0.0047, truth=lambda: None,
+        build_estimator(cfg.estimation, test_shapes["tri1"], PUSHER_RADIUS, truth=lambda: None,
                         hide_truth=True)
     # a nested target's own check comes out as itself (not as InstantiationException)
     with pytest.raises(ConfigError, match=r"estimation\.ekf\.substep"):
         build_estimator(eval_cfg("estimation=ekf", "estimation.ekf.substep=0").estimation,
-                        test_shapes["tri1"], 0.0047)
+                        test_shapes["tri1"], PUSHER_RADIUS)
     with pytest.raises(ConfigError, match=r"stall\.min_gain"):
         progress_config(eval_cfg("stall.min_gain=1.5"))
 
 
 def test_groups_build_what_their_targets_name(test_shapes):
     shape = test_shapes["tri1"]
-    ekf = build_estimator(eval_cfg("estimation=fixed_com").estimation, shape, 0.0047)
+    ekf = build_estimator(eval_cfg("estimation=fixed_com").estimation, shape, PUSHER_RADIUS)
     assert type(ekf) is PoseSensorEKF and ekf.ekf_cfg.estimate_com is False
-    mhe = build_estimator(eval_cfg("estimation=mhe", "seed=7").estimation, shape, 0.0047)
+    mhe = build_estimator(eval_cfg("estimation=mhe", "seed=7").estimation, shape, PUSHER_RADIUS)
     assert type(mhe) is PoseSensorMHE and mhe.mhe_cfg.seed == 7
     assert not isinstance(mhe, PoseSensorEKF)  # it holds a PushMHE, it is no EKF estimator
     planner = build_planner(eval_cfg("planner=geo", "contacts=4"), shape,

@@ -9,7 +9,7 @@ from pushaff.core.errors import ConfigError
 from pushaff.dynamics.affordance import AnalyticalAffordance
 from pushaff.estimation.ekf import EKFConfig
 from pushaff.estimation.estimators import PoseSensorEKF
-from pushaff.objects.params import ObjectParams
+from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.planning.planner import ContactPlanner, PlannerConfig
 from pushaff.rig import Placement
 from pushaff.rig.analytic import AnalyticRig
@@ -40,7 +40,7 @@ def controller(shape, enabled):
     rng = np.random.default_rng(0)
     planner = ContactPlanner(PlannerConfig.from_conf("ana", contacts=3), shape,
                       AnalyticalAffordance(shape), rng)
-    return Controller(PoseSensorEKF(shape, EKFConfig.from_conf(), 0.0047), planner,
+    return Controller(PoseSensorEKF(shape, EKFConfig.from_conf(), PUSHER_RADIUS), planner,
                       Region(0.0075, 5.0), progress=ProgressConfig.from_conf(enabled=enabled)), rng
 
 

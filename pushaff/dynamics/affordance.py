@@ -14,6 +14,7 @@ import numpy.typing as npt
 
 from pushaff.core.geometry import rotate
 from pushaff.dynamics.quasistatic import push_motion
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.shape import Shape
 
 ANGLES_DEG = (-60.0, -30.0, 0.0, 30.0, 60.0)  # push direction relative to the inward normal
@@ -80,7 +81,7 @@ class AnalyticalAffordance:
 
     name = "ana"
 
-    def __init__(self, shape: Shape, pusher_radius: float = 0.0047) -> None:
+    def __init__(self, shape: Shape, pusher_radius: float = PUSHER_RADIUS) -> None:
         self.shape = shape
         self.pushes = representative_pushes(shape.normals)
         self.feasible = pusher_fits(shape, pusher_radius)

@@ -17,6 +17,7 @@ import numpy.typing as npt
 
 # to_object and to_world stay importable from here (callers: evaluation, tests)
 from pushaff.core.geometry import cross, dot, pair, rotate, rotate_cs, to_world
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.shape import Shape
 
 
@@ -128,7 +129,7 @@ def _batch(pose: npt.ArrayLike, com: npt.ArrayLike, l: npt.ArrayLike, mu: npt.Ar
 
 def rollout(shape: Shape, pose: npt.ArrayLike, com: npt.ArrayLike, l: npt.ArrayLike,
             mu: npt.ArrayLike, start: npt.ArrayLike, u: npt.ArrayLike, substep: float = 0.005,
-            radius: float = 0.0047, n_steps: int | None = None, contact_tol: float = 0.001,
+            radius: float = PUSHER_RADIUS, n_steps: int | None = None, contact_tol: float = 0.001,
             ) -> Rollout:
     """Roll the one-step model out over substeps of a straight pusher motion (compiled).
 
@@ -165,7 +166,7 @@ def _own(a: npt.ArrayLike) -> np.ndarray:
 def rollout_reference(shape: Shape, pose: npt.ArrayLike, com: npt.ArrayLike, l: npt.ArrayLike,
                       mu: npt.ArrayLike, start: npt.ArrayLike, u: npt.ArrayLike,
                       substep: float = 0.005,
-                      radius: float = 0.0047, n_steps: int | None = None,
+                      radius: float = PUSHER_RADIUS, n_steps: int | None = None,
                       contact_tol: float = 0.001) -> Rollout:
     """Roll the one-step model out over substeps of a straight pusher motion.
 

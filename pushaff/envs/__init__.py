@@ -5,7 +5,7 @@
     env = gym.make("pushaff/Push-v0", rig="sim", task="translation", obs_mode="state")
 
 `PushEnv` (the environment), `PlannerPolicy` (the project's planners as policies),
-`Policy` / `RandomPolicy` (what `planner=policy planner.target=...` runs in the harness),
+`Policy` / `RandomPolicy` (what `planner=policy +planner.policy._target_=...` runs in the harness),
 `ActionError` (an action the environment refuses). They are imported on first use, so
 that the harness's `planner=policy` (pushaff.envs.harness) does not import the
 environment, which imports the harness (evaluation.run).

@@ -1,6 +1,6 @@
 """Policies both ways: the project's planners as policies of the environment
 (`PlannerPolicy`), and any policy as a planner of the evaluation harness
-(`planner=policy planner.target=module:Class`, pushaff.envs.harness).
+(`planner=policy +planner.policy._target_=module.Class`, pushaff.envs.harness).
 
 A policy for the harness is a callable `policy(observation) -> action` on the `state`
 observation (pushaff.envs.observations) returning the environment's action

@@ -22,7 +22,7 @@ import pybullet as p
 
 from pushaff.core.errors import ConfigError, require
 from pushaff.core.geometry import rotate_cs
-from pushaff.objects.params import ObjectParams
+from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.objects.polygon import ShapeError
 from pushaff.objects.shape import Shape
 from pushaff.sim.bodies import (
@@ -46,14 +46,14 @@ __all__ = ["MAX_TILT_DEG", "SimConfig", "SimPushResult", "SimWorld"]
 
 @dataclass
 class SimConfig:
-    """Simulation settings, SI units; `SimConfig(**cfg)` or `SimConfig.from_config(cfg)`
-    take a Hydra config group directly."""
+    """Simulation settings, SI units: a sim rig config's `world` (conf/rig/sim.yaml), which
+    states only what differs from these defaults."""
 
     time_step: float = 1.0 / 120.0  # s; 120 Hz with 20 iterations matches 960 Hz (notes)
     solver_iterations: int = 20
     gravity: float = 9.81
     push_speed: float = 0.02  # m/s
-    pusher_radius: float = 0.0047  # m, the MIT Push Dataset tip
+    pusher_radius: float = PUSHER_RADIUS  # m, the MIT Push Dataset tip
     pusher_length: float = 0.04  # m
     pusher_gap: float = 0.002  # m between the table and the pusher's lower end
     pusher_mass: float = 0.001  # kg of the tip link: friction hangs ~75 % of its weight
@@ -129,7 +129,7 @@ class SimConfig:
         for k in ("light_direction", "light_color"):
             if getattr(self, k) is not None:
                 setattr(self, k, tuple(float(v) for v in getattr(self, k)))
-        require(self, "rig", positive=(
+        require(self, "rig.world", positive=(
             "time_step", "solver_iterations", "push_speed", "pusher_radius", "pusher_length",
             "image_width", "image_height", "camera_height", "camera_fov", "n_feet",
             "foot_radius", "settle_time"), non_negative=(
@@ -139,7 +139,7 @@ class SimConfig:
             "pusher_lateral_return"))
         self._check_camera()
         if self.pressure not in ("elastic", "mass"):
-            raise ConfigError(f"rig.pressure={self.pressure!r} is not 'elastic' or 'mass'")
+            raise ConfigError(f"rig.world.pressure={self.pressure!r} is not 'elastic' or 'mass'")
         if self.table_texture not in (None, "noise"):
             raise ConfigError(f"SimConfig: table_texture {self.table_texture!r} is not "
                              "None or 'noise'")
@@ -149,13 +149,13 @@ class SimConfig:
         down), a field of view under 180 deg, and the table point it looks at between its
         clipping planes (a camera that renders no table runs every trial blind)."""
         if not abs(self.camera_tilt) < MAX_TILT_DEG:
-            raise ConfigError(f"rig.camera_tilt={self.camera_tilt} deg: the camera must look "
+            raise ConfigError(f"rig.world.camera_tilt={self.camera_tilt} deg: the camera must look "
                               f"down at the table, |tilt| < {MAX_TILT_DEG} deg")
         if not 0 < self.camera_fov < 180:
-            raise ConfigError(f"rig.camera_fov={self.camera_fov} deg must be in (0, 180)")
+            raise ConfigError(f"rig.world.camera_fov={self.camera_fov} deg must be in (0, 180)")
         dist = self.camera_height / math.cos(math.radians(self.camera_tilt))
         if not 0 < self.near < dist < self.far:
-            raise ConfigError(f"rig.near={self.near} m, far={self.far} m: the table is "
+            raise ConfigError(f"rig.world.near={self.near} m, far={self.far} m: the table is "
                               f"{dist:.3g} m from the camera (camera_height="
                               f"{self.camera_height}), outside its clipping planes; "
                               "need 0 < near < distance < far")
