@@ -69,7 +69,7 @@ NOT_FOR = {
     # perception's pose of each frame: needs a camera rig (tests/test_goal_sizes.py)
     ("eval", "estimation", "perceived"): (ConfigError, "needs perception"),
     # a policy's plans come from planner.target or the environment (tests/test_envs.py)
-    ("eval", "planner", "policy"): (ConfigError, "needs planner.target"),
+    ("eval", "planner", "policy"): (ConfigError, r"needs \+planner\.policy\._target_"),
 }
 
 

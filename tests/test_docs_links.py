@@ -67,3 +67,18 @@ def test_checker_finds_a_broken_file_and_a_broken_anchor(tmp_path):
                     "`[code](not-a-link.md)`\n```\n[fenced](nor-this.md)\n```\n")
     assert broken_links(page, tmp_path) == ["page.md: missing.png (no such file)",
                      "page.md: there.md#nope (no such heading)"]
+
+
+def test_config_reference_is_made_from_conf():
+    """docs/reference/config.md is what tests/config_reference.py makes from conf/ (with
+    PUSHAFF_WRITE_TABLE=1 the test rewrites it)."""
+    import os
+
+    from tests.config_reference import render
+
+    page = ROOT / "docs/reference/config.md"
+    if os.environ.get("PUSHAFF_WRITE_TABLE"):
+        page.write_text(render())
+    assert page.read_text() == render(), (
+        "docs/reference/config.md is out of date: PUSHAFF_WRITE_TABLE=1 python -m pytest "
+        "tests/test_docs_links.py")

@@ -84,7 +84,7 @@ CASES = [
          r"differing keys: objects\.shapes\.\w+", resume=True),
     Case("resume_estimation", "resume=true with another estimator",
          [*EVAL, *BASE, "resume=true", "estimation=ekf"], 2,
-         r"differing keys: estimation\.name \(ground_truth -> ekf\)", resume=True),
+         r"differing keys: .*estimation\.name \(ground_truth -> ekf\)", resume=True),
     Case("resume_fewer", "resume=true with fewer trials than kept",
          [*EVAL, "trials=1", "only=[hex,tri1]", "resume=true"], 0,
          r"trials\.csv and summary\.csv in ", stream="stdout", resume=True),

@@ -96,8 +96,10 @@ def test_bad_config_values_are_config_errors():
     from pushaff.perception.pipeline import make_perception
     from pushaff.sim.world import SimConfig
 
-    with pytest.raises(ConfigError, match="unknown keys.*'nope'"):
-        make_perception(OmegaConf.create({"name": "oracle", "nope": 1}))
+    with pytest.raises(ConfigError, match=r"nope: not a key of .*build_perception"):
+        make_perception(OmegaConf.create({
+            "_target_": "pushaff.perception.pipeline.build_perception", "name": "oracle",
+            "nope": 1}))
     with pytest.raises(ConfigError, match="table_texture 'wood'"):
         SimConfig(table_texture="wood")
     with pytest.raises(ConfigError, match="pressure 'x'"):

@@ -1,6 +1,7 @@
 # Perception with the simulator's ground-truth mask instead of the segmentation CNN and the
 # outline traced from the top-down mask instead of the shape CNN (isolates the geometry:
 # pose from mask + depth, orientation matching, outline extraction). Needs rig=sim.
+_target_: pushaff.perception.pipeline.build_perception
 name: oracle
 segmentation: null
 shape: null

@@ -134,21 +134,9 @@ def build(node: Any, **runtime: Any) -> Any:
     """The object a `_target_` node builds, its target also handed `runtime`: what only the
     caller has at build time (a shape, an rng, perception), passed to the target as it is
     (instantiate's own keyword arguments would go through OmegaConf, which copies a
-    dataclass into a config). A UserError its target (or a nested one) raises comes out as
-    itself, not wrapped in Hydra's InstantiationException."""
-    from hydra.errors import InstantiationException
-    from hydra.utils import instantiate
-
-    from pushaff.core.errors import UserError
-
-    check_targets(node, full_key(node))  # a mistyped key named as such, not as Hydra words it
-    try:
-        made = instantiate(node, _partial_=True) if runtime else instantiate(node)
-        return made(**runtime) if runtime else made
-    except InstantiationException as e:
-        cause = e.__cause__
-        while cause is not None and not isinstance(cause, UserError):
-            cause = cause.__cause__
-        if cause is None:
-            raise
-        raise cause from None
+    dataclass into a config). The node's keys are checked first (`check_targets`); an
+    error of the target comes out as itself (`instantiate`)."""
+    check_targets(node, full_key(node))
+    if not runtime:
+        return instantiate(node)
+    return instantiate(node, _partial_=True)(**runtime)

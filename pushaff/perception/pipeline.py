@@ -30,10 +30,11 @@ unobservable and is not measured at all.
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from typing import TYPE_CHECKING, Any, Protocol, TypeVar, cast
 
 import cv2
@@ -553,28 +554,40 @@ def largest_component(mask: np.ndarray) -> np.ndarray:
     return labels == k
 
 
-def make_perception(cfg: DictConfig | None) -> Perception | None:
-    """From the `perception` config group: name none | oracle | cnn; `segmentation` and
-    `shape`: checkpoint paths (pushaff.perception.nets.save_net files) or null; `runtime`: what runs
-    the nets, onnxruntime (the default) or torch (pushaff.perception.runtime); the rest are
-    PerceptionConfig fields; `fine_tuned`: the segmentation checkpoint per rig, which the
-    config's `segmentation` selects (conf/perception/cnn.yaml)."""
-    if cfg is None or cfg.get("name", "none") == "none":
+def build_perception(name: str = "none", segmentation: str | None = None,
+                     shape: str | None = None, runtime: str = "onnxruntime",
+                     fine_tuned: Any = None, **fields: Any) -> Perception | None:
+    """The `perception` group's target (conf/perception/*.yaml): name none | oracle | cnn;
+    `segmentation` and `shape`: checkpoint paths (pushaff.perception.nets.save_net files) or
+    null; `runtime`: what runs the nets, onnxruntime or torch (pushaff.perception.runtime);
+    `fine_tuned`: the segmentation checkpoint per rig, which `segmentation` selects in
+    conf/perception/cnn.yaml; the rest are PerceptionConfig fields. Its signature names
+    them all, so a mistyped key fails when the config is composed (core.config)."""
+    if name == "none":
         return None
-    own = ("name", "segmentation", "shape", "runtime", "fine_tuned")
-    d: dict[str, Any] = {str(k): v for k, v in dict(cfg).items() if k not in own}
-    names = {f.name for f in PerceptionConfig.__dataclass_fields__.values()}
-    unknown = set(d) - names
-    if unknown:
-        raise ConfigError(f"perception: unknown keys {sorted(unknown)} (known: "
-                         f"{', '.join(own[1:])}, {', '.join(sorted(names))})")
-    runtime = str(cfg.get("runtime") or "onnxruntime")
-    seg = shape = None
-    if cfg.get("segmentation"):
-        seg = _load(cfg.segmentation, "segmentation", runtime).predict
-    if cfg.get("shape"):
-        shape = _load(cfg.shape, "shape", runtime).predict
-    return Perception(PerceptionConfig(**d), seg, shape)
+    seg = _load(segmentation, "segmentation", runtime).predict if segmentation else None
+    shp = _load(shape, "shape", runtime).predict if shape else None
+    return Perception(PerceptionConfig(**fields), seg, shp)
+
+
+def _signature_with_config_fields() -> inspect.Signature:
+    """build_perception's own keywords and PerceptionConfig's fields, as keyword-only."""
+    own = [q for q in inspect.signature(build_perception).parameters.values()
+           if q.kind is not inspect.Parameter.VAR_KEYWORD]
+    cfg_fields = [inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY,
+                                    default=f.default if f.default is not MISSING else None)
+                  for f in fields(PerceptionConfig)]
+    return inspect.Signature([*own, *cfg_fields])
+
+
+build_perception.__signature__ = _signature_with_config_fields()  # type: ignore[attr-defined]
+
+
+def make_perception(cfg: DictConfig | None) -> Perception | None:
+    """Perception from a `perception` config node (None: none), built by its `_target_`."""
+    from pushaff.core.config import build
+
+    return None if cfg is None else build(cfg)
 
 
 def _load(path: str, expected: str, runtime: str = "torch") -> VisionNet:
