@@ -1,9 +1,12 @@
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+from omegaconf import OmegaConf, open_dict
 
+from pushaff.core.geometry import to_world
+from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.sets import load_object_set
 from pushaff.objects.shape import Shape
 
@@ -41,8 +44,38 @@ def tiny_dataset(tmp_path_factory) -> Path:
     return generate(cfg)
 
 
-def train_cfg(out: Path, *overrides):
-    """A `train` config writing into `out`, single-process, quiet."""
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose("train", overrides=[f"output_dir={out}", "num_workers=0",
-                                           "trainer.enable_progress_bar=false", *overrides])
+@pytest.fixture(scope="session")
+def train_cfg():
+    """train_cfg(out, *overrides): a `train` config writing into `out`, single-process,
+    quiet."""
+    def make(out: Path, *overrides):
+        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+            return compose("train", overrides=[f"output_dir={out}", "num_workers=0",
+                                               "trainer.enable_progress_bar=false", *overrides])
+    return make
+
+
+@pytest.fixture(scope="session")
+def cfg_for():
+    """cfg_for(tmp_path, overrides, name="run"): an `eval` config writing into
+    tmp_path/name, without progress bars."""
+    def make(tmp_path: Path, overrides, name: str = "run"):
+        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+            cfg = compose("eval", overrides=["progress=false", *overrides])
+        with open_dict(cfg):
+            cfg.output_dir = str(tmp_path / name)
+        return cfg
+    return make
+
+
+@pytest.fixture(scope="session")
+def push_at():
+    """push_at(shape, pose, i, angle=0, length=0.03, radius): the world start of the pusher
+    and its displacement for a push into outline sample i."""
+    def make(shape, pose, i, angle=0.0, length=0.03, radius=PUSHER_RADIUS):
+        p = to_world(np.asarray(pose), shape.points[i])
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        n = np.array([[c, -s], [s, c]]) @ shape.normals[i]
+        ca, sa = np.cos(angle), np.sin(angle)
+        return p - radius * n, length * (np.array([[ca, -sa], [sa, ca]]) @ n)
+    return make

@@ -21,7 +21,7 @@ from omegaconf import OmegaConf
 
 from pushaff.core.errors import ConfigError
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
 
 
@@ -64,11 +64,11 @@ NOT_FOR = {
     ("datagen", "rig@sim", "analytic"): (ConfigError, "datagen needs a pybullet world"),
     ("datagen", "rig@sim", "hardware"): (ConfigError, "datagen needs a pybullet world"),
     ("datagen", "rig@sim", "hardware_sim"): (ConfigError, "datagen needs a pybullet world"),
-    # the real rig needs its calibration file (the rest of it: tests/test_hardware.py)
+    # the real rig needs its calibration file (the rest of it: tests/hardware/test_hardware.py)
     ("eval", "rig", "hardware"): (FileNotFoundError, "calibration file not found"),
-    # perception's pose of each frame: needs a camera rig (tests/test_goal_sizes.py)
+    # perception's pose of each frame: needs a camera rig (tests/stages/test_goal_sizes.py)
     ("eval", "estimation", "perceived"): (ConfigError, "needs perception"),
-    # a policy's plans come from planner.target or the environment (tests/test_envs.py)
+    # a policy's plans come from planner.target or the environment (tests/envs/test_envs.py)
     ("eval", "planner", "policy"): (ConfigError, r"needs \+planner\.policy\._target_"),
 }
 

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs/guide/reliability.md"
 PY = sys.executable
 LOG = "pushaff/assets/logs/hardware_sim-sim/tri1_real_rig_ana_k3_t000.mcap"
@@ -147,7 +147,7 @@ def _make_inputs(tmp: Path) -> None:
     from pushaff.hardware.calibration import Board, Calibration
     from pushaff.objects.shape import Shape
     from pushaff.rig.base import Observation
-    from tests.test_calibrate import poses, synth
+    from tests.hardware.test_calibrate import poses, synth
 
     (tmp / "a_file").write_text("not a directory\n")
     raw = (ROOT / LOG).read_bytes()

@@ -4,7 +4,7 @@ depth (a function-level import counts as much as a top-level one)."""
 import ast
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def module_name(path: Path) -> str:

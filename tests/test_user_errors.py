@@ -22,11 +22,12 @@ from pushaff.logs.__main__ import main as logs_main
 from pushaff.objects.polygon import ShapeError
 from pushaff.objects.sets import shape_from_config
 from pushaff.objects.shape import Shape
+from pushaff.perception.config import PerceptionError
 from pushaff.perception.nets import load_net
-from pushaff.perception.pipeline import Perception, PerceptionError, check_rgb
+from pushaff.perception.pipeline import Perception, check_rgb
 from pushaff.planning.learned import CHECKPOINT_FORMAT, load_checkpoint
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[1]
 CKPT = ROOT / "pushaff/assets/checkpoints"
 PY = sys.executable
 

@@ -11,7 +11,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from pushaff.perception.pipeline import PerceptionError
+from pushaff.perception.config import PerceptionError
 
 if TYPE_CHECKING:
     import numpy as np

@@ -4,25 +4,11 @@ holds the figure helper, imported where plots are drawn)."""
 
 from pushaff.core.lazy import exports
 
-_WHERE = {
-    "cli": "entry",
-    "hydra_entry": "entry",
-    "ConfigError": "errors",
-    "InputFileError": "errors",
-    "MissingFileError": "errors",
-    "UserError": "errors",
-    "require": "errors",
-    "pose_error": "geometry",
-    "rotate": "geometry",
-    "to_object": "geometry",
-    "to_world": "geometry",
-    "wrap": "geometry",
-    "LockedError": "lock",
-    "OutputLock": "lock",
-    "PROJECT_ROOT": "paths",
-    "SHARED_DATA": "paths",
-    "resolve_path": "paths",
-    "limit_threads": "threads",
-}
-__getattr__, __dir__ = exports(__name__, _WHERE)
-__all__ = sorted(_WHERE)
+__getattr__, __dir__, __all__ = exports(__name__, """
+    entry: cli hydra_entry
+    errors: ConfigError InputFileError MissingFileError UserError require
+    geometry: pose_error rotate to_object to_world wrap
+    lock: LockedError OutputLock
+    paths: PROJECT_ROOT SHARED_DATA resolve_path
+    threads: limit_threads
+""")

@@ -97,8 +97,8 @@ def node_kwargs(node: Any) -> dict:
     arguments of its target, for a caller that adds or replaces some before building."""
     from omegaconf import OmegaConf
 
-    return {k: v for k, v in OmegaConf.to_container(node, resolve=True).items()
-            if k not in HYDRA_KEYS}
+    values: dict = OmegaConf.to_container(node, resolve=True)  # type: ignore[assignment]
+    return {k: v for k, v in values.items() if k not in HYDRA_KEYS}
 
 
 def conf_defaults(file: str, key: str) -> dict:
@@ -115,7 +115,7 @@ def conf_defaults(file: str, key: str) -> dict:
     if not path.is_file():
         raise ConfigError(f"conf/{file}: no such config file")
     root = OmegaConf.load(path)
-    node = OmegaConf.select(root, key) if key else root
+    node: Any = OmegaConf.select(root, key) if key else root
     if node is None:
         raise ConfigError(f"conf/{file} has no node '{key}'")
     return {str(k): OmegaConf.to_object(node[k]) if OmegaConf.is_config(node[k]) else node[k]

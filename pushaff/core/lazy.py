@@ -7,10 +7,12 @@ import importlib
 from typing import Any, Callable
 
 
-def exports(package: str, where: dict[str, str]) -> tuple[Callable[[str], Any],
-                                                          Callable[[], list[str]]]:
-    """`__getattr__` and `__dir__` for `package`, whose public name N lives in its
-    submodule `where[N]`."""
+def exports(package: str, spec: str) -> tuple[Callable[[str], Any], Callable[[], list[str]],
+                                              list[str]]:
+    """`__getattr__`, `__dir__` and `__all__` for `package`; `spec` has a line
+    `submodule: Name Name ...` per submodule, naming what it exports."""
+    where = {name: module.strip() for line in spec.strip().splitlines()
+             for module, names in [line.split(":", 1)] for name in names.split()}
 
     def __getattr__(name: str) -> Any:
         if name not in where:
@@ -23,4 +25,4 @@ def exports(package: str, where: dict[str, str]) -> tuple[Callable[[str], Any],
     def __dir__() -> list[str]:
         return sorted(where)
 
-    return __getattr__, __dir__
+    return __getattr__, __dir__, sorted(where)

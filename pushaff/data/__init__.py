@@ -3,10 +3,6 @@ and the MIT Push Dataset's real pushes (`mitpush`)."""
 
 from pushaff.core.lazy import exports
 
-_WHERE = {
-    "DatasetError": "dataset",
-    "DatasetReader": "dataset",
-    "FORMAT_VERSION": "dataset",
-}
-__getattr__, __dir__ = exports(__name__, _WHERE)
-__all__ = sorted(_WHERE)
+__getattr__, __dir__, __all__ = exports(__name__, """
+    dataset: DatasetError DatasetReader FORMAT_VERSION
+""")

@@ -4,16 +4,8 @@ rollout, with its numba twin in `rollout_numba`), the path a pusher takes to a c
 
 from pushaff.core.lazy import exports
 
-_WHERE = {
-    "ANGLES_DEG": "affordance",
-    "AffordanceMap": "affordance",
-    "AnalyticalAffordance": "affordance",
-    "LENGTHS": "affordance",
-    "N_PUSHES": "affordance",
-    "State": "affordance",
-    "approach_start": "push_path",
-    "push_motion": "quasistatic",
-    "rollout": "quasistatic",
-}
-__getattr__, __dir__ = exports(__name__, _WHERE)
-__all__ = sorted(_WHERE)
+__getattr__, __dir__, __all__ = exports(__name__, """
+    affordance: ANGLES_DEG AffordanceMap AnalyticalAffordance LENGTHS N_PUSHES State
+    push_path: approach_start
+    quasistatic: push_motion rollout
+""")

@@ -4,7 +4,7 @@
 `rollout_reference` in pushaff.dynamics.quasistatic is the readable numpy version; this kernel
 performs
 the same floating-point operations in the same order per push, so it returns the same bits
-(tests/test_rollout_numba.py checks it on random pushes). Two things stay in numpy, outside
+(tests/dynamics/test_rollout_numba.py checks it on random pushes). Two things stay in numpy, outside
 the kernel, because numpy's vectorised arctan differs from libm's in the last bit: the
 friction-cone half-angle arctan(mu) and its cosine and sine are passed in. The one libm
 call left whose last bit may differ from numpy's is arctan2 in choosing the motion-cone

@@ -4,22 +4,10 @@ fit (`mhe`), and the estimators the controller runs, built on them (`estimators`
 
 from pushaff.core.lazy import exports
 
-_WHERE = {
-    "EKFConfig": "ekf",
-    "PushEKF": "ekf",
-    "Estimator": "estimators",
-    "Filter": "estimators",
-    "FilterEstimator": "estimators",
-    "GroundTruth": "estimators",
-    "PerceivedEKF": "estimators",
-    "PoseSensorEKF": "estimators",
-    "Tracker": "estimators",
-    "MHEConfig": "mhe",
-    "PushMHE": "mhe",
-    "PerceivedMHE": "mhe_estimators",
-    "PoseSensorMHE": "mhe_estimators",
-    "PerceivedPose": "perceived",
-    "PerceivedState": "perceived",
-}
-__getattr__, __dir__ = exports(__name__, _WHERE)
-__all__ = sorted(_WHERE)
+__getattr__, __dir__, __all__ = exports(__name__, """
+    ekf: EKFConfig PushEKF
+    estimators: Estimator Filter FilterEstimator GroundTruth PerceivedEKF PoseSensorEKF Tracker
+    mhe: MHEConfig PushMHE
+    mhe_estimators: PerceivedMHE PoseSensorMHE
+    perceived: PerceivedPose PerceivedState
+""")

@@ -21,7 +21,7 @@ from pushaff.core.errors import ConfigError
 from pushaff.dynamics.affordance import State
 from pushaff.estimation.ekf import EKFConfig, PushEKF
 from pushaff.objects.shape import Shape
-from pushaff.perception.pipeline import PerceptionError
+from pushaff.perception.config import PerceptionError
 
 
 class Filter(Protocol):

@@ -2,7 +2,7 @@
 '.[realsense]'`): depth aligned to colour, intrinsics and depth scale from the device,
 fixed exposure, and a background thread that keeps the newest frame, so `frame()`
 returns the latest one instead of a stale buffered one. Thin on purpose: untested here
-without a device (tests/test_hardware_vendors.py runs only with the SDK and
+without a device (tests/hardware/test_hardware_vendors.py runs only with the SDK and
 PUSHAFF_REALSENSE set)."""
 
 from __future__ import annotations

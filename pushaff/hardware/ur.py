@@ -1,7 +1,7 @@
 """Universal Robots arms through `ur_rtde` (`pip install -e '.[ur]'`): `moveL` at the push
 speed with the tool pointing down at a fixed height; a protective stop, a lost connection
 or any SDK exception stops the arm and raises `DeviceError` (a clean abort). Thin on
-purpose: untested here without an arm (tests/test_hardware_vendors.py runs only with the
+purpose: untested here without an arm (tests/hardware/test_hardware_vendors.py runs only with the
 SDK and PUSHAFF_UR_HOST set). Another arm (ABB, as in the paper) implements
 `pushaff.hardware.devices.Arm` the same way: docs/guide/hardware.md."""
 

@@ -4,17 +4,10 @@ generator (`novel`)."""
 
 from pushaff.core.lazy import exports
 
-_WHERE = {
-    "NovelConfig": "novel",
-    "novel_shapes": "novel",
-    "ObjectParams": "params",
-    "ShapeError": "polygon",
-    "triangulate": "polygon",
-    "validate_outline": "polygon",
-    "load_object_set": "sets",
-    "shape_from_config": "sets",
-    "Shape": "shape",
-    "rasterise": "shape",
-}
-__getattr__, __dir__ = exports(__name__, _WHERE)
-__all__ = sorted(_WHERE)
+__getattr__, __dir__, __all__ = exports(__name__, """
+    novel: NovelConfig novel_shapes
+    params: ObjectParams
+    polygon: ShapeError triangulate validate_outline
+    sets: load_object_set shape_from_config
+    shape: Shape rasterise
+""")

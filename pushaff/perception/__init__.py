@@ -4,18 +4,8 @@ inference runtimes (`runtime`)."""
 
 from pushaff.core.lazy import exports
 
-_WHERE = {
-    "AffordanceNet": "nets",
-    "SegmentationNet": "nets",
-    "ShapeNet": "nets",
-    "load_net": "nets",
-    "save_net": "nets",
-    "Perception": "pipeline",
-    "PerceptionConfig": "pipeline",
-    "PerceptionError": "pipeline",
-    "make_perception": "pipeline",
-    "RUNTIMES": "runtime",
-    "use_runtime": "runtime",
-}
-__getattr__, __dir__ = exports(__name__, _WHERE)
-__all__ = sorted(_WHERE)
+__getattr__, __dir__, __all__ = exports(__name__, """
+    nets: AffordanceNet SegmentationNet ShapeNet load_net save_net
+    pipeline: Perception PerceptionConfig PerceptionError make_perception
+    runtime: RUNTIMES use_runtime
+""")

@@ -35,17 +35,23 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import MISSING, dataclass, field, fields
-from typing import TYPE_CHECKING, Any, Protocol, TypeVar, cast
+from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
 from pushaff.core.camera import backproject, plane_points, project
-from pushaff.core.errors import ConfigError, UserError, require
 from pushaff.core.geometry import wrap
 from pushaff.objects.polygon import ShapeError
 from pushaff.objects.shape import Shape
+from pushaff.perception.config import Frame, PerceptionConfig, PerceptionError
+from pushaff.perception.orientation import (
+    RotatedViews,
+    match_rotation,
+    refine_rotation,
+    symmetry_order,
+)
 
 if TYPE_CHECKING:
     from omegaconf import DictConfig
@@ -57,62 +63,6 @@ Window = tuple[int, int, int, int]  # (row0, row1, col0, col1) of a part of a fr
 Segmenter = Callable[..., np.ndarray]
 # (size, size, 3) shape-CNN inputs -> (size, size, 3) outline, normal x, normal y
 ShapeCNN = Callable[[np.ndarray], np.ndarray]
-
-
-class Frame(Protocol):
-    """What perception reads of a rig's frame (pushaff.rig.base.Observation): arrays, each
-    None on a rig without a camera (or, `mask`, without ground truth); `segment` refuses a
-    frame without its colour image, and the others are needed as the frame is read."""
-
-    rgb: Any
-    depth: Any
-    mask: Any
-    camera_K: Any
-    camera_T_world: Any
-
-
-class PerceptionError(UserError):
-    """A frame perception cannot use (no object, bad depth); the message says why."""
-
-
-@dataclass
-class PerceptionConfig:
-    size: int = 100  # pixels of the top-down view (the shape-encoding size)
-    extent: float = 0.2  # m covered by the top-down view
-    min_pixels: int = 20  # fewer mask pixels than this: no object in the frame
-    mask_threshold: float = 0.5  # segmentation probability -> mask
-    depth_range: tuple[float, float] = (0.2, 5.0)  # m of plausible depths (units check)
-    coarse_step_deg: float = 4.0
-    fine_steps_deg: tuple[float, ...] = (1.0, 0.25, 0.05)
-    symmetry_tol: float = 0.05  # minima within best + tol (area fraction) are symmetric
-    continuous_tol: float = 0.035  # a first view matching itself this well at every angle
-    # has continuous symmetry (a disc: 0.014 from pixelisation; an octagon 0.075, hex 0.14)
-    max_order: int = 12  # highest discrete symmetry order looked for
-    crop: int = 0  # px: segment a crop x crop window around the last frame's mask (the
-    # object and `crop_margin` around it inside; else the whole frame); 0: whole frames
-    crop_margin: int = 12
-    simplify_px: float = 0.7  # polygon approximation tolerance of the outline, pixels
-    pos_std: float = 0.0005  # m, rad: the observation noise the EKF assumes for perceived
-    rot_std_deg: float = 0.5  # poses (measured: 0.2 mm, 0.2 deg median; tails larger)
-    track_every: float = 0.01  # m of pusher travel between frames taken during a push of
-    # a symmetric object, so the orientation is followed in steps below the symmetry
-    # angle (0: off; only the frame after each push); at most this, and less where
-    track_spin_deg: float = 40.0  # a spin at this rate (degrees per cm of travel; the
-    # fastest measured, docs/results/robustness.md) would turn it by more than a third of its
-    # symmetry angle between frames (hexagon: 5 mm)
-
-    def __post_init__(self) -> None:
-        # from the config these come as lists
-        self.depth_range = cast("tuple[float, float]", tuple(float(v) for v in self.depth_range))
-        self.fine_steps_deg = tuple(float(v) for v in self.fine_steps_deg)
-        require(self, "perception", non_negative=("crop", "crop_margin"))
-        require(self, "perception", positive=("size", "extent", "min_pixels",
-                                              "coarse_step_deg", "pos_std", "rot_std_deg",
-                                              "track_spin_deg"),
-                non_negative=("symmetry_tol", "simplify_px", "track_every",
-                                                "continuous_tol", "max_order"))
-        if self.size < 16:
-            raise ConfigError(f"perception.size={self.size}: at least 16 pixels")
 
 
 # ---- views -----------------------------------------------------------------------------
@@ -203,103 +153,6 @@ def encoding_inputs(view: np.ndarray, extent: float = 0.2, threshold: float = 0.
     gx, gy = view_grid((0.0, 0.0), size, extent)
     m = (view >= threshold).astype(np.float32)
     return np.stack([m, gx * m, gy * m], -1).astype(np.float32)
-
-
-# ---- orientation -----------------------------------------------------------------------
-def rotate_view(view: np.ndarray, angle: float) -> np.ndarray:
-    """The view rotated counter-clockwise (world frame, row 0 = largest y) by `angle` rad
-    about its centre."""
-    size = view.shape[0]
-    c = (size - 1) / 2.0
-    m = cv2.getRotationMatrix2D((c, c), math.degrees(angle), 1.0)
-    return cv2.warpAffine(view, m, (size, size), flags=cv2.INTER_LINEAR,
-                          borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
-
-
-class RotatedViews:
-    """`rotate_view(ref, a)` for a fixed reference view, kept for up to `limit` angles (the
-    coarse search's angles are the same every frame, and so are many of the first fine
-    step's): the same arrays, without their warps (~90 of a frame's 120 for an
-    asymmetric object)."""
-
-    def __init__(self, ref: np.ndarray, limit: int = 512) -> None:
-        self.ref, self.limit = ref, limit
-        self.views: dict[float, np.ndarray] = {}
-
-    def __call__(self, angle: float) -> np.ndarray:
-        v = self.views.get(angle)
-        if v is None:
-            v = rotate_view(self.ref, angle)
-            if len(self.views) < self.limit:
-                self.views[angle] = v
-        return v
-
-
-def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray,
-            views: RotatedViews | None = None) -> np.ndarray:
-    """Squared mismatch of the rotated reference and the current view, as a fraction of
-    the current view's area (0: identical; ~0.01 from pixelisation; a wrong pose: 0.3+).
-    `views`: `ref`'s RotatedViews."""
-    area = max(float(cur.sum()), 1e-9)
-    rot = views or (lambda a: rotate_view(ref, a))
-    return np.array([float(np.sum((rot(float(a)) - cur) ** 2)) / area for a in angles])
-
-
-def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
-                   cfg: PerceptionConfig | None = None, views: RotatedViews | None = None
-                   ) -> tuple[float, float, int]:
-    """Rotation (rad, in (-pi, pi]) that maps the view `ref` onto `cur`, its score and the
-    number of near-equal (symmetric) minima found by the coarse search (`views`: `ref`'s
-    RotatedViews, if kept)."""
-    cfg = cfg or PerceptionConfig()
-    step = math.radians(cfg.coarse_step_deg)
-    angles = np.arange(-math.pi, math.pi, step)
-    s = _scores(ref, cur, angles, views)
-    # local minima of the circular score curve, and those as good as the best
-    is_min = (s <= np.roll(s, 1)) & (s <= np.roll(s, -1))
-    cand = np.flatnonzero(is_min)
-    best = s[cand].min()
-    near = cand[s[cand] <= best + cfg.symmetry_tol]
-    if prior is None:
-        pick = near[np.argmin(s[near])]
-    else:
-        pick = near[np.argmin(np.abs(wrap(angles[near] - prior)))]
-    a = refine_rotation(ref, cur, float(angles[pick]), step, cfg, views)
-    return float(wrap(a)), float(_scores(ref, cur, np.array([a]), views)[0]), int(len(near))
-
-
-def refine_rotation(ref: np.ndarray, cur: np.ndarray, a: float, width: float,
-                    cfg: PerceptionConfig, views: RotatedViews | None = None) -> float:
-    """The score minimum within `width` rad of `a`, by the finer steps of `fine_steps_deg`
-    (each with a parabola through the minimum and its neighbours)."""
-    for fine in cfg.fine_steps_deg:
-        f = math.radians(fine)
-        trial = a + np.arange(-width, width + f / 2, f)
-        ts = _scores(ref, cur, trial, views)
-        i = int(np.argmin(ts))
-        if 0 < i < len(ts) - 1:
-            den = ts[i - 1] - 2 * ts[i] + ts[i + 1]
-            off = 0.5 * (ts[i - 1] - ts[i + 1]) / den if den > 0 else 0.0
-            a = float(trial[i] + np.clip(off, -0.5, 0.5) * f)
-        else:
-            a = float(trial[i])
-        width = f
-    return a
-
-
-def symmetry_order(view: np.ndarray, cfg: PerceptionConfig | None = None) -> int:
-    """Rotational symmetry of a top-down view: 0 for continuous symmetry (a disc: its
-    orientation cannot be seen in a mask), else the largest order n <= max_order whose
-    rotations by 2 pi k / n all map the view onto itself within `symmetry_tol` (hexagon
-    6, equilateral triangle 3, rectangle 2, no symmetry 1)."""
-    cfg = cfg or PerceptionConfig()
-    every = np.radians(np.arange(cfg.coarse_step_deg, 360.0, cfg.coarse_step_deg))
-    if _scores(view, view, every).max() <= cfg.continuous_tol:
-        return 0
-    for n in range(cfg.max_order, 1, -1):
-        if _scores(view, view, 2 * np.pi * np.arange(1, n) / n).max() <= cfg.symmetry_tol:
-            return n
-    return 1
 
 
 # ---- the outline from a shape encoding -------------------------------------------------

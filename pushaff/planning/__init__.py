@@ -4,15 +4,7 @@ baseline (`pushnet`, built by conf/planner/pushnet.yaml's `_target_`)."""
 
 from pushaff.core.lazy import exports
 
-_WHERE = {
-    "ContactPlanner": "planner",
-    "LearnedAffordance": "learned",
-    "OPTIMISERS": "planner",
-    "PROPOSALS": "planner",
-    "Plan": "planner",
-    "Planner": "planner",
-    "PlannerConfig": "planner",
-    "Scorer": "planner",
-}
-__getattr__, __dir__ = exports(__name__, _WHERE)
-__all__ = sorted(_WHERE)
+__getattr__, __dir__, __all__ = exports(__name__, """
+    planner: ContactPlanner OPTIMISERS PROPOSALS Plan Planner PlannerConfig Scorer
+    learned: LearnedAffordance
+""")

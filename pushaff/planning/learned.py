@@ -137,7 +137,7 @@ def head_at_pixels(net: AffordanceNet, encoding: torch.Tensor, com: torch.Tensor
     band. Here the head's input is assembled as forward_at does, once per input pixel, and
     each layer is one matrix product over the pixels within the halo still to come. The
     same sums in another order: equal to forward_at within float32 rounding
-    (tests/test_affordance_net.py)."""
+    (tests/planning/test_affordance_net.py)."""
     rows, cols, windows = plan
     h, w = encoding.shape[-2:]
     enc = net.scaled_inputs(encoding)[0]

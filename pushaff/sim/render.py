@@ -79,7 +79,7 @@ class SimCamera:
         aspect = c.image_width / c.image_height
         proj = self.call(p.computeProjectionMatrixFOV, c.camera_fov, aspect, c.near, c.far)
         f = focal_from_fov(c.image_height, c.camera_fov)
-        # principal point measured on TinyRenderer images (tests/test_sim.py): it samples
+        # principal point measured on TinyRenderer images (tests/sim/test_sim.py): it samples
         # pixels at integer positions and flips rows, so (W/2, H/2 - 1), not the
         # ((W-1)/2, (H-1)/2) of an ideal pixel-centre camera
         k = intrinsics(f, f, c.image_width / 2, c.image_height / 2 - 1)

@@ -12,7 +12,6 @@ from pushaff.objects.shape import Shape
 from pushaff.perception.nets import SegmentationNet, ShapeNet, count_parameters, load_net, save_net
 from pushaff.perception.pipeline import encoding_inputs, mask_centroid, top_height, topdown_view
 from pushaff.rig.base import Observation
-from tests.conftest import train_cfg
 from training.data import DataError
 from training.image_data import (
     AugmentSampler,
@@ -104,7 +103,7 @@ def test_segmentation_dataset_and_augmentation(tiny_dataset):
 
 
 @pytest.mark.parametrize("model", ["segmentation", "shape"])
-def test_fast_dev_run_exports_a_loadable_net(tiny_dataset, tmp_path, model):
+def test_fast_dev_run_exports_a_loadable_net(tiny_dataset, tmp_path, model, train_cfg):
     train(train_cfg(tmp_path, f"model={model}", f"data={tiny_dataset}", *FAST))
     export = tmp_path / f"{model}.pt"
     assert export.is_file() and export.stat().st_size < 5e6
@@ -117,7 +116,7 @@ def _params(path):
     return torch.load(path, map_location="cpu", weights_only=False)["state_dict"]
 
 
-def test_finetune_from_loads_the_weights(tiny_dataset, tmp_path):
+def test_finetune_from_loads_the_weights(tiny_dataset, tmp_path, train_cfg):
     """A run with no training steps exports exactly the weights it was fine-tuned from."""
     src = tmp_path / "src"
     train(train_cfg(src, "model=shape", f"data={tiny_dataset}", *FAST))
@@ -163,7 +162,7 @@ def _write_log(path: Path, n: int, seed: int) -> None:
                 camera_K=K, camera_T_world=T))
 
 
-def test_mcap_logs_are_a_segmentation_source(tmp_path):
+def test_mcap_logs_are_a_segmentation_source(tmp_path, train_cfg):
     logs = tmp_path / "logs"
     for e in range(3):
         _write_log(logs / f"ep{e}.mcap", n=2 + e, seed=e)
@@ -187,7 +186,7 @@ def test_mcap_logs_are_a_segmentation_source(tmp_path):
     assert load_net(out / "segmentation.pt", expected="segmentation").meta["n_val"] == 4
 
 
-def test_missing_image_data_is_a_clear_error(tmp_path):
+def test_missing_image_data_is_a_clear_error(tmp_path, train_cfg):
     with pytest.raises(DataError, match="data=<dataset.h5>"):
         train(train_cfg(tmp_path, "model=segmentation"))
     with pytest.raises(DataError, match="not found"):

@@ -20,7 +20,6 @@ from pushaff.rig.base import Placement
 from pushaff.rig.sim_rig import SimRig
 from pushaff.sim import SimConfig, SimWorld, friction_torque_ratio, sliding_friction_ratio
 from pushaff.sim.realism import KNOBS, Realism
-from tests.test_evaluation import cfg_for
 
 SQUARE = [[-0.04, -0.04], [0.04, -0.04], [0.04, 0.04], [-0.04, 0.04]]
 REAL = OmegaConf.load(PROJECT_ROOT / "conf/rig/sim_real.yaml").realism
@@ -293,7 +292,7 @@ def test_tracker_knows_the_object_not_the_world(real_rig):
         t.step(None, Observation(time=1.0, pose=pose))
 
 
-def test_affordance_experiment_runs_on_the_hidden_truth_rig(tmp_path):
+def test_affordance_experiment_runs_on_the_hidden_truth_rig(tmp_path, cfg_for):
     import pandas as pd
 
     from evaluation.run import evaluate
@@ -305,7 +304,7 @@ def test_affordance_experiment_runs_on_the_hidden_truth_rig(tmp_path):
     assert t.true_success[0] == 1 and t.steps[0] <= 20
 
 
-def test_an_unreadable_frame_ends_the_trial_not_the_run(tmp_path, monkeypatch):
+def test_an_unreadable_frame_ends_the_trial_not_the_run(tmp_path, monkeypatch, cfg_for):
     """After the first push the object leaves the camera's view: perception cannot read
     the frame, that trial fails with the reason, the next one runs, the summary counts it."""
     import pandas as pd

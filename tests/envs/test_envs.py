@@ -11,7 +11,6 @@ from evaluation.report import report
 from evaluation.run import evaluate
 from pushaff.core.geometry import to_object
 from pushaff.envs import ActionError, PlannerPolicy, PushEnv, RandomPolicy, actions
-from tests.test_evaluation import cfg_for
 
 ROW_COLS = ["success", "steps", "end_pos_err_mm", "end_rot_err_deg", "seed", "true_success"]
 
@@ -61,7 +60,7 @@ def test_same_seed_same_episode_and_reward_is_cost_decrease():
 
 
 @pytest.mark.parametrize("estimation", ["ground_truth", "ekf"])
-def test_planner_policy_matches_harness_trial_for_trial(tmp_path, estimation):
+def test_planner_policy_matches_harness_trial_for_trial(tmp_path, estimation, cfg_for):
     over = ["only=[hex,tri1]", "trial_ids=[0,25]", "contacts=3", "task=mixed",
             f"estimation={estimation}"]
     evaluate(cfg_for(tmp_path, over))
@@ -121,7 +120,7 @@ def test_wrong_actions_are_refused_or_clipped_and_the_world_goes_on():
     assert not info["action_clipped"] and info["steps"] == 2
 
 
-def test_user_policy_in_harness_appears_in_report(tmp_path, monkeypatch):
+def test_user_policy_in_harness_appears_in_report(tmp_path, monkeypatch, cfg_for):
     (tmp_path / "my_policies.py").write_text(
         "import numpy as np\n"
         "class Straight:\n"
@@ -179,7 +178,7 @@ def test_example_random_vs_ana(capsys):
     assert float(lines["ana"][-3]) > float(lines["random"][-3])  # success rate
 
 
-def test_policy_errors_in_harness(tmp_path, monkeypatch):
+def test_policy_errors_in_harness(tmp_path, monkeypatch, cfg_for):
     (tmp_path / "bad_policies.py").write_text(
         "def nan_policy(obs):\n    return [float('nan'), 0.0, 0.02]\n")
     monkeypatch.syspath_prepend(str(tmp_path))

@@ -1,13 +1,10 @@
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
-from omegaconf import open_dict
 
 from evaluation.report import report
 from evaluation.run import evaluate
-from tests.conftest import ROOT
 
 TRIAL_COLS = ["object", "task", "planner", "contacts", "goal", "estimation", "trial", "seed",
               "success", "steps", "end_pos_err_mm", "end_rot_err_deg", "mean_plan_ms"]
@@ -16,15 +13,7 @@ SUMMARY_COLS = ["object", "task", "planner", "contacts", "goal", "estimation", "
                 "end_pos_err_mm_std", "end_rot_err_deg_mean", "end_rot_err_deg_std"]
 
 
-def cfg_for(tmp_path, overrides, name="run"):
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("eval", overrides=["progress=false", *overrides])
-    with open_dict(cfg):
-        cfg.output_dir = str(tmp_path / name)
-    return cfg
-
-
-def test_evaluation_writes_contract_tables(tmp_path):
+def test_evaluation_writes_contract_tables(tmp_path, cfg_for):
     cfg = cfg_for(tmp_path, ["trials=4", "only=[hex,tri1]", "task=mixed", "contacts=3"])
     summary = evaluate(cfg)
     trials = pd.read_csv(tmp_path / "run/trials.csv")
@@ -55,7 +44,7 @@ def test_step_timings_are_medians_over_the_pushes():
     assert all(np.isnan(v) for v in none.values())
 
 
-def test_same_config_same_results(tmp_path):
+def test_same_config_same_results(tmp_path, cfg_for):
     a = evaluate(cfg_for(tmp_path, ["trials=3", "only=[butter]", "planner=geo"], "a"))
     b = evaluate(cfg_for(tmp_path, ["trials=3", "only=[butter]", "planner=geo"], "b"))
     pd.testing.assert_frame_equal(a.drop(columns=["mean_plan_ms", "rig_s_total"]),
@@ -65,7 +54,7 @@ def test_same_config_same_results(tmp_path):
     assert ta.end_pos_err_mm.tolist() == tb.end_pos_err_mm.tolist()
 
 
-def test_trial_layout_orientations_times_seeds(tmp_path):
+def test_trial_layout_orientations_times_seeds(tmp_path, cfg_for):
     cfg = cfg_for(tmp_path, ["trials=6", "orientations=3", "only=[hex]", "task=rotation",
                              "seed=10"])
     evaluate(cfg)
@@ -73,7 +62,7 @@ def test_trial_layout_orientations_times_seeds(tmp_path):
     assert t.seed.tolist() == [10, 10, 10, 11, 11, 11]
 
 
-def test_trial_ids_rerun_single_episodes_identically(tmp_path):
+def test_trial_ids_rerun_single_episodes_identically(tmp_path, cfg_for):
     evaluate(cfg_for(tmp_path, ["trials=5", "only=[hex]", "planner=geo"], "all"))
     evaluate(cfg_for(tmp_path, ["trial_ids=[4,1]", "only=[hex]", "planner=geo"], "some"))
     cols = ["seed", "success", "steps", "end_pos_err_mm", "end_rot_err_deg"]
@@ -84,7 +73,7 @@ def test_trial_ids_rerun_single_episodes_identically(tmp_path):
         evaluate(cfg_for(tmp_path, ["trial_ids=[-1]", "only=[hex]"], "bad"))
 
 
-def test_users_own_object_set_without_code_change(tmp_path):
+def test_users_own_object_set_without_code_change(tmp_path, cfg_for):
     conf = tmp_path / "myconf" / "objects"
     conf.mkdir(parents=True)
     (tmp_path / "tee.csv").write_text("x,y\n-0.05,0.02\n-0.015,0.02\n-0.015,-0.05\n"
@@ -102,7 +91,7 @@ def test_users_own_object_set_without_code_change(tmp_path):
     assert summary.success_rate.min() > 0
 
 
-def test_bad_overrides_fail_clearly(tmp_path):
+def test_bad_overrides_fail_clearly(tmp_path, cfg_for):
     with pytest.raises(ConfigCompositionException, match="planner"):
         cfg_for(tmp_path, ["planner=magic"])
     with pytest.raises(ConfigCompositionException, match="not_a_key"):
@@ -112,7 +101,7 @@ def test_bad_overrides_fail_clearly(tmp_path):
         evaluate(cfg)
 
 
-def test_report_figure_and_table(tmp_path):
+def test_report_figure_and_table(tmp_path, cfg_for):
     for planner in ["ana", "rdn"]:
         evaluate(cfg_for(tmp_path, ["trials=2", "only=[hex]", f"planner={planner}"],
                          f"sweep/{planner}"))
@@ -131,7 +120,7 @@ def test_report_figure_and_table(tmp_path):
         assert agg.pos_err_mm[p] == pytest.approx(ok[ok.planner == p].end_pos_err_mm.mean())
 
 
-def test_recorded_episode_reads_back(tmp_path):
+def test_recorded_episode_reads_back(tmp_path, cfg_for):
     from pushaff.logs import read_episode
 
     cfg = cfg_for(tmp_path, ["trials=1", "only=[tri1]", "record=true", "task=rotation"])
@@ -145,7 +134,7 @@ def test_recorded_episode_reads_back(tmp_path):
     assert err == pytest.approx(t.end_rot_err_deg[0], abs=1e-6)
 
 
-def test_pybullet_rig_closed_loop_with_images_in_log(tmp_path):
+def test_pybullet_rig_closed_loop_with_images_in_log(tmp_path, cfg_for):
     from pushaff.logs import read_episode
 
     cfg = cfg_for(tmp_path, ["rig=sim", "trials=2", "only=[hex]", "task=rotation",
@@ -161,7 +150,7 @@ def test_pybullet_rig_closed_loop_with_images_in_log(tmp_path):
     assert obs.mask.sum() > 20  # the object is in view
 
 
-def test_ekf_in_the_loop_and_fixed_com_ablation(tmp_path):
+def test_ekf_in_the_loop_and_fixed_com_ablation(tmp_path, cfg_for):
     over = ["trials=3", "only=[tri1]", "task=mixed", "contacts=3", "com=random"]
     evaluate(cfg_for(tmp_path, [*over, "estimation=ekf"], "ekf"))
     evaluate(cfg_for(tmp_path, [*over, "estimation=fixed_com"], "fixed"))
@@ -176,13 +165,13 @@ def test_ekf_in_the_loop_and_fixed_com_ablation(tmp_path):
 
 
 @pytest.mark.parametrize("planner", ["lrn", "lrn_direct"])
-def test_learned_planner_with_committed_checkpoint(tmp_path, planner):
+def test_learned_planner_with_committed_checkpoint(tmp_path, planner, cfg_for):
     summary = evaluate(cfg_for(tmp_path, [f"planner={planner}", "trials=2", "only=[hex]",
                                           "task=rotation", "contacts=3"]))
     assert summary.success_rate[0] == 1.0
 
 
-def test_perception_in_the_loop_plans_in_the_perceived_frame(tmp_path):
+def test_perception_in_the_loop_plans_in_the_perceived_frame(tmp_path, cfg_for):
     cfg = cfg_for(tmp_path, ["rig=sim", "estimation=ekf", "perception=oracle", "trials=3",
                              "only=[hex]", "task=mixed", "contacts=3"])
     evaluate(cfg)
@@ -199,7 +188,7 @@ def test_perception_in_the_loop_plans_in_the_perceived_frame(tmp_path):
     assert (t.step_ms >= t.perceive_ms).all() and (t.step_ms >= t.plan_ms).all()
 
 
-def test_perception_needs_a_camera(tmp_path):
+def test_perception_needs_a_camera(tmp_path, cfg_for):
     cfg = cfg_for(tmp_path, ["rig=analytic", "estimation=ekf", "perception=oracle"])
     with pytest.raises(ValueError, match="no camera"):
         evaluate(cfg)
@@ -209,7 +198,7 @@ def test_perception_needs_a_camera(tmp_path):
         evaluate(cfg)
 
 
-def test_full_system_with_the_committed_perception_checkpoints(tmp_path):
+def test_full_system_with_the_committed_perception_checkpoints(tmp_path, cfg_for):
     # estimation=ekf on the camera rig: perception=auto puts the CNNs in the loop
     cfg = cfg_for(tmp_path, ["rig=sim", "estimation=ekf", "trials=2", "only=[tri1]",
                              "task=rotation", "contacts=3"])
@@ -223,7 +212,7 @@ def test_full_system_with_the_committed_perception_checkpoints(tmp_path):
     assert (t.step_ms >= t.perceive_ms).all() and (t.step_ms >= t.plan_ms).all()
 
 
-def test_hidden_truth_gives_the_same_trials(tmp_path):
+def test_hidden_truth_gives_the_same_trials(tmp_path, cfg_for):
     """The full system (perception + EKF) never reads the truth: hiding it from the
     observations changes no trial; what needs the truth is refused up front."""
     base = ["rig=sim", "estimation=ekf", "contacts=3", "task=mixed", "trials=2",
@@ -240,7 +229,7 @@ def test_hidden_truth_gives_the_same_trials(tmp_path):
             evaluate(cfg_for(tmp_path, [*base, "+rig.hide_truth=true", bad], "bad"))
 
 
-def test_a_trial_that_raises_is_recorded_and_the_run_goes_on(tmp_path, monkeypatch):
+def test_a_trial_that_raises_is_recorded_and_the_run_goes_on(tmp_path, monkeypatch, cfg_for):
     import evaluation.run as run
 
     real = run.run_trial
@@ -261,7 +250,7 @@ def test_a_trial_that_raises_is_recorded_and_the_run_goes_on(tmp_path, monkeypat
 
 
 def test_an_interrupted_run_keeps_its_trials_and_resumes_to_the_same_table(tmp_path,
-                                                                           monkeypatch):
+                                                                           monkeypatch, cfg_for):
     import evaluation.run as run
 
     over = ["trials=4", "only=[tri1]", "task=mixed", "contacts=3"]
@@ -288,7 +277,7 @@ def test_an_interrupted_run_keeps_its_trials_and_resumes_to_the_same_table(tmp_p
     pd.testing.assert_frame_equal(a[cols], b[cols])
 
 
-def test_config_values_that_would_divide_by_zero_are_refused(tmp_path):
+def test_config_values_that_would_divide_by_zero_are_refused(tmp_path, cfg_for):
     for bad, key in [("trials=0", "trials"), ("orientations=0", "orientations"),
                      ("planning.substep=0", "substep"), ("planning.temperature=0",
                                                          "temperature"),
@@ -299,7 +288,7 @@ def test_config_values_that_would_divide_by_zero_are_refused(tmp_path):
                                         "only=[hex]"], f"bad_{key}"))
 
 
-def test_resume_drops_a_row_cut_mid_write(tmp_path):
+def test_resume_drops_a_row_cut_mid_write(tmp_path, cfg_for):
     evaluate(cfg_for(tmp_path, ["trials=3", "only=[hex]", "task=rotation"]))
     path = tmp_path / "run/trials.csv"
     whole = pd.read_csv(path)
@@ -310,7 +299,7 @@ def test_resume_drops_a_row_cut_mid_write(tmp_path):
     pd.testing.assert_frame_equal(whole[["trial", "steps"]], again[["trial", "steps"]])
 
 
-def test_a_second_evaluation_on_the_same_output_is_refused(tmp_path):
+def test_a_second_evaluation_on_the_same_output_is_refused(tmp_path, cfg_for):
     from pushaff.core.lock import OutputLock
 
     cfg = cfg_for(tmp_path, ["trials=1", "only=[hex]"])
@@ -322,7 +311,7 @@ def test_a_second_evaluation_on_the_same_output_is_refused(tmp_path):
     assert len(pd.read_csv(tmp_path / "run/trials.csv")) == 1
 
 
-def test_compare_finds_identical_and_changed_trials(tmp_path):
+def test_compare_finds_identical_and_changed_trials(tmp_path, cfg_for):
     from evaluation.compare import compare
 
     over = ["trials=2", "only=[hex]", "task=rotation"]
@@ -336,7 +325,7 @@ def test_compare_finds_identical_and_changed_trials(tmp_path):
     assert n == 2 and lines == ["DIFF run/trials.csv: steps: 1"]
 
 
-def test_resume_after_a_kill_while_the_header_was_written(tmp_path):
+def test_resume_after_a_kill_while_the_header_was_written(tmp_path, cfg_for):
     (tmp_path / "run").mkdir()
     (tmp_path / "run/trials.csv").write_text("object,task,plan")  # cut, no newline
     evaluate(cfg_for(tmp_path, ["trials=2", "only=[hex]", "task=rotation", "resume=true"]))

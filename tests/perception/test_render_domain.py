@@ -16,7 +16,7 @@ from pushaff.objects.params import ObjectParams
 from pushaff.objects.shape import Shape
 from pushaff.sim import SimConfig, SimWorld, depth_sensor_model, rgb_sensor_model
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TINY = ["progress=false", "n_train=3", "n_val=1", "n_test=2", "contacts.n=0",
         "+sim.world.image_width=64", "+sim.world.image_height=64", "flush_every=2"]
 

@@ -18,14 +18,14 @@ from pushaff.core.geometry import to_object
 from pushaff.estimation.estimators import PerceivedEKF
 from pushaff.estimation.perceived import PerceivedPose, PerceivedState
 from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
-from pushaff.perception.pipeline import Perception, PerceptionConfig, view_grid
+from pushaff.perception.config import PerceptionConfig
+from pushaff.perception.pipeline import Perception, view_grid
 from pushaff.planning.pushnet import images
 from pushaff.planning.pushnet.net import PushNet
 from pushaff.planning.pushnet.planner import PushNetConfig, PushNetPlanner, save_net
 from pushaff.rig import Placement
 from pushaff.rig.sim_rig import SimRig
 from tests.conftest import ROOT
-from tests.test_evaluation import cfg_for
 
 
 def compose_eval(*overrides):
@@ -154,7 +154,7 @@ def test_pairing_must_name_an_estimation_config():
         pair_estimation(cfg)
 
 
-def test_pushnet_on_perceived_masks_in_the_harness(tmp_path):
+def test_pushnet_on_perceived_masks_in_the_harness(tmp_path, cfg_for):
     """The goal_sizes pairing through evaluate(): Push-Net rows say estimation=perceived."""
     ckpt = save_net(PushNet(), tmp_path / "pushnet.pt", note="untrained, test")
     cfg = cfg_for(tmp_path, ["experiment=goal_sizes", "hydra.mode=RUN", "planner=pushnet",

@@ -22,7 +22,6 @@ from pushaff.planning.learned import (
     load_checkpoint,
     origin_motion_from_centroid,
 )
-from tests.conftest import train_cfg
 from training.data import AffordanceDataset, DataError
 from training.train import train
 
@@ -173,7 +172,7 @@ def test_dataset_items(dataset):
     np.testing.assert_array_equal(item["encoding"].numpy(), encoding_channels(s["topdown"]))
 
 
-def test_missing_data_is_a_clear_error(tmp_path):
+def test_missing_data_is_a_clear_error(tmp_path, train_cfg):
     with pytest.raises(DataError, match="data=<dataset.h5>"):
         train(train_cfg(tmp_path))
     with pytest.raises(DataError, match="not found"):
@@ -183,7 +182,7 @@ def test_missing_data_is_a_clear_error(tmp_path):
                           checkpoint=tmp_path / "missing.pt")
 
 
-def test_fast_dev_run_exports_a_loadable_checkpoint(dataset, tmp_path):
+def test_fast_dev_run_exports_a_loadable_checkpoint(dataset, tmp_path, train_cfg):
     train(train_cfg(tmp_path, f"data={dataset}", "trainer.fast_dev_run=true",
                     "batch_size=4"))
     export = tmp_path / "affordance.pt"
@@ -198,7 +197,7 @@ def test_fast_dev_run_exports_a_loadable_checkpoint(dataset, tmp_path):
     assert meta["hparams"]["trans_scale"] > 0
 
 
-def test_short_fit_lowers_training_loss(dataset, tmp_path):
+def test_short_fit_lowers_training_loss(dataset, tmp_path, train_cfg):
     fit = [f"data={dataset}", "batch_size=8", "trainer.log_every_n_steps=1",
            "trainer.check_val_every_n_epoch=10", "optimizer.lr=3e-3"]
     best = train(train_cfg(tmp_path, *fit, "trainer.max_steps=30", "trainer.max_epochs=30"))
@@ -220,7 +219,7 @@ def test_short_fit_lowers_training_loss(dataset, tmp_path):
     assert min(steps) >= 30
 
 
-def test_train_splits_fit_on_a_union_of_splits(dataset, tmp_path):
+def test_train_splits_fit_on_a_union_of_splits(dataset, tmp_path, train_cfg):
     from training.train import build_data
 
     cfg = train_cfg(tmp_path, f"data={dataset}", "train_splits=[train,val]")

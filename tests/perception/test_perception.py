@@ -7,14 +7,9 @@ import numpy as np
 import pytest
 
 from pushaff.objects.shape import rasterise
-from pushaff.perception.pipeline import (
-    Perception,
-    PerceptionConfig,
-    PerceptionError,
-    RotatedViews,
-    match_rotation,
-    shape_from_encoding,
-)
+from pushaff.perception.config import PerceptionConfig, PerceptionError
+from pushaff.perception.orientation import RotatedViews, match_rotation
+from pushaff.perception.pipeline import Perception, shape_from_encoding
 
 
 @pytest.fixture(scope="module")
@@ -163,9 +158,8 @@ def test_sim_rig_takes_frames_during_a_push(test_shapes):
     assert all(abs(f.yaw_offset - yaw) < 1e-9 and f.mask.sum() > 10 for f in res.frames)
 
 
-def test_symmetric_object_tracked_through_pushes(tmp_path):
+def test_symmetric_object_tracked_through_pushes(tmp_path, cfg_for):
     from evaluation.run import evaluate
-    from tests.test_evaluation import cfg_for
 
     # random COMs make the model's predicted rotation poor: without frames during the push
     # the hexagon's orientation jumped by 60 deg in 45 % of such episodes

@@ -21,7 +21,7 @@ from datagen.generate import generate
 from datagen.parts import parts_dir, scan
 from pushaff.data.dataset import SPLITS
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SMALL = ["progress=false", "+sim.world.image_width=32", "+sim.world.image_height=32",
          "topdown.size=32"]
 PUSH = [*SMALL, "n_train=4", "n_val=1", "n_test=1", "contacts.n=2", "flush_every=2"]

@@ -2,21 +2,11 @@ import numpy as np
 import pytest
 
 from pushaff.core.geometry import wrap
-from pushaff.dynamics.quasistatic import rollout, to_world
+from pushaff.dynamics.quasistatic import rollout
 from pushaff.estimation.ekf import EKFConfig, PushEKF
-from pushaff.objects.params import PUSHER_RADIUS
 
 
-def push_at(shape, pose, i, angle=0.0, length=0.03, radius=PUSHER_RADIUS):
-    """World start of the pusher and its displacement for outline sample i."""
-    p = to_world(np.asarray(pose), shape.points[i])
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    n = np.array([[c, -s], [s, c]]) @ shape.normals[i]
-    ca, sa = np.cos(angle), np.sin(angle)
-    return p - radius * n, length * (np.array([[ca, -sa], [sa, ca]]) @ n)
-
-
-def test_forward_and_central_jacobians_agree(square):
+def test_forward_and_central_jacobians_agree(square, push_at):
     ekf = PushEKF(square, EKFConfig.from_conf(), [0.0, 0.0, 0.2])
     x = ekf.x.copy()
     x[3:5] = [0.005, -0.004]
@@ -27,7 +17,7 @@ def test_forward_and_central_jacobians_agree(square):
     assert np.abs(fwd[:3, 3:7]).max() > 1e-3  # the pose does depend on c, l, mu
 
 
-def test_linearisation_predicts_small_perturbations(test_shapes):
+def test_linearisation_predicts_small_perturbations(test_shapes, push_at):
     tri = test_shapes["tri1"]
     ekf = PushEKF(tri, EKFConfig.from_conf(), [0.0, 0.0, 0.0])
     x = ekf.x
@@ -46,7 +36,7 @@ def test_linearisation_predicts_small_perturbations(test_shapes):
 NOISE = (0.002, 0.002, np.radians(1.0))
 
 
-def simulate(shape, ekf, com, n=15, seed=0, noise=NOISE):
+def simulate(push_at, shape, ekf, com, n=15, seed=0, noise=NOISE):
     rng = np.random.default_rng(seed)
     pose = ekf.x[:3].copy()
     l_true = shape.limit_surface_ratio(com)
@@ -61,21 +51,21 @@ def simulate(shape, ekf, com, n=15, seed=0, noise=NOISE):
     return np.array(errs), pose
 
 
-def test_com_estimate_converges(test_shapes):
+def test_com_estimate_converges(test_shapes, push_at):
     tri = test_shapes["tri1"]
     com = tri.interior_samples(1, seed=3)[0]
     ekf = PushEKF(tri, EKFConfig.from_conf(), [0.0, 0.0, 0.3])
     e0 = np.linalg.norm(com)
-    errs, pose = simulate(tri, ekf, com)
+    errs, pose = simulate(push_at, tri, ekf, com)
     assert errs[-1] < 0.3 * e0
     assert np.linalg.norm(ekf.x[:2] - pose[:2]) < 0.004
     assert tri.contains(ekf.x[3:5])
 
 
-def test_fixed_com_ablation_keeps_com(test_shapes):
+def test_fixed_com_ablation_keeps_com(test_shapes, push_at):
     tri = test_shapes["tri1"]
     ekf = PushEKF(tri, EKFConfig.from_conf(estimate_com=False), [0.0, 0.0, 0.3])
-    simulate(tri, ekf, tri.interior_samples(1, seed=3)[0], n=5)
+    simulate(push_at, tri, ekf, tri.interior_samples(1, seed=3)[0], n=5)
     assert np.allclose(ekf.x[3:5], 0.0)
 
 

@@ -21,7 +21,7 @@ from pushaff.planning.pushnet.planner import (
     subgoal,
 )
 from pushaff.planning.pushnet.sampler import sample_pushes
-from tests.conftest import ROOT, train_cfg
+from tests.conftest import ROOT
 
 TINY = ["dataset=pushnet", "progress=false", "n_train=6", "n_val=2", "n_test=1",
         "pushnet.steps=3", "flush_every=2"]
@@ -256,7 +256,7 @@ def test_training_loss_goes_down(tiny):
     assert np.mean(losses[-5:]) < 0.5 * losses[0]
 
 
-def test_training_runs_and_exports(tiny, tmp_path):
+def test_training_runs_and_exports(tiny, tmp_path, train_cfg):
     from training.train import train
     train(train_cfg(tmp_path, "model=pushnet", f"data={tiny}", "trainer.max_epochs=2",
                     "batch_size=3", "model.net.memory=false"))
@@ -271,7 +271,7 @@ def _val_epochs(out) -> list[int]:
     return sorted(int(e) for e in m.dropna(subset=["val/loss"]).epoch)
 
 
-def test_training_stops_early_and_resumes(tiny, tmp_path):
+def test_training_stops_early_and_resumes(tiny, tmp_path, train_cfg):
     """early_stop.patience=1 with an unreachable min_delta stops after the second epoch of
     five; resume=true then continues that run from its last epoch."""
     from training.train import train
@@ -327,7 +327,7 @@ def test_px_size_keeps_pushes_on_the_object(test_shapes):
         PushNetConfig(px_size=0.0)
 
 
-def test_training_refuses_main_dataset(tmp_path):
+def test_training_refuses_main_dataset(tmp_path, train_cfg):
     from pushaff.core.errors import InputFileError
     from training.train import train
     f = tmp_path / "x.h5"
@@ -338,14 +338,13 @@ def test_training_refuses_main_dataset(tmp_path):
 
 
 # ---- in the evaluation harness ----------------------------------------------------------
-def test_pushnet_in_the_harness(tmp_path):
+def test_pushnet_in_the_harness(tmp_path, cfg_for):
     """planner=pushnet through the evaluation harness (analytic rig, 2 trials of 3 steps,
     an untrained net): trials.csv has its rows, the step limit holds."""
     import pandas as pd
 
     from evaluation.run import evaluate
     from pushaff.planning.pushnet.planner import save_net
-    from tests.test_evaluation import cfg_for
     ckpt = save_net(PushNet(), tmp_path / "pushnet.pt", note="untrained, test")
     cfg = cfg_for(tmp_path, ["planner=pushnet", f"planner.checkpoint={ckpt}", "trials=2",
                              "only=[butter]", "task.max_steps=3", "planner.candidates=100"])
@@ -355,10 +354,9 @@ def test_pushnet_in_the_harness(tmp_path):
     assert (trials.steps <= 3).all()
 
 
-def test_pushnet_missing_checkpoint_refused_by_build(tmp_path, test_shapes):
+def test_pushnet_missing_checkpoint_refused_by_build(tmp_path, test_shapes, cfg_for):
     from pushaff.agent.build import build_planner
     from pushaff.core.errors import InputFileError
-    from tests.test_evaluation import cfg_for
     cfg = cfg_for(tmp_path, ["planner=pushnet", f"planner.checkpoint={tmp_path}/no.pt"])
     with pytest.raises(InputFileError):
         build_planner(cfg, test_shapes["butter"], np.random.default_rng(0))

@@ -9,7 +9,6 @@ from pushaff.core.errors import ConfigError
 from pushaff.dynamics.quasistatic import rollout
 from pushaff.estimation.ekf import EKFConfig, PushEKF
 from pushaff.estimation.mhe import MHEConfig, PushMHE
-from tests.test_estimation import push_at
 
 NOISE = (0.002, 0.002, np.radians(1.0))
 
@@ -20,7 +19,7 @@ def edge_com(shape, seed, depth=0.006):
     return pts[np.argmin(np.abs(shape.signed_distance(pts) + depth))]
 
 
-def run_pushes(shape, filters, com, n=5, seed=0, outlier_at=None, com_l=None):
+def run_pushes(push_at, shape, filters, com, n=5, seed=0, outlier_at=None, com_l=None):
     """Push the true object (the substep rollout, finer than the filters') n times at
     random contacts and feed every filter the noisy observed pose."""
     rng = np.random.default_rng(seed)
@@ -39,7 +38,7 @@ def run_pushes(shape, filters, com, n=5, seed=0, outlier_at=None, com_l=None):
     return pose
 
 
-def test_recovers_extreme_com_where_the_ekf_lags(test_shapes):
+def test_recovers_extreme_com_where_the_ekf_lags(test_shapes, push_at):
     errs = {"ekf": [], "mhe": []}
     for name in ("tri1", "butter", "hex"):
         shape = test_shapes[name]
@@ -47,7 +46,7 @@ def test_recovers_extreme_com_where_the_ekf_lags(test_shapes):
             com = edge_com(shape, seed)
             ekf = PushEKF(shape, EKFConfig.from_conf(), [0.0, 0.0, 0.3])
             mhe = PushMHE(shape, MHEConfig.from_conf(), [0.0, 0.0, 0.3])
-            run_pushes(shape, [ekf, mhe], com, seed=seed)
+            run_pushes(push_at, shape, [ekf, mhe], com, seed=seed)
             errs["ekf"].append(np.linalg.norm(ekf.x[3:5] - com))
             errs["mhe"].append(np.linalg.norm(mhe.x[3:5] - com))
     ekf, mhe = np.median(errs["ekf"]), np.median(errs["mhe"])
@@ -55,14 +54,14 @@ def test_recovers_extreme_com_where_the_ekf_lags(test_shapes):
     assert mhe < 0.6 * ekf, errs
 
 
-def test_gating_rejects_an_injected_outlier(test_shapes):
+def test_gating_rejects_an_injected_outlier(test_shapes, push_at):
     shape = test_shapes["tri1"]
     errs = []
     for seed in range(4):
         com = edge_com(shape, seed)
         gated = PushMHE(shape, MHEConfig.from_conf(), [0.0, 0.0, 0.3])
         ungated = PushMHE(shape, MHEConfig.from_conf(gate=1e9), [0.0, 0.0, 0.3])
-        run_pushes(shape, [gated, ungated], com, n=6, seed=seed, outlier_at=2)
+        run_pushes(push_at, shape, [gated, ungated], com, n=6, seed=seed, outlier_at=2)
         # the bad frame ends push 2 and starts push 3: both out of the fit
         out = set(np.flatnonzero(~gated.inliers))
         assert {2, 3} <= out and len(out) <= 3, out
@@ -72,18 +71,18 @@ def test_gating_rejects_an_injected_outlier(test_shapes):
     assert gated_err < 0.7 * ungated_err, errs
 
 
-def test_com_kept_inside_the_outline(square):
+def test_com_kept_inside_the_outline(square, push_at):
     # motions that a COM outside the square would cause: the estimate stays inside
     mhe = PushMHE(square, MHEConfig.from_conf(), [0.0, 0.0, 0.3])
-    run_pushes(square, [mhe], np.array([0.07, 0.0]), n=4, com_l=0.04)
+    run_pushes(push_at, square, [mhe], np.array([0.07, 0.0]), n=4, com_l=0.04)
     assert square.signed_distance(mhe.x[3:5]) <= -0.002 + 1e-9
     assert 0.005 <= mhe.x[5] <= 0.1 and 0.05 <= mhe.x[6] <= 1.5
 
 
-def test_pose_tracks_the_observations(test_shapes):
+def test_pose_tracks_the_observations(test_shapes, push_at):
     shape = test_shapes["hex"]
     mhe = PushMHE(shape, MHEConfig.from_conf(), [0.0, 0.0, 0.3])
-    pose = run_pushes(shape, [mhe], edge_com(shape, 0), n=6, seed=2)
+    pose = run_pushes(push_at, shape, [mhe], edge_com(shape, 0), n=6, seed=2)
     assert np.linalg.norm(mhe.x[:2] - pose[:2]) < 0.004
     assert mhe.P.shape == (7, 7) and np.all(np.linalg.eigvalsh(mhe.P) >= -1e-12)
 
@@ -95,9 +94,8 @@ def test_bad_config_refused(bad):
         MHEConfig.from_conf(**bad)
 
 
-def test_mhe_in_the_loop(tmp_path):
+def test_mhe_in_the_loop(tmp_path, cfg_for):
     from evaluation.run import evaluate
-    from tests.test_evaluation import cfg_for
 
     over = ["trials=3", "only=[tri1]", "task=mixed", "contacts=3", "com=random"]
     evaluate(cfg_for(tmp_path, [*over, "estimation=mhe"], "mhe"))

@@ -72,7 +72,7 @@ def _probe(cache_dir):
     import sys
     from pathlib import Path
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir), PYTHONPATH=str(root))
     out = subprocess.run([sys.executable, "-c", CACHE_PROBE], env=env, cwd=root,
                          capture_output=True, text=True, check=True)

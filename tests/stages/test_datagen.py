@@ -22,7 +22,7 @@ from pushaff.objects.polygon import area_samples
 from pushaff.objects.shape import Shape
 from pushaff.sim import pressure_limit_surface_ratio
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TINY = ["progress=false", "n_train=3", "n_val=1", "n_test=2", "contacts.n=4",
         "+sim.world.image_width=64", "+sim.world.image_height=64", "flush_every=2"]
 

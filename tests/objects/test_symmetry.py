@@ -1,4 +1,4 @@
-"""Rotational symmetry from the first view (pushaff.perception.pipeline.symmetry_order) and the
+"""Rotational symmetry from the first view (pushaff.perception.orientation.symmetry_order) and the
 position-only task of an object whose orientation cannot be seen."""
 
 import numpy as np
@@ -9,7 +9,8 @@ from omegaconf import OmegaConf
 from pushaff.agent.controller import Region
 from pushaff.objects.sets import load_object_set
 from pushaff.objects.shape import Shape, rasterise
-from pushaff.perception.pipeline import PerceptionConfig, symmetry_order
+from pushaff.perception.config import PerceptionConfig
+from pushaff.perception.orientation import symmetry_order
 from tests.conftest import ROOT
 
 
@@ -44,9 +45,8 @@ def test_position_only_region():
     assert not pos_only.reached(np.array([0.009, 0.0, 0.0]), np.zeros(3))
 
 
-def test_disc_trial_is_judged_on_position(tmp_path):
+def test_disc_trial_is_judged_on_position(tmp_path, cfg_for):
     from evaluation.run import evaluate
-    from tests.test_evaluation import cfg_for
 
     cfg = cfg_for(tmp_path, ["rig=sim", "estimation=ekf", "perception=oracle", "trials=2",
                              "objects=symmetric", "only=[disc,eqtri]", "task=mixed",
@@ -61,11 +61,10 @@ def test_disc_trial_is_judged_on_position(tmp_path):
     assert ok_rot.all()  # the observable one is judged on its rotation too
 
 
-def test_disc_rotation_task_is_reached_where_it_starts(tmp_path):
+def test_disc_rotation_task_is_reached_where_it_starts(tmp_path, cfg_for):
     """Turning a disc is not a task perception can judge: position-only, it starts at
     its goal (a 29 degree turn counted as a success on position)."""
     from evaluation.run import evaluate
-    from tests.test_evaluation import cfg_for
 
     cfg = cfg_for(tmp_path, ["rig=sim", "estimation=ekf", "perception=oracle", "trials=1",
                              "objects=symmetric", "only=[disc]", "task=rotation"])

@@ -22,12 +22,11 @@ from pushaff.dynamics.affordance import State
 from pushaff.dynamics.quasistatic import pose_compose, push_motion, to_world
 from pushaff.perception.nets import AffordanceNet
 from pushaff.planning.learned import LearnedAffordance
-from tests.conftest import train_cfg
 from training.train import train
 
 
 @pytest.fixture(scope="module")
-def tiny(tiny_dataset, tmp_path_factory) -> tuple[Path, Path]:
+def tiny(tiny_dataset, tmp_path_factory, train_cfg) -> tuple[Path, Path]:
     """(dataset.h5, affordance.pt of a fast_dev_run on it)."""
     run = tmp_path_factory.mktemp("aff_eval_train")
     train(train_cfg(run, f"data={tiny_dataset}", "trainer.fast_dev_run=true", "batch_size=4"))

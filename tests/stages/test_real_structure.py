@@ -22,7 +22,7 @@ from pushaff.core.errors import ConfigError
 from pushaff.core.paths import SHARED_DATA
 from pushaff.data.mitpush import mit_shapes, read_pushes
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 DATA = SHARED_DATA / "mit_push_real"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")
 RECT1 = "plywood/rect1/motion_surface=plywood_shape=rect1_a=0_v=100_i={}_s={}_t={}.json"

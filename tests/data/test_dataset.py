@@ -24,7 +24,7 @@ from pushaff.data.dataset import (
 )
 from training.data import AffordanceDataset, DataError
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 IMAGES_ONLY = ["progress=false", "n_train=2", "n_val=1", "n_test=1", "contacts.n=0",
                "+sim.world.image_width=48", "+sim.world.image_height=32", "topdown.size=40",
                "storage.compression=lzf"]

@@ -15,9 +15,9 @@ from evaluation.real_fit import fit_params, trajectory_loss
 from evaluation.real_models import Params, make_case, rollout_many
 from evaluation.real_pushes import COLUMNS, run
 from pushaff.data.mitpush import mit_shapes, read_pushes
-from tests.test_real_pushes import DATA, JSON_PUSH
+from tests.data.test_real_pushes import DATA, JSON_PUSH
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")
 # The nominal rollout's median end error on the shared pushes, measured with
 # `python -m evaluation.real_pushes data=../shared/data/mit_push_real` (2.77 mm, 4.28 deg)

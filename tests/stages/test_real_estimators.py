@@ -25,7 +25,7 @@ from pushaff.core.paths import SHARED_DATA
 from pushaff.data.mitpush import TIP_RADIUS, mit_shapes, read_pushes
 from pushaff.dynamics.quasistatic import rollout
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 DATA = SHARED_DATA / "mit_push_real"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")
 

@@ -1,0 +1,108 @@
+"""The object's orientation from top-down views: a view matched against the first one over
+rotations (coarse to fine), and the rotational symmetry order of a view."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from pushaff.core.geometry import wrap
+from pushaff.perception.config import PerceptionConfig
+
+
+def rotate_view(view: np.ndarray, angle: float) -> np.ndarray:
+    """The view rotated counter-clockwise (world frame, row 0 = largest y) by `angle` rad
+    about its centre."""
+    size = view.shape[0]
+    c = (size - 1) / 2.0
+    m = cv2.getRotationMatrix2D((c, c), math.degrees(angle), 1.0)
+    return cv2.warpAffine(view, m, (size, size), flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+
+
+class RotatedViews:
+    """`rotate_view(ref, a)` for a fixed reference view, kept for up to `limit` angles (the
+    coarse search's angles are the same every frame, and so are many of the first fine
+    step's): the same arrays, without their warps (~90 of a frame's 120 for an
+    asymmetric object)."""
+
+    def __init__(self, ref: np.ndarray, limit: int = 512) -> None:
+        self.ref, self.limit = ref, limit
+        self.views: dict[float, np.ndarray] = {}
+
+    def __call__(self, angle: float) -> np.ndarray:
+        v = self.views.get(angle)
+        if v is None:
+            v = rotate_view(self.ref, angle)
+            if len(self.views) < self.limit:
+                self.views[angle] = v
+        return v
+
+
+def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray,
+            views: RotatedViews | None = None) -> np.ndarray:
+    """Squared mismatch of the rotated reference and the current view, as a fraction of
+    the current view's area (0: identical; ~0.01 from pixelisation; a wrong pose: 0.3+).
+    `views`: `ref`'s RotatedViews."""
+    area = max(float(cur.sum()), 1e-9)
+    rot = views or (lambda a: rotate_view(ref, a))
+    return np.array([float(np.sum((rot(float(a)) - cur) ** 2)) / area for a in angles])
+
+
+def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
+                   cfg: PerceptionConfig | None = None, views: RotatedViews | None = None
+                   ) -> tuple[float, float, int]:
+    """Rotation (rad, in (-pi, pi]) that maps the view `ref` onto `cur`, its score and the
+    number of near-equal (symmetric) minima found by the coarse search (`views`: `ref`'s
+    RotatedViews, if kept)."""
+    cfg = cfg or PerceptionConfig()
+    step = math.radians(cfg.coarse_step_deg)
+    angles = np.arange(-math.pi, math.pi, step)
+    s = _scores(ref, cur, angles, views)
+    # local minima of the circular score curve, and those as good as the best
+    is_min = (s <= np.roll(s, 1)) & (s <= np.roll(s, -1))
+    cand = np.flatnonzero(is_min)
+    best = s[cand].min()
+    near = cand[s[cand] <= best + cfg.symmetry_tol]
+    if prior is None:
+        pick = near[np.argmin(s[near])]
+    else:
+        pick = near[np.argmin(np.abs(wrap(angles[near] - prior)))]
+    a = refine_rotation(ref, cur, float(angles[pick]), step, cfg, views)
+    return float(wrap(a)), float(_scores(ref, cur, np.array([a]), views)[0]), int(len(near))
+
+
+def refine_rotation(ref: np.ndarray, cur: np.ndarray, a: float, width: float,
+                    cfg: PerceptionConfig, views: RotatedViews | None = None) -> float:
+    """The score minimum within `width` rad of `a`, by the finer steps of `fine_steps_deg`
+    (each with a parabola through the minimum and its neighbours)."""
+    for fine in cfg.fine_steps_deg:
+        f = math.radians(fine)
+        trial = a + np.arange(-width, width + f / 2, f)
+        ts = _scores(ref, cur, trial, views)
+        i = int(np.argmin(ts))
+        if 0 < i < len(ts) - 1:
+            den = ts[i - 1] - 2 * ts[i] + ts[i + 1]
+            off = 0.5 * (ts[i - 1] - ts[i + 1]) / den if den > 0 else 0.0
+            a = float(trial[i] + np.clip(off, -0.5, 0.5) * f)
+        else:
+            a = float(trial[i])
+        width = f
+    return a
+
+
+def symmetry_order(view: np.ndarray, cfg: PerceptionConfig | None = None) -> int:
+    """Rotational symmetry of a top-down view: 0 for continuous symmetry (a disc: its
+    orientation cannot be seen in a mask), else the largest order n <= max_order whose
+    rotations by 2 pi k / n all map the view onto itself within `symmetry_tol` (hexagon
+    6, equilateral triangle 3, rectangle 2, no symmetry 1)."""
+    cfg = cfg or PerceptionConfig()
+    every = np.radians(np.arange(cfg.coarse_step_deg, 360.0, cfg.coarse_step_deg))
+    if _scores(view, view, every).max() <= cfg.continuous_tol:
+        return 0
+    for n in range(cfg.max_order, 1, -1):
+        if _scores(view, view, 2 * np.pi * np.arange(1, n) / n).max() <= cfg.symmetry_tol:
+            return n
+    return 1
