@@ -24,7 +24,9 @@ from pushaff.core.config import instantiate
 from pushaff.core.paths import PROJECT_ROOT
 from pushaff.objects.params import PUSHER_RADIUS, ObjectParams
 from pushaff.objects.sets import load_object_set
-from pushaff.perception.pipeline import Perception, PerceptionConfig, locate, match_rotation
+from pushaff.perception.config import PerceptionConfig
+from pushaff.perception.orientation import match_rotation
+from pushaff.perception.pipeline import Perception, locate
 from pushaff.perception.runtime import RUNTIMES, use_runtime
 from pushaff.rig.base import Placement
 from pushaff.rig.sim_rig import SimRig  # noqa: E402

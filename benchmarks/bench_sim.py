@@ -4,7 +4,7 @@ python benchmarks/bench_sim.py [--pushes N] [--objects rect1,butter,...]
 
 Prints ms per 5 cm push (median over N pushes at outline points, directions within
 +-60 deg of the inward normal), object load and render times, and the fidelity checks
-of tests/test_sim.py as numbers: sliding-force and friction-torque ratios, rotation of a
+of tests/sim/test_sim.py as numbers: sliding-force and friction-torque ratios, rotation of a
 centred normal push on rect1.
 """
 

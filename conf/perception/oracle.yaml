@@ -5,7 +5,7 @@ _target_: pushaff.perception.pipeline.build_perception
 name: oracle
 segmentation: null
 shape: null
-size: 100             # top-down view, pixels (pushaff.perception.pipeline.PerceptionConfig)
+size: 100             # top-down view, pixels (pushaff.perception.config.PerceptionConfig)
 extent: 0.2           # m
 min_pixels: 20
 coarse_step_deg: 4.0
