@@ -40,6 +40,7 @@ from pushaff.core.lock import OutputLock
 from pushaff.dynamics.affordance import State, origin_motion
 from pushaff.dynamics.quasistatic import push_motion, rollout
 from pushaff.logs import EpisodeRecorder, read_episode
+from pushaff.logs.reader import REPLAY_SUFFIX, logs_in
 from pushaff.perception.pipeline import make_perception
 
 log = logging.getLogger(__name__)
@@ -54,7 +55,7 @@ def find_logs(spec) -> list[Path]:
     for item in items:
         p = Path(str(item)).expanduser()
         if p.is_dir():
-            out += sorted(f for f in p.rglob("*.mcap") if not f.name.endswith(".replay.mcap"))
+            out += logs_in(p)
         elif p.is_file():
             out.append(p)
         else:
@@ -302,7 +303,7 @@ class EpisodeReplay:
         if not self.cfg.write_mcap:
             return None
         out = (Path(self.cfg.output_dir) / "logs" / self.path.parent.name
-               / (self.path.stem + ".replay.mcap"))
+               / (self.path.stem + REPLAY_SUFFIX))
         rec = EpisodeRecorder(out, dict(self.ep.metadata, replay_of=self.path.name),
                               self.ep.shape, self.ep.goal)
         rec.estimate_shape = est.shape

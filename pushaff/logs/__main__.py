@@ -9,7 +9,7 @@ import warnings
 from pathlib import Path
 
 from pushaff.core.errors import InputFileError, MissingFileError
-from pushaff.logs.reader import CorruptLogError, check_head, read_records  # noqa: F401
+from pushaff.logs.reader import CorruptLogError, check_head, logs_in, read_records  # noqa: F401
 
 
 # ---- CLI --------------------------------------------------------------------------------
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     bad = 0
     for path in args.paths:
         if path.is_dir():
-            logs = sorted(path.rglob("*.mcap"))
+            logs = logs_in(path)
             if not logs:
                 raise InputFileError(f"{path}: no .mcap episode logs in this directory")
             for log in logs:

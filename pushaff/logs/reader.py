@@ -284,3 +284,13 @@ def read_episode(path: str | Path) -> Episode:
     return Episode(metadata=head["metadata"], summary=summary, object_name=obj["name"],
                    outline=to_points(obj["outline"]), thickness=obj["thickness"],
                    goal=to_array(head["goal"]), steps=steps, complete=complete)
+
+
+REPLAY_SUFFIX = ".replay.mcap"  # evaluation.replay's outputs beside the logs they replay
+
+
+def logs_in(directory: Path) -> list[Path]:
+    """The episode logs under `directory`: every *.mcap, sorted, replay outputs
+    (*.replay.mcap) left out."""
+    return sorted(f for f in Path(directory).rglob("*.mcap")
+                  if not f.name.endswith(REPLAY_SUFFIX))

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from pushaff.core.errors import InputFileError
-from pushaff.logs.reader import PlanRecord, check_head, read_records
+from pushaff.logs.reader import PlanRecord, check_head, logs_in, read_records
 
 
 @dataclass
@@ -152,11 +152,11 @@ def load(path) -> LoggedEpisode:
 
 
 def find_logs(paths) -> list[Path]:
-    """Files as given; a directory stands for every *.mcap under it, sorted."""
+    """Files as given; a directory stands for its episode logs (`reader.logs_in`)."""
     out: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
-            found = sorted(p.rglob("*.mcap"))
+            found = logs_in(p)
             if not found:
                 raise InputFileError(f"{p}: no .mcap files in this directory")
             out += found

@@ -75,7 +75,7 @@ def test_match_rotation_recovers_a_rotation(ushape):
 
 
 def test_kept_rotated_views_give_the_same_bits_with_fewer_warps(ushape, monkeypatch):
-    import pushaff.perception.pipeline as perception
+    import pushaff.perception.orientation as perception
 
     ref = rasterise(ushape, theta=0.4)[..., 0]
     frames = [rasterise(ushape, theta=0.4 + d)[..., 0] for d in (0.3, -1.1, 0.31, 2.5)]
