@@ -25,7 +25,7 @@ test-slow: setup  ## the slow tests too
 	$(PYTHON) -m pytest -m "" $(ARGS)
 
 # the packages mypy passes clean (pyproject's [tool.mypy]; the imports they follow too)
-MYPY_PACKAGES ?= pushaff/core pushaff/objects pushaff/dynamics pushaff/data pushaff/perception
+MYPY_PACKAGES ?= pushaff/core pushaff/objects pushaff/dynamics pushaff/data pushaff/perception pushaff/estimation
 lint: setup  ## ruff, then mypy on $(MYPY_PACKAGES)
 	$(VENV)/bin/ruff check pushaff datagen training evaluation tests benchmarks
 	$(VENV)/bin/mypy $(MYPY_PACKAGES)

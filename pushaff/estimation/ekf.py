@@ -25,6 +25,12 @@ from pushaff.objects.shape import Shape
 H = np.hstack([np.eye(3), np.zeros((3, 4))])
 
 
+def pair_of(values: Any) -> tuple[float, float]:
+    """A (low, high) range from a config's list."""
+    low, high = values
+    return float(low), float(high)
+
+
 @dataclass(kw_only=True)
 class EKFConfig:
     """The EKF's settings. Those without a default here are written in one place,
@@ -64,7 +70,7 @@ class EKFConfig:
         return cls(**{**conf_defaults("estimation/ekf.yaml", "ekf"), **overrides})
 
     def __post_init__(self):
-        self.l_range, self.mu_range = tuple(self.l_range), tuple(self.mu_range)
+        self.l_range, self.mu_range = pair_of(self.l_range), pair_of(self.mu_range)
         self.fd_step = tuple(self.fd_step)
         require(self, "estimation.ekf", positive=("substep", "mu0", "r_pos", "r_rot_deg"),
                 non_negative=("model_tolerance", "p0_pos", "p0_rot_deg", "p0_com", "p0_l",

@@ -36,7 +36,7 @@ from pushaff.core.errors import require
 from pushaff.core.geometry import wrap
 from pushaff.dynamics.affordance import State
 from pushaff.dynamics.quasistatic import rollout
-from pushaff.estimation.ekf import check_latent_bounds, model_shape
+from pushaff.estimation.ekf import check_latent_bounds, model_shape, pair_of
 from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.shape import Shape
 
@@ -73,7 +73,7 @@ class MHEConfig:
         return cls(**{**conf_defaults("estimation/mhe.yaml", "mhe"), **overrides})
 
     def __post_init__(self):
-        self.l_range, self.mu_range = tuple(self.l_range), tuple(self.mu_range)
+        self.l_range, self.mu_range = pair_of(self.l_range), pair_of(self.mu_range)
         require(self, "estimation.mhe", positive=(
             "window", "mu0", "prior_com", "prior_l", "prior_mu", "r_pos", "r_rot_deg",
             "gate", "max_nfev", "substep"),
@@ -101,7 +101,8 @@ class PushMHE:
         self.pushes: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         self.inliers = np.zeros(0, bool)
         self.rejected_frames = 0  # frames taken as the pose, the prediction refused
-        self.pending = None  # the push awaiting its end observation
+        # the push awaiting its end observation: (observed pose, start, u, pose, variance)
+        self.pending: tuple[np.ndarray, ...] | None = None
         self.theta_cov = np.diag(np.r_[cfg.prior_com, cfg.prior_com, cfg.prior_l,
                                        cfg.prior_mu] ** 2)
         if cfg.grid:
@@ -180,6 +181,7 @@ class PushMHE:
                                 x_scale=np.r_[0.01, 0.01, 0.01, 0.2])
             if best is None or sol.cost < best.cost:
                 best = sol
+        assert best is not None  # starts holds at least the previous solution
         return best.x, best.cost, best.jac
 
     def _gated_fit(self) -> None:
@@ -205,7 +207,8 @@ class PushMHE:
         """Fit c, l, mu once to a recorded history `pushes` [(pose before, pusher start,
         u, pose after)]: the fit `update` makes after the last of them, without the
         refits after each one before (identification from logged pushes)."""
-        self.pushes = [tuple(np.asarray(a, float) for a in p) for p in pushes]
+        self.pushes = [(np.asarray(a, float), np.asarray(b, float), np.asarray(c, float),
+                        np.asarray(d, float)) for a, b, c, d in pushes]
         self._gated_fit()
 
     # ---- the filter ---------------------------------------------------------------------
