@@ -111,9 +111,12 @@ def budget(what: str) -> float | None:
 
 
 def run_checkout(checkout: Path, repeats: int) -> list[dict]:
-    """This script's measure() on `checkout`'s code, in a fresh process."""
+    """measure() on `checkout`'s code, in a fresh process: that checkout's own copy of this
+    script where it has one (its imports follow its own package layout), else this one."""
     env = dict(os.environ, PYTHONPATH=str(checkout), OMP_NUM_THREADS="1")
-    out = subprocess.run([sys.executable, __file__, "--json", "--repeats", str(repeats)],
+    own = checkout / "benchmarks" / Path(__file__).name
+    script = own if own.is_file() else Path(__file__)
+    out = subprocess.run([sys.executable, str(script), "--json", "--repeats", str(repeats)],
                          cwd=checkout, env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -137,7 +140,7 @@ def main(argv=None):
         sys.path.insert(0, str(ROOT))  # this checkout's pushaff, whatever is installed
         now, base = median_rows([measure(args.repeats)]), None
     else:
-        if not (args.base / "pushaff/planning/planner.py").is_file():
+        if not (args.base / "pushaff").is_dir():
             sys.exit(f"error: --base {args.base} is not a pushaff checkout")
         runs_now, runs_base = [], []
         for r in range(args.rounds):  # alternate, so that a load change hits both
