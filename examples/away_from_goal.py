@@ -1,7 +1,7 @@
 """A user policy for the harness, as `planner=policy` runs one (pushaff.envs.policy):
 
 PYTHONPATH=examples python -m evaluation planner=policy \\
-    planner.target=away_from_goal:AwayFromGoal planner.method=away_from_goal
+    +planner.policy._target_=away_from_goal.AwayFromGoal planner.method=away_from_goal
 
 It pushes along the inward normal at the outline point on the side facing away from the
 goal (a rough point: the perimeter fraction of that direction's angle), as far as the goal

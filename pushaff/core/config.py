@@ -83,8 +83,10 @@ def check_targets(cfg: Any, where: str = "") -> None:
                 if key not in known and key not in HYDRA_KEYS:
                     near = difflib.get_close_matches(key, sorted(known), n=1)
                     hint = f"; did you mean '{near[0]}'?" if near else ""
+                    takes = (f"one of {', '.join(sorted(known))}" if known
+                             else "it takes no keys")
                     raise ConfigError(f"{where + '.' if where else ''}{key}: not a key of "
-                                      f"{target} (one of {', '.join(sorted(known))}){hint}")
+                                      f"{target} ({takes}){hint}")
     for key in keys:
         node = cfg._get_node(key)
         if key.startswith("_") or (node is not None and node._is_interpolation()):
