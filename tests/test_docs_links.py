@@ -6,6 +6,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 # [text](target) and ![alt](target); the target ends at whitespace or ")"
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
@@ -82,3 +84,23 @@ def test_config_reference_is_made_from_conf():
     assert page.read_text() == render(), (
         "docs/reference/config.md is out of date: PUSHAFF_WRITE_TABLE=1 python -m pytest "
         "tests/test_docs_links.py")
+
+
+def python_blocks():
+    """(page, index, code) of every ```python block of the README and the guide pages."""
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs/guide").glob("*.md"))]
+    return [(p.relative_to(ROOT), i, code) for p in pages
+            for i, code in enumerate(re.findall(r"```python\n(.*?)```", p.read_text(), re.S))]
+
+
+@pytest.mark.parametrize("page,index,code", python_blocks(),
+                         ids=lambda v: str(v) if not isinstance(v, str) or len(v) < 40 else "")
+def test_the_guides_python_examples_run(page, index, code):
+    """A user copies these as they are: each runs from the project root, in a fresh
+    interpreter, without an error."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, f"{page} block {index}: {r.stderr[-800:]}"
