@@ -251,7 +251,10 @@ def calibrate(image: np.ndarray, K: npt.ArrayLike, board: Board,
               arm_pts: npt.ArrayLike | None = None, table_pts: npt.ArrayLike | None = None,
               offset: npt.ArrayLike = (0.0, 0.0), source: str = "") -> Calibration:
     """Both fits: the board image gives camera_T_table, the touch points arm_T_table
-    (identity when none are given)."""
+    (identity when none are given); the two point sets go together."""
+    if (arm_pts is None) != (table_pts is None):
+        raise ValueError("calibrate: give arm_pts and table_pts together (the same touch "
+                         "points in the arm's and the table's frame), or neither")
     bp = board_pose(np.asarray(image), np.asarray(K, float), board)
     total = (int(board.squares[0]) - 1) * (int(board.squares[1]) - 1)
     res = {"board_reproj_px": bp.reproj_rms_px, "board_corners": bp.n_corners,

@@ -229,3 +229,14 @@ def test_loading_checks_what_the_cli_checks(board_png, tmp_path):
         with pytest.raises(InputFileError, match=rf"{name}: .*{message}"):
             load_calibration(edited(name, **change))
     assert load_calibration(tmp_path / "good.yaml").residuals["board_corners"] == 54
+
+
+def test_calibrate_takes_the_touch_points_in_both_frames_or_neither():
+    R, t = next(poses(1))
+    img = synth(R, t)
+    pts = np.zeros((4, 3))
+    for arm, table in ((pts, None), (None, pts)):
+        with pytest.raises(ValueError, match="arm_pts and table_pts together"):
+            calibrate(img, K, BOARD, arm_pts=arm, table_pts=table)
+    cal = calibrate(img, K, BOARD)  # neither: the arm frame is the table's
+    assert np.array_equal(cal.arm_T_table, np.eye(4))
