@@ -31,7 +31,7 @@ lint: setup  ## ruff, then mypy on $(MYPY_PACKAGES)
 	$(VENV)/bin/mypy $(MYPY_PACKAGES)
 
 BASE ?=
-bench: setup  ## timings against the budgets of docs/reference/design.md §8 (BASE=<checkout>: side by side)
+bench: setup  ## timings against the budgets of docs/design.md §8 (BASE=<checkout>: side by side)
 	$(PYTHON) benchmarks/bench_planning.py $(if $(BASE),--base $(BASE))
 	$(PYTHON) benchmarks/bench_load.py $(if $(BASE),--base $(BASE))
 	$(PYTHON) benchmarks/bench_harness.py $(if $(BASE),--base $(BASE))

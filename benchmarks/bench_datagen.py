@@ -29,7 +29,7 @@ from datagen.generate import generate  # noqa: E402
 from datagen.settings import n_total, sim_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-BUDGET_PPS, BUDGET_H = 120, 2.0  # docs/reference/design.md §8
+BUDGET_PPS, BUDGET_H = 120, 2.0  # docs/design.md §8
 
 
 def main() -> None:

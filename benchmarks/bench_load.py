@@ -1,4 +1,4 @@
-"""A learned planning step alone and beside a second evaluation (docs/reference/design.md §8).
+"""A learned planning step alone and beside a second evaluation (docs/design.md §8).
 
 python benchmarks/bench_load.py [--steps N] [--object NAME] [--base CHECKOUT]
 

@@ -1,4 +1,4 @@
-"""Perception per frame against the docs/reference/design.md §8 budget (50 ms, one core).
+"""Perception per frame against the docs/design.md §8 budget (50 ms, one core).
 
 python benchmarks/bench_perception.py [--repeats N] [--segmentation CKPT] [--shape CKPT]
         [--runtime onnxruntime|torch] [--crop PX]

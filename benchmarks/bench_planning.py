@@ -1,4 +1,4 @@
-"""Timings of the planning and estimation hot paths against docs/reference/design.md §8 (one core).
+"""Timings of the planning and estimation hot paths against docs/design.md §8 (one core).
 
 python benchmarks/bench_planning.py [--repeats N] [--base CHECKOUT] [--rounds R]
 

@@ -1,7 +1,7 @@
 """Evaluation trials over objects x tasks for one planner configuration.
 
 `evaluate(cfg)` writes trials.csv (one row per trial) and summary.csv (one row per object x
-task x planner x contacts x goal x estimation) into cfg.output_dir (docs/reference/design.md §4).
+task x planner x contacts x goal x estimation) into cfg.output_dir (docs/design.md §4).
 """
 
 from __future__ import annotations
@@ -447,7 +447,7 @@ def perception_name(cfg: DictConfig, perception) -> str:
 
 
 def summarise(trials: pd.DataFrame, group=GROUP) -> pd.DataFrame:
-    """Success rate; steps and end errors over successful trials (docs/reference/design.md §4)."""
+    """Success rate; steps and end errors over successful trials (docs/design.md §4)."""
 
     def one(g: pd.DataFrame) -> pd.Series:
         ok = g[g.success == 1]

@@ -1,6 +1,6 @@
 """What evaluation adds to an episode: the task's goal, metrics and the MCAP log, as hooks
 of the library's episode loop that read the truth from the rig (`Rig.truth`), never
-through the controller (docs/reference/design.md §1)."""
+through the controller (docs/design.md §1)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""pushaff: vision-based pushing through contact reasoning (docs/reference/design.md)."""
+"""pushaff: vision-based pushing through contact reasoning (docs/design.md)."""
 
 
 def _register_resolvers() -> None:

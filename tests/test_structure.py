@@ -72,7 +72,7 @@ def test_no_import_cycle_in_pushaff():
     assert cycles(graph()) == set()
 
 
-# The packages from the bottom layer up (docs/reference/design.md draws them): a module may
+# The packages from the bottom layer up (docs/design.md draws them): a module may
 # import its own package and those below it, never one above.
 LAYERS = ["core", "objects", "dynamics", "perception", "data", "estimation", "planning", "sim",
           "rig", "hardware", "agent", "logs", "envs"]
@@ -111,7 +111,7 @@ def test_every_module_in_a_layered_package_and_no_import_goes_up():
     assert upward_imports(graph()) == []
 
 
-# No module reaches into another's private names (docs/reference/design.md): an underscore
+# No module reaches into another's private names (docs/design.md): an underscore
 # name is its own module's business. Tests may; the project's code packages may not.
 CODE_PACKAGES = ("pushaff", "datagen", "training", "evaluation")
 

@@ -1,4 +1,4 @@
-# Object set (docs/reference/design.md §4): the eleven objects of the MIT Push Dataset (Yu et al.
+# Object set (docs/design.md §4): the eleven objects of the MIT Push Dataset (Yu et al.
 # 2016), in the data's object (Vicon marker) frame, from ../shared/data/mit_push_objects/
 # (shapes.json, butter_outline.csv). Outlines in metres, counter-clockwise. The ellipses
 # are sampled at 256 points evenly spaced in the parametric angle, starting on +x (within

@@ -1,4 +1,4 @@
-# Object set (docs/reference/design.md §4) of the paper's real-robot experiments, on rig=sim_real:
+# Object set (docs/design.md §4) of the paper's real-robot experiments, on rig=sim_real:
 # tri1 and butter (MIT Push Dataset, uniform) and an Omnipush-like weighted object.
 # Optional mass keys (pushaff.objects.shape): `mass` kg of the body (uniform over the outline
 # minus the hollows), `weights` point masses [x, y, kg] (object frame, inside the outline),

@@ -1,4 +1,4 @@
-# Object set (docs/reference/design.md §4): outlines in metres, object frame, counter-clockwise.
+# Object set (docs/design.md §4): outlines in metres, object frame, counter-clockwise.
 # The paper's held-out test objects from the MIT Push Dataset (tri1, butter, hex).
 shapes:
   tri1:

@@ -1,4 +1,4 @@
-# Object set (docs/reference/design.md §4): outlines in metres, object frame, counter-clockwise.
+# Object set (docs/design.md §4): outlines in metres, object frame, counter-clockwise.
 # 18 training objects: the other MIT Push objects plus convex and concave polygons.
 # Never the test objects.
 shapes:

@@ -1,5 +1,5 @@
 """The controller (perception -> estimator -> planner) and the episode loop that drives a
-rig with it (docs/reference/design.md §1)."""
+rig with it (docs/design.md §1)."""
 
 from pushaff.agent.build import build_controller, build_estimator, build_planner
 from pushaff.agent.controller import Controller, Goal, Region

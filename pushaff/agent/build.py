@@ -1,5 +1,5 @@
 """Build the controller's parts from the config groups they are named by (conf/planner,
-conf/estimation, conf/perception; docs/reference/design.md §7).
+conf/estimation, conf/perception; docs/design.md §7).
 
 Each estimation and planner option's `_target_` names its builder here (or, for a planner
 of another kind, beside it): the option's keys are its arguments, and `build_estimator` /

@@ -2,7 +2,7 @@
 
 It sees only Observations (images, pusher, a pose sensor's reading) and the results of the
 pushes it asked for; it never reads the rig's true pose, mask or object parameters, so the
-same object drives pybullet, a hardware rig and a replayed log (docs/reference/design.md §1).
+same object drives pybullet, a hardware rig and a replayed log (docs/design.md §1).
 """
 
 from __future__ import annotations

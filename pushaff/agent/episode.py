@@ -1,7 +1,7 @@
 """One episode loop for every rig: observe, estimate, plan, push, until the goal.
 
 Evaluation, recording and live views attach as hooks; the loop itself knows neither the
-rig's backend nor the truth (docs/reference/design.md §1).
+rig's backend nor the truth (docs/design.md §1).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Geometry shared by every module: angles, 2-D vectors, SE(2) poses and frames.
 
-Conventions (docs/reference/design.md §3): a pose is (x, y, theta) in metres and radians; vectors
+Conventions (docs/design.md §3): a pose is (x, y, theta) in metres and radians; vectors
 are
 arrays whose last axis holds (x, y); every function broadcasts over leading axes. The
 helpers avoid np.stack and np.einsum: the rollout calls them per substep, where that

@@ -3,7 +3,7 @@
 torch (and the BLAS libraries) start a thread per core by default. Two evaluations on a
 2-core machine then run four busy threads on two cores, and each torch call waits for its
 slowest thread: a learned planning step went from 16-51 ms to 115-350 ms. Evaluation pins
-each process (each sweep job) to `threads` (conf/eval.yaml, default 1; docs/reference/design.md §8).
+each process (each sweep job) to `threads` (conf/eval.yaml, default 1; docs/design.md §8).
 """
 
 from __future__ import annotations

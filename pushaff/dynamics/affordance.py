@@ -24,7 +24,7 @@ N_PUSHES = len(ANGLES_DEG) * len(LENGTHS)  # push index = direction index * 2 + 
 
 @dataclass
 class State:
-    """Object state x = (p, theta, c, l, mu) of docs/reference/design.md §3."""
+    """Object state x = (p, theta, c, l, mu) of docs/design.md §3."""
 
     pose: np.ndarray  # (3,) x, y, theta of the outline frame
     com: np.ndarray  # (2,) centre of mass, object frame

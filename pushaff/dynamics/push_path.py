@@ -1,4 +1,4 @@
-"""How a push is executed: where the pusher starts and how far it moves (docs/reference/design.md
+"""How a push is executed: where the pusher starts and how far it moves (docs/design.md
 §3).
 
 Every rig, the planner's rollouts and datagen place the pusher with these functions, so a

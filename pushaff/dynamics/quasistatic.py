@@ -40,7 +40,7 @@ def _expand(a: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
 
 def push_motion(r: npt.ArrayLike, n: npt.ArrayLike, u: npt.ArrayLike, l: npt.ArrayLike,
                 mu: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """One-step quasi-static prediction (docs/reference/design.md §4 contract).
+    """One-step quasi-static prediction (docs/design.md §4 contract).
 
     r: contact point relative to the COM (..., 2); n: unit inward surface normal (..., 2);
     u: pusher displacement (..., 2); l: limit-surface ratio m_max/f_max (m); mu: pusher-object

@@ -1,5 +1,5 @@
 """The substep rollout of pushaff.dynamics.quasistatic compiled with numba
-(docs/reference/design.md §8).
+(docs/design.md §8).
 
 `rollout_reference` in pushaff.dynamics.quasistatic is the readable numpy version; this kernel
 performs

@@ -1,4 +1,4 @@
-"""pushaff as a Gymnasium environment, `pushaff/Push-v0` (docs/reference/design.md §11).
+"""pushaff as a Gymnasium environment, `pushaff/Push-v0` (docs/design.md §11).
 
     import gymnasium as gym
     import pushaff.envs  # registers pushaff/Push-v0

@@ -3,7 +3,7 @@ caller's actions instead of a built-in planner.
 
 An episode is `evaluation.run.trial_episode` of the chosen object and trial: the same
 start pose, goal, object parameters, sensor noise and estimator as `python -m evaluation`
-(docs/reference/design.md §9). Reward: the decrease of eq. 1's goal cost of the true pose (mm +
+(docs/design.md §9). Reward: the decrease of eq. 1's goal cost of the true pose (mm +
 lam * degrees, planning.lam; the rotation term dropped for a position-only task).
 `terminated`: the controller's estimate is inside the goal region (the harness's stopping
 rule and its `success`), or a frame perception could not read ended the episode;

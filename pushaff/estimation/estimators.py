@@ -1,4 +1,4 @@
-"""Estimators: what the controller believes about the object (docs/reference/design.md §1).
+"""Estimators: what the controller believes about the object (docs/design.md §1).
 
 An estimator tracks the object in its own frame: the outline frame of a known shape
 (`frame = "outline"`), or the frame perception defines at the first image

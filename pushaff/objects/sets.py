@@ -1,4 +1,4 @@
-"""Object sets: outlines from configs and CSV files (conf/objects/, docs/reference/design.md §4)."""
+"""Object sets: outlines from configs and CSV files (conf/objects/, docs/design.md §4)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Perception (docs/reference/design.md §3): the pipeline from an RGB-D frame to the object's pose
+"""Perception (docs/design.md §3): the pipeline from an RGB-D frame to the object's pose
 and shape (`pipeline`), the networks it and the learned affordance run (`nets`) and the
 inference runtimes (`runtime`)."""
 

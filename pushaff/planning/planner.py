@@ -5,7 +5,7 @@ optimiser (and, outside this module, an affordance model): each is a small strat
 (`PROPOSALS`, `OPTIMISERS`: the names a planner config chooses them by), so a new method
 is a new conf/planner yaml or a new part. Any object with `plan(state, goal) -> Plan` is a
 planner to the controller (`Planner`; a learned baseline is one: its conf/planner yaml's
-`_target_` builds it, docs/reference/design.md §2). Scores are costs (lower is better):
+`_target_` builds it, docs/design.md §2). Scores are costs (lower is better):
 eq. 1 with translation error in `translation_unit` and rotation error in degrees weighted
 by lambda.
 """

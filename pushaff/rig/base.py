@@ -1,7 +1,7 @@
 """The rig interface: what the episode loop drives, whether simulated, replayed or real.
 
 A rig holds one object on a table. The loop resets it, observes, pushes and closes it,
-and never knows which backend it drives (docs/reference/design.md §2). What the controller sees is
+and never knows which backend it drives (docs/design.md §2). What the controller sees is
 the `Observation`; what really happened (pose, mask, object parameters) is the rig's
 `truth()`, which evaluation reads for metrics and which a rig with `hide_truth` keeps out
 of the observations. How the scene is set up is the `Placement` a simulator is given; a

@@ -1,4 +1,4 @@
-"""The compiled rollout returns the bits of the numpy reference (docs/reference/design.md §8)."""
+"""The compiled rollout returns the bits of the numpy reference (docs/design.md §8)."""
 
 import numpy as np
 import pytest
