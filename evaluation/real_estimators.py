@@ -30,7 +30,15 @@ import pandas as pd
 from omegaconf import OmegaConf
 
 from evaluation.real_fit import segments
-from evaluation.real_models import Case, Params, by_object, load_cases, predict_rollout
+from evaluation.real_models import (
+    Case,
+    Params,
+    by_object,
+    done_line,
+    load_cases,
+    predict_rollout,
+    save_table,
+)
 from evaluation.real_pushes import errors
 from pushaff.core.config import node_kwargs
 from pushaff.core.entry import hydra_entry
@@ -305,22 +313,20 @@ def run(cfg: DictConfig) -> str:
         log.warning("skipped: %s", why)
     groups = by_object(cases)
     rows = []
-    for (obj, surface), cases in sorted(groups.items()):
-        if len(cases) < 2:
-            log.warning("%s on %s: %d push, too few for a sequence", obj, surface, len(cases))
+    for (obj, surface), group in sorted(groups.items()):
+        if len(group) < 2:
+            log.warning("%s on %s: %d push, too few for a sequence", obj, surface, len(group))
             continue
-        cases.sort(key=lambda c: c.push.path.name)  # the orders do not depend on the listing
-        rows += run_object(cases, cfg)
-        log.info("%s on %s: %d pushes, %.0f s", obj, surface, len(cases),
+        group.sort(key=lambda c: c.push.path.name)  # the orders do not depend on the listing
+        rows += run_object(group, cfg)
+        log.info("%s on %s: %d pushes, %.0f s", obj, surface, len(group),
                  time.perf_counter() - t_start)
     if not rows:
         raise ConfigError(f"data={cfg.data}: no object with 2 or more readable pushes")
-    table = pd.DataFrame(rows)
-    table.to_csv(out / "estimates.csv", index=False)
+    table = save_table(rows, out, "estimates.csv")
     seconds = time.perf_counter() - t_start
     write_report(table, cfg, out, seconds)
-    return (f"{len(cases)} pushes read, {len(failed)} refused; {len(table)} rows in "
-            f"{out / 'estimates.csv'}, report {out / 'report.md'} ({seconds:.1f} s)")
+    return done_line(len(cases), len(failed), table, out, "estimates.csv", seconds)
 
 
 main = hydra_entry("real_estimators", run, "evaluation")

@@ -11,9 +11,11 @@ pressure, mu = 0.25).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pandas as pd
 
 from pushaff.core.geometry import cross, dot, pose_mul, rotate, to_object
 from pushaff.core.paths import resolve_path
@@ -78,6 +80,20 @@ def load_cases(cfg: DictConfig) -> tuple[list[Case], list[tuple[str, str]]]:
     pushes, failed = read_pushes(resolve_path(cfg.data), shapes,
                                  ReaderConfig(**OmegaConf.to_container(cfg.reader)))
     return [make_case(p) for p in pushes], failed
+
+
+def save_table(rows: list[dict], out: Path, name: str) -> pd.DataFrame:
+    """The stage's rows as a table, written to <out>/<name>."""
+    table = pd.DataFrame(rows)
+    table.to_csv(out / name, index=False)
+    return table
+
+
+def done_line(n_read: int, n_refused: int, table: pd.DataFrame, out: Path, name: str,
+              seconds: float) -> str:
+    """What a real-push stage prints when it has written its table and report."""
+    return (f"{n_read} pushes read, {n_refused} refused; {len(table)} rows in {out / name}, "
+            f"report {out / 'report.md'} ({seconds:.1f} s)")
 
 
 def by_object(cases: list[Case]) -> dict[tuple[str, str], list[Case]]:

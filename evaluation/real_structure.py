@@ -26,7 +26,15 @@ import pandas as pd
 from scipy.optimize import minimize
 
 from evaluation.real_fit import BOUNDS, DEG_PER_MM
-from evaluation.real_models import Case, Params, by_object, load_cases, rollout_many
+from evaluation.real_models import (
+    Case,
+    Params,
+    by_object,
+    done_line,
+    load_cases,
+    rollout_many,
+    save_table,
+)
 from evaluation.real_pushes import errors, is_holdout
 from pushaff.core.entry import hydra_entry
 from pushaff.core.errors import ConfigError
@@ -191,12 +199,10 @@ def run(cfg: DictConfig) -> str:
             rows += score_group(groups[key], name, spec, cfg)
     if not rows:
         raise ConfigError(f"data={cfg.data}: no readable push")
-    table = pd.DataFrame(rows)
-    table.to_csv(out / "variants.csv", index=False)
+    table = save_table(rows, out, "variants.csv")
     seconds = time.perf_counter() - t0
     write_report(table, cfg, out, seconds)
-    return (f"{len(cases)} pushes read, {len(failed)} refused; {len(table)} rows in "
-            f"{out / 'variants.csv'}, report {out / 'report.md'} ({seconds:.1f} s)")
+    return done_line(len(cases), len(failed), table, out, "variants.csv", seconds)
 
 
 main = hydra_entry("real_structure", run, "evaluation")

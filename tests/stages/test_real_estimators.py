@@ -110,3 +110,14 @@ def test_run_writes_one_row_per_push_and_scores_next_pushes_as_real_pushes(tmp_p
     # the two orders differ (seeded permutations)
     assert table[(table.order == 0)].next_file.iloc[0] != table[
         (table.order == 1)].next_file.iloc[0]
+
+
+@needs_data
+def test_the_done_line_counts_every_object_s_pushes(tmp_path):
+    """Two objects in one run: the line counts the pushes of both, not the last one's."""
+    cfg = stage_cfg(tmp_path, f"data={DATA / 'abs'}", "estimators=[ekf]", "orders=1",
+                    "pushes=2", "priors=[[0,0],[0,15]]", "noise=[none]")
+    line = run(cfg)
+    n = sum(len(read_pushes(DATA / "abs" / o, mit_shapes())[0]) for o in ("butter", "ellip1"))
+    assert line.startswith(f"{n} pushes read, ")
+    assert set(pd.read_csv(tmp_path / "estimates.csv").object) == {"butter", "ellip1"}
