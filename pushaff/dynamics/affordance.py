@@ -77,16 +77,33 @@ def pusher_fits(shape: Shape, radius: float, clearance: float = 0.001) -> np.nda
 
 
 class AnalyticalAffordance:
-    """One-step analytical model (push_motion) at every outline point, vectorised."""
+    """One-step analytical model (push_motion) at every outline point, vectorised.
+
+    The map is in the object frame, so it depends on the state's com, l and mu only, not
+    on its pose: the last one is kept and returned again (read-only) while those three
+    are the same bits, as they are every step of a trial whose state is known."""
 
     name = "ana"
 
     def __init__(self, shape: Shape, pusher_radius: float = PUSHER_RADIUS) -> None:
         self.shape = shape
         self.pushes = representative_pushes(shape.normals)
+        self.pushes.flags.writeable = False  # the kept maps share it
         self.feasible = pusher_fits(shape, pusher_radius)
+        self._last: tuple[bytes, AffordanceMap] | None = None
 
     def predict(self, state: State) -> AffordanceMap:
+        com = np.asarray(state.com, float)
+        key = b"".join(np.asarray(v, float).tobytes() for v in (com, state.l, state.mu))
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        amap = self.compute(state)
+        amap.motion.flags.writeable = False
+        self._last = (key, amap)
+        return amap
+
+    def compute(self, state: State) -> AffordanceMap:
+        """The map for `state`, computed (predict without the kept map)."""
         pts, nrm = self.shape.points, self.shape.normals
         r = (pts - state.com)[:, None, :]
         dxy, dth = push_motion(r, nrm[:, None, :], self.pushes, state.l, state.mu)

@@ -145,16 +145,29 @@ def rollout(shape: Shape, pose: npt.ArrayLike, com: npt.ArrayLike, l: npt.ArrayL
     cone = np.empty((b, 4))
     cone[:, 0], cone[:, 1], cone[:, 2], cone[:, 3] = (np.cos(alpha), np.sin(alpha),
                                                       np.cos(-alpha), np.sin(-alpha))
-    a, nxt = shape.outline, np.roll(shape.outline, -1, axis=0)
-    e = nxt - a
-    ee = np.einsum("ij,ij->i", e, e)
-    dy = np.where(nxt[:, 1] == a[:, 1], 1e-300, nxt[:, 1] - a[:, 1])
-    crossing = np.stack([a[:, 0], a[:, 1], nxt[:, 1], nxt[:, 0] - a[:, 0], dy])
+    a, e, ee, crossing, blocks = _kernel_terms(shape)
     poses, pusher = np.empty((b, n_steps + 1, 3)), np.empty((b, n_steps + 1, 2))
     lost = np.empty((b, n_steps), bool)
-    rollout_kernel(_own(a), e, ee, crossing, pose, _own(com), _own(l), cone, _own(start),
+    rollout_kernel(a, e, ee, crossing, blocks, pose, _own(com), _own(l), cone, _own(start),
                    _own(du), float(radius), float(contact_tol), poses, lost, pusher)
     return Rollout(poses, lost, pusher)
+
+
+def _kernel_terms(shape: Shape) -> tuple[np.ndarray, ...]:
+    """The kernel's per-edge constants of `shape` (outline, edges, their squared lengths,
+    the crossing rule's terms, the edge blocks), kept in `shape.memo`: a planning step
+    rolls out twice on the same outline."""
+    if "rollout_terms" not in shape.memo:
+        from pushaff.dynamics.rollout_numba import edge_blocks
+
+        a = _own(shape.outline)
+        nxt = np.roll(a, -1, axis=0)
+        e = nxt - a
+        ee = np.einsum("ij,ij->i", e, e)
+        dy = np.where(nxt[:, 1] == a[:, 1], 1e-300, nxt[:, 1] - a[:, 1])
+        crossing = np.stack([a[:, 0], a[:, 1], nxt[:, 1], nxt[:, 0] - a[:, 0], dy])
+        shape.memo["rollout_terms"] = (a, e, ee, crossing, edge_blocks(a))
+    return shape.memo["rollout_terms"]
 
 
 def _own(a: npt.ArrayLike) -> np.ndarray:
