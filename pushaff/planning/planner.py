@@ -134,20 +134,33 @@ class Scorer:
         self.v_d, self.th_d, self.lam, self.k = np.asarray(v_d, float), th_d, lam, UNITS[unit]
 
     def __call__(self, v_p: np.ndarray, th_p: np.ndarray) -> np.ndarray:
-        trans = np.linalg.norm(self.v_d - v_p, axis=-1) * self.k
+        # |v_d - v_p| as np.linalg.norm(axis=-1) computes it (sqrt of x^2 + y^2, the same
+        # bits) without its temporaries: the proposal scores every push of the map
+        dx, dy = self.v_d[..., 0] - v_p[..., 0], self.v_d[..., 1] - v_p[..., 1]
+        trans = np.sqrt(dx * dx + dy * dy) * self.k
         return trans + self.lam * np.degrees(np.abs(self.th_d - th_p))
 
 
-def _parabola_min(x, y):
-    """Minimiser of the parabola through three points, clamped to their range."""
-    (x0, x1, x2), (y0, y1, y2) = x, y
+def squares(x: np.ndarray) -> np.ndarray:
+    """x ** 2 per element as a scalar: numpy's scalar power, which `parabola_min`'s
+    figures have always used, not an array's x * x."""
+    return np.array([v**2 for v in np.asarray(x, float).ravel()]).reshape(np.shape(x))
+
+
+def parabola_min(x: np.ndarray, y: np.ndarray, x_sq: np.ndarray) -> np.ndarray:
+    """Minimisers of the parabolas through three points, rows of x, y (n, 3), clamped to
+    the row's x range; a row whose parabola does not open upwards gives its lowest x.
+    x_sq: squares(x)."""
+    x0, x1, x2 = x[:, 0], x[:, 1], x[:, 2]
+    y0, y1, y2 = y[:, 0], y[:, 1], y[:, 2]
+    q0, q1, q2 = x_sq[:, 0], x_sq[:, 1], x_sq[:, 2]
     den = (x0 - x1) * (x0 - x2) * (x1 - x2)
     a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / den
-    b = (x2**2 * (y0 - y1) + x1**2 * (y2 - y0) + x0**2 * (y1 - y2)) / den
-    best = x[int(np.argmin(y))]
-    if not np.isfinite(a) or a <= 1e-12:
-        return best
-    return float(np.clip(-b / (2 * a), min(x), max(x)))
+    b = (q2 * (y0 - y1) + q1 * (y2 - y0) + q0 * (y1 - y2)) / den
+    best = x[np.arange(len(x)), np.argmin(y, axis=1)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = np.clip(-b / (2 * a), x.min(axis=1), x.max(axis=1))
+    return np.where(~np.isfinite(a) | (a <= 1e-12), best, vertex)
 
 
 @dataclass
@@ -236,6 +249,7 @@ class ContactPlanner:
                  rng: np.random.Generator):
         self.cfg, self.shape, self.affordance, self.rng = cfg, shape, affordance, rng
         self.angles = np.radians(ANGLES_DEG)
+        self.angles_sq = squares(self.angles)
         self.proposal = PROPOSALS[cfg.proposal]()
         self.optimiser = OPTIMISERS[cfg.optimiser]()
         if cfg.optimiser == "rollout":  # the compiled rollout loaded now, not in a step
@@ -331,7 +345,7 @@ class ContactPlanner:
         _, sbar = self._truncate(s, n_sub)
         sbar = sbar.reshape(k, nb)
         # Step 4: interpolate the direction between the best base push and its neighbours.
-        ang = np.array([self._interp_angle(row) for row in sbar])
+        ang = self.interp_angles(sbar)
         u_dir = _rotate(nrm_w, ang)
         # Step 5: optimise the length of that direction like steps 1-3.
         s2, d2 = self._rollout_scores(state, self._approach_starts(pts_w, nrm_w, u_dir),
@@ -342,14 +356,13 @@ class ContactPlanner:
         predicted = d2[np.arange(k), best]
         return pushes, s_star, predicted
 
-    def _interp_angle(self, sbar_row):
-        b = int(np.argmin(sbar_row))
-        idx = np.clip([b - 1, b, b + 1], 0, len(self.angles) - 1)
-        if idx[0] == idx[1]:
-            idx = np.array([0, 1, 2])
-        elif idx[1] == idx[2]:
-            idx = idx[-1] - np.array([2, 1, 0])
-        return _parabola_min(self.angles[idx], sbar_row[idx])
+    def interp_angles(self, sbar: np.ndarray) -> np.ndarray:
+        """Step 4 for rows of base-direction scores (k, 5): the parabola's minimiser through
+        the best direction and its neighbours (the three at that end for an end one)."""
+        mid = np.clip(np.argmin(sbar, axis=1), 1, len(self.angles) - 2)
+        idx = mid[:, None] + np.array([-1, 0, 1])
+        return parabola_min(self.angles[idx], np.take_along_axis(sbar, idx, axis=1),
+                            self.angles_sq[idx])
 
     def direct(self, amap: AffordanceMap, cand, scorer: Scorer):
         """Direct variant: the affordance predictions of the 5 directions, linearly rescaled
@@ -362,8 +375,7 @@ class ContactPlanner:
                    alpha[:, None, None] * m[None, ..., 2])
         sbar = s.min(axis=0)  # (k, 5)
         pushes, s_star, pred = [], [], []
-        for i, row in enumerate(sbar):
-            a = self._interp_angle(row)
+        for i, a in enumerate(self.interp_angles(sbar)):
             j = np.clip(np.searchsorted(self.angles, a) - 1, 0, len(self.angles) - 2)
             w = (a - self.angles[j]) / (self.angles[j + 1] - self.angles[j])
             mi = (1 - w) * m[i, j] + w * m[i, j + 1]
