@@ -89,3 +89,68 @@ def test_a_new_process_loads_the_kernel_from_the_disk_cache(tmp_path):
     second = _probe(tmp_path)
     assert second == dict(first, hits=1, misses=0)
     assert second["overloads"] == 1
+
+
+def _dense_square(per_side=40, half=0.04):
+    """A square outline with `per_side` vertices on each side (blocks of edges that see
+    the centre at exactly the same distance)."""
+    from pushaff.objects.shape import Shape
+
+    t = np.arange(per_side) / per_side * 2 * half - half
+    one = np.ones(per_side) * half
+    pts = np.concatenate([np.c_[t, -one], np.c_[one, t], np.c_[-t, one], np.c_[-one, -t]])
+    return Shape("dense_square", pts)
+
+
+def _queries(shape, rng):
+    """Points at vertices, on edges, at the pusher's distance in and out, far off and at
+    vertex heights (the crossing rule's boundary cases)."""
+    a = shape.outline
+    b = np.roll(a, -1, axis=0)
+    mid = (a + b) / 2
+    n = rng.normal(size=(len(a), 2))
+    out = [a, mid, mid + 0.006 * n / np.linalg.norm(n, axis=1, keepdims=True),
+           a + rng.normal(0.0, 0.003, a.shape), rng.uniform(-0.12, 0.12, (300, 2)),
+           np.c_[rng.uniform(-0.1, 0.1, len(a)), a[:, 1]], np.zeros((1, 2)),
+           shape.centroid[None]]
+    return np.concatenate(out)
+
+
+def test_block_search_finds_what_the_full_loop_finds(test_shapes, ushape):
+    """The pruned closest point and crossing rule return the full loops' bits, on every
+    kind of query, ties across blocks included (the dense square's centre)."""
+    from pushaff.dynamics import rollout_numba as rn
+    from pushaff.dynamics.quasistatic import _kernel_terms
+
+    rng = np.random.default_rng(0)
+    ties = 0
+    for shape in [*test_shapes.values(), ushape, _dense_square()]:
+        a, e, ee, cr, blocks = _kernel_terms(shape)
+        assert len(blocks) == -(-len(a) // rn.BLOCK)
+        lb = np.empty(len(blocks))
+        args = (a[:, 0], a[:, 1], e[:, 0], e[:, 1], ee)
+        for qx, qy in _queries(shape, rng):
+            fast = rn._closest(qx, qy, *args, blocks, lb)
+            d2, px, py = rn._closest_in(qx, qy, *args, 0, len(a), np.inf, 0.0, 0.0)
+            assert fast == (px, py, d2)
+            full = shape.contains(np.array([qx, qy]))
+            assert rn._contains(qx, qy, *cr, blocks) == full
+        centre = rn._closest(0.0, 0.0, *args, blocks, lb) if shape.name == "dense_square" \
+            else None
+        if centre is not None:  # four sides at 4 cm: the first one, as np.argmin
+            point, _, idx, _ = shape.closest_point(np.zeros(2))
+            assert centre[:2] == tuple(point) and idx < 40
+            ties += 1
+    assert ties == 1
+
+
+def test_kernel_terms_are_kept_per_shape(test_shapes, square):
+    from pushaff.dynamics.quasistatic import _kernel_terms
+
+    butter = test_shapes["butter"]
+    first = _kernel_terms(butter)
+    assert all(x is y for x, y in zip(_kernel_terms(butter), first))  # computed once
+    a, e, ee, _, blocks = _kernel_terms(square)
+    assert np.array_equal(a, square.outline) and len(blocks) == 1
+    assert np.array_equal(e, np.roll(square.outline, -1, axis=0) - square.outline)
+    assert np.array_equal(ee, square._edges[1])

@@ -170,3 +170,80 @@ def test_pushing_an_acute_corner_along_its_edge_slides_off(test_shapes):
     moved = np.linalg.norm(full.poses[0, -1, :2])
     assert moved > 0.02
     assert np.linalg.norm(slid.poses[0, -1, :2]) < 0.25 * moved
+
+
+def test_affordance_map_is_kept_while_com_l_and_mu_stay(test_shapes):
+    """The map depends on com, l and mu only: a new pose returns the kept map; any other
+    bits of the three (one ulp) a map computed anew, `compute`'s bits."""
+    butter = test_shapes["butter"]
+    aff = AnalyticalAffordance(butter)
+    st = state_of(butter)
+    first = aff.predict(st)
+    assert not first.motion.flags.writeable  # shared between steps: read-only
+    st.pose[:] = (0.1, -0.2, 2.0)
+    assert aff.predict(st) is first
+    for change, step in (("com", 0.002), ("l", 0.002), ("mu", 0.05)):
+        for delta in ("ulp", step):
+            st = state_of(butter)
+            old = st.com[1] if change == "com" else getattr(st, change)
+            new = np.nextafter(old, 1.0) if delta == "ulp" else old + delta
+            if change == "com":
+                st.com[1] = new
+            else:
+                setattr(st, change, float(new))
+            amap = aff.predict(st)
+            assert amap is not first and np.array_equal(amap.motion, aff.compute(st).motion)
+            if delta != "ulp":
+                assert not np.array_equal(amap.motion, first.motion)
+            assert aff.predict(st) is amap
+    hex_map = AnalyticalAffordance(test_shapes["hex"]).predict(state_of(butter))
+    assert len(hex_map.motion) == len(test_shapes["hex"].points)  # one kept map per model
+
+
+def _parabola_min_scalar(x, y):
+    """The one-row formula that step 4 is defined by (reference for interp_angles)."""
+    (x0, x1, x2), (y0, y1, y2) = x, y
+    den = (x0 - x1) * (x0 - x2) * (x1 - x2)
+    a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / den
+    b = (x2**2 * (y0 - y1) + x1**2 * (y2 - y0) + x0**2 * (y1 - y2)) / den
+    best = x[int(np.argmin(y))]
+    if not np.isfinite(a) or a <= 1e-12:
+        return best
+    return float(np.clip(-b / (2 * a), min(x), max(x)))
+
+
+def _interp_angle_scalar(angles, row):
+    b = int(np.argmin(row))
+    idx = np.clip([b - 1, b, b + 1], 0, len(angles) - 1)
+    if idx[0] == idx[1]:
+        idx = np.array([0, 1, 2])
+    elif idx[1] == idx[2]:
+        idx = idx[-1] - np.array([2, 1, 0])
+    return _parabola_min_scalar(angles[idx], row[idx])
+
+
+def test_interp_angles_equal_the_one_row_formula(square):
+    """All candidates at once give each row's bits: random rows, minima at either end,
+    ties, flat and downward rows, infinite scores."""
+    planner = ContactPlanner(PlannerConfig.from_conf("ana", contacts=3), square,
+                             AnalyticalAffordance(square), np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    rows = [rng.uniform(0, 50, (400, 5)), np.round(rng.uniform(0, 4, (200, 5))),
+            np.tile([1.0, 2.0, 3.0, 4.0, 5.0], (3, 1)), np.full((2, 5), 7.0),
+            np.array([[5.0, 4.0, 3.0, 2.0, 1.0], [1.0, 3.0, 0.5, 3.0, 1.0],
+                      [np.inf, 2.0, 1.0, 2.0, 3.0], [2.0, np.inf, 1.0, 0.5, 0.6]])]
+    sbar = np.concatenate(rows)
+    fast = planner.interp_angles(sbar)
+    ref = np.array([_interp_angle_scalar(planner.angles, row) for row in sbar])
+    assert np.array_equal(fast, ref)
+    assert len(np.unique(fast)) > 200  # most rows interpolated, not a base angle
+
+
+def test_scorer_gives_the_bits_of_numpy_norm():
+    rng = np.random.default_rng(2)
+    v_d = rng.normal(0, 0.05, 2)
+    v_p = rng.normal(0, 0.05, (300, 10, 2)) * 10.0 ** rng.integers(-6, 1, (300, 10, 1))
+    th_p = rng.normal(0, 0.3, (300, 10))
+    s = Scorer(v_d, 0.2, 2.0, "mm")(v_p, th_p)
+    ref = np.linalg.norm(v_d - v_p, axis=-1) * 1000.0 + 2.0 * np.degrees(np.abs(0.2 - th_p))
+    assert np.array_equal(s, ref)
