@@ -76,8 +76,10 @@ def measure(repeats: int) -> list[dict]:
     for name, shape in shapes.items():
         st = State(np.array([0.0, 0.0, 0.4]), shape.centroid, shape.limit_surface_ratio(), 0.5)
         aff = AnalyticalAffordance(shape)
+        # the map computed, not the one predict keeps for an unchanged com, l and mu
+        compute = getattr(aff, "compute", aff.predict)
         rows.append(dict(what="analytical affordance map", object=name,
-                         ms=timeit(lambda a=aff, s=st: a.predict(s), repeats)))
+                         ms=timeit(lambda c=compute, s=st: c(s), repeats)))
         for method, model in (("ana", aff), ("lrn", LearnedAffordance(shape))):
             for k in (1, 3, 10):
                 planner = ContactPlanner(PlannerConfig.from_conf(method, contacts=k), shape, model,
