@@ -9,7 +9,8 @@ objects (N trials each) and the full system, `rig=sim estimation=ekf planner=ana
 contacts=3 task=mixed` (M trials per object). From trials.csv: the harness's plan_ms
 (median over trials of each trial's median; a checkout without that column gives its
 mean_plan_ms, the planner's own time), the process's first plan against that, the
-whole step (perceive_ms, estimate_ms, plan_ms, step_ms) and full-system trials per
+whole step (perceive_ms, estimate_ms, plan_ms, step_ms; track_ms, the frames read while
+the pusher moves, apart) and full-system trials per
 CPU-minute with where the time goes. With --base both checkouts run alternately, R rounds,
 and medians over rounds are printed side by side: ratios are fair on a busy machine,
 absolute figures are not.
@@ -81,7 +82,7 @@ def measure(checkout: Path, trials: int, sim_trials: int, repeats: int, tmp: Pat
     fig["full-system trials per CPU-minute"] = len(t) / (cpu / 60.0)
     fig["full system: rig (simulate, render) s per trial"] = float(t.rig_s.mean())
     fig["full system: CPU s per trial"] = cpu / len(t)
-    for c in ("perceive_ms", "estimate_ms", "plan_ms", "step_ms"):
+    for c in ("perceive_ms", "estimate_ms", "plan_ms", "step_ms", "track_ms"):
         if c in t:
             fig[f"full system {c}"] = float(t[c].median())
     if "step_ms" in t:

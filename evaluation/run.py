@@ -374,7 +374,7 @@ def result_row(cfg: DictConfig, row: dict, res: EpisodeResult, params, seed: int
 
 NAN = float("nan")
 NAN_TIMINGS = dict.fromkeys(("perceive_ms", "estimate_ms", "plan_ms", "step_ms",
-                             "first_plan_ms"), NAN)
+                             "track_ms", "first_plan_ms"), NAN)
 FAILED = EpisodeResult(False, NAN, NAN, NAN, NAN, NAN, NAN, com_err_mm=NAN,
                        est_pos_err_mm=NAN)
 

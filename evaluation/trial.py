@@ -38,16 +38,18 @@ def step_timings(log) -> dict:
     """The controller's time per push, ms, medians over the episode's pushes (nan: none):
     plan_ms the whole decision (controller.act, a replan included), perceive_ms and
     estimate_ms its update on the next observation split into perception and the rest,
-    step_ms all three; first_plan_ms the episode's first decision."""
-    act, upd, perc = (np.asarray(v, float) for v in (log.act_ms, log.update_ms,
-                                                      log.perceive_ms))
+    step_ms all three; track_ms perception on the frames taken during the push (read
+    while the pusher moves, so in none of the others); first_plan_ms the episode's first
+    decision."""
+    act, upd, perc, track = (np.asarray(v, float) for v in (log.act_ms, log.update_ms,
+                                                             log.perceive_ms, log.track_ms))
     n = min(len(act), len(upd))
 
     def med(v):
         return float(np.median(v)) if len(v) else float("nan")
 
     return dict(perceive_ms=med(perc), estimate_ms=med(upd - perc), plan_ms=med(act),
-                step_ms=med(act[:n] + upd[:n]),
+                step_ms=med(act[:n] + upd[:n]), track_ms=med(track),
                 first_plan_ms=float(act[0]) if len(act) else float("nan"))
 
 

@@ -135,6 +135,11 @@ class Controller:
         """Camera frames the rig should take during a push (m of travel; 0: none)."""
         return self.estimator.frames_every
 
+    def on_frame(self, frame: Observation) -> None:
+        """A camera frame of the push under way (`Rig.frame_sink`): the estimator reads it
+        while the pusher moves."""
+        self.estimator.on_frame(frame)
+
     def at_goal(self) -> bool:
         return self.region.reached(self.state.pose, self.goal)
 

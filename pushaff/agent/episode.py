@@ -46,14 +46,17 @@ class EpisodeLog:
     """What the loop itself measured. Per push: `plan_ms` the planner's own figure
     (`Plan.plan_ms`), `act_ms` the controller's whole decision (its replan included),
     `update_ms` its update on the observation after the push, `perceive_ms` the part of
-    that update spent in perception (0 without a camera)."""
+    that update spent in perception (0 without a camera), `track_ms` perception's time on
+    the frames taken during the push (`Rig.frame_sink`), which a real rig spends while its
+    arm moves and which is part of neither the decision nor the update."""
 
     steps: int = 0
     plan_ms: list = field(default_factory=list)
     act_ms: list = field(default_factory=list)
     update_ms: list = field(default_factory=list)
     perceive_ms: list = field(default_factory=list)
-    rig_s: float = 0.0  # wall time spent in the rig (pushing, observing)
+    track_ms: list = field(default_factory=list)
+    rig_s: float = 0.0  # wall time spent in the rig (pushing, observing), track_ms apart
     contacts_lost: int = 0
     at_goal: bool = False  # the controller's estimate inside the goal region at the end
     error: str = ""  # why the episode ended early (a frame perception could not read)
@@ -89,6 +92,7 @@ class Episode:
         self.obs = self.rig.reset(self.placement)
         self.controller.start(self.obs, self.goal)
         self.rig.frames_every = self.controller.frames_every
+        self.rig.frame_sink = self.controller.on_frame
         for h in self.hooks:
             h.on_start(self.controller, self.obs)
         self._observed()
@@ -104,10 +108,12 @@ class Episode:
         self.log.plan_ms.append(plan.plan_ms)
         for h in self.hooks:
             h.on_plan(self.controller, self.obs, plan)
-        t0 = time.perf_counter()
+        tracked, t0 = perception_ms(self.controller), time.perf_counter()
         result = self.rig.push(plan.contact, plan.normal, plan.push)
         self.obs = self.rig.observe()
-        self.log.rig_s += time.perf_counter() - t0
+        tracked = perception_ms(self.controller) - tracked
+        self.log.track_ms.append(tracked)
+        self.log.rig_s += time.perf_counter() - t0 - tracked / 1e3
         self.log.contacts_lost += result.contact_lost
         self.log.steps += 1
         self.result = result

@@ -60,6 +60,11 @@ class Estimator(ABC):
     def step(self, result: Any, obs: Any) -> None:
         """Take an executed push (`result`: a PushResult) and the observation after it."""
 
+    def on_frame(self, frame: Any) -> None:  # noqa: B027 (optional: most read none)
+        """A camera frame of the push under way, handed over as the rig takes it
+        (`Rig.frame_sink`), so that reading it overlaps the pusher's motion; `step`'s
+        result.frames holds it again."""
+
     @property
     @abstractmethod
     def state(self) -> State:
@@ -179,8 +184,10 @@ class PerceivedEstimator(FilterEstimator):
     def __init__(self, perception: Any, radius: float):
         super().__init__(radius)
         self.perception = perception
+        self.follower = FrameFollower(perception)
 
     def start(self, obs: Any) -> None:
+        self.follower = FrameFollower(self.perception)
         p = self.perception.reset(obs)
         self.shape = self.perception.shape
         # a symmetric object is followed through frames during each push (its orientation
@@ -196,12 +203,15 @@ class PerceivedEstimator(FilterEstimator):
         self.measurement = p.pose
         self.filter.update(self.measurement)
 
+    def on_frame(self, frame: Any) -> None:
+        self.follower.take(frame)
+
     def _symmetric_prior(self, result: Any, pred: float) -> float:
         """The orientation that picks among a symmetric object's equivalent ones: the
         frames taken during the push, followed from the last one seen; the model's
         prediction when there are none or none could be read (not the orientation before
         the push, 60 deg off after a push that turned a hexagon by more than 30 deg)."""
-        prior, seen = follow_frames(self.perception, result.frames)
+        prior, seen = self.follower.through(result.frames)
         return prior if seen else pred
 
 
@@ -228,11 +238,13 @@ class PerceivedEKF(PerceivedEstimator):
         return PushEKF(self.shape, self.ekf_cfg, pose0, self.radius)
 
 
-def follow_frames(perception: Any, frames: Sequence[Any]) -> tuple[float, int]:
+def follow_frames(perception: Any, frames: Sequence[Any], prior: float | None = None,
+                  seen: int = 0) -> tuple[float, int]:
     """A symmetric object's orientation followed through the frames taken during a push
-    from the last one seen, and how many frames could be read (a frame the pusher hides
-    too much is skipped)."""
-    prior, seen = perception.last_theta, 0
+    from the last one seen (`prior`, `seen`: where an earlier part of the push left it;
+    else perception's last orientation), and how many frames could be read (a frame the
+    pusher hides too much is skipped)."""
+    prior = perception.last_theta if prior is None else prior
     for f in frames:
         try:
             q = perception.observe(f, prior_theta=prior - f.yaw_offset, copies=False)
@@ -240,3 +252,29 @@ def follow_frames(perception: Any, frames: Sequence[Any]) -> tuple[float, int]:
             continue
         prior, seen = math.remainder(q.theta + f.yaw_offset, 2 * math.pi), seen + 1
     return prior, seen
+
+
+class FrameFollower:
+    """`follow_frames` over a push's frames, split in time: each frame followed as the rig
+    takes it (`take`, while the pusher moves), the ones it did not hand over followed after
+    the push (`through`). The same perception calls in the same order as one
+    `follow_frames` over them all, so the result does not depend on the split."""
+
+    def __init__(self, perception: Any) -> None:
+        self.perception = perception
+        self._taken: list[Any] = []  # this push's frames followed so far
+        self._prior: float | None = None
+        self._seen = 0
+
+    def take(self, frame: Any) -> None:
+        self._prior, self._seen = follow_frames(self.perception, [frame], self._prior,
+                                                self._seen)
+        self._taken.append(frame)
+
+    def through(self, frames: Sequence[Any]) -> tuple[float, int]:
+        """(orientation, frames read) at the end of the push whose frames are `frames`;
+        the next push starts afresh."""
+        rest = [f for f in frames if not any(f is t for t in self._taken)]
+        out = follow_frames(self.perception, rest, self._prior, self._seen)
+        self._taken, self._prior, self._seen = [], None, 0
+        return out

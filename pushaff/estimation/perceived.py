@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pushaff.dynamics.affordance import State
-from pushaff.estimation.estimators import Estimator, follow_frames
+from pushaff.estimation.estimators import Estimator, FrameFollower
 
 
 @dataclass
@@ -37,8 +37,10 @@ class PerceivedPose(Estimator):
 
     def __init__(self, perception, mu: float):
         self.perception, self.mu = perception, float(mu)
+        self.follower = FrameFollower(perception)
 
     def start(self, obs) -> None:
+        self.follower = FrameFollower(self.perception)
         p = self.perception.reset(obs)
         self.shape = self.perception.shape
         self.com = np.asarray(self.shape.centroid, float)
@@ -50,8 +52,11 @@ class PerceivedPose(Estimator):
         self._take(p)
 
     def step(self, result, obs) -> None:
-        prior, _ = follow_frames(self.perception, result.frames)  # else the last one
+        prior, _ = self.follower.through(result.frames)  # else the last one
         self._take(self.perception.observe(obs, prior_theta=prior))
+
+    def on_frame(self, frame) -> None:
+        self.follower.take(frame)
 
     def _take(self, p) -> None:
         self.measurement = self.pose = np.asarray(p.pose, float)

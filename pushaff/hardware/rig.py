@@ -134,6 +134,8 @@ class HardwareRig(Rig):
             if travel >= (taken[0] + 1) * every - 1e-9:
                 taken[0] += 1
                 frames.append(self._observation(self._frame()))
+                if self.frame_sink is not None:
+                    self.frame_sink(frames[-1])
         return on_progress
 
     def close(self) -> None:

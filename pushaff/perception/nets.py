@@ -26,9 +26,10 @@ training and LearnedAffordance use) gives exactly the full map's values there.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import pickle
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -206,6 +207,21 @@ class UNet(nn.Module):
 _Net = TypeVar("_Net", bound="VisionNet")
 
 
+@contextlib.contextmanager
+def evaluating(net: nn.Module) -> Iterator[None]:
+    """`net` in eval mode inside the block, its own mode after; a net already in eval
+    mode (every predict in a control loop) is left alone: switching the mode walks every
+    submodule, a few tenths of a millisecond per frame."""
+    was = net.training
+    if was:
+        net.eval()
+    try:
+        yield
+    finally:
+        if was:
+            net.train(True)
+
+
 class VisionNet(nn.Module):
     NAME = ""
     IN_CHANNELS = 0
@@ -246,9 +262,12 @@ class SegmentationNet(VisionNet):
 
     @staticmethod
     def inputs(rgb: np.ndarray | torch.Tensor, depth: np.ndarray | torch.Tensor,
-               depth_scale: float = 0.02) -> torch.Tensor:
+               depth_scale: float = 0.02,
+               window: tuple[int, int, int, int] | None = None) -> torch.Tensor:
         """(B, H, W, 3) uint8 colour and (B, H, W) metres depth (torch or numpy, the batch
-        axis optional) -> (B, 5, H, W) float32 net input (see the class doc)."""
+        axis optional) -> (B, 5, H, W) float32 net input (see the class doc); `window`
+        (row0, row1, col0, col1): that part of it only (the table's depth is still the
+        whole frame's median)."""
         rgb = torch.as_tensor(np.asarray(rgb) if not torch.is_tensor(rgb) else rgb)
         depth = torch.as_tensor(np.asarray(depth) if not torch.is_tensor(depth) else depth)
         if rgb.dim() == 3:
@@ -257,6 +276,9 @@ class SegmentationNet(VisionNet):
         valid = torch.isfinite(d) & (d > 0)
         med = torch.nanmedian(torch.where(valid, d, torch.nan).flatten(1), dim=1).values
         med = torch.nan_to_num(med, nan=0.0)
+        if window is not None:
+            r0, r1, c0, c1 = window
+            rgb, d, valid = rgb[:, r0:r1, c0:c1], d[:, r0:r1, c0:c1], valid[:, r0:r1, c0:c1]
         rel = torch.where(valid, (med[:, None, None] - d) / depth_scale, torch.zeros_like(d))
         col = rgb.float().permute(0, 3, 1, 2) / 255.0
         return torch.cat([col, rel[:, None], valid[:, None].float()], dim=1)
@@ -272,19 +294,16 @@ class SegmentationNet(VisionNet):
         (row0, row1, col0, col1): the net runs on that part of the frame only (its inputs
         made from the whole frame: the table's depth is the whole frame's median), and
         the probability is 0 outside it."""
-        was = self.training
-        self.eval()
-        try:
-            x = self.inputs(rgb, depth, self.depth_scale).to(next(self.parameters()).device)
+        with evaluating(self):
+            device = next(self.parameters()).device
             if window is None:
+                x = self.inputs(rgb, depth, self.depth_scale).to(device)
                 return torch.sigmoid(self.run(x))[0, 0].cpu().numpy().astype(np.float32)
             r0, r1, c0, c1 = window
-            out = np.zeros(x.shape[-2:], np.float32)
-            y = self.run(x[:, :, r0:r1, c0:c1].contiguous())
-            out[r0:r1, c0:c1] = torch.sigmoid(y)[0, 0].cpu().numpy()
+            out = np.zeros(np.shape(depth)[-2:], np.float32)
+            x = self.inputs(rgb, depth, self.depth_scale, window).to(device)
+            out[r0:r1, c0:c1] = torch.sigmoid(self.run(x))[0, 0].cpu().numpy()
             return out
-        finally:
-            self.train(was)
 
 
 class ShapeNet(VisionNet):
@@ -320,16 +339,12 @@ class ShapeNet(VisionNet):
     def predict(self, enc: np.ndarray) -> np.ndarray:
         """(S, S, 3) encoding inputs -> (S, S, 3) float32: outline probability, unit normal
         x, y (the normal is meaningful where the outline probability is high)."""
-        was = self.training
-        self.eval()
-        try:
+        with evaluating(self):
             x = self.inputs(enc, self.coord_scale).to(next(self.parameters()).device)
             y = self.run(x)[0]
             n = F.normalize(y[1:3], dim=0, eps=1e-6)
             out = torch.cat([torch.sigmoid(y[:1]), n], dim=0).permute(1, 2, 0)
             return out.cpu().numpy().astype(np.float32)
-        finally:
-            self.train(was)
 
 
 VISION_NETS = {cls.NAME: cls for cls in (SegmentationNet, ShapeNet)}

@@ -32,6 +32,8 @@ class RotatedViews:
         self.ref, self.limit = ref, limit
         self.views: dict[float, np.ndarray] = {}
 
+        self.stacks: dict[bytes, np.ndarray] = {}  # the coarse search's angles, stacked
+
     def __call__(self, angle: float) -> np.ndarray:
         v = self.views.get(angle)
         if v is None:
@@ -40,15 +42,32 @@ class RotatedViews:
                 self.views[angle] = v
         return v
 
+    def stack(self, angles: np.ndarray, keep: bool = False) -> np.ndarray:
+        """(len(angles), size, size): the views at `angles`; with `keep`, the stack is
+        kept for the next call with the same angles (the coarse search's)."""
+        key = np.asarray(angles, float).tobytes()
+        out = self.stacks.get(key)
+        if out is None:
+            out = np.stack([self(float(a)) for a in angles])
+            if keep:
+                self.stacks[key] = out
+        return out
+
 
 def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray,
-            views: RotatedViews | None = None) -> np.ndarray:
+            views: RotatedViews | None = None, keep: bool = False) -> np.ndarray:
     """Squared mismatch of the rotated reference and the current view, as a fraction of
     the current view's area (0: identical; ~0.01 from pixelisation; a wrong pose: 0.3+).
-    `views`: `ref`'s RotatedViews."""
+    `views`: `ref`'s RotatedViews (`keep`: its stack of these angles kept). All angles
+    in one array operation; each row's sum is numpy's pairwise sum over that view's
+    pixels, so every score has the bits of summing that view's squared differences
+    alone."""
     area = max(float(cur.sum()), 1e-9)
-    rot = views or (lambda a: rotate_view(ref, a))
-    return np.array([float(np.sum((rot(float(a)) - cur) ** 2)) / area for a in angles])
+    rot = (views.stack(angles, keep) if views is not None else
+           np.stack([rotate_view(ref, float(a)) for a in angles]))
+    diff = rot - cur
+    diff *= diff
+    return diff.reshape(len(diff), -1).sum(axis=1).astype(float) / area
 
 
 def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
@@ -60,7 +79,7 @@ def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
     cfg = cfg or PerceptionConfig()
     step = math.radians(cfg.coarse_step_deg)
     angles = np.arange(-math.pi, math.pi, step)
-    s = _scores(ref, cur, angles, views)
+    s = _scores(ref, cur, angles, views, keep=True)
     # local minima of the circular score curve, and those as good as the best
     is_min = (s <= np.roll(s, 1)) & (s <= np.roll(s, -1))
     cand = np.flatnonzero(is_min)

@@ -11,6 +11,7 @@ real rig's reset asks an operator instead.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -99,6 +100,9 @@ class Rig(ABC):
     push_speed: float = 0.02  # m/s
     frames_every: float = 0.0  # m of pusher travel between camera frames during a push
     # (PushResult.frames; 0: none). Perception sets it to track symmetric objects.
+    # Called with each of those frames as it is taken (the controller's on_frame: it reads
+    # the frame while the pusher moves); None: they are read after the push.
+    frame_sink: Callable[[Observation], None] | None = None
     hide_truth: bool = False
     pose_sensor: PoseSensor = PoseSensor()
     sensor_rng: np.random.Generator | None = None

@@ -212,6 +212,8 @@ class SimRig(Rig):
                     depth=img["depth"], mask=None if self.hide_truth else img["mask"],
                     camera_K=img["K"],
                     camera_T_world=img["camera_T_world"], yaw_offset=yaw))
+                if self.frame_sink is not None:
+                    self.frame_sink(frames[-1])
         return take
 
     def close(self) -> None:

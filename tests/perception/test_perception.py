@@ -90,6 +90,28 @@ def test_kept_rotated_views_give_the_same_bits_with_fewer_warps(ushape, monkeypa
     assert len(warps) < 90 + 40 * len(frames)
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_scores_of_all_angles_at_once_have_the_bits_of_each_view_alone(ushape, dtype):
+    """The mismatch of every angle in one array operation equals, bit for bit, summing
+    each rotated view's squared difference on its own (the planner's results depend on
+    these bits through the orientation); with and without the kept stack."""
+    from pushaff.perception.orientation import _scores, rotate_view
+
+    rng = np.random.default_rng(4)
+    ref = (rasterise(ushape, theta=0.4)[..., 0] + rng.normal(0, 0.05, (100, 100))).astype(dtype)
+    cur = rasterise(ushape, theta=1.3)[..., 0].astype(dtype)
+    angles = np.concatenate([np.arange(-math.pi, math.pi, math.radians(4.0)),
+                             rng.uniform(-math.pi, math.pi, 7)])
+    area = max(float(cur.sum()), 1e-9)
+    alone = np.array([float(np.sum((rotate_view(ref, float(a)) - cur) ** 2)) / area
+                      for a in angles])
+    views = RotatedViews(ref)
+    for got in (_scores(ref, cur, angles), _scores(ref, cur, angles, views, keep=True),
+                _scores(ref, cur, angles, views, keep=True)):  # the last from the kept stack
+        assert got.dtype == np.float64 and np.array_equal(got, alone)
+    assert len(views.stacks) == 1
+
+
 def test_symmetric_object_takes_the_copy_nearest_the_prior(test_shapes):
     hexagon = test_shapes["hex"]
     ref = rasterise(hexagon, theta=0.0)[..., 0]
@@ -170,10 +192,13 @@ def test_symmetric_object_tracked_through_pushes(tmp_path, cfg_for):
 
     t = pd.read_csv(tmp_path / "run/trials.csv")
     assert (t.perc_rot_err_deg_max < 5.0).all()
+    # the frames during each push are read as the rig takes them: perception's time on
+    # them is track_ms, apart from the post-push frame's perceive_ms
+    assert (t.track_ms > 0).all() and (t.perceive_ms > 0).all()
 
 
 def test_hexagon_turned_55_deg_in_one_push_is_tracked(world, test_shapes):
-    """Issue 15: a push that turns a hexagon by 55 deg, its frames during the push hidden
+    """A push that turns a hexagon by 55 deg, its frames during the push hidden
     by the pusher: the orientation is the model's predicted copy, not the one 5 deg from
     the last estimate (a 60 deg jump)."""
     from dataclasses import replace
@@ -202,8 +227,40 @@ def test_hexagon_turned_55_deg_in_one_push_is_tracked(world, test_shapes):
     assert abs(math.degrees(est._symmetric_prior(SimpleNamespace(frames=seen), 0.0)) - 40) < 2
 
 
+@pytest.mark.parametrize("live", [0, 2, 4])
+def test_frames_read_while_the_pusher_moves_give_what_reading_them_after_gives(
+        world, test_shapes, live):
+    """A push turning the hexagon by 50 deg, its frames every 10 deg: handing the first
+    `live` of them over during the push (Estimator.on_frame, the rig's frame_sink) gives
+    the same state, bit for bit, as reading them all after it, and the tracked copy."""
+    from pushaff.estimation.ekf import EKFConfig
+    from pushaff.estimation.estimators import PerceivedEKF
+
+    hexagon = test_shapes["hex"]
+    first = frame(world, hexagon, np.array([0.08, 0.0, 0.0]))
+    turns = np.radians([10, 20, 30, 40])
+    frames = [frame(world, hexagon, np.array([0.08 + 0.002 * i, 0.0, a]))
+              for i, a in enumerate(turns)]
+    after = frame(world, hexagon, np.array([0.09, 0.0, np.radians(50)]))
+    result = SimpleNamespace(frames=frames, start=np.array([0.02, 0.0]),
+                             end=np.array([0.03, 0.0]))
+    ests = [PerceivedEKF(Perception(), EKFConfig.from_conf(), radius=0.005) for _ in range(2)]
+    for e in ests:
+        e.start(first)
+    for f in frames[:live]:
+        ests[0].on_frame(f)
+    for e in ests:
+        e.step(result, after)
+    a, b = ests
+    assert np.array_equal(a.state.pose, b.state.pose) and np.array_equal(a.covariance,
+                                                                          b.covariance)
+    assert abs(math.degrees(a.measurement[2]) - 50) < 2  # not the copy at -10 deg
+    # the next push starts afresh: nothing of this one's frames is kept
+    assert a.follower.through([]) == (a.perception.last_theta, 0)
+
+
 def test_frames_during_a_push_come_closer_for_a_higher_symmetry(world, test_shapes):
-    """Issue 15: a hexagon spinning at 40 deg per cm of pusher travel (the fastest seen)
+    """A hexagon spinning at 40 deg per cm of pusher travel (the fastest seen)
     must turn by less than half its 60 deg between frames: every 5 mm, where butter's
     half turn allows the 1 cm cap; an object without symmetry takes none."""
     every = {}

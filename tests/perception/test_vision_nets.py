@@ -200,6 +200,24 @@ def test_missing_image_data_is_a_clear_error(tmp_path, train_cfg):
         train(train_cfg(tmp_path, "model=segmentation", f"data={tmp_path / 'bare.h5'}"))
 
 
+def test_a_window_segments_as_the_whole_frame_there_and_keeps_the_nets_mode():
+    rng = np.random.default_rng(2)
+    seg = SegmentationNet(channels=(4, 8, 8))
+    rgb = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    depth = rng.uniform(1.45, 1.5, (48, 64)).astype(np.float32)
+    depth[3:9, 40:47] = np.nan  # holes: the table's median is the whole frame's
+    win = (8, 40, 24, 56)
+    x = SegmentationNet.inputs(rgb, depth, 0.02, win)
+    full = SegmentationNet.inputs(rgb, depth, 0.02)
+    assert torch.equal(x, full[:, :, 8:40, 24:56])
+    seg.train()
+    p = seg.predict(rgb, depth, window=win)
+    assert seg.training and all(m.training for m in seg.modules())  # its own mode after
+    seg.eval()
+    assert np.array_equal(p, seg.predict(rgb, depth, window=win))  # run in eval mode
+    assert (p[:8] == 0).all() and (p[:, :24] == 0).all() and (p[8:40, 24:56] > 0).all()
+
+
 def test_onnx_runtime_predicts_as_torch_and_reuses_its_export(tmp_path, monkeypatch):
     import pushaff.perception.runtime as ort_run
 

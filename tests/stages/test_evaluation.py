@@ -37,10 +37,11 @@ def test_step_timings_are_medians_over_the_pushes():
     from evaluation.trial import step_timings
 
     log = SimpleNamespace(act_ms=[5.0, 1.0, 3.0], update_ms=[2.0, 2.0, 2.0],
-                          perceive_ms=[1.0, 1.0, 1.5])
+                          perceive_ms=[1.0, 1.0, 1.5], track_ms=[0.0, 4.0, 6.0])
     assert step_timings(log) == dict(perceive_ms=1.0, estimate_ms=1.0, plan_ms=3.0,
-                                     step_ms=5.0, first_plan_ms=5.0)
-    none = step_timings(SimpleNamespace(act_ms=[], update_ms=[], perceive_ms=[]))
+                                     step_ms=5.0, track_ms=4.0, first_plan_ms=5.0)
+    none = step_timings(SimpleNamespace(act_ms=[], update_ms=[], perceive_ms=[],
+                                        track_ms=[]))
     assert all(np.isnan(v) for v in none.values())
 
 
