@@ -87,6 +87,9 @@ def measure(checkout: Path, trials: int, sim_trials: int, repeats: int, tmp: Pat
             fig[f"full system {c}"] = float(t[c].median())
     if "step_ms" in t:
         fig["full system: controller s per trial"] = float((t.step_ms * t.steps).mean() / 1e3)
+    if "track_ms" in t:  # the frames read while the pusher moves
+        fig["full system: tracking frames s per trial"] = float(
+            (t.track_ms.fillna(0) * t.steps).mean() / 1e3)
     return fig
 
 
