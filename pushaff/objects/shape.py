@@ -289,6 +289,19 @@ def _check_mass_data(shape: Shape) -> None:
 ENCODING_CHANNELS = ("mask", "x", "y", "outline", "normal_x", "normal_y")
 
 
+def _contains_in_box(shape: Shape, pts: np.ndarray) -> np.ndarray:
+    """shape.contains(pts), testing only the points in the outline's bounding box (a
+    rotated raster's box holds a fraction of its pixels). The points outside it are
+    outside by the crossing rule itself: beyond the vertices' y span no edge straddles, and
+    left or right of all vertices (1 um of margin over xi's rounding) the straddling edges,
+    an even number, cross all or none; the points tested give the same bits."""
+    lo, hi = shape.outline.min(0), shape.outline.max(0)
+    box = np.all((pts >= lo - 1e-6) & (pts <= hi + 1e-6), axis=-1)
+    mask = np.zeros(pts.shape[:-1], bool)
+    mask[box] = shape.contains(pts[box])
+    return mask
+
+
 def rasterise(shape: Shape, size: int = 100, extent: float = 0.2, theta: float = 0.0,
               centre: np.ndarray | None = None) -> np.ndarray:
     """Object-centric top-down shape encoding, (size, size, 6) float32, channels as
@@ -306,7 +319,7 @@ def rasterise(shape: Shape, size: int = 100, extent: float = 0.2, theta: float =
     c, s = np.cos(theta), np.sin(theta)
     rot = np.array([[c, -s], [s, c]])
     local = grid @ rot + centre  # pixel centres in the object frame (inverse rotation)
-    mask = shape.contains(local)
+    mask = _contains_in_box(shape, local)
     out = np.zeros((size, size, 6), np.float32)
     out[..., 0] = mask
     out[..., 1] = np.where(mask, gx, 0.0)

@@ -90,6 +90,19 @@ def com_image(com: np.ndarray, theta: npt.ArrayLike, centroid: np.ndarray) -> np
 HeadPlan = tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]
 
 
+def dilate(mask: np.ndarray, grow: int) -> np.ndarray:
+    """`mask` (H, W) bool dilated by a (2 grow + 1)^2 square: rows, then columns, by shifted
+    slices (nothing wraps around the border)."""
+    for axis in (0, 1):
+        out = mask.copy()
+        a, b = np.moveaxis(out, axis, 0), np.moveaxis(mask, axis, 0)
+        for d in range(1, grow + 1):
+            a[d:] |= b[:-d]
+            a[:-d] |= b[d:]
+        mask = out
+    return mask
+
+
 def head_plan(net: AffordanceNet, rows: npt.ArrayLike, cols: npt.ArrayLike, size: int
               ) -> HeadPlan:
     """Where head_at_pixels evaluates the head for pixels (rows, cols) (K,) of a size x size
@@ -107,9 +120,7 @@ def head_plan(net: AffordanceNet, rows: npt.ArrayLike, cols: npt.ArrayLike, size
             return r0, c0
         mask = np.zeros((side, side), bool)
         mask[r0, c0] = True
-        for axis in (0, 1):  # a square dilation: rows, then columns (no wrap: grow <= halo)
-            mask = np.logical_or.reduce([np.roll(mask, d, axis) for d in range(-grow, grow + 1)])
-        return np.nonzero(mask)
+        return np.nonzero(dilate(mask, grow))
 
     at = [near(sum(k // 2 for k in kernels[i + 1:])) for i in range(len(kernels))]
     rin, cin = near(halo)
