@@ -8,3 +8,5 @@ proposal: eq1
 optimiser: direct
 affordance: learned
 checkpoint: null
+# onnxruntime: exported once per machine and cached as perception's nets are (~/.cache/pushaff)
+runtime: torch   # what runs the net: torch (the reference bits) | onnxruntime (last bits differ)

@@ -111,13 +111,14 @@ def build_estimator(est_cfg: DictConfig, shape: Shape | None, radius: float,
 # ---- planners: conf/planner/<name>.yaml's `_target_`s -----------------------------------
 
 
-def build_affordance(kind: str, checkpoint: str | None, shape: Shape, radius: float) -> Any:
+def build_affordance(kind: str, checkpoint: str | None, shape: Shape, radius: float,
+                     runtime: str = "torch") -> Any:
     """`planner.affordance`: analytic | learned (`checkpoint`: its weights; None: the
-    committed ones)."""
+    committed ones; `runtime`: what runs its net, torch | onnxruntime)."""
     if kind == "learned":
         from pushaff.planning.learned import LearnedAffordance
 
-        return LearnedAffordance(shape, checkpoint, pusher_radius=radius)
+        return LearnedAffordance(shape, checkpoint, pusher_radius=radius, runtime=runtime)
     if kind != "analytic":
         raise ConfigError(f"planner.affordance '{kind}' unknown; one of analytic, learned")
     from pushaff.dynamics.affordance import AnalyticalAffordance
@@ -133,12 +134,13 @@ def planner_config(method: str, proposal: str, optimiser: str, contacts: int,
 
 
 def contact_reasoning_planner(method: str, proposal: str, optimiser: str, affordance: str,
-                              checkpoint: str | None = None, *, planning: Any, contacts: int,
-                              shape: Shape, rng: np.random.Generator) -> ContactPlanner:
+                              checkpoint: str | None = None, runtime: str = "torch", *,
+                              planning: Any, contacts: int, shape: Shape,
+                              rng: np.random.Generator) -> ContactPlanner:
     """The paper's planner: a contact proposal and a push optimiser on affordances."""
     pcfg = planner_config(method, proposal, optimiser, contacts, planning)
     return ContactPlanner(pcfg, shape, build_affordance(affordance, checkpoint, shape,
-                                                        pcfg.pusher_radius), rng)
+                                                        pcfg.pusher_radius, runtime), rng)
 
 
 def build_planner(cfg: DictConfig, shape: Shape, rng: np.random.Generator) -> Planner:

@@ -295,8 +295,9 @@ def _contains_in_box(shape: Shape, pts: np.ndarray) -> np.ndarray:
     outside by the crossing rule itself: beyond the vertices' y span no edge straddles, and
     left or right of all vertices (1 um of margin over xi's rounding) the straddling edges,
     an even number, cross all or none; the points tested give the same bits."""
-    lo, hi = shape.outline.min(0), shape.outline.max(0)
-    box = np.all((pts >= lo - 1e-6) & (pts <= hi + 1e-6), axis=-1)
+    lo, hi = shape.outline.min(0) - 1e-6, shape.outline.max(0) + 1e-6
+    x, y = pts[..., 0], pts[..., 1]
+    box = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1])
     mask = np.zeros(pts.shape[:-1], bool)
     mask[box] = shape.contains(pts[box])
     return mask

@@ -33,21 +33,26 @@ if TYPE_CHECKING:
 RUNTIMES = ("onnxruntime", "torch")
 
 
+def session(model: bytes, threads: int = 1, option: str = "perception.runtime"):
+    """A single-process ONNX Runtime session of `model` on `threads` cores; `option`: the
+    config key that chose it (named when onnxruntime is missing)."""
+    try:
+        import onnxruntime as ort
+    except ImportError as e:
+        raise ConfigError(f"{option}=onnxruntime needs the onnxruntime package "
+                          f"(pip install onnxruntime), or use {option}=torch") from e
+    so = ort.SessionOptions()
+    so.intra_op_num_threads, so.inter_op_num_threads = int(threads), 1
+    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    return ort.InferenceSession(model, so, providers=["CPUExecutionProvider"])
+
+
 class OnnxRunner:
     """net(x) for (B, C, H, W) float32 tensors of any size, by ONNX Runtime."""
 
-    def __init__(self, net: torch.nn.Module, channels: int, threads: int = 1) -> None:
-        try:
-            import onnxruntime as ort
-        except ImportError as e:
-            raise ConfigError("perception.runtime=onnxruntime needs the onnxruntime package "
-                              "(pip install onnxruntime), or use perception.runtime=torch"
-                              ) from e
-        so = ort.SessionOptions()
-        so.intra_op_num_threads, so.inter_op_num_threads = int(threads), 1
-        so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        self.session = ort.InferenceSession(onnx_model(net, channels), so,
-                                            providers=["CPUExecutionProvider"])
+    def __init__(self, net: torch.nn.Module, channels: int, threads: int = 1,
+                 option: str = "perception.runtime") -> None:
+        self.session = session(onnx_model(net, channels), threads, option)
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         arr = np.ascontiguousarray(x.detach().cpu().numpy(), np.float32)
@@ -75,22 +80,32 @@ def weights_key(net: torch.nn.Module) -> str:
     return h.hexdigest()[:32]
 
 
-def export(net: torch.nn.Module, channels: int) -> bytes:
-    buf = io.BytesIO()
+# (example inputs, their names, their dynamic axes) of a net that takes other inputs than
+# one (B, C, H, W) image: its `onnx_inputs()`
+OnnxInputs = tuple[tuple[torch.Tensor, ...], list[str], dict[str, dict[int, str]]]
+
+
+def image_inputs(channels: int) -> OnnxInputs:
     axes = {0: "batch", 2: "height", 3: "width"}
+    return (torch.zeros(1, channels, 64, 64),), ["x"], {"x": axes, "y": axes}
+
+
+def export(net: torch.nn.Module, channels: int) -> bytes:
+    onnx_inputs = getattr(net, "onnx_inputs", None)
+    args, names, axes = onnx_inputs() if onnx_inputs else image_inputs(channels)
+    buf = io.BytesIO()
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
         # torch's annotation omits the file objects it documents and accepts
-        torch.onnx.export(net.eval(), (torch.zeros(1, channels, 64, 64),),
-                          buf,  # type: ignore[arg-type]
-                          input_names=["x"], output_names=["y"],
-                          dynamic_axes={"x": axes, "y": axes}, dynamo=False,
-                          opset_version=OPSET)
+        torch.onnx.export(net.eval(), args, buf,  # type: ignore[arg-type]
+                          input_names=names, output_names=["y"], dynamic_axes=axes,
+                          dynamo=False, opset_version=OPSET)
     return buf.getvalue()
 
 
-def onnx_model(net: torch.nn.Module, channels: int) -> bytes:
-    """The net as ONNX bytes, from the disk cache or exported (and then cached)."""
+def onnx_model(net: torch.nn.Module, channels: int = 0) -> bytes:
+    """The net as ONNX bytes, from the disk cache or exported (and then cached); its input
+    one (B, `channels`, H, W) image, or those of its `onnx_inputs()`."""
     path = cache_dir() / "onnx" / f"{getattr(net, 'NAME', 'net')}-{weights_key(net)}.onnx"
     if path.is_file():
         return path.read_bytes()
@@ -105,10 +120,14 @@ def onnx_model(net: torch.nn.Module, channels: int) -> bytes:
     return model
 
 
+def check_runtime(runtime: str, option: str = "perception.runtime") -> str:
+    if runtime not in RUNTIMES:
+        raise ConfigError(f"{option}={runtime} unknown; one of {', '.join(RUNTIMES)}")
+    return runtime
+
+
 def use_runtime(net: VisionNet, runtime: str) -> VisionNet:
     """`net` with its forward pass run by `runtime` (RUNTIMES) in its `predict`."""
-    if runtime not in RUNTIMES:
-        raise ConfigError(f"perception.runtime={runtime} unknown; one of {', '.join(RUNTIMES)}")
-    if runtime == "onnxruntime":
+    if check_runtime(runtime) == "onnxruntime":
         net.runtime = OnnxRunner(net, net.IN_CHANNELS, torch.get_num_threads())
     return net

@@ -17,6 +17,7 @@ model=affordance`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 import torch
 import torch.nn.functional as F
+from torch import nn
 
 from pushaff.core.errors import InputFileError, MissingFileError
 from pushaff.core.geometry import rotate
@@ -37,10 +39,18 @@ from pushaff.dynamics.affordance import (
 )
 from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.shape import Shape, rasterise
-from pushaff.perception.nets import AffordanceNet, checkpoint_kind, first_sentence, torch_load
+from pushaff.perception.nets import (
+    ENCODING,
+    AffordanceNet,
+    checkpoint_kind,
+    first_sentence,
+    torch_load,
+)
+from pushaff.perception.runtime import OnnxRunner, check_runtime, onnx_model, session
 
 DEFAULT_CHECKPOINT = PROJECT_ROOT / "pushaff/assets/checkpoints/affordance.pt"
 CHECKPOINT_FORMAT = "pushaff.affordance_net/1"
+OPTION = "planner.runtime"  # the config key of LearnedAffordance's runtime
 ENCODING_INDEX = (3, 1, 2, 4, 5)  # ENCODING channels in rasterise()'s channel order
 
 
@@ -138,6 +148,24 @@ def head_plan(net: AffordanceNet, rows: npt.ArrayLike, cols: npt.ArrayLike, size
     return torch.from_numpy(rin - halo), torch.from_numpy(cin - halo), windows
 
 
+def head_input(net: AffordanceNet, encoding: torch.Tensor, com: torch.Tensor,
+               rows: torch.Tensor, cols: torch.Tensor,
+               encoder: Callable[[torch.Tensor], torch.Tensor] | None = None) -> torch.Tensor:
+    """(n + 1, C) input of the head at input pixels (rows, cols), forward_at's channels
+    there, and a last row of zeros (the pixels off the image); `encoder`: what runs
+    net.encoder (default: itself)."""
+    h, w = encoding.shape[-2:]
+    enc = net.scaled_inputs(encoding)[0]
+    feat = (encoder or net.encoder)(enc[None])
+    grid = torch.stack([(2 * cols + 1) / w - 1, (2 * rows + 1) / h - 1], -1).to(feat.dtype)
+    feat = F.grid_sample(feat, grid[None, None], mode="bilinear", padding_mode="border",
+                         align_corners=False)[0, :, 0]  # (F, n): as forward_at samples it
+    pushes = net.push_channels(encoding[0, 3:5, rows, cols], 0)
+    com_p = (com[0] / net.com_scale)[:, None].expand(2, len(rows))
+    x = torch.cat([feat, pushes, com_p, enc[:, rows, cols]], 0)  # forward_at's channels
+    return torch.cat([x.T, x.new_zeros((1, len(x)))], 0)
+
+
 def head_at_pixels(net: AffordanceNet, encoding: torch.Tensor, com: torch.Tensor,
                    plan: HeadPlan) -> torch.Tensor:
     """net.forward_at for one image at the pixels of `plan` (head_plan) -> (1, K, 10, 3),
@@ -150,16 +178,7 @@ def head_at_pixels(net: AffordanceNet, encoding: torch.Tensor, com: torch.Tensor
     same sums in another order: equal to forward_at within float32 rounding
     (tests/planning/test_affordance_net.py)."""
     rows, cols, windows = plan
-    h, w = encoding.shape[-2:]
-    enc = net.scaled_inputs(encoding)[0]
-    feat = net.encoder(enc[None])
-    grid = torch.stack([(2 * cols + 1) / w - 1, (2 * rows + 1) / h - 1], -1).to(feat.dtype)
-    feat = F.grid_sample(feat, grid[None, None], mode="bilinear", padding_mode="border",
-                         align_corners=False)[0, :, 0]  # (F, n): as forward_at samples it
-    pushes = net.push_channels(encoding[0, 3:5, rows, cols], 0)
-    com_p = (com[0] / net.com_scale)[:, None].expand(2, len(rows))
-    x = torch.cat([feat, pushes, com_p, enc[:, rows, cols]], 0)  # forward_at's channels
-    x = torch.cat([x.T, x.new_zeros((1, len(x)))], 0)  # (n + 1, C): + zero off the image
+    x = head_input(net, encoding, com, rows, cols)
     convs = [m for m in net.head if isinstance(m, torch.nn.Conv2d)]
     for i, (conv, win) in enumerate(zip(convs, windows)):
         k = conv.kernel_size[0]
@@ -169,6 +188,70 @@ def head_at_pixels(net: AffordanceNet, encoding: torch.Tensor, com: torch.Tensor
         if i < len(convs) - 1:
             x = torch.relu(x)
     return x.reshape(1, -1, N_PUSHES, 3)
+
+
+class EncoderGraph(nn.Module):
+    """net.encoder as ONNX Runtime runs it (its own name in the export cache)."""
+
+    NAME = "affordance_encoder"
+
+    def __init__(self, net: AffordanceNet) -> None:
+        super().__init__()
+        self.encoder = net.encoder
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.encoder(x)
+
+
+class HeadGraph(nn.Module):
+    """head_at_pixels' layers as one graph for ONNX Runtime: (n + 1, C) head_input and
+    per conv its windows (head_plan) -> (K, 30), the same products as head_at_pixels."""
+
+    NAME = "affordance_head"
+
+    def __init__(self, net: AffordanceNet) -> None:
+        super().__init__()
+        convs = [m for m in net.head if isinstance(m, nn.Conv2d)]
+        self.k2 = [c.kernel_size[0] ** 2 for c in convs]
+        for i, c in enumerate(convs):  # (k k C, out) in head_at_pixels' window order
+            w = c.weight.detach().permute(0, 2, 3, 1).reshape(len(c.weight), -1)
+            self.register_buffer(f"w{i}", w.T.contiguous())
+            self.register_buffer(f"b{i}", c.bias.detach().clone())
+        self.channels = convs[0].in_channels
+
+    def forward(self, x: torch.Tensor, *windows: torch.Tensor) -> torch.Tensor:
+        for i, win in enumerate(windows):
+            x = x.index_select(0, win).reshape(-1, self.k2[i] * x.shape[1])
+            x = torch.addmm(getattr(self, f"b{i}"), x, getattr(self, f"w{i}"))
+            if i < len(windows) - 1:
+                x = torch.relu(x)
+        return x
+
+    def onnx_inputs(self):
+        n = len(self.k2)
+        args = (torch.zeros(5, self.channels),) + tuple(
+            torch.zeros(k2, dtype=torch.int64) for k2 in self.k2)
+        names = ["x"] + [f"win{i}" for i in range(n)]
+        return args, names, {name: {0: f"n_{name}"} for name in names + ["y"]}
+
+
+class OnnxAffordance:
+    """head_at_pixels by ONNX Runtime: the encoder and the head layers, each a session;
+    the head's input assembled by torch as head_at_pixels does."""
+
+    def __init__(self, net: AffordanceNet) -> None:
+        threads = torch.get_num_threads()
+        self.net = net
+        self.encoder = OnnxRunner(EncoderGraph(net), len(ENCODING), threads, OPTION)
+        self.head = session(onnx_model(HeadGraph(net)), threads, OPTION)
+        self.names = [i.name for i in self.head.get_inputs()]
+
+    def __call__(self, encoding: torch.Tensor, com: torch.Tensor, plan: HeadPlan
+                 ) -> torch.Tensor:
+        rows, cols, windows = plan
+        x = head_input(self.net, encoding, com, rows, cols, self.encoder)
+        feed = dict(zip(self.names, [x.numpy()] + [w.numpy() for w in windows]))
+        return torch.from_numpy(self.head.run(None, feed)[0]).reshape(1, -1, N_PUSHES, 3)
 
 
 def load_checkpoint(path: str | Path | None = None, map_location: str | torch.device = "cpu"
@@ -204,7 +287,7 @@ class LearnedAffordance:
 
     def __init__(self, shape: Shape, checkpoint: str | Path | AffordanceNet | None = None,
                  pusher_radius: float = PUSHER_RADIUS, size: int = 100, extent: float = 0.2,
-                 cache_size: int = 64) -> None:
+                 cache_size: int = 64, runtime: str = "torch") -> None:
         self.shape = shape
         self.meta: dict[str, Any]  # the checkpoint's (size, extent, ...)
         if isinstance(checkpoint, AffordanceNet):
@@ -218,6 +301,10 @@ class LearnedAffordance:
         self.centroid = shape.centroid
         self._cache: dict[float, tuple] = {}  # theta -> (encoding, head_plan, point -> pixel)
         self._cache_size = cache_size
+        # what evaluates the net at the outline: head_at_pixels in torch, or OnnxAffordance
+        self.runtime = check_runtime(runtime, OPTION)
+        self._run = (OnnxAffordance(self.net) if runtime == "onnxruntime"
+                     else lambda enc, com, plan: head_at_pixels(self.net, enc, com, plan))
 
     def _encoding(self, theta: float):
         key = round(float(theta), 6)
@@ -246,7 +333,7 @@ class LearnedAffordance:
         enc, plan, inv = self._encoding(theta)
         com = torch.from_numpy(com_image(state.com, theta, self.centroid)).float()[None]
         with torch.no_grad():
-            y = self.net.unscale(head_at_pixels(self.net, enc, com, plan))[0]
+            y = self.net.unscale(self._run(enc, com, plan))[0]
         return y[inv].double().numpy()
 
     def predict(self, state: State) -> AffordanceMap:

@@ -7,8 +7,12 @@ import h5py
 import numpy as np
 import pytest
 import torch
+from omegaconf import OmegaConf
 
+from pushaff.core.errors import ConfigError
+from pushaff.core.paths import PROJECT_ROOT
 from pushaff.dynamics.affordance import N_PUSHES, State
+from pushaff.objects.sets import load_object_set
 from pushaff.objects.shape import Shape
 from pushaff.perception.nets import AffordanceNet, count_parameters
 from pushaff.planning.learned import (
@@ -16,6 +20,7 @@ from pushaff.planning.learned import (
     centroid_motion_from_origin,
     com_image,
     contact_pixels,
+    dilate,
     encoding_channels,
     head_at_pixels,
     head_plan,
@@ -90,6 +95,68 @@ def test_learned_affordance_uses_the_net_once_per_pixel(monkeypatch):
                                                  torch.from_numpy(cols)[None]))[0]
     np.testing.assert_allclose(lrn.predict_image(st), ref.double().numpy(), atol=1e-7,
                                rtol=1e-4)
+
+
+def test_dilate_is_the_square_dilation():
+    """dilate == the union of the mask shifted by every offset of the square, nothing
+    wrapping around the border (a pixel at the edge stays at the edge)."""
+    rng = np.random.default_rng(3)
+    mask = rng.random((30, 40)) < 0.02
+    mask[0, 0] = mask[29, 39] = True
+    for grow in (1, 2, 3):
+        want = np.zeros_like(mask)
+        for r, c in zip(*np.nonzero(mask)):
+            want[max(r - grow, 0):r + grow + 1, max(c - grow, 0):c + grow + 1] = True
+        assert np.array_equal(dilate(mask, grow), want)
+
+
+def test_onnx_runtime_gives_torchs_affordances(tmp_path, monkeypatch):
+    """planner.runtime=onnxruntime: the affordances of the test objects equal torch's
+    within 1e-5 (m, rad) at several orientations and COMs."""
+    monkeypatch.setenv("PUSHAFF_CACHE_DIR", str(tmp_path))
+    net = load_checkpoint()[0]
+    shapes = load_object_set(OmegaConf.load(PROJECT_ROOT / "conf/objects/test.yaml").shapes)
+    for shape in shapes.values():
+        ref = LearnedAffordance(shape, net)
+        fast = LearnedAffordance(shape, net, runtime="onnxruntime")
+        for theta, dcom in ((0.0, (0.0, 0.0)), (1.3, (0.004, -0.003)), (-2.6, (-0.005, 0.002))):
+            st = State(np.array([0.1, -0.05, theta]), shape.centroid + dcom, 0.03, 0.5)
+            want = ref.predict(st).motion
+            assert np.abs(want).max() > 1e-3  # not all zero
+            np.testing.assert_allclose(fast.predict(st).motion, want, atol=1e-5, rtol=0)
+
+
+def test_onnx_export_follows_the_weights(tmp_path, monkeypatch):
+    """The exported encoder and head are cached by the net's weights: a net with other
+    weights gets its own export (its own predictions), the same weights reuse it."""
+    monkeypatch.setenv("PUSHAFF_CACHE_DIR", str(tmp_path))
+    shape = Shape("sq", [[-0.04, -0.04], [0.04, -0.04], [0.04, 0.04], [-0.04, 0.04]])
+    st = State(np.array([0.0, 0.0, 0.4]), np.array([0.004, 0.0]), 0.03, 0.5)
+    preds = []
+    for seed in (0, 1):
+        torch.manual_seed(seed)
+        net = AffordanceNet().eval()
+        want = LearnedAffordance(shape, net).predict_image(st)
+        preds.append(LearnedAffordance(shape, net, runtime="onnxruntime").predict_image(st))
+        np.testing.assert_allclose(preds[-1], want, atol=1e-6, rtol=0)
+    assert np.abs(preds[0] - preds[1]).max() > 1e-4
+    files = sorted(p.name.split("-")[0] for p in (tmp_path / "onnx").glob("*.onnx"))
+    assert files == ["affordance_encoder"] * 2 + ["affordance_head"] * 2
+    import pushaff.perception.runtime as ort_run
+
+    def no_export(*a, **k):
+        raise AssertionError("exported again despite the cached model")
+
+    monkeypatch.setattr(ort_run, "export", no_export)
+    again = LearnedAffordance(shape, net, runtime="onnxruntime").predict_image(st)
+    assert np.array_equal(again, preds[1])
+
+
+def test_unknown_runtime_is_a_config_error():
+    shape = Shape("sq", [[-0.04, -0.04], [0.04, -0.04], [0.04, 0.04], [-0.04, 0.04]])
+    with pytest.raises(ConfigError, match="planner.runtime=tensorrt unknown; one of "
+                                          "onnxruntime, torch"):
+        LearnedAffordance(shape, AffordanceNet(), runtime="tensorrt")
 
 
 def test_targets_are_the_centroid_motion_in_the_image_frame(dataset):
