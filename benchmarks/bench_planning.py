@@ -4,8 +4,9 @@ python benchmarks/bench_planning.py [--repeats N] [--base CHECKOUT] [--rounds R]
 
 Per test object: the analytical affordance map, a planning step of ana and lrn at
 k = 1, 3, 10 (lrn at a new orientation every step, as in closed loop, so its encoding is
-rasterised each time), the EKF's predict + update, and the start-up import of an analytic
-evaluation. Each figure is printed beside its budget with figure / budget.
+rasterised each time; `lrn onnxruntime`: lrn at k = 10 with planner.runtime=onnxruntime,
+beside the base's torch lrn under --base), the EKF's predict + update, and the start-up
+import of an analytic evaluation. Each figure is printed beside its budget with figure / budget.
 
 --base CHECKOUT times another checkout of pushaff (e.g. the code before a change, `git
 worktree add ../base <commit>`) side by side: both run this same script in alternating
@@ -78,10 +79,11 @@ def measure(repeats: int) -> list[dict]:
         aff = AnalyticalAffordance(shape)
         rows.append(dict(what="analytical affordance map", object=name,
                          ms=timeit(lambda a=aff, s=st: a.predict(s), repeats)))
-        for method, model in (("ana", aff), ("lrn", LearnedAffordance(shape))):
-            for k in (1, 3, 10):
-                planner = ContactPlanner(PlannerConfig.from_conf(method, contacts=k), shape, model,
-                                  np.random.default_rng(0))
+        for method, model, ks in (("ana", aff, (1, 3, 10)), ("lrn", LearnedAffordance(shape),
+                                                             (1, 3, 10))) + onnx_lrn(shape):
+            for k in ks:
+                planner = ContactPlanner(PlannerConfig.from_conf(method[:3], contacts=k), shape,
+                                         model, np.random.default_rng(0))
 
                 def turn(i, s=st):  # a new orientation every call, never one seen before
                     s.pose[2] = 0.4 + 0.0137 * next(fresh)  # (lrn caches encodings)
@@ -104,6 +106,16 @@ def measure(repeats: int) -> list[dict]:
     rows.append(dict(what="import for an analytic evaluation", object="-",
                      ms=import_ms(root)))
     return rows
+
+
+def onnx_lrn(shape) -> tuple:
+    """(("lrn onnxruntime", its LearnedAffordance, (10,)),) where planner.runtime exists."""
+    from pushaff.planning.learned import LearnedAffordance
+
+    try:
+        return (("lrn onnxruntime", LearnedAffordance(shape, runtime="onnxruntime"), (10,)),)
+    except TypeError:  # a checkout before planner.runtime
+        return ()
 
 
 def budget(what: str) -> float | None:
@@ -154,8 +166,9 @@ def main(argv=None):
         b = budget(what)
         line = f"{what:34s} {obj:7s} {ms:8.2f} " + (f"{b:7.1f} {ms / b:8.2f}" if b else
                                                      f"{'':7s} {'':8s}")
-        if base:
-            line += f" {base[(what, obj)]:8.2f} {base[(what, obj)] / ms:8.2f}"
+        if base:  # a row the base does not time: the base's torch lrn beside it
+            ref = base.get((what, obj), base.get((what.replace(" onnxruntime", ""), obj)))
+            line += f" {ref:8.2f} {ref / ms:8.2f}" if ref else ""
         print(line)
     if base:
         print(f"(median of {args.rounds} alternating rounds of {args.repeats} repeats; "

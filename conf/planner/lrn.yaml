@@ -8,5 +8,6 @@ proposal: eq1
 optimiser: rollout
 affordance: learned
 checkpoint: null
-# onnxruntime: exported once per machine and cached as perception's nets are (~/.cache/pushaff)
-runtime: torch   # what runs the net: torch (the reference bits) | onnxruntime (last bits differ)
+# onnxruntime: exported once per machine and cached as perception's nets are (~/.cache/pushaff);
+# the check set's lrn trials the same as torch's (docs/results/performance.md)
+runtime: onnxruntime   # what runs the net: onnxruntime (last bits differ) | torch (the reference bits)

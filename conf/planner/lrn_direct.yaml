@@ -8,5 +8,6 @@ proposal: eq1
 optimiser: direct
 affordance: learned
 checkpoint: null
-# onnxruntime: exported once per machine and cached as perception's nets are (~/.cache/pushaff)
+# onnxruntime: exported once per machine and cached as perception's nets are (~/.cache/pushaff);
+# torch here: the direct optimiser carries the last bits into its pushes (docs/results/performance.md)
 runtime: torch   # what runs the net: torch (the reference bits) | onnxruntime (last bits differ)
