@@ -9,6 +9,10 @@ Planning API (features computed once per step and shared by all candidates):
   e = net.score(f_cur, f_goal, actions, state)  state: the (h, c) of the executed pushes;
                                                 never changed (a new tensor each call)
   state = net.step(f_cur, action, state)        advance the memory by one executed push
+score and step share the candidates' common work: the image feature, the memory and the
+linear layers up to the LSTM's gates fold into one affine map of the 4-vector action
+(docs/guide/pushnet.md, "Planning step cost"); score_plain and step_plain run the training
+graph per candidate, the reference they are tested against.
 """
 
 from __future__ import annotations
@@ -96,11 +100,21 @@ class PushNet(nn.Module):
         return self.error(f_pred, fg), com, f_pred
 
     # ---- planning ------------------------------------------------------------------
-    @torch.no_grad()
+    @torch.inference_mode()
     def score(self, f_cur: torch.Tensor, f_goal: torch.Tensor, actions: torch.Tensor,
               state: State | None = None) -> torch.Tensor:
         """Remaining error (N, 3) of N candidate actions (N, 4) from the one current
-        feature f_cur (1, 128) towards f_goal (1, 128), all from memory `state`."""
+        feature f_cur (1, 128) towards f_goal (1, 128), all from memory `state`: the
+        function of `score_plain`, with the work the candidates share done once."""
+        f_pred = self._next_features(f_cur, actions, state)
+        return torch.sigmoid(torch.addmm(self.err.bias, (f_pred - f_goal).abs_(),
+                                         self.err.weight.t()))
+
+    @torch.inference_mode()
+    def score_plain(self, f_cur: torch.Tensor, f_goal: torch.Tensor, actions: torch.Tensor,
+                    state: State | None = None) -> torch.Tensor:
+        """`score` as the training graph computes it, each candidate through every layer
+        (the reference `score` is tested against)."""
         n = actions.shape[0]
         if self.memory:
             state = state or self.zero_state()
@@ -109,10 +123,90 @@ class PushNet(nn.Module):
         f_pred, _, _ = self._predict(f_cur.expand(n, -1)[:, None], actions[:, None], state)
         return self.error(f_pred[:, 0], f_goal)
 
-    @torch.no_grad()
+    def _affine(self, f_cur: torch.Tensor, state: State | None
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(b (1, G), m (4, G)), float64, with the pre-activation of the layer after the
+        action embedding = b + a @ m for every action a: the embedding, the fusing layer and
+        the LSTM's input weights are all linear in a, and the image feature and the memory
+        are the same for every candidate. G: the LSTM's 4 x 80 gates, or with no memory the
+        next feature's 128."""
+        w_img, w_hh, const, m = self._folded()
+        b = f_cur.to(torch.float64) @ w_img + const
+        if self.memory:
+            b = b + state[0].reshape(1, HIDDEN).to(torch.float64) @ w_hh
+        return b, m
+
+    def _folded(self) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor, torch.Tensor]:
+        """The weights of `_affine` (float64, transposed): the image feature's (128, G), the
+        memory's (80, G) or None, the constant (1, G) and the action's (4, G); computed
+        again whenever a parameter changes (training, load_state_dict)."""
+        params = list(self.parameters())
+        key = tuple((p.data_ptr(), p._version) for p in params)
+        if getattr(self, "_fold_key", None) != key:
+            self._fold = self._fold_weights()
+            self._fold_key = key
+        return self._fold
+
+    def _fold_weights(self) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor,
+                                     torch.Tensor]:
+        d = torch.float64
+        with torch.no_grad():
+            wa, ba = self.act.weight.to(d), self.act.bias.to(d)
+            lin = self.fuse if self.memory else self.direct
+            w_img, w_act = lin.weight.to(d)[:, :FEAT], lin.weight.to(d)[:, FEAT:]
+            const, m = w_act @ ba + lin.bias.to(d), w_act @ wa
+            if not self.memory:
+                return w_img.t().contiguous(), None, const[None], m.t().contiguous()
+            lstm = self.lstm
+            w_ih = lstm.weight_ih_l0.to(d)
+            w_img, m = w_ih @ w_img, w_ih @ m
+            const = w_ih @ const + lstm.bias_ih_l0.to(d) + lstm.bias_hh_l0.to(d)
+            return (w_img.t().contiguous(), lstm.weight_hh_l0.to(d).t().contiguous(),
+                    const[None], m.t().contiguous())
+
+    def _next_features(self, f_cur: torch.Tensor, actions: torch.Tensor,
+                       state: State | None) -> torch.Tensor:
+        """The predicted next feature (N, 128) of each candidate."""
+        if not self.memory:
+            b, m = self._affine(f_cur, None)
+            return torch.addmm(b.float(), actions, m.float())
+        h, _ = self._cell(f_cur, actions, state or self.zero_state())
+        return torch.addmm(self.next.bias, h.t(), self.next.weight.t())
+
+    def _cell(self, f_cur: torch.Tensor, actions: torch.Tensor, state: State
+              ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(h, c), each (80, N): the LSTM's one step from the shared memory for each action
+        written out (gates i, f, g, o; c = f c0 + i g; h = o tanh c), with
+        tanh(x) = 2 sigmoid(2x) - 1 (one sigmoid call over all the gates; torch's tanh
+        costs about three of its sigmoids)."""
+        b, m = self._affine(f_cur, state)
+        b, m = b.float(), m.float()
+        g_rows = slice(2 * HIDDEN, 3 * HIDDEN)
+        b[:, g_rows] *= 2  # doubling is exact in floating point
+        m[:, g_rows] *= 2
+        # gates as rows (G, N): each gate's block contiguous for the element-wise functions
+        s = torch.addmm(b.t(), m.t(), actions.t()).sigmoid_()
+        i, f, g, o = s.chunk(4, 0)
+        c = g.mul_(2).sub_(1).mul_(i)
+        if state[1].any():
+            c.add_(f.mul_(state[1].reshape(HIDDEN, 1)))
+        h = c.mul(2).sigmoid_().mul_(2).sub_(1).mul_(o)
+        return h, c
+
+    @torch.inference_mode()
     def step(self, f_cur: torch.Tensor, action: torch.Tensor, state: State | None = None
              ) -> State | None:
         """The memory after the executed push `action` (1, 4) from feature f_cur (1, 128)."""
+        if not self.memory:
+            return None
+        h, c = self._cell(f_cur, action, state or self.zero_state())
+        return (h.t().reshape(1, 1, HIDDEN).contiguous(), c.t().reshape(1, 1, HIDDEN).contiguous())
+
+    @torch.inference_mode()
+    def step_plain(self, f_cur: torch.Tensor, action: torch.Tensor,
+                   state: State | None = None) -> State | None:
+        """`step` through the training graph's LSTM (the reference `step` is tested
+        against)."""
         if not self.memory:
             return None
         _, _, new = self._predict(f_cur[:, None], action[:, None], state or self.zero_state())

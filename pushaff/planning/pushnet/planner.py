@@ -126,13 +126,12 @@ class PushNetPlanner:
 
     def _features(self, mask: np.ndarray, goal_mask: np.ndarray) -> torch.Tensor:
         """(2, 128): the current and the goal image's features, shared by all candidates."""
-        with torch.no_grad():
+        with torch.inference_mode():
             return self.net.features(torch.cat([_tensor(mask), _tensor(goal_mask)]))
 
     def _costs(self, f: torch.Tensor, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            a = torch.from_numpy(images.action_vector(starts, ends))
-            return self.net.score(f[:1], f[1:], a, self.memory).sum(1).numpy()
+        a = torch.from_numpy(images.action_vector(starts, ends))
+        return self.net.score(f[:1], f[1:], a, self.memory).sum(1).numpy()
 
     def current_mask(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """(the centred mask, its centre in world metres): the frame's own top-down mask
