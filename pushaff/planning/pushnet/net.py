@@ -140,8 +140,8 @@ class PushNet(nn.Module):
         """The weights of `_affine` (float64, transposed): the image feature's (128, G), the
         memory's (80, G) or None, the constant (1, G) and the action's (4, G); computed
         again whenever a parameter changes (training, load_state_dict)."""
-        params = list(self.parameters())
-        key = tuple((p.data_ptr(), p._version) for p in params)
+        mods = (self.act, self.fuse, self.lstm) if self.memory else (self.act, self.direct)
+        key = tuple((p.data_ptr(), p._version) for m in mods for p in m._parameters.values())
         if getattr(self, "_fold_key", None) != key:
             self._fold = self._fold_weights()
             self._fold_key = key
