@@ -198,8 +198,9 @@ class PerceivedEstimator(FilterEstimator):
 
     def step(self, result: Any, obs: Any) -> None:
         self.filter.predict(result.start, result.end - result.start)
-        pred = float(self.filter.state.pose[2])
-        p = self.perception.observe(obs, prior_theta=self._symmetric_prior(result, pred))
+        pred = np.asarray(self.filter.state.pose, float)
+        p = self.perception.observe(obs, prior_theta=self._symmetric_prior(result, pred[2]),
+                                    near=pred[:2])
         self.measurement = p.pose
         self.filter.update(self.measurement)
 

@@ -31,7 +31,6 @@ class RotatedViews:
     def __init__(self, ref: np.ndarray, limit: int = 512) -> None:
         self.ref, self.limit = ref, limit
         self.views: dict[float, np.ndarray] = {}
-
         self.stacks: dict[bytes, np.ndarray] = {}  # the coarse search's angles, stacked
 
     def __call__(self, angle: float) -> np.ndarray:
@@ -54,20 +53,29 @@ class RotatedViews:
         return out
 
 
+BLOCK = 8  # views per array operation: their differences stay in a core's cache
+
+
 def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray,
             views: RotatedViews | None = None, keep: bool = False) -> np.ndarray:
     """Squared mismatch of the rotated reference and the current view, as a fraction of
     the current view's area (0: identical; ~0.01 from pixelisation; a wrong pose: 0.3+).
-    `views`: `ref`'s RotatedViews (`keep`: its stack of these angles kept). All angles
-    in one array operation; each row's sum is numpy's pairwise sum over that view's
-    pixels, so every score has the bits of summing that view's squared differences
-    alone."""
+    `views`: `ref`'s RotatedViews (`keep`: its stack of these angles kept). `BLOCK`
+    angles per array operation, into one reused buffer; each row's sum is numpy's pairwise
+    sum over that view's pixels, so every score has the bits of summing that view's
+    squared differences alone."""
     area = max(float(cur.sum()), 1e-9)
     rot = (views.stack(angles, keep) if views is not None else
            np.stack([rotate_view(ref, float(a)) for a in angles]))
-    diff = rot - cur
-    diff *= diff
-    return diff.reshape(len(diff), -1).sum(axis=1).astype(float) / area
+    n = len(rot)
+    out = np.empty(n)
+    buf = np.empty((min(BLOCK, n), *cur.shape), np.result_type(rot, cur))
+    for i in range(0, n, BLOCK):
+        b = buf[:min(BLOCK, n - i)]
+        np.subtract(rot[i:i + len(b)], cur, out=b)
+        np.multiply(b, b, out=b)
+        out[i:i + len(b)] = b.reshape(len(b), -1).sum(axis=1)
+    return out / area
 
 
 def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,

@@ -239,7 +239,9 @@ class Perception:
         # the last mask's rows and columns (row0, row1, col0, col1)
         self.last_box: Window | None = None
 
-    def segment(self, obs: Frame) -> np.ndarray:
+    def segment(self, obs: Frame, near: Sequence[float] | None = None) -> np.ndarray:
+        """The object's mask in the frame; `near`: the world xy where the object is
+        expected (an estimator's prediction), where the segmentation window goes."""
         if obs.rgb is None:
             raise PerceptionError("the frame has no colour image: is the rig rendering? "
                                   "(rig.render=true)")
@@ -250,7 +252,7 @@ class Perception:
                 raise PerceptionError("no segmenter and no ground-truth mask in the frame")
             mask = np.asarray(obs.mask, bool)
         else:
-            mask = self._segment_cnn(obs)
+            mask = self._segment_cnn(obs, near)
         n = int(mask.sum())
         if n < self.cfg.min_pixels:
             self.last_box = None
@@ -261,21 +263,25 @@ class Perception:
         self.last_box = (rows[0], rows[-1] + 1, cols[0], cols[-1] + 1)
         return mask
 
-    def _segment_cnn(self, obs: Frame) -> np.ndarray:
-        """The segmenter's mask, of the `crop` window around the last frame's mask where
-        the object lies well inside it, else of the whole frame."""
+    def _segment_cnn(self, obs: Frame, near: Sequence[float] | None = None) -> np.ndarray:
+        """The segmenter's mask, of the `crop` window around the last frame's mask (moved
+        to where `near` projects: a push moves the object by more than the window's
+        margin) where the object lies well inside it, else of the whole frame."""
         segmenter = cast(Segmenter, self.segmenter)  # segment() calls this only with one
-        thr, win = self.cfg.mask_threshold, crop_window(self.last_box, obs.rgb.shape[:2],
-                                                       self.cfg)
+        box = self.last_box
+        if box is not None and near is not None and self.ref is not None:
+            box = moved_box(box, project(np.array([[near[0], near[1], self.ref.height]]),
+                                         obs.camera_K, obs.camera_T_world)[0])
+        thr, win = self.cfg.mask_threshold, crop_window(box, obs.rgb.shape[:2], self.cfg)
         if win is not None:
             mask = np.asarray(segmenter(obs.rgb, obs.depth, window=win)) >= thr
             if inside_window(mask, win, obs.rgb.shape[:2], self.cfg.crop_margin):
                 return mask
         return np.asarray(segmenter(obs.rgb, obs.depth)) >= thr
 
-    def _percept(self, obs: Frame) -> Percept:
+    def _percept(self, obs: Frame, near: Sequence[float] | None = None) -> Percept:
         c = self.cfg
-        mask = self.segment(obs)
+        mask = self.segment(obs, near)
         h, centre, view = locate(mask, obs.depth, obs.camera_K, obs.camera_T_world, c.size,
                                  c.extent)
         return Percept(mask, view, centre, h, 0.0)
@@ -340,15 +346,16 @@ class Perception:
         return self.order != 0
 
     @timed
-    def observe(self, obs: Frame, prior_theta: float | None = None, copies: bool = True) -> Percept:
+    def observe(self, obs: Frame, prior_theta: float | None = None, copies: bool = True,
+                near: Sequence[float] | None = None) -> Percept:
         """Pose of the perceived frame in this frame; prior_theta (the predicted rotation
         since the first frame) picks among symmetric orientations, and with `copies` the
-        orientation is averaged over them (`average_copies`). With continuous symmetry
-        (`rot_observable` false) the orientation is the prior: nothing in the mask
-        measures it."""
+        orientation is averaged over them (`average_copies`); `near`: the predicted
+        world xy of the object (`segment`). With continuous symmetry (`rot_observable`
+        false) the orientation is the prior: nothing in the mask measures it."""
         if self.ref is None:
             raise PerceptionError("observe() before reset(): call reset on the first frame")
-        p = self._percept(obs)
+        p = self._percept(obs, near)
         prior = self.last_theta if prior_theta is None else prior_theta
         if not self.rot_observable:  # any angle matches: report the prior, not noise
             p.theta, p.symmetric_minima = float(wrap(prior)), 0
@@ -382,6 +389,14 @@ def crop_window(box: Window | None, shape_hw: tuple[int, ...],
         corner.append(min(max(start, 0), (n - size) // 4 * 4))
     (a, b) = corner
     return a, a + size, b, b + size
+
+
+def moved_box(box: Window, centre_px: np.ndarray) -> Window:
+    """`box` (row0, row1, col0, col1) of the same size, centred on pixel (col, row)."""
+    r0, r1, c0, c1 = box
+    dr = int(round(float(centre_px[1]) - (r0 + r1) / 2))
+    dc = int(round(float(centre_px[0]) - (c0 + c1) / 2))
+    return r0 + dr, r1 + dr, c0 + dc, c1 + dc
 
 
 def inside_window(mask: np.ndarray, win: Window, shape_hw: tuple[int, ...],

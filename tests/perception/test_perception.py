@@ -318,6 +318,36 @@ def test_segmentation_crop_around_the_last_mask_gives_the_whole_frames_mask(worl
     assert all(w[0] % 4 == 0 and w[2] % 4 == 0 for w in crops)
 
 
+def test_the_crop_goes_where_the_object_is_expected_after_a_long_push(world, test_shapes):
+    """A push that moves tri1 6 cm, beyond the window's margin around the last mask: the
+    window centred on the predicted position (`near`) gives the whole frame's mask in
+    one 80 x 80 run, where the last mask's window misses and falls back to the frame."""
+    from pushaff.core.paths import PROJECT_ROOT
+    from pushaff.perception.nets import load_net
+
+    net = load_net(PROJECT_ROOT / "pushaff/assets/checkpoints/segmentation.pt",
+                   expected="segmentation")
+    windows = []
+
+    def seg(rgb, depth, window=None):
+        windows.append(window)
+        return net.predict(rgb, depth, window)
+
+    shape = test_shapes["tri1"]
+    first = frame(world, shape, np.array([0.04, 0.0, 0.3]))
+    moved = frame(world, shape, np.array([0.10, 0.01, 0.5]))
+    whole = Perception(segmenter=seg)
+    whole.reset(first)
+    want = whole.observe(moved, prior_theta=0.2)
+    for near, runs in ((None, [True, None]), (centroid_world(shape, moved.pose) + [0.004, -0.003], [True])):
+        per = Perception(PerceptionConfig(crop=80), seg)
+        per.reset(first)
+        windows.clear()
+        got = per.observe(moved, prior_theta=0.2, near=near)
+        assert [w if w is None else True for w in windows] == runs
+        assert np.array_equal(got.mask, want.mask) and np.array_equal(got.pose, want.pose)
+
+
 def test_a_crop_the_object_reaches_the_edge_of_falls_back_to_the_whole_frame():
     from pushaff.perception.pipeline import crop_window, inside_window
 
