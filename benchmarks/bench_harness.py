@@ -8,7 +8,8 @@ Per checkout, in fresh processes: benchmarks/bench_planning.py's figures, then
 objects (N trials each) and the full system, `rig=sim estimation=ekf planner=ana
 contacts=3 task=mixed` (M trials per object). From trials.csv: the harness's plan_ms
 (median over trials of each trial's median; a checkout without that column gives its
-mean_plan_ms, the planner's own time), the process's first plan against that, the
+mean_plan_ms, the planner's own time), the process's first plan against that (and against the later
+trials' first plans: the same decision, its affordance map included, in a warm process), the
 whole step (perceive_ms, estimate_ms, plan_ms, step_ms; track_ms, the frames read while
 the pusher moves, apart) and full-system trials per
 CPU-minute with where the time goes. With --base both checkouts run alternately, R rounds,
@@ -78,6 +79,9 @@ def measure(checkout: Path, trials: int, sim_trials: int, repeats: int, tmp: Pat
         fig[f"first plan / steady {method} k={k}"] = (
             float(first["first_plan_ms"]) / steady if "first_plan_ms" in t else
             float(first[col]) / steady)  # the older harness: its first trial's mean
+        if "first_plan_ms" in t:  # the same decision in a warm process: later trials' first
+            fig[f"first plan / later trials' first {method} k={k}"] = float(
+                first["first_plan_ms"]) / float(t["first_plan_ms"].iloc[1:].median())
     t, cpu = run_eval(checkout, [*SIM, f"trials={sim_trials}"], tmp / "sim")
     fig["full-system trials per CPU-minute"] = len(t) / (cpu / 60.0)
     fig["full system: rig (simulate, render) s per trial"] = float(t.rig_s.mean())

@@ -145,7 +145,7 @@ def rollout(shape: Shape, pose: npt.ArrayLike, com: npt.ArrayLike, l: npt.ArrayL
     cone = np.empty((b, 4))
     cone[:, 0], cone[:, 1], cone[:, 2], cone[:, 3] = (np.cos(alpha), np.sin(alpha),
                                                       np.cos(-alpha), np.sin(-alpha))
-    a, e, ee, crossing, blocks = _kernel_terms(shape)
+    a, e, ee, crossing, blocks = kernel_terms(shape)
     poses, pusher = np.empty((b, n_steps + 1, 3)), np.empty((b, n_steps + 1, 2))
     lost = np.empty((b, n_steps), bool)
     rollout_kernel(a, e, ee, crossing, blocks, pose, _own(com), _own(l), cone, _own(start),
@@ -153,7 +153,7 @@ def rollout(shape: Shape, pose: npt.ArrayLike, com: npt.ArrayLike, l: npt.ArrayL
     return Rollout(poses, lost, pusher)
 
 
-def _kernel_terms(shape: Shape) -> tuple[np.ndarray, ...]:
+def kernel_terms(shape: Shape) -> tuple[np.ndarray, ...]:
     """The kernel's per-edge constants of `shape` (outline, edges, their squared lengths,
     the crossing rule's terms, the edge blocks), kept in `shape.memo`: a planning step
     rolls out twice on the same outline."""

@@ -25,7 +25,7 @@ from pushaff.core.geometry import rotate as _rotate
 from pushaff.core.geometry import to_world, wrap
 from pushaff.dynamics.affordance import ANGLES_DEG, LENGTHS, AffordanceMap, State
 from pushaff.dynamics.push_path import approach_start
-from pushaff.dynamics.quasistatic import rollout
+from pushaff.dynamics.quasistatic import kernel_terms, rollout
 from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.shape import Shape
 
@@ -252,10 +252,11 @@ class ContactPlanner:
         self.angles_sq = squares(self.angles)
         self.proposal = PROPOSALS[cfg.proposal]()
         self.optimiser = OPTIMISERS[cfg.optimiser]()
-        if cfg.optimiser == "rollout":  # the compiled rollout loaded now, not in a step
-            from pushaff.dynamics.rollout_numba import warm
+        if cfg.optimiser == "rollout":  # the compiled rollout loaded and the outline's
+            from pushaff.dynamics.rollout_numba import warm  # terms for it kept now, not
 
-            warm()
+            warm()  # in the first step
+            kernel_terms(shape)
         # optional: object-frame points (M, 2) -> (M,) bool, contacts to leave out (the
         # controller's mispredicted contacts, pushaff.agent.progress)
         self.avoid = None

@@ -120,12 +120,12 @@ def test_block_search_finds_what_the_full_loop_finds(test_shapes, ushape):
     """The pruned closest point and crossing rule return the full loops' bits, on every
     kind of query, ties across blocks included (the dense square's centre)."""
     from pushaff.dynamics import rollout_numba as rn
-    from pushaff.dynamics.quasistatic import _kernel_terms
+    from pushaff.dynamics.quasistatic import kernel_terms
 
     rng = np.random.default_rng(0)
     ties = 0
     for shape in [*test_shapes.values(), ushape, _dense_square()]:
-        a, e, ee, cr, blocks = _kernel_terms(shape)
+        a, e, ee, cr, blocks = kernel_terms(shape)
         assert len(blocks) == -(-len(a) // rn.BLOCK)
         lb = np.empty(len(blocks))
         args = (a[:, 0], a[:, 1], e[:, 0], e[:, 1], ee)
@@ -144,13 +144,13 @@ def test_block_search_finds_what_the_full_loop_finds(test_shapes, ushape):
     assert ties == 1
 
 
-def test_kernel_terms_are_kept_per_shape(test_shapes, square):
-    from pushaff.dynamics.quasistatic import _kernel_terms
+def testkernel_terms_are_kept_per_shape(test_shapes, square):
+    from pushaff.dynamics.quasistatic import kernel_terms
 
     butter = test_shapes["butter"]
-    first = _kernel_terms(butter)
-    assert all(x is y for x, y in zip(_kernel_terms(butter), first))  # computed once
-    a, e, ee, _, blocks = _kernel_terms(square)
+    first = kernel_terms(butter)
+    assert all(x is y for x, y in zip(kernel_terms(butter), first))  # computed once
+    a, e, ee, _, blocks = kernel_terms(square)
     assert np.array_equal(a, square.outline) and len(blocks) == 1
     assert np.array_equal(e, np.roll(square.outline, -1, axis=0) - square.outline)
     assert np.array_equal(ee, square._edges[1])

@@ -339,7 +339,8 @@ def test_the_crop_goes_where_the_object_is_expected_after_a_long_push(world, tes
     whole = Perception(segmenter=seg)
     whole.reset(first)
     want = whole.observe(moved, prior_theta=0.2)
-    for near, runs in ((None, [True, None]), (centroid_world(shape, moved.pose) + [0.004, -0.003], [True])):
+    expected = centroid_world(shape, moved.pose) + [0.004, -0.003]  # a prediction 5 mm off
+    for near, runs in ((None, [True, None]), (expected, [True])):
         per = Perception(PerceptionConfig(crop=80), seg)
         per.reset(first)
         windows.clear()
