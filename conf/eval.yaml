@@ -68,6 +68,9 @@ planning:
   min_length: 0.01
   # rollouts start where the rig starts a push: its clearance (a sim rig: its world's)
   approach: ${oc.select:rig.clearance,${oc.select:rig.world.clearance,0.0}}
+  robust_samples: 0  # >0: each push scored by its mean over the estimate and this many
+                     # draws of (c, l, mu) from its covariance (0: the estimate alone)
+  robust_seed: 0     # the draws' fixed standard normals
 
 output_dir: ${hydra:runtime.output_dir}
 

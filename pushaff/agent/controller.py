@@ -161,6 +161,9 @@ class Controller:
             return None
         if not self.region.rotation:  # position only: no rotation error to plan for
             goal = np.r_[goal[:2], state.pose[2]]
+        if hasattr(self.planner, "latent_cov"):  # the spread a robust planner plans over
+            cov = self.estimator.covariance
+            self.planner.latent_cov = None if cov is None else np.asarray(cov)[3:, 3:]
         with self.progress.boosted(self.planner):
             plan = self.planner.plan(state, goal)
         if self.progress.weak(plan, self._idle_score(state, goal)):

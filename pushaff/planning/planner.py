@@ -67,6 +67,12 @@ class PlannerConfig:
     # the corner (touching, normal = the bisector) predicts a full push. Planning at 0 on
     # the sim rig (clearance 2 mm) repeated such a push for 30 steps (tri1 translation).
     approach: float = 0.0
+    # Robust push optimisation: each push scored by its mean over the estimate's state
+    # and this many draws of (c, l, mu) from the estimate's covariance (0: the estimate
+    # alone, as the paper), the draws' standard normals fixed by `robust_seed` (the same
+    # every step, so that plans differ by the estimate and not by the draw).
+    robust_samples: int = 0
+    robust_seed: int = 0
 
     @classmethod
     def from_conf(cls, method: str, **overrides: Any) -> PlannerConfig:
@@ -259,6 +265,11 @@ class ContactPlanner:
         # optional: object-frame points (M, 2) -> (M,) bool, contacts to leave out (the
         # controller's mispredicted contacts, pushaff.agent.progress)
         self.avoid = None
+        # the estimate's (c, l, mu) covariance (4, 4), set by the controller before each
+        # plan; the robust optimisation draws from it (None: the estimate alone)
+        self.latent_cov: np.ndarray | None = None
+        self._normals = np.random.default_rng(cfg.robust_seed).standard_normal(
+            (max(0, int(cfg.robust_samples)), 4))
 
     def _without_avoided(self, amap: AffordanceMap) -> AffordanceMap:
         """The map with the avoided contacts infeasible, while k feasible ones remain."""
@@ -308,12 +319,37 @@ class ContactPlanner:
 
     # ---- push optimisation ------------------------------------------------------------
     def _rollout_scores(self, state, starts, pushes, scorer, n_steps=None):
-        """Score every substep prefix of straight pushes (world frame); (B, S) scores."""
-        ro = rollout(self.shape, state.pose, state.com, state.l, state.mu, starts, pushes,
-                     substep=self.cfg.substep, radius=self.cfg.pusher_radius,
-                     n_steps=n_steps)
-        d = ro.poses[:, 1:] - ro.poses[:, :1]
-        return scorer(d[..., :2], d[..., 2]), d
+        """Score every substep prefix of straight pushes (world frame); (B, S) scores and
+        the estimate's predicted motion. With `robust_samples`, the scores are the mean
+        over the estimate and its draws (`latent_draws`)."""
+        def motion(com, l, mu):
+            ro = rollout(self.shape, state.pose, com, l, mu, starts, pushes,
+                         substep=self.cfg.substep, radius=self.cfg.pusher_radius,
+                         n_steps=n_steps)
+            return ro.poses[:, 1:] - ro.poses[:, :1]
+
+        d = motion(state.com, state.l, state.mu)
+        scores = scorer(d[..., :2], d[..., 2])
+        draws = self.latent_draws(state)
+        for com, l, mu in draws:
+            dk = motion(com, l, mu)
+            scores = scores + scorer(dk[..., :2], dk[..., 2])
+        return scores / (1 + len(draws)), d
+
+    def latent_draws(self, state) -> list[tuple[np.ndarray, float, float]]:
+        """(c, l, mu) draws of the estimate's spread (`latent_cov`), each c inside the
+        outline (a draw outside it takes the estimate's c), l and mu positive."""
+        if not len(self._normals) or self.latent_cov is None:
+            return []
+        cov = np.asarray(self.latent_cov, float)
+        w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+        x = np.r_[state.com, state.l, state.mu] + (
+            self._normals * np.sqrt(np.clip(w, 0, None))) @ v.T
+        inside = self.shape.signed_distance(x[:, :2]) < 0
+        com = np.where(inside[:, None], x[:, :2], np.asarray(state.com, float))
+        l = np.maximum(x[:, 2], 0.25 * float(state.l))
+        mu = np.clip(x[:, 3], 0.05, 1.0)
+        return [(com[i], float(l[i]), float(mu[i])) for i in range(len(x))]
 
     def _truncate(self, scores, n_sub):
         """Best prefix of each push, no shorter than min_length (of the push after the

@@ -247,3 +247,60 @@ def test_scorer_gives_the_bits_of_numpy_norm():
     s = Scorer(v_d, 0.2, 2.0, "mm")(v_p, th_p)
     ref = np.linalg.norm(v_d - v_p, axis=-1) * 1000.0 + 2.0 * np.degrees(np.abs(0.2 - th_p))
     assert np.array_equal(s, ref)
+
+def _robust_planner(shape, samples, cov=None):
+    from pushaff.planning.planner import PlannerConfig as Cfg
+
+    cfg = Cfg.from_conf("ana", contacts=3, robust_samples=samples)
+    p = ContactPlanner(cfg, shape, AnalyticalAffordance(shape), np.random.default_rng(5))
+    p.latent_cov = cov
+    return p
+
+
+def test_robust_planning_without_spread_plans_as_the_estimate_alone(test_shapes):
+    """Draws of a zero covariance are the estimate: the robust plan is the plain one, and
+    with no covariance at all (an estimator without one) it plans as the paper."""
+    butter = test_shapes["butter"]
+    st, goal = state_of(butter), np.array([0.05, 0.02, 0.3])
+    plain = _robust_planner(butter, 0).plan(st, goal)
+    for p in (_robust_planner(butter, 6, np.zeros((4, 4))), _robust_planner(butter, 6)):
+        got = p.plan(st, goal)
+        assert np.array_equal(got.contact, plain.contact)
+        assert np.allclose(got.push, plain.push) and got.score == pytest.approx(plain.score)
+
+
+def test_latent_draws_follow_the_covariance_inside_the_outline(test_shapes):
+    tri = test_shapes["tri1"]
+    st = state_of(tri)
+    cov = np.diag([0.01, 0.004, 0.002, 0.05]) ** 2
+    draws = _robust_planner(tri, 400, cov).latent_draws(st)
+    com = np.array([d[0] for d in draws])
+    l, mu = np.array([d[1] for d in draws]), np.array([d[2] for d in draws])
+    assert (tri.signed_distance(com) < 0).all() and (l > 0).all() and (mu > 0).all()
+    assert abs(np.std(mu) - 0.05) < 0.01 and abs(np.mean(mu) - st.mu) < 0.01
+    assert abs(np.std(l) - 0.002) < 5e-4
+    assert np.std(com[:, 0]) > 2 * np.std(com[:, 1])  # the wider axis stays wider
+    # the same draws every step: the plan moves with the estimate, not with the draw
+    again = _robust_planner(tri, 400, cov).latent_draws(st)
+    assert all(np.array_equal(a[0], b[0]) for a, b in zip(draws, again))
+
+
+def test_robust_scores_average_the_draws_rollouts(test_shapes):
+    tri = test_shapes["tri1"]
+    st = state_of(tri)
+    p = _robust_planner(tri, 3, np.diag([0.01, 0.01, 0.002, 0.05]) ** 2)
+    scorer = Scorer(np.array([0.03, 0.0]), 0.2, 2.0, "mm")
+    starts = np.array([[-0.06, 0.0], [-0.06, 0.01]])
+    pushes = np.array([[0.05, 0.0], [0.05, 0.0]])
+    got, d = p._rollout_scores(st, starts, pushes, scorer, 10)
+
+    def one(com, l, mu):
+        ro = rollout(tri, st.pose, com, l, mu, starts, pushes, substep=p.cfg.substep,
+                     radius=p.cfg.pusher_radius, n_steps=10)
+        m = ro.poses[:, 1:] - ro.poses[:, :1]
+        return scorer(m[..., :2], m[..., 2]), m
+
+    s0, m0 = one(st.com, st.l, st.mu)
+    want = (s0 + sum(one(*dr)[0] for dr in p.latent_draws(st))) / 4
+    assert np.allclose(got, want) and np.array_equal(d, m0)  # the estimate's motion kept
+    assert not np.allclose(got, s0)
