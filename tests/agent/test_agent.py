@@ -173,3 +173,27 @@ def test_stop_sd_stops_only_well_inside_the_region(test_shapes):
         assert log.steps < 30 and pos + margin[0] < 0.0075 and rot + margin[1] < 5.0
     with pytest.raises(ValueError, match="stop_sd"):
         Controller(None, None, Region(0.0075, 5.0), stop_sd=-1.0)
+
+
+def test_each_plan_sees_the_estimates_spread_of_c_l_mu(test_shapes):
+    """The controller hands the planner the estimator's (c, l, mu) covariance before each
+    plan (what planning.robust_samples draws from), as it is at that step."""
+    shape = test_shapes["tri1"]
+    rng = np.random.default_rng(3)
+    rig = AnalyticRig(pose_sensor={"pos_std": 0.001, "rot_std_deg": 0.5})
+    controller = blind_controller(shape, rng)
+    seen = []
+    plan = controller._planner.plan
+
+    def spy(state, goal):
+        seen.append((controller._planner.latent_cov.copy(),
+                     np.asarray(controller.estimator.covariance)[3:, 3:].copy()))
+        return plan(state, goal)
+
+    controller._planner.plan = spy
+    placement = Placement(shape, np.array([0.0, 0.0, 0.4]), ObjectParams(shape.centroid),
+                          sensor_rng=rng)
+    run_episode(rig, controller, Goal(np.array([0.06, 0.02, 0.3]), frame="start"), placement,
+                [], 4)
+    assert len(seen) >= 2 and all(np.array_equal(a, b) for a, b in seen)
+    assert not np.array_equal(seen[0][0], seen[-1][0])  # the spread shrinks as pushes come
