@@ -108,6 +108,9 @@ def check_planning(p: Any) -> None:
                           "than the longest")
     if p.lam < 0:
         raise ConfigError(f"planning.lam={p.lam} must be >= 0")
+    if getattr(p, "robust_samples", 0) < 0:
+        raise ConfigError(f"planning.robust_samples={p.robust_samples} must be >= 0 (0: "
+                          "the estimate alone)")
 
 
 @dataclass

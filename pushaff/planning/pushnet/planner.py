@@ -47,8 +47,17 @@ class PushNetConfig:
     subgoal_rot_deg: float = 10.0  # sub-goal rotation step (the paper: 10 deg)
     pusher_radius: float = PUSHER_RADIUS
     px_size: float = images.RES  # m per pixel of the mask frame (docs/guide/pushnet.md)
+    # where candidate pushes end and start (pushnet.sampler.regions): inside the mask
+    # shrunk to `inner`, in the ring between the mask scaled by `ring`; the released
+    # planner's 0.9 and 1.4-2.0 (a shorter ring: shorter pushes)
+    inner: float = 0.9
+    ring: tuple[float, float] = (1.4, 2.0)
 
     def __post_init__(self) -> None:
+        self.ring = (float(self.ring[0]), float(self.ring[1]))
+        if not (0 < self.inner <= 1 and 1 < self.ring[0] < self.ring[1]):
+            raise ConfigError(f"planner.inner={self.inner}, ring={list(self.ring)}: need "
+                              "0 < inner <= 1 < ring[0] < ring[1] (scales of the mask)")
         if int(self.candidates) < 1:
             raise ConfigError(f"planner.candidates={self.candidates}: must be >= 1")
         if not self.px_size > 0:
@@ -152,7 +161,8 @@ class PushNetPlanner:
                        self.cfg.subgoal_pos, np.radians(self.cfg.subgoal_rot_deg))
         res = self.cfg.px_size
         gmask = images.goal_image(mask, w, d, res)
-        starts, ends = sample_pushes(mask, int(self.cfg.candidates), self.rng)
+        starts, ends = sample_pushes(mask, int(self.cfg.candidates), self.rng,
+                                     inner=self.cfg.inner, ring=self.cfg.ring)
         f = self._features(mask, gmask)
         cost = self._costs(f, starts, ends)
         i = int(np.argmin(cost))
@@ -169,13 +179,15 @@ class PushNetPlanner:
 
 
 def pushnet_planner(method: str, checkpoint: str | None, candidates: int, subgoal_pos: float,
-                    subgoal_rot_deg: float, px_size: float | None, *, planning: Any,
-                    contacts: int, shape: Shape, rng: np.random.Generator) -> PushNetPlanner:
+                    subgoal_rot_deg: float, px_size: float | None, inner: float = 0.9,
+                    ring: Any = (1.4, 2.0), *, planning: Any, contacts: int, shape: Shape,
+                    rng: np.random.Generator) -> PushNetPlanner:
     """conf/planner/pushnet.yaml's planner (its keys; `planning`, `contacts`, `shape` and
     `rng` handed by the controller at build time: pushaff.agent.build.build_planner)."""
     check_planning(planning)
     cfg = PushNetConfig(checkpoint=checkpoint, candidates=int(candidates),
                         subgoal_pos=float(subgoal_pos), subgoal_rot_deg=float(subgoal_rot_deg),
                         pusher_radius=planning.pusher_radius,
-                        px_size=float(px_size or images.RES))
+                        px_size=float(px_size or images.RES), inner=float(inner),
+                        ring=tuple(ring))
     return PushNetPlanner(shape, load_net(cfg.checkpoint), cfg, rng)
