@@ -327,6 +327,31 @@ def test_px_size_keeps_pushes_on_the_object(test_shapes):
         PushNetConfig(px_size=0.0)
 
 
+def test_a_narrower_ring_samples_shorter_pushes(test_shapes, monkeypatch):
+    """planner.ring (where candidate pushes start, in scales of the mask): the planner
+    samples there, and a narrower ring gives shorter pushes; a ring that is not outside
+    the mask is refused."""
+    import pushaff.planning.pushnet.planner as planner_mod
+
+    shape = test_shapes["tri1"]
+    state = State(np.zeros(3), shape.centroid, 0.05, 0.3)
+    asked, lengths = [], {}
+    monkeypatch.setattr(planner_mod, "sample_pushes",
+                        lambda *a, **k: asked.append(k) or sample_pushes(*a, **k))
+    for ring in ((1.4, 2.0), (1.1, 1.4)):
+        p = PushNetPlanner(shape, PushNet().eval(), PushNetConfig(candidates=400, ring=ring),
+                           np.random.default_rng(3))
+        p.plan(state, np.array([0.1, 0.0, 0.0]))
+        assert asked[-1] == dict(inner=0.9, ring=ring)
+        mask, _ = p.current_mask(state)
+        starts, ends = sample_pushes(mask, 400, np.random.default_rng(3), ring=ring)
+        lengths[ring] = float(np.median(np.linalg.norm(ends - starts, axis=1)))
+    assert lengths[(1.1, 1.4)] < 0.9 * lengths[(1.4, 2.0)]
+    for bad in ((0.9, 1.5), (1.6, 1.4)):
+        with pytest.raises(ConfigError, match="ring"):
+            PushNetConfig(ring=bad)
+
+
 def test_training_refuses_main_dataset(tmp_path, train_cfg):
     from pushaff.core.errors import InputFileError
     from training.train import train
