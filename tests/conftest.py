@@ -6,11 +6,17 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf, open_dict
 
 from pushaff.core.geometry import to_world
+from pushaff.core.paths import SHARED_DATA
 from pushaff.objects.params import PUSHER_RADIUS
 from pushaff.objects.sets import load_object_set
 from pushaff.objects.shape import Shape
 
 ROOT = Path(__file__).resolve().parent.parent
+# the MIT Push Dataset's real pushes beside the checkout (CI has them); tests on them skip,
+# naming the folder, where they are absent
+REAL_PUSHES = SHARED_DATA / "mit_push_real"
+needs_real_pushes = pytest.mark.skipif(not REAL_PUSHES.is_dir(),
+                                       reason=f"no real pushes at {REAL_PUSHES}")
 
 
 @pytest.fixture(scope="session")

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from pushaff.core.geometry import rotate
-from pushaff.core.paths import SHARED_DATA
 from pushaff.data.mitpush import (
     TIP_RADIUS,
     RealPushError,
@@ -21,9 +20,9 @@ from pushaff.data.mitpush import (
     read_streams,
 )
 from pushaff.data.mitpush.sync import motion_lag
+from tests.conftest import REAL_PUSHES, needs_real_pushes
 
-DATA = SHARED_DATA / "mit_push_real"
-pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")
+pytestmark = needs_real_pushes
 
 BUTTER = "abs/butter/motion_surface=abs_shape=butter_a=0_v={}_i=0.000_s={}_t={}.h5"
 OUT_OF_ORDER = BUTTER.format(50, "0.875", "0.000")  # 4 object rows out of time order
@@ -39,7 +38,7 @@ def shapes():
 
 @pytest.fixture(scope="module")
 def shared(shapes):
-    return read_pushes(DATA, shapes)
+    return read_pushes(REAL_PUSHES, shapes)
 
 
 def raw_h5(path: Path) -> dict:
@@ -62,9 +61,9 @@ def test_the_mit_object_set_has_the_eleven_shapes(shapes):
 
 
 def test_file_name_parameters():
-    p = parse_name(DATA / JSON_PUSH)
+    p = parse_name(REAL_PUSHES / JSON_PUSH)
     assert (p.surface, p.object, p.side, p.s, p.angle) == ("plywood", "rect1", 0, 0.0, 0.0)
-    p = parse_name(DATA / YAW_WRAP)
+    p = parse_name(REAL_PUSHES / YAW_WRAP)
     assert (p.surface, p.object, p.side, p.s) == ("abs", "butter", 0, 0.525)
     assert p.speed == pytest.approx(0.1) and p.angle == pytest.approx(0.349)
     with pytest.raises(RealPushError, match="whole number"):
@@ -73,8 +72,8 @@ def test_file_name_parameters():
 
 def test_every_shared_push_reads_or_is_refused_for_its_start(shared):
     pushes, failed = shared
-    assert len(pushes) + len(failed) == len(list(DATA.rglob("*.h5"))) + len(
-        list(DATA.rglob("*.json")))
+    assert len(pushes) + len(failed) == len(list(REAL_PUSHES.rglob("*.h5"))) + len(
+        list(REAL_PUSHES.rglob("*.json")))
     assert len(pushes) >= 70
     assert all("the tip starts" in why for _, why in failed), failed
     # the closest match is reported: a few mm, not the opposite side of the object
@@ -107,33 +106,33 @@ def test_rect1_files_count_sides_from_the_opposite_corner(shared):
 
 
 def test_out_of_order_rows_are_sorted(shapes, tmp_path):
-    raw = raw_h5(DATA / OUT_OF_ORDER)
+    raw = raw_h5(REAL_PUSHES / OUT_OF_ORDER)
     assert (np.diff(raw["object_pose"][:, 0]) < 0).any()  # the real fault is in the file
-    s = read_streams(DATA / OUT_OF_ORDER)
+    s = read_streams(REAL_PUSHES / OUT_OF_ORDER)
     assert all(np.all(np.diff(a[:, 0]) > 0) for a in s.values())
     assert len(s["object_pose"]) == len(np.unique(raw["object_pose"][:, 0]))
     # every row shuffled: the same push
     rng = np.random.default_rng(0)
     shuffled = {k: v[rng.permutation(len(v))] for k, v in raw.items()}
     copy = write_json(tmp_path / Path(OUT_OF_ORDER).with_suffix(".json").name, shuffled)
-    a, b = read_push(DATA / OUT_OF_ORDER, shapes), read_push(copy, shapes)
+    a, b = read_push(REAL_PUSHES / OUT_OF_ORDER, shapes), read_push(copy, shapes)
     np.testing.assert_allclose(a.object_pose, b.object_pose, atol=1e-12)
     np.testing.assert_allclose(a.force, b.force, atol=1e-12)
 
 
 def test_yaw_wrap_is_unwrapped(shapes, tmp_path):
-    raw = raw_h5(DATA / YAW_WRAP)
+    raw = raw_h5(REAL_PUSHES / YAW_WRAP)
     yaw = raw["object_pose"][np.argsort(raw["object_pose"][:, 0]), 3]
     assert np.abs(np.diff(yaw)).max() > np.pi  # the real fault is in the file
-    push = read_push(DATA / YAW_WRAP, shapes)
+    push = read_push(REAL_PUSHES / YAW_WRAP, shapes)
     assert np.abs(np.diff(push.object_pose[:, 2])).max() < 0.01
     # a synthetic wrap in a file without one: the same motion
-    raw = raw_h5(DATA / OUT_OF_ORDER)
+    raw = raw_h5(REAL_PUSHES / OUT_OF_ORDER)
     o = raw["object_pose"].copy()
     o[o[:, 0] > np.median(o[:, 0]), 3] -= 2 * np.pi
     copy = write_json(tmp_path / Path(OUT_OF_ORDER).with_suffix(".json").name,
                       {**raw, "object_pose": o})
-    a, b = read_push(DATA / OUT_OF_ORDER, shapes), read_push(copy, shapes)
+    a, b = read_push(REAL_PUSHES / OUT_OF_ORDER, shapes), read_push(copy, shapes)
     np.testing.assert_allclose(np.diff(a.object_pose[:, 2]), np.diff(b.object_pose[:, 2]),
                                atol=1e-9)
 
@@ -141,7 +140,7 @@ def test_yaw_wrap_is_unwrapped(shapes, tmp_path):
 def test_motion_lag_finds_a_shifted_object_stream(shapes):
     """The object stream delayed by 20 ms against the tip's: the lag estimate moves by
     that much (the real files' own lags are a few ms)."""
-    push = read_push(DATA / OUT_OF_ORDER, shapes)
+    push = read_push(REAL_PUSHES / OUT_OF_ORDER, shapes)
     base = motion_lag(push)
     assert abs(base) < 0.015
     late = np.stack([np.interp(push.t - 0.02, push.t, c) for c in push.object_pose.T], 1)
@@ -150,7 +149,7 @@ def test_motion_lag_finds_a_shifted_object_stream(shapes):
 
 
 def test_vicon_dropouts_are_bridged_up_to_the_limit(shapes, tmp_path):
-    src = DATA / JSON_PUSH
+    src = REAL_PUSHES / JSON_PUSH
     real = read_push(src, shapes)
     assert real.bridged > 0.005  # the real file drops out for several mm of travel
     raw = {k: np.asarray(v) for k, v in json.loads(src.read_text()).items()}
@@ -173,7 +172,7 @@ def test_vicon_dropouts_are_bridged_up_to_the_limit(shapes, tmp_path):
 
 def test_bad_files_are_named_and_skipped(shapes, tmp_path):
     good = tmp_path / Path(JSON_PUSH).name
-    shutil.copy(DATA / JSON_PUSH, good)
+    shutil.copy(REAL_PUSHES / JSON_PUSH, good)
     h5 = tmp_path / Path(YAW_WRAP).name
     bad = {
         "corrupt": tmp_path / h5.name.replace("t=0.349", "t=0.111"),
@@ -187,7 +186,7 @@ def test_bad_files_are_named_and_skipped(shapes, tmp_path):
     bad["empty"].write_bytes(b"")
     text = good.read_text()
     bad["truncated"].write_text(text[: len(text) // 2])
-    data = (DATA / YAW_WRAP).read_bytes()
+    data = (REAL_PUSHES / YAW_WRAP).read_bytes()
     bad["truncated_h5"].write_bytes(data[: len(data) // 2])
     shutil.copy(good, bad["unknown"])
     bad["name"].write_text("{}")

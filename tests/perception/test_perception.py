@@ -291,17 +291,26 @@ def test_a_hexagon_orientation_averaged_over_its_copies(world, test_shapes):
     assert rms(mean) < 0.9 * rms(single) and rms(mean) < 1.0
 
 
-def test_segmentation_crop_around_the_last_mask_gives_the_whole_frames_mask(world, test_shapes):
+@pytest.fixture
+def recording_segmenter():
+    """The committed segmentation net's predict, and the list of windows it was run on."""
     from pushaff.core.paths import PROJECT_ROOT
     from pushaff.perception.nets import load_net
 
     net = load_net(PROJECT_ROOT / "pushaff/assets/checkpoints/segmentation.pt",
                    expected="segmentation")
-    windows = []
+    windows: list = []
 
     def seg(rgb, depth, window=None):
         windows.append(window)
         return net.predict(rgb, depth, window)
+
+    return seg, windows
+
+
+def test_segmentation_crop_around_the_last_mask_gives_the_whole_frames_mask(
+        world, test_shapes, recording_segmenter):
+    seg, windows = recording_segmenter
 
     shape = test_shapes["butter"]
     frames = [frame(world, shape, np.array([0.08 + dx, 0.01, th]))
@@ -318,20 +327,12 @@ def test_segmentation_crop_around_the_last_mask_gives_the_whole_frames_mask(worl
     assert all(w[0] % 4 == 0 and w[2] % 4 == 0 for w in crops)
 
 
-def test_the_crop_goes_where_the_object_is_expected_after_a_long_push(world, test_shapes):
+def test_the_crop_goes_where_the_object_is_expected_after_a_long_push(
+        world, test_shapes, recording_segmenter):
     """A push that moves tri1 6 cm, beyond the window's margin around the last mask: the
     window centred on the predicted position (`near`) gives the whole frame's mask in
     one 80 x 80 run, where the last mask's window misses and falls back to the frame."""
-    from pushaff.core.paths import PROJECT_ROOT
-    from pushaff.perception.nets import load_net
-
-    net = load_net(PROJECT_ROOT / "pushaff/assets/checkpoints/segmentation.pt",
-                   expected="segmentation")
-    windows = []
-
-    def seg(rgb, depth, window=None):
-        windows.append(window)
-        return net.predict(rgb, depth, window)
+    seg, windows = recording_segmenter
 
     shape = test_shapes["tri1"]
     first = frame(world, shape, np.array([0.04, 0.0, 0.3]))

@@ -21,18 +21,16 @@ from evaluation.real_estimators import (
 from evaluation.real_models import Params, make_case, predict_rollout
 from evaluation.real_pushes import errors
 from pushaff.core.errors import ConfigError
-from pushaff.core.paths import SHARED_DATA
 from pushaff.data.mitpush import TIP_RADIUS, mit_shapes, read_pushes
 from pushaff.dynamics.quasistatic import rollout
+from tests.conftest import REAL_PUSHES, needs_real_pushes
 
 ROOT = Path(__file__).resolve().parents[2]
-DATA = SHARED_DATA / "mit_push_real"
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")
 
 
 def stage_cfg(tmp_path, *overrides):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("real_estimators", overrides=[f"data={DATA}", *overrides])
+        cfg = compose("real_estimators", overrides=[f"data={REAL_PUSHES}", *overrides])
     with open_dict(cfg):
         cfg.output_dir = str(tmp_path)
     return cfg
@@ -41,7 +39,7 @@ def stage_cfg(tmp_path, *overrides):
 @pytest.fixture(scope="module")
 def butter_cases():
     """Butter's pushes in the run's first order (orders=1, seed 0)."""
-    pushes, _ = read_pushes(DATA / "abs/butter", mit_shapes())
+    pushes, _ = read_pushes(REAL_PUSHES / "abs/butter", mit_shapes())
     cases = sorted((make_case(p) for p in pushes), key=lambda c: c.push.path.name)
     return [cases[i] for i in np.random.default_rng(0).permutation(len(cases))[:11]]
 
@@ -60,7 +58,7 @@ def test_an_offset_frame_moves_the_object_as_the_object_frame_does():
     np.testing.assert_allclose(b.poses[0, -1], to_shifted(a.poses[0, -1], offset), atol=1e-9)
 
 
-@needs_data
+@needs_real_pushes
 @pytest.mark.parametrize("kind", ["mhe", "ekf"])
 def test_estimate_from_an_offset_prior_moves_to_the_centroid(butter_cases, kind, tmp_path):
     """Butter from a prior 20 mm off the centroid, Vicon as recorded: measured MHE 2.2 mm
@@ -90,9 +88,9 @@ def test_config_errors(tmp_path):
         run(stage_cfg(tmp_path, "estimators=[ukf]"))
 
 
-@needs_data
+@needs_real_pushes
 def test_run_writes_one_row_per_push_and_scores_next_pushes_as_real_pushes(tmp_path):
-    cfg = stage_cfg(tmp_path, f"data={DATA / 'abs/ellip1'}", "estimators=[ekf]", "orders=2",
+    cfg = stage_cfg(tmp_path, f"data={REAL_PUSHES / 'abs/ellip1'}", "estimators=[ekf]", "orders=2",
                     "pushes=2", "priors=[[0,0],[0,15]]", "noise=[none]")
     run(cfg)
     table = pd.read_csv(tmp_path / "estimates.csv")
@@ -101,7 +99,7 @@ def test_run_writes_one_row_per_push_and_scores_next_pushes_as_real_pushes(tmp_p
     start = table[table.pushes == 0]
     assert sorted(start.com_err_mm.round(6)) == [0.0, 0.0, 15.0, 15.0]
     # the nominal prediction of a next push is evaluation.real_pushes' nominal rollout
-    pushes, _ = read_pushes(DATA / "abs/ellip1", mit_shapes())
+    pushes, _ = read_pushes(REAL_PUSHES / "abs/ellip1", mit_shapes())
     cases = {p.path.name: make_case(p) for p in pushes}
     row = table[table.pushes == 1].iloc[0]
     pos, _ = errors(predict_rollout(cases[row.next_file], Params(), 0.001),
@@ -112,12 +110,13 @@ def test_run_writes_one_row_per_push_and_scores_next_pushes_as_real_pushes(tmp_p
         (table.order == 1)].next_file.iloc[0]
 
 
-@needs_data
+@needs_real_pushes
 def test_the_done_line_counts_every_object_s_pushes(tmp_path):
     """Two objects in one run: the line counts the pushes of both, not the last one's."""
-    cfg = stage_cfg(tmp_path, f"data={DATA / 'abs'}", "estimators=[ekf]", "orders=1",
+    cfg = stage_cfg(tmp_path, f"data={REAL_PUSHES / 'abs'}", "estimators=[ekf]", "orders=1",
                     "pushes=2", "priors=[[0,0],[0,15]]", "noise=[none]")
     line = run(cfg)
-    n = sum(len(read_pushes(DATA / "abs" / o, mit_shapes())[0]) for o in ("butter", "ellip1"))
+    n = sum(len(read_pushes(REAL_PUSHES / "abs" / o, mit_shapes())[0])
+            for o in ("butter", "ellip1"))
     assert line.startswith(f"{n} pushes read, ")
     assert set(pd.read_csv(tmp_path / "estimates.csv").object) == {"butter", "ellip1"}

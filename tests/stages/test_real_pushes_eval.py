@@ -15,10 +15,11 @@ from evaluation.real_fit import fit_params, trajectory_loss
 from evaluation.real_models import Params, make_case, rollout_many
 from evaluation.real_pushes import COLUMNS, run
 from pushaff.data.mitpush import mit_shapes, read_pushes
-from tests.data.test_real_pushes import DATA, JSON_PUSH
+from tests.conftest import REAL_PUSHES, needs_real_pushes
+from tests.data.test_real_pushes import JSON_PUSH
 
 ROOT = Path(__file__).resolve().parents[2]
-pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")
+pytestmark = needs_real_pushes
 # The nominal rollout's median end error on the shared pushes, measured with
 # `python -m evaluation.real_pushes data=../shared/data/mit_push_real` (2.77 mm, 4.28 deg)
 NOMINAL_MEDIAN = (2.8, 4.3)
@@ -33,7 +34,7 @@ def stage_cfg(tmp_path, overrides):
 
 
 def test_rollout_is_no_worse_than_the_nominal_figure(tmp_path):
-    run(stage_cfg(tmp_path, [f"data={DATA}", "models=[rollout,static]"]))
+    run(stage_cfg(tmp_path, [f"data={REAL_PUSHES}", "models=[rollout,static]"]))
     t = pd.read_csv(tmp_path / "out/pushes.csv")
     assert list(t.columns[: len(COLUMNS)]) == COLUMNS
     roll = t[(t.model == "rollout") & t.error.isna()]
@@ -50,7 +51,7 @@ def test_fit_recovers_known_parameters_from_trajectories():
     """Real starts and tip paths of ellip1, the poses replaced by the rollout's under
     known parameters: the fit from the nominal ones finds them again."""
     shapes = mit_shapes()
-    pushes, _ = read_pushes(DATA / "abs/ellip1", shapes)
+    pushes, _ = read_pushes(REAL_PUSHES / "abs/ellip1", shapes)
     cases = [make_case(p) for p in pushes]
     shape = cases[0].shape
     truth = Params(0.5, 0.7, tuple(shape.centroid + [0.008, -0.004]))
@@ -68,7 +69,7 @@ def test_bad_files_are_named_in_the_error_column(tmp_path):
     data = tmp_path / "data"
     data.mkdir()
     good = data / Path(JSON_PUSH).name
-    shutil.copy(DATA / JSON_PUSH, good)
+    shutil.copy(REAL_PUSHES / JSON_PUSH, good)
     corrupt = data / good.name.replace("t=0.000", "t=0.001").replace(".json", ".h5")
     corrupt.write_bytes(np.random.default_rng(0).bytes(3000))
     empty = data / good.name.replace("t=0.000", "t=0.002")
@@ -93,7 +94,7 @@ def test_mhe_identifier_recovers_known_parameters():
     from evaluation.real_fit import fit_params_mhe
     from pushaff.core.config import conf_defaults
 
-    pushes, _ = read_pushes(DATA / "abs/ellip1", mit_shapes())
+    pushes, _ = read_pushes(REAL_PUSHES / "abs/ellip1", mit_shapes())
     cases = [make_case(p) for p in pushes]
     shape = cases[0].shape
     truth = Params(0.5, 0.7, tuple(shape.centroid + [0.008, -0.004]))
@@ -112,7 +113,7 @@ def test_record_writes_an_mcap_per_push_that_reads_back(tmp_path):
 
     data = tmp_path / "data"
     data.mkdir()
-    shutil.copy(DATA / JSON_PUSH, data / Path(JSON_PUSH).name)
+    shutil.copy(REAL_PUSHES / JSON_PUSH, data / Path(JSON_PUSH).name)
     run(stage_cfg(tmp_path, [f"data={data}", "models=[rollout,static]", "record=true"]))
     logs = list((tmp_path / "out/logs").glob("*.mcap"))
     assert [p.stem for p in logs] == [Path(JSON_PUSH).stem]
@@ -137,8 +138,8 @@ def test_sim_calibration_finds_the_grid_point_that_made_the_poses():
     from datagen.settings import sim_config
     from evaluation.real_sim_fit import SimGrid, SimPoint
 
-    cfg = stage_cfg(Path("/tmp"), [f"data={DATA}"])
-    pushes, _ = read_pushes(DATA / "abs/ellip1", mit_shapes())
+    cfg = stage_cfg(Path("/tmp"), [f"data={REAL_PUSHES}"])
+    pushes, _ = read_pushes(REAL_PUSHES / "abs/ellip1", mit_shapes())
     cases = [make_case(p) for p in pushes if abs(p.name.angle) < 0.5][:2]
     grid = SimGrid(sim_config(cfg), {"ellip1": 0.8937}, dict(
         mu_pusher=[0.15, 0.5], mu_surface=[0.3], l_scale=[0.7, 1.0]))
@@ -158,7 +159,7 @@ SURFACE_MEDIAN = (2.5, 2.2)
 
 
 def test_identified_rollout_is_no_worse_than_its_figure(tmp_path):
-    run(stage_cfg(tmp_path, [f"data={DATA}", "models=[rollout]", "fit=cv", "pool=surface"]))
+    run(stage_cfg(tmp_path, [f"data={REAL_PUSHES}", "models=[rollout]", "fit=cv", "pool=surface"]))
     t = pd.read_csv(tmp_path / "out/pushes.csv")
     ok = t[t.error.isna()]
     nominal, fitted = ok[ok.params == "nominal"], ok[ok.params == "identified"]
@@ -178,4 +179,4 @@ def test_unknown_identifier_or_pool_is_a_config_error(tmp_path, overrides, match
     from pushaff.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match=match):
-        run(stage_cfg(tmp_path, [f"data={DATA}", "fit=cv", *overrides]))
+        run(stage_cfg(tmp_path, [f"data={REAL_PUSHES}", "fit=cv", *overrides]))

@@ -19,18 +19,16 @@ from evaluation.real_structure import (
     variant_parts,
 )
 from pushaff.core.errors import ConfigError
-from pushaff.core.paths import SHARED_DATA
 from pushaff.data.mitpush import mit_shapes, read_pushes
+from tests.conftest import REAL_PUSHES, needs_real_pushes
 
 ROOT = Path(__file__).resolve().parents[2]
-DATA = SHARED_DATA / "mit_push_real"
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"no real pushes at {DATA}")
 RECT1 = "plywood/rect1/motion_surface=plywood_shape=rect1_a=0_v=100_i={}_s={}_t={}.json"
 
 
 def stage_cfg(tmp_path, *overrides):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("real_structure", overrides=[f"data={DATA}", *overrides])
+        cfg = compose("real_structure", overrides=[f"data={REAL_PUSHES}", *overrides])
     with open_dict(cfg):
         cfg.output_dir = str(tmp_path)
     return cfg
@@ -50,10 +48,10 @@ def test_variant_keys_are_checked():
         variant_parts("v", {"pressure": "elastic"})
 
 
-@needs_data
+@needs_real_pushes
 def test_slide_off_measured_and_modelled():
     shapes = mit_shapes()
-    off, on = (make_case(read_pushes(DATA / RECT1.format(*k), shapes)[0][0])
+    off, on = (make_case(read_pushes(REAL_PUSHES / RECT1.format(*k), shapes)[0][0])
                for k in (("1.000", "0.900", "-1.396"), ("0.000", "0.000", "0.000")))
     # 80 deg off the normal near a corner the tip slides off (34 mm off the outline at
     # the end); straight at the middle of a side it stays in contact
@@ -62,12 +60,12 @@ def test_slide_off_measured_and_modelled():
     assert not model_slide_off(on, Params(), {}, 0.001)
 
 
-@needs_data
+@needs_real_pushes
 def test_the_disk_tip_beats_a_point_tip_on_held_out_pushes(tmp_path):
     """Measured, nominal parameters, butter's 7 held-out pushes: median end error 2.88 mm
     with the 4.75 mm disk, 6.16 mm with a point (all 17 held-out: 2.11 and 5.74)."""
     cfg = stage_cfg(tmp_path, "fits=[nominal]")
-    pushes, _ = read_pushes(DATA / "abs/butter", mit_shapes())
+    pushes, _ = read_pushes(REAL_PUSHES / "abs/butter", mit_shapes())
     cases = [make_case(p) for p in pushes]
     err = {}
     for name in ("today", "point_tip"):
