@@ -273,7 +273,7 @@ class ContactPlanner:
         # plan; the robust optimisation draws from it (None: the estimate alone)
         self.latent_cov: np.ndarray | None = None
         self._normals = np.random.default_rng(cfg.robust_seed).standard_normal(
-            (max(0, int(cfg.robust_samples)), 4))
+            (int(cfg.robust_samples), 4))
 
     def _without_avoided(self, amap: AffordanceMap) -> AffordanceMap:
         """The map with the avoided contacts infeasible, while k feasible ones remain."""

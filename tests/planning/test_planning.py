@@ -283,6 +283,10 @@ def test_latent_draws_follow_the_covariance_inside_the_outline(test_shapes):
     # the same draws every step: the plan moves with the estimate, not with the draw
     again = _robust_planner(tri, 400, cov).latent_draws(st)
     assert all(np.array_equal(a[0], b[0]) for a, b in zip(draws, again))
+    from pushaff.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="robust_samples=-1"):
+        PlannerConfig.from_conf("ana", robust_samples=-1)
 
 
 def test_robust_scores_average_the_draws_rollouts(test_shapes):
