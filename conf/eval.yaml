@@ -71,6 +71,9 @@ planning:
   robust_samples: 0  # >0: each push scored by its mean over the estimate and this many
                      # draws of (c, l, mu) from its covariance (0: the estimate alone)
   robust_seed: 0     # the draws' fixed standard normals
+  angles_deg: [-60.0, -30.0, 0.0, 30.0, 60.0]  # step 1's push directions, deg from the
+                     # inward normal (the paper's five); narrower keeps pushes near the
+                     # normal, where a wrist that yields sideways stays on its line
 
 output_dir: ${hydra:runtime.output_dir}
 

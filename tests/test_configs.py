@@ -368,10 +368,10 @@ def test_every_group_is_covered():
 PRESETS = {
     "paper": {"estimation.name": "ekf", "planner.method": "ana", "perception.name": "cnn",
               "contacts": 3, "stop_sd": 0.0, "stall.replan": False, "stall.avoid": False,
-              "stall.enabled": False},
+              "stall.enabled": False, "planning.angles_deg": [-60.0, -30.0, 0.0, 30.0, 60.0]},
     "best": {"estimation.name": "mhe", "planner.method": "ana", "perception.name": "cnn",
              "contacts": 3, "stop_sd": 2.0, "stall.replan": True, "stall.avoid": True,
-             "stall.enabled": False},
+             "stall.enabled": False, "planning.angles_deg": [-10.0, 0.0, 10.0]},
 }
 FULL_SYSTEM_EXPERIMENTS = ("full_system", "real_rig_full_system")
 

@@ -73,6 +73,11 @@ class PlannerConfig:
     # every step, so that plans differ by the estimate and not by the draw).
     robust_samples: int = 0
     robust_seed: int = 0
+    # Step 1's base push directions, degrees from the inward normal (the paper's five, those
+    # of the representative pushes). Narrower ones keep every push near its normal, where
+    # a compliant wrist that yields sideways under load stays on its line
+    # (docs/results/sim_real.md, pushes near the normal).
+    angles_deg: tuple[float, ...] = ANGLES_DEG
 
     @classmethod
     def from_conf(cls, method: str, **overrides: Any) -> PlannerConfig:
@@ -89,7 +94,12 @@ class PlannerConfig:
                              f"{list(OPTIMISERS)}")
         if self.contacts < 1:
             raise ConfigError("contacts (k) must be >= 1")
+        self.angles_deg = tuple(float(a) for a in self.angles_deg)
         check_planning(self)
+        if self.optimiser == "direct" and self.angles_deg != tuple(ANGLES_DEG):
+            raise ConfigError(f"planning.angles_deg={list(self.angles_deg)}: the direct "
+                              "optimiser reads the affordance map's own directions "
+                              f"{list(ANGLES_DEG)}; other directions need optimiser rollout")
 
 
 def check_planning(p: Any) -> None:
@@ -108,6 +118,12 @@ def check_planning(p: Any) -> None:
                           "than the longest")
     if p.lam < 0:
         raise ConfigError(f"planning.lam={p.lam} must be >= 0")
+    angles = [float(a) for a in getattr(p, "angles_deg", ANGLES_DEG)]
+    if len(angles) < 3 or any(b <= a for a, b in zip(angles, angles[1:])) or \
+            max(abs(a) for a in angles) >= 90:
+        raise ConfigError(f"planning.angles_deg={angles}: at least three increasing "
+                          "directions strictly within 90 degrees of the normal (step 4 "
+                          "fits a parabola through three)")
     if getattr(p, "robust_samples", 0) < 0:
         raise ConfigError(f"planning.robust_samples={p.robust_samples} must be >= 0 (0: "
                           "the estimate alone)")
@@ -257,7 +273,7 @@ class ContactPlanner:
     def __init__(self, cfg: PlannerConfig, shape: Shape, affordance: Any,
                  rng: np.random.Generator):
         self.cfg, self.shape, self.affordance, self.rng = cfg, shape, affordance, rng
-        self.angles = np.radians(ANGLES_DEG)
+        self.angles = np.radians(cfg.angles_deg)
         self.angles_sq = squares(self.angles)
         self.proposal = PROPOSALS[cfg.proposal]()
         self.optimiser = OPTIMISERS[cfg.optimiser]()

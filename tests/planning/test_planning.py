@@ -308,3 +308,41 @@ def test_robust_scores_average_the_draws_rollouts(test_shapes):
     want = (s0 + sum(one(*dr)[0] for dr in p.latent_draws(st))) / 4
     assert np.allclose(got, want) and np.array_equal(d, m0)  # the estimate's motion kept
     assert not np.allclose(got, s0)
+
+
+@pytest.mark.parametrize("angles", [(-20.0, 0.0, 20.0), (-10.0, -5.0, 0.0, 5.0, 10.0)])
+def test_push_directions_stay_within_the_configured_angles(test_shapes, angles):
+    """planning.angles_deg bounds every optimised push's angle to its contact normal (step
+    4 interpolates between them, never beyond), while the paper's five let it turn to 60."""
+    wide, narrow = [], []
+    for name, shape in test_shapes.items():
+        for i, goal in enumerate(([0.06, 0.03, 0.6], [0.0, 0.05, -0.9], [0.08, -0.02, 0.1])):
+            st = state_of(shape)
+            for cfg, out in ((PlannerConfig.from_conf("ana", contacts=5), wide),
+                             (PlannerConfig.from_conf("ana", contacts=5, angles_deg=angles),
+                              narrow)):
+                plan = ContactPlanner(cfg, shape, AnalyticalAffordance(shape),
+                                      np.random.default_rng(i)).plan(st, np.array(goal))
+                n, u = plan.normal, plan.push
+                out.append(abs(np.degrees(np.arctan2(n[0] * u[1] - n[1] * u[0], n @ u))))
+    assert max(narrow) <= max(abs(a) for a in angles) + 1e-6
+    assert max(wide) > max(abs(a) for a in angles) + 5  # the bound binds on these goals
+
+
+def test_default_push_directions_are_the_representative_pushes(test_shapes):
+    from pushaff.core.errors import ConfigError
+    from pushaff.dynamics.affordance import ANGLES_DEG
+
+    tri = test_shapes["tri1"]
+    st, goal = state_of(tri), np.array([0.05, 0.02, 0.3])
+    plans = [ContactPlanner(cfg, tri, AnalyticalAffordance(tri), np.random.default_rng(2)
+                            ).plan(st, goal)
+             for cfg in (PlannerConfig.from_conf("ana", contacts=3),
+                         PlannerConfig.from_conf("ana", contacts=3,
+                                                 angles_deg=list(ANGLES_DEG)))]
+    assert np.array_equal(plans[0].push, plans[1].push)
+    for bad in ([0.0, 10.0], [10.0, 0.0, -10.0], [-90.0, 0.0, 90.0]):
+        with pytest.raises(ConfigError, match="angles_deg"):
+            PlannerConfig.from_conf("ana", angles_deg=bad)
+    with pytest.raises(ConfigError, match="direct"):
+        PlannerConfig.from_conf("lrn_direct", angles_deg=[-20.0, 0.0, 20.0])
