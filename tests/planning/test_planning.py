@@ -315,7 +315,7 @@ def test_push_directions_stay_within_the_configured_angles(test_shapes, angles):
     """planning.angles_deg bounds every optimised push's angle to its contact normal (step
     4 interpolates between them, never beyond), while the paper's five let it turn to 60."""
     wide, narrow = [], []
-    for name, shape in test_shapes.items():
+    for shape in test_shapes.values():
         for i, goal in enumerate(([0.06, 0.03, 0.6], [0.0, 0.05, -0.9], [0.08, -0.02, 0.1])):
             st = state_of(shape)
             for cfg, out in ((PlannerConfig.from_conf("ana", contacts=5), wide),
