@@ -19,7 +19,7 @@ folds: 5                  # k of the k-fold cross-validation (fewer pushes: one 
 seed: 0                   # of the fold assignment
 holdout: 5                # pushes whose file name's SHA-1 first byte is a multiple of
                           # this are never in a fit's folds (0: none); scored apart
-models: [rollout, onestep, lrn, pybullet, static, follow]
+models: [rollout, onestep, lrn, lrn_rollout, pybullet, static, follow]
 nominal:                  # the analytical model's assumption; COM at the centroid
   mu: 0.25                # pusher-object friction
   l_scale: 1.0            # x the uniform-pressure l

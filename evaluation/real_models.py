@@ -181,27 +181,68 @@ class LearnedModel:
                                                        pusher_radius=TIP_RADIUS)
         return self._nets[shape.name]
 
-    def __call__(self, case: Case, params: Params) -> np.ndarray:
-        shape = case.shape
-        point, _, direction = contact_at_rest(case)
+    def by_length(self, shape, pose: np.ndarray, point: np.ndarray, direction: np.ndarray,
+                  params: Params, clamp: bool = False) -> np.ndarray:
+        """(2, 3) the net's origin motion (object frame) of the 1 cm and 5 cm pushes along
+        `direction` (object frame) at the contact sample nearest `point`, interpolated in
+        angle between its directions, for the object at `pose`; beyond them: ValueError,
+        or with `clamp` the nearest direction's."""
         i = int(np.argmin(np.linalg.norm(shape.points - point, axis=1)))
         n = shape.normals[i]
         angle = float(np.degrees(np.arctan2(cross(n, direction), dot(n, direction))))
-        if abs(angle) > max(ANGLES_DEG) + 0.5:
+        if abs(angle) > max(ANGLES_DEG) + 0.5 and not clamp:
             raise ValueError(f"push {angle:.0f} deg off the normal, outside the net's "
                              f"directions (+-{max(ANGLES_DEG):g} deg)")
-        state = State(case.pose0, params.com_of(shape), params.l_of(shape), params.mu)
+        state = State(pose, params.com_of(shape), params.l_of(shape), params.mu)
         motion = self._net(shape).predict(state).motion[i].reshape(len(ANGLES_DEG),
                                                                   len(LENGTHS), 3)
-        by_length = np.stack([np.interp(angle, ANGLES_DEG, motion[:, j, c])
-                              for j in range(len(LENGTHS)) for c in range(3)]).reshape(
-                                  len(LENGTHS), 3)
+        return np.stack([np.interp(angle, ANGLES_DEG, motion[:, j, c])
+                         for j in range(len(LENGTHS)) for c in range(3)]).reshape(
+                             len(LENGTHS), 3)
+
+    def __call__(self, case: Case, params: Params) -> np.ndarray:
+        point, _, direction = contact_at_rest(case)
+        by_length = self.by_length(case.shape, case.pose0, point, direction, params)
         # 0 -> 1 cm -> 5 cm, linear in each piece, the last extended beyond 5 cm
         lo, hi = LENGTHS
         m = case.marks[:, None]
         pred = np.where(m <= lo, by_length[0] * m / lo,
                         by_length[0] + (by_length[1] - by_length[0]) * (m - lo) / (hi - lo))
         return np.stack([pose_mul(case.pose0, q) for q in pred])
+
+
+class LearnedRollout(LearnedModel):
+    """The same net chained along the push in steps of its shorter representative push
+    (1 cm, up to each mark), as the rollout chains the analytical model over its substeps:
+    each step's contact is the outline point nearest the tip at the object's pose so far
+    and its motion is the net's 1 cm push there (linear in length for the last, shorter
+    step), predicted for that pose. A push that starts more than 60 deg off the normal is
+    not scored (as `lrn`); later steps beyond the net's directions take the nearest
+    one's. Once the tip is more than `contact_tol` from the outline it has slid off, and
+    the object stays."""
+
+    def __init__(self, checkpoint=None, contact_tol: float = 0.001):
+        super().__init__(checkpoint)
+        self.contact_tol = contact_tol
+
+    def __call__(self, case: Case, params: Params) -> np.ndarray:
+        shape, pose = case.shape, case.pose0.copy()
+        d = case.u / np.linalg.norm(case.u)
+        out, done, lost = [], 0.0, False
+        for k, mark in enumerate(case.marks):
+            step = float(mark - done)
+            tip = to_object(pose, case.tip0 + done * d)
+            point, dist, _, _ = shape.closest_point(tip[None])
+            gap = (-dist[0] if shape.contains(tip[None])[0] else dist[0]) - TIP_RADIUS
+            lost |= k > 0 and gap > self.contact_tol
+            direction = rotate(d, -pose[2])
+            if not lost and step > 0:
+                motion = self.by_length(shape, pose, point[0], direction, params,
+                                        clamp=k > 0)[0]
+                pose = pose_mul(pose, motion * step / LENGTHS[0])
+            out.append(pose.copy())
+            done = float(mark)
+        return np.stack(out)
 
 
 def with_com(params: Params, com) -> Params:

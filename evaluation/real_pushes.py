@@ -26,6 +26,7 @@ from evaluation.real_fit import fit_params, fit_params_mhe, fit_shared
 from evaluation.real_models import (
     Case,
     LearnedModel,
+    LearnedRollout,
     Params,
     load_cases,
     predict_follow,
@@ -47,7 +48,7 @@ if TYPE_CHECKING:
 log = logging.getLogger("evaluation.real_pushes")
 COLUMNS = ["file", "object", "surface", "model", "params", "end_pos_err_mm",
            "end_rot_err_deg", "error"]
-MODELS = ("rollout", "onestep", "lrn", "pybullet", "static", "follow")
+MODELS = ("rollout", "onestep", "lrn", "lrn_rollout", "pybullet", "static", "follow")
 FIXED = ("static", "follow")  # no parameters: scored once, as nominal
 
 
@@ -68,6 +69,8 @@ def build_models(cfg: DictConfig, names) -> dict:
               "onestep": predict_onestep, "static": predict_static, "follow": predict_follow}
     if "lrn" in names:
         models["lrn"] = LearnedModel(cfg.checkpoint)
+    if "lrn_rollout" in names:
+        models["lrn_rollout"] = LearnedRollout(cfg.checkpoint)
     if "pybullet" in names:
         from datagen.settings import sim_config
         from evaluation.real_sim import SimModel

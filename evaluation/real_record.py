@@ -19,7 +19,8 @@ from pushaff.rig.base import Observation
 RATE = 50.0  # Hz of the logged frames (the clock runs at 250)
 FORCE_SCALE = 0.01  # m of arrow per N
 COLORS = {"rollout": (1.0, 0.6, 0.0), "onestep": (0.8, 0.2, 0.9), "lrn": (0.0, 0.8, 0.8),
-          "pybullet": (1.0, 0.2, 0.2), "static": (0.5, 0.5, 0.5), "follow": (0.6, 0.6, 0.2)}
+          "lrn_rollout": (0.0, 0.5, 1.0), "pybullet": (1.0, 0.2, 0.2), "static": (0.5, 0.5, 0.5),
+          "follow": (0.6, 0.6, 0.2)}
 FORCE_COLOR = (1.0, 0.0, 0.3)
 
 
@@ -51,7 +52,7 @@ def record_push(path: Path, case: Case, predictions: dict[str, np.ndarray],
             pose, tip = push.object_pose[i], push.tip[i]
             rec.observation(Observation(t, pose=pose, pusher=tip))
             on_object = -push.force[i]  # the file's force is the object's on the tip
-            rec.overlay(t, {k: (v[i], COLORS.get(k.split("_")[0], (1, 1, 1)))
+            rec.overlay(t, {k: (v[i], COLORS.get(k.rsplit("_", 1)[0], (1, 1, 1)))
                             for k, v in over_time.items()},
                         {"force": (tip, on_object * FORCE_SCALE, FORCE_COLOR)})
             values = {"travel_mm": travel[i] * 1000, "force_x_N": on_object[0],

@@ -180,3 +180,46 @@ def test_unknown_identifier_or_pool_is_a_config_error(tmp_path, overrides, match
 
     with pytest.raises(ConfigError, match=match):
         run(stage_cfg(tmp_path, [f"data={REAL_PUSHES}", "fit=cv", *overrides]))
+
+
+class _AnalyticalNet:
+    """The analytical affordance map behind LearnedModel's interface (the net's stand-in)."""
+
+    def __init__(self):
+        self.maps = {}
+
+    def __call__(self, shape):
+        from pushaff.data.mitpush import TIP_RADIUS
+        from pushaff.dynamics.affordance import AnalyticalAffordance
+
+        if shape.name not in self.maps:
+            self.maps[shape.name] = AnalyticalAffordance(shape, pusher_radius=TIP_RADIUS)
+        return self.maps[shape.name]
+
+
+def test_chained_learned_model_follows_the_rollout_and_starts_as_one_step():
+    """lrn_rollout's machinery (nearest contact sample, angle interpolation, 1 cm steps)
+    with the analytical map in place of the net stays near the rollout chained over 1 cm
+    substeps, and its first centimetre is the one-step model's prediction."""
+    from evaluation.real_models import LearnedModel, LearnedRollout
+
+    pushes, _ = read_pushes(REAL_PUSHES / "abs/ellip1", mit_shapes())
+    cases = [make_case(p) for p in pushes]
+    chained, one = LearnedRollout(), LearnedModel()
+    chained._net = one._net = _AnalyticalNet()
+    rolled = rollout_many(cases, Params(), 0.01)
+    gaps, scored = [], 0
+    for c, r in zip(cases, rolled):
+        try:
+            got = chained(c, Params())
+        except ValueError:  # more than 60 deg off the normal: not scored by either
+            with pytest.raises(ValueError):
+                one(c, Params())
+            continue
+        scored += 1
+        assert np.array_equal(got[0], one(c, Params())[0])
+        assert len(got) == len(c.marks)
+        gaps.append(np.linalg.norm(got[-1, :2] - r[-1, :2]) * 1000)
+    assert scored >= 8
+    # the object moves tens of mm; the discretisation costs ~1 mm
+    assert np.median(gaps) < 2.0, gaps
