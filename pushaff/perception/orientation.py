@@ -12,21 +12,21 @@ from pushaff.core.geometry import wrap
 from pushaff.perception.config import PerceptionConfig
 
 
-def rotate_view(view: np.ndarray, angle: float) -> np.ndarray:
+def rotate_view(view: np.ndarray, angle: float, out: np.ndarray | None = None) -> np.ndarray:
     """The view rotated counter-clockwise (world frame, row 0 = largest y) by `angle` rad
-    about its centre."""
+    about its centre; into `out` (an array of the view's shape and type) where given."""
     size = view.shape[0]
     c = (size - 1) / 2.0
     m = cv2.getRotationMatrix2D((c, c), math.degrees(angle), 1.0)
-    return cv2.warpAffine(view, m, (size, size), flags=cv2.INTER_LINEAR,
+    return cv2.warpAffine(view, m, (size, size), dst=out, flags=cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
 
 
 class RotatedViews:
-    """`rotate_view(ref, a)` for a fixed reference view, kept for up to `limit` angles (the
-    coarse search's angles are the same every frame, and so are many of the first fine
-    step's): the same arrays, without their warps (~90 of a frame's 120 for an
-    asymmetric object)."""
+    """`rotate_view(ref, a)` for a fixed reference view, kept for up to `limit` angles: the
+    coarse search's angles are the same every frame (~90 of a frame's 120 warps for an
+    asymmetric object). The fine steps' angles follow the frame, so `_scores` warps them
+    straight into its buffer and keeps none."""
 
     def __init__(self, ref: np.ndarray, limit: int = 512) -> None:
         self.ref, self.limit = ref, limit
@@ -65,17 +65,33 @@ def _scores(ref: np.ndarray, cur: np.ndarray, angles: np.ndarray,
     sum over that view's pixels, so every score has the bits of summing that view's
     squared differences alone."""
     area = max(float(cur.sum()), 1e-9)
-    rot = (views.stack(angles, keep) if views is not None else
-           np.stack([rotate_view(ref, float(a)) for a in angles]))
-    n = len(rot)
+    n = len(angles)
     out = np.empty(n)
-    buf = np.empty((min(BLOCK, n), *cur.shape), np.result_type(rot, cur))
+    buf = np.empty((min(BLOCK, n), *cur.shape), np.result_type(ref, cur))
+    kept = views.stack(angles, keep) if views is not None and keep else None
     for i in range(0, n, BLOCK):
         b = buf[:min(BLOCK, n - i)]
-        np.subtract(rot[i:i + len(b)], cur, out=b)
+        if kept is not None:
+            np.subtract(kept[i:i + len(b)], cur, out=b)
+        else:  # warped into the buffer (the same values as a stack of the warps)
+            for j in range(len(b)):
+                _warp_into(ref, float(angles[i + j]), b[j], views)
+            np.subtract(b, cur, out=b)
         np.multiply(b, b, out=b)
         out[i:i + len(b)] = b.reshape(len(b), -1).sum(axis=1)
     return out / area
+
+
+def _warp_into(ref: np.ndarray, angle: float, row: np.ndarray,
+               views: RotatedViews | None) -> None:
+    """row[:] = rotate_view(ref, angle), from `views` where it holds that angle."""
+    held = views.views.get(angle) if views is not None else None
+    if held is not None:
+        row[...] = held
+    elif row.dtype == ref.dtype:
+        rotate_view(ref, angle, row)
+    else:
+        row[...] = rotate_view(ref, angle)
 
 
 def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,

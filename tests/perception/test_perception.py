@@ -82,7 +82,8 @@ def test_kept_rotated_views_give_the_same_bits_with_fewer_warps(ushape, monkeypa
     plain = [match_rotation(ref, cur, prior=0.2) for cur in frames]
     warps = []
     rotate = perception.rotate_view
-    monkeypatch.setattr(perception, "rotate_view", lambda v, a: warps.append(a) or rotate(v, a))
+    monkeypatch.setattr(perception, "rotate_view",
+                        lambda v, a, out=None: warps.append(a) or rotate(v, a, out))
     views = RotatedViews(ref)
     kept = [match_rotation(ref, cur, 0.2, None, views) for cur in frames]
     assert kept == plain  # the same floats, not merely close
