@@ -7,6 +7,11 @@ Renders the test objects in the pybullet world (the evaluation camera) and times
 the segmentation CNN, pose from mask + depth with the top-down view, and the orientation
 match against the first frame; and, once per episode, the shape CNN with the outline
 extraction. Without a segmentation checkpoint the ground-truth mask is used (and said).
+
+The frames are `--repeats` distinct ones, the object moved 2 mm and turned 1.15 degrees
+from one to the next as in a push, each perceived once in order as an episode's are: a
+frame repeated would find the orientation search's views of its own angles kept from
+the time before, which no real frame does.
 """
 
 from __future__ import annotations
@@ -34,33 +39,48 @@ from pushaff.rig.sim_rig import SimRig  # noqa: E402
 DEFAULT = PROJECT_ROOT / "pushaff/assets/checkpoints"
 
 
-def timeit(fn, repeats):
-    fn()
+def over(fn, items):
+    """Median and p90 ms of fn(item) over `items`, in order (after one untimed call on a
+    frame of its own, `items[0]` being that frame)."""
+    fn(items[0])
     t = []
-    for _ in range(repeats):
+    for item in items[1:]:
         t0 = time.perf_counter()
-        fn()
+        fn(item)
         t.append((time.perf_counter() - t0) * 1e3)
     return np.median(t), np.percentile(t, 90)
 
 
+def push_frames(rig, shape, n: int) -> list:
+    """n + 1 frames of the object along a push: 2 mm and 1.15 deg apart."""
+    params = ObjectParams(shape.centroid)
+    return [rig.reset(Placement(shape, np.array([0.1 + 0.002 * i, -0.02, 1.1 + 0.02 * i]),
+                                params)) for i in range(n + 1)]
+
+
 def bench_object(rig, shape, seg, shp, repeats: int, pcfg: PerceptionConfig) -> str:
     obs0 = rig.reset(Placement(shape, np.array([0.06, 0.01, 0.3]), ObjectParams(shape.centroid)))
-    obs = rig.reset(Placement(shape, np.array([0.1, -0.02, 1.1]), ObjectParams(shape.centroid)))
-    per = Perception(pcfg, segmenter=seg, shape_net=shp)
-    t_shape, _ = timeit(lambda: per.reset(obs0), max(3, repeats // 5))
-    mask = per.segment(obs)
-    K, T = obs.camera_K, obs.camera_T_world
+    frames = push_frames(rig, shape, repeats)
+    prior = [1.1 + 0.02 * i - 0.3 for i in range(len(frames))]
+    t_shape, _ = over(lambda o: Perception(pcfg, segmenter=seg, shape_net=shp).reset(o),
+                      [obs0] * (max(3, repeats // 5) + 1))
 
-    def pose_view():
-        return locate(mask, obs.depth, K, T)[2]
+    def fresh() -> Perception:
+        per = Perception(pcfg, segmenter=seg, shape_net=shp)
+        per.reset(obs0)
+        return per
 
-    view = pose_view()
-    t_seg, _ = timeit(lambda: per.segment(obs), repeats)
-    t_pose, _ = timeit(pose_view, repeats)
-    t_rot, _ = timeit(lambda: match_rotation(per.ref.view, view, 0.8, per.cfg, per.ref_views),
-                      repeats)
-    t_all, p90 = timeit(lambda: per.observe(obs, 0.8), repeats)
+    per = fresh()
+    t_seg, _ = over(per.segment, frames)
+    masks = [per.segment(o) for o in frames]
+    t_pose, _ = over(lambda i: locate(masks[i], frames[i].depth, frames[i].camera_K,
+                                      frames[i].camera_T_world), range(len(frames)))
+    views = [locate(m, o.depth, o.camera_K, o.camera_T_world)[2] for m, o in zip(masks, frames)]
+    per = fresh()
+    t_rot, _ = over(lambda i: match_rotation(per.ref.view, views[i], prior[i], per.cfg,
+                                             per.ref_views), range(len(frames)))
+    per = fresh()
+    t_all, p90 = over(lambda i: per.observe(frames[i], prior[i]), range(len(frames)))
     return (f"{t_seg:8.2f} {t_pose:9.2f} {t_rot:7.2f} {t_all:7.2f} {p90:6.2f} "
             f"{t_shape:12.2f}")
 

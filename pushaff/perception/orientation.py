@@ -28,10 +28,12 @@ class RotatedViews:
     asymmetric object). The fine steps' angles follow the frame, so `_scores` warps them
     straight into its buffer and keeps none."""
 
-    def __init__(self, ref: np.ndarray, limit: int = 512) -> None:
-        self.ref, self.limit = ref, limit
+    def __init__(self, ref: np.ndarray, limit: int = 512, stacks: int = 32) -> None:
+        self.ref, self.limit, self.max_stacks = ref, limit, stacks
         self.views: dict[float, np.ndarray] = {}
-        self.stacks: dict[bytes, np.ndarray] = {}  # the coarse search's angles, stacked
+        # the coarse search's angles, stacked, and the first fine step's around the coarse
+        # angles it picked (up to `stacks` of them)
+        self.stacks: dict[bytes, np.ndarray] = {}
 
     def __call__(self, angle: float) -> np.ndarray:
         v = self.views.get(angle)
@@ -48,7 +50,7 @@ class RotatedViews:
         out = self.stacks.get(key)
         if out is None:
             out = np.stack([self(float(a)) for a in angles])
-            if keep:
+            if keep and len(self.stacks) < self.max_stacks:
                 self.stacks[key] = out
         return out
 
@@ -113,18 +115,21 @@ def match_rotation(ref: np.ndarray, cur: np.ndarray, prior: float | None = None,
         pick = near[np.argmin(s[near])]
     else:
         pick = near[np.argmin(np.abs(wrap(angles[near] - prior)))]
-    a = refine_rotation(ref, cur, float(angles[pick]), step, cfg, views)
+    a = refine_rotation(ref, cur, float(angles[pick]), step, cfg, views, keep_first=True)
     return float(wrap(a)), float(_scores(ref, cur, np.array([a]), views)[0]), int(len(near))
 
 
 def refine_rotation(ref: np.ndarray, cur: np.ndarray, a: float, width: float,
-                    cfg: PerceptionConfig, views: RotatedViews | None = None) -> float:
+                    cfg: PerceptionConfig, views: RotatedViews | None = None,
+                    keep_first: bool = False) -> float:
     """The score minimum within `width` rad of `a`, by the finer steps of `fine_steps_deg`
-    (each with a parabola through the minimum and its neighbours)."""
-    for fine in cfg.fine_steps_deg:
+    (each with a parabola through the minimum and its neighbours); `keep_first`: `a` is a
+    coarse angle, so the first step's angles recur in later frames and their views are
+    kept in `views`."""
+    for level, fine in enumerate(cfg.fine_steps_deg):
         f = math.radians(fine)
         trial = a + np.arange(-width, width + f / 2, f)
-        ts = _scores(ref, cur, trial, views)
+        ts = _scores(ref, cur, trial, views, keep=keep_first and level == 0)
         i = int(np.argmin(ts))
         if 0 < i < len(ts) - 1:
             den = ts[i - 1] - 2 * ts[i] + ts[i + 1]
