@@ -4,7 +4,9 @@
 # reads): rig.world.<field>=...
 # SimRig's defaults: retract true (park the pusher out of view after each push),
 # hide_truth false (true: observations carry no pose, mask or object parameters),
-# min_gap 0.0005 m.
+# min_gap 0.0005 m, reload false (+rig.reload=true: the object rebuilt every episode, ~50
+# ms, so a trial's outcome does not depend on the trials before it in the process and
+# trial_ids reruns and resumes reproduce it exactly, when both runs set it).
 _target_: pushaff.rig.sim_rig.SimRig
 name: sim
 render: ${record}      # camera frames only when they are logged (perception will need them)

@@ -213,6 +213,18 @@ def test_full_system_with_the_committed_perception_checkpoints(tmp_path, cfg_for
     assert (t.step_ms >= t.perceive_ms).all() and (t.step_ms >= t.plan_ms).all()
 
 
+def test_trial_ids_rerun_pybullet_episodes_identically_with_reload(tmp_path, cfg_for):
+    """On a pybullet rig an episode starts from the state the previous one left; with
+    rig.reload the object is rebuilt, so a trial rerun alone is the trial of the run."""
+    base = ["rig=sim", "only=[butter]", "task=mixed", "contacts=3", "+rig.reload=true"]
+    evaluate(cfg_for(tmp_path, [*base, "trials=3"], "all"))
+    evaluate(cfg_for(tmp_path, [*base, "trial_ids=[2]"], "some"))
+    cols = ["seed", "success", "steps", "end_pos_err_mm", "end_rot_err_deg"]
+    full = pd.read_csv(tmp_path / "all/trials.csv").set_index("trial").loc[[2], cols]
+    some = pd.read_csv(tmp_path / "some/trials.csv").set_index("trial")[cols]
+    pd.testing.assert_frame_equal(full, some)
+
+
 def test_hidden_truth_gives_the_same_trials(tmp_path, cfg_for):
     """The full system (perception + EKF) never reads the truth: hiding it from the
     observations changes no trial; what needs the truth is refused up front."""
