@@ -25,8 +25,9 @@ def rotate_view(view: np.ndarray, angle: float, out: np.ndarray | None = None) -
 class RotatedViews:
     """`rotate_view(ref, a)` for a fixed reference view, kept for up to `limit` angles: the
     coarse search's angles are the same every frame (~90 of a frame's 120 warps for an
-    asymmetric object). The fine steps' angles follow the frame, so `_scores` warps them
-    straight into its buffer and keeps none."""
+    asymmetric object), and so are the first fine step's around each coarse angle. The
+    later fine steps' angles follow the frame, so `_scores` warps them straight into its
+    buffer and keeps none."""
 
     def __init__(self, ref: np.ndarray, limit: int = 512, stacks: int = 32) -> None:
         self.ref, self.limit, self.max_stacks = ref, limit, stacks
