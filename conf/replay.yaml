@@ -29,6 +29,8 @@ planning:            # as conf/eval.yaml; approach: the recording rig's clearanc
   max_length: 0.05
   min_length: 0.01
   approach: 0.002
+  angles_deg: [-60.0, -30.0, 0.0, 30.0, 60.0]  # step 1's push directions (system=best's
+                     # logs: [-10, 0, 10]), deg from the inward normal
 
 output_dir: ${hydra:runtime.output_dir}
 
