@@ -16,8 +16,9 @@ shape: pushaff/assets/checkpoints/shape.pt
 # what runs the two nets: onnxruntime (exported once per machine and cached: ~/.cache/pushaff,
 # or $PUSHAFF_CACHE_DIR; same masks, 1.6-2x faster on one core) or torch (eager mode)
 runtime: onnxruntime
-# px: the segmentation net runs on a crop x crop window around the last frame's mask where
-# the object lies crop_margin inside it (else, and at an episode's first frame, the whole
-# 128 x 128 frame): 0.44 of the work, the same masks (docs/results/performance.md); 0: whole frames
+# px: the segmentation net runs on a window around the last frame's mask, the smallest
+# multiple of 8 that holds it with crop_margin around it and at most crop x crop, where the
+# object lies crop_margin inside it (else, and at an episode's first frame, the whole
+# 128 x 128 frame): the same masks (docs/results/performance.md); 0: whole frames
 crop: 80
 crop_margin: 12

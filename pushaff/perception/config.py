@@ -38,8 +38,9 @@ class PerceptionConfig:
     continuous_tol: float = 0.035  # a first view matching itself this well at every angle
     # has continuous symmetry (a disc: 0.014 from pixelisation; an octagon 0.075, hex 0.14)
     max_order: int = 12  # highest discrete symmetry order looked for
-    crop: int = 0  # px: segment a crop x crop window around the last frame's mask (the
-    # object and `crop_margin` around it inside; else the whole frame); 0: whole frames
+    crop: int = 0  # px: segment a window of at most crop x crop around the last frame's
+    # mask (the object and `crop_margin` around it inside; else the whole frame); 0: whole
+    # frames
     crop_margin: int = 12
     simplify_px: float = 0.7  # polygon approximation tolerance of the outline, pixels
     pos_std: float = 0.0005  # m, rad: the observation noise the EKF assumes for perceived

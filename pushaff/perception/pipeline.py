@@ -236,8 +236,10 @@ class Perception:
         self.copy_angles = np.zeros(1)  # rotations mapping the first view onto itself
         self.busy_ms = 0.0  # time spent in reset() and observe(), over the object's life
         self.ref_views: RotatedViews | None = None  # the first view's, rotated
-        # the last mask's rows and columns (row0, row1, col0, col1)
+        # the last mask's rows and columns (row0, row1, col0, col1), and its pixel centroid
+        # (col, row)
         self.last_box: Window | None = None
+        self.last_px = np.zeros(2)
 
     def segment(self, obs: Frame, near: Sequence[float] | None = None) -> np.ndarray:
         """The object's mask in the frame; `near`: the world xy where the object is
@@ -259,24 +261,33 @@ class Perception:
             raise PerceptionError(f"no object found: {n} mask pixels (< min_pixels="
                                   f"{self.cfg.min_pixels})")
         mask = largest_component(mask)
-        rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
-        self.last_box = (rows[0], rows[-1] + 1, cols[0], cols[-1] + 1)
+        self.last_box = mask_box(mask)
+        rows, cols = np.nonzero(mask)
+        self.last_px = np.array([cols.mean(), rows.mean()])
         return mask
 
     def _segment_cnn(self, obs: Frame, near: Sequence[float] | None = None) -> np.ndarray:
-        """The segmenter's mask, of the `crop` window around the last frame's mask (moved
-        to where `near` projects: a push moves the object by more than the window's
-        margin) where the object lies well inside it, else of the whole frame."""
+        """The segmenter's mask, of a window around the last frame's mask (moved to where
+        `near` projects: a push moves the object by more than the window's margin) where
+        the object lies well inside it; else of a window around the mask found there
+        (an object that moved further than the margin); else of the whole frame."""
         segmenter = cast(Segmenter, self.segmenter)  # segment() calls this only with one
         box = self.last_box
         if box is not None and near is not None and self.ref is not None:
-            box = moved_box(box, project(np.array([[near[0], near[1], self.ref.height]]),
-                                         obs.camera_K, obs.camera_T_world)[0])
-        thr, win = self.cfg.mask_threshold, crop_window(box, obs.rgb.shape[:2], self.cfg)
-        if win is not None:
+            to = project(np.array([[near[0], near[1], self.ref.height]]), obs.camera_K,
+                         obs.camera_T_world)[0]
+            box = moved_box(box, to - self.last_px)
+        shape_hw, thr = obs.rgb.shape[:2], self.cfg.mask_threshold
+        tried: list[Window] = []
+        for _ in range(2):
+            win = crop_window(box, shape_hw, self.cfg)
+            if win is None or win in tried:
+                break
+            tried.append(win)
             mask = np.asarray(segmenter(obs.rgb, obs.depth, window=win)) >= thr
-            if inside_window(mask, win, obs.rgb.shape[:2], self.cfg.crop_margin):
+            if inside_window(mask, win, shape_hw, self.cfg.crop_margin):
                 return mask
+            box = mask_box(mask)
         return np.asarray(segmenter(obs.rgb, obs.depth)) >= thr
 
     def _percept(self, obs: Frame, near: Sequence[float] | None = None) -> Percept:
@@ -331,13 +342,17 @@ class Perception:
     def average_copies(self, view: np.ndarray, theta: float) -> float:
         """The orientation `theta` of a symmetric object averaged over its symmetric
         copies: each copy's score minimum (found near theta + its copy angle) is an
-        estimate of theta from other edges of the outline, so their mean is less noisy."""
+        estimate of theta from other edges of the outline, so their mean is less noisy.
+        `theta`, the first copy's minimum, is its estimate. The others' minima lie up to
+        3 degrees from theta + their angle (hexagon: median 1.2), so each is searched
+        from the coarse step's width."""
         if self.ref is None:
             raise PerceptionError("average_copies() before reset(): call reset on the first "
                                   "frame")
         step = math.radians(self.cfg.coarse_step_deg)
-        est = [refine_rotation(self.ref.view, view, theta + c, step, self.cfg,
-                               self.ref_views) - c for c in self.copy_angles]
+        est = [theta] + [refine_rotation(self.ref.view, view, theta + c, step, self.cfg,
+                                         self.ref_views, on_grid=GRID_STEPS) - c
+                         for c in self.copy_angles[1:]]
         return float(wrap(theta + np.mean(wrap(np.array(est) - theta))))
 
     @property
@@ -371,17 +386,34 @@ class Perception:
         return p
 
 
+# the fine steps of a symmetric object's copies searched on whole multiples of the step:
+# their views recur from frame to frame and are kept (RotatedViews). The first step's (1
+# degree) do in about 8 of 9; the next one's (0.25 degrees) in about half, less than the
+# whole views they are kept as cost over the parts the scores need
+GRID_STEPS = 1
+
+# px beyond the margins of a segmentation window: the object moves and turns between frames
+# (a frame during a push comes with no prediction of where). Measured over 30 trials
+# (rig=sim, ana, EKF; tri1, butter, hex): with no slack 58 frames fell back to the whole
+# frame, with 8 px none (42 of them found in the second window)
+WINDOW_SLACK = 8
+
+
 def crop_window(box: Window | None, shape_hw: tuple[int, ...],
                 cfg: PerceptionConfig) -> Window | None:
-    """(row0, row1, col0, col1) of the `cfg.crop` window centred on `box`, its corner on
-    a multiple of 4 (the segmentation U-Net's two poolings see the same pixel grid as in
-    the whole frame), inside the frame; None without a box or crop, or where the box and
-    its margin do not fit."""
+    """(row0, row1, col0, col1) of the square window centred on `box` that holds it,
+    `cfg.crop_margin` and `WINDOW_SLACK` around it, its side a multiple of 8 and at most
+    `cfg.crop` (the net's work grows with its area), its corner on a multiple of 4 (the
+    segmentation U-Net's two poolings see the same pixel grid as in the whole frame),
+    inside the frame; None without a box or crop, or where the box and its margin do not
+    fit."""
     if box is None or not cfg.crop or cfg.crop >= min(shape_hw):
         return None
-    size, m = int(cfg.crop), int(cfg.crop_margin)
+    m = int(cfg.crop_margin)
     r0, r1, c0, c1 = box
-    if max(r1 - r0, c1 - c0) + 2 * m > size:
+    need = max(r1 - r0, c1 - c0) + 2 * m
+    size = min(-(-(need + WINDOW_SLACK) // 8) * 8, cfg.crop)
+    if need > cfg.crop:
         return None
     corner = []
     for lo, hi, n in ((r0, r1, shape_hw[0]), (c0, c1, shape_hw[1])):
@@ -391,11 +423,18 @@ def crop_window(box: Window | None, shape_hw: tuple[int, ...],
     return a, a + size, b, b + size
 
 
-def moved_box(box: Window, centre_px: np.ndarray) -> Window:
-    """`box` (row0, row1, col0, col1) of the same size, centred on pixel (col, row)."""
+def mask_box(mask: np.ndarray) -> Window | None:
+    """(row0, row1, col0, col1) of a mask's pixels; None for an empty one."""
+    rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+    if not len(rows):
+        return None
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
+def moved_box(box: Window, shift_px: np.ndarray) -> Window:
+    """`box` (row0, row1, col0, col1) moved by `shift_px` (col, row), rounded."""
     r0, r1, c0, c1 = box
-    dr = int(round(float(centre_px[1]) - (r0 + r1) / 2))
-    dc = int(round(float(centre_px[0]) - (c0 + c1) / 2))
+    dr, dc = int(round(float(shift_px[1]))), int(round(float(shift_px[0])))
     return r0 + dr, r1 + dr, c0 + dc, c1 + dc
 
 

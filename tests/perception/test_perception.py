@@ -83,7 +83,7 @@ def test_kept_rotated_views_give_the_same_bits_with_fewer_warps(ushape, monkeypa
     warps = []
     rotate = perception.rotate_view
     monkeypatch.setattr(perception, "rotate_view",
-                        lambda v, a, out=None: warps.append(a) or rotate(v, a, out))
+                        lambda v, a, *rest: warps.append(a) or rotate(v, a, *rest))
     views = RotatedViews(ref)
     kept = [match_rotation(ref, cur, 0.2, None, views) for cur in frames]
     assert kept == plain  # the same floats, not merely close
@@ -111,6 +111,32 @@ def test_scores_of_all_angles_at_once_have_the_bits_of_each_view_alone(ushape, d
                 _scores(ref, cur, angles, views, keep=True)):  # the last from the kept stack
         assert got.dtype == np.float64 and np.array_equal(got, alone)
     assert len(views.stacks) == 1
+
+
+def test_scores_over_the_views_support_equal_those_over_the_whole_view(test_shapes):
+    """A score sums only where the current view or some rotation of the reference can be
+    non-zero (`support`): for a compact object that is part of the view, and the scores
+    are those of the whole view but for float rounding; each rotation warped into that
+    part equals that part of the whole warp."""
+    from pushaff.perception.orientation import _scores, rotate_view, support
+
+    ref = rasterise(test_shapes["hex"], theta=0.4)[..., 0].astype(np.float32)
+    cur = np.roll(rasterise(test_shapes["hex"], theta=1.3)[..., 0], 3, axis=1).astype(np.float32)
+    rs, cs = support(ref, cur, None)
+    assert (rs.stop - rs.start) * (cs.stop - cs.start) < 0.7 * ref.size
+    angles = np.radians(np.arange(-180.0, 180.0, 7.3))
+    area = float(cur.sum())
+    whole = np.array([float(np.sum((rotate_view(ref, float(a)) - cur) ** 2)) / area
+                      for a in angles])
+    for views in (None, RotatedViews(ref)):
+        assert np.allclose(_scores(ref, cur, angles, views, keep=True), whole, rtol=1e-5,
+                           atol=1e-7)
+    for a in angles:
+        full = rotate_view(ref, float(a))
+        assert not full[~np.isin(np.arange(100), np.arange(rs.start, rs.stop))].any()
+        part = rotate_view(ref, float(a), None, (rs.start, cs.start),
+                           (rs.stop - rs.start, cs.stop - cs.start))
+        assert np.allclose(part, full[rs, cs], atol=1e-6)
 
 
 def test_symmetric_object_takes_the_copy_nearest_the_prior(test_shapes):
@@ -322,9 +348,10 @@ def test_segmentation_crop_around_the_last_mask_gives_the_whole_frames_mask(
     for f in frames[1:]:
         a, b = whole.observe(f, prior_theta=0.4), crop.observe(f, prior_theta=0.4)
         assert np.array_equal(a.mask, b.mask) and np.array_equal(a.pose, b.pose)
-    # the whole frame for the two references and the whole-frame observations, then 80 x 80
+    # the whole frame for the two references and the whole-frame observations, then a
+    # window that fits butter (about 38 px) with its margins: smaller than 80 x 80
     crops = [w for w in windows if w is not None]
-    assert len(crops) == 2 and all(w[1] - w[0] == w[3] - w[2] == 80 for w in crops)
+    assert len(crops) == 2 and all(w[1] - w[0] == w[3] - w[2] == 72 for w in crops)
     assert all(w[0] % 4 == 0 and w[2] % 4 == 0 for w in crops)
 
 
@@ -332,7 +359,8 @@ def test_the_crop_goes_where_the_object_is_expected_after_a_long_push(
         world, test_shapes, recording_segmenter):
     """A push that moves tri1 6 cm, beyond the window's margin around the last mask: the
     window centred on the predicted position (`near`) gives the whole frame's mask in
-    one 80 x 80 run, where the last mask's window misses and falls back to the frame."""
+    one run, where the last mask's window cuts the object and a second window, around
+    what the first found, is needed."""
     seg, windows = recording_segmenter
 
     shape = test_shapes["tri1"]
@@ -342,7 +370,7 @@ def test_the_crop_goes_where_the_object_is_expected_after_a_long_push(
     whole.reset(first)
     want = whole.observe(moved, prior_theta=0.2)
     expected = centroid_world(shape, moved.pose) + [0.004, -0.003]  # a prediction 5 mm off
-    for near, runs in ((None, [True, None]), (expected, [True])):
+    for near, runs in ((None, [True, True]), (expected, [True])):
         per = Perception(PerceptionConfig(crop=80), seg)
         per.reset(first)
         windows.clear()
@@ -357,8 +385,10 @@ def test_a_crop_the_object_reaches_the_edge_of_falls_back_to_the_whole_frame():
     cfg = PerceptionConfig(crop=80, crop_margin=12)
     assert crop_window(None, (128, 128), cfg) is None  # no last mask: the whole frame
     assert crop_window((10, 70, 10, 40), (128, 128), cfg) is None  # 60 + 2 x 12 > 80
+    # 30 px + 2 x 12 + 8 -> 64, centred, aligned, kept inside the frame
     win = crop_window((50, 80, 90, 120), (128, 128), cfg)
-    assert win == (24, 104, 48, 128)  # centred, aligned, kept inside the frame
+    assert win == (32, 96, 64, 128)
+    assert crop_window((10, 60, 10, 40), (128, 128), cfg)[1] == 80  # 50 + 24 + 8 > 80: 80
     mask = np.zeros((128, 128), bool)
     mask[50:80, 90:128] = True  # at the frame's own edge: fine
     assert inside_window(mask, win, (128, 128), 12)
