@@ -62,6 +62,17 @@ def plan_col(t: pd.DataFrame) -> str:
     return "plan_ms" if "plan_ms" in t else "mean_plan_ms"
 
 
+def bench_row(bench: dict, method: str, k: int, obj: str) -> float:
+    """The benchmark's figure for the planner the harness runs: lrn on ONNX Runtime
+    (conf/planner/lrn.yaml's runtime) where the benchmark times it at this k, else the
+    benchmark's own (torch) lrn, as an older checkout has it."""
+    if method == "lrn":
+        ort = bench.get((f"planning step lrn onnxruntime k={k}", obj))
+        if ort is not None:
+            return ort
+    return bench[(f"planning step {method} k={k}", obj)]
+
+
 def measure(checkout: Path, trials: int, sim_trials: int, repeats: int, tmp: Path) -> dict:
     """{figure name: value} for one checkout."""
     fig = {}
@@ -72,7 +83,7 @@ def measure(checkout: Path, trials: int, sim_trials: int, repeats: int, tmp: Pat
                         tmp / f"{method}{k}")
         col = plan_col(t)
         for obj, g in t.groupby("object", sort=False):
-            fig[f"bench {method} k={k} {obj}"] = bench[(f"planning step {method} k={k}", obj)]
+            fig[f"bench {method} k={k} {obj}"] = bench_row(bench, method, k, obj)
             fig[f"harness {method} k={k} {obj}"] = float(g[col].iloc[1:].median())
         first = t.iloc[0]
         steady = float(t[col].iloc[1:].median())

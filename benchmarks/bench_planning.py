@@ -4,8 +4,9 @@ python benchmarks/bench_planning.py [--repeats N] [--base CHECKOUT] [--rounds R]
 
 Per test object: the analytical affordance map, a planning step of ana and lrn at
 k = 1, 3, 10 (lrn at a new orientation every step, as in closed loop, so its encoding is
-rasterised each time; `lrn onnxruntime`: lrn at k = 10 with planner.runtime=onnxruntime,
-beside the base's torch lrn under --base), the EKF's predict + update, and the start-up
+rasterised each time; `lrn onnxruntime`: lrn with planner.runtime=onnxruntime, the
+harness's default, beside the torch reference, and beside the base's torch lrn under --base
+where the base does not time it), the EKF's predict + update, and the start-up
 import of an analytic evaluation. Each figure is printed beside its budget with figure / budget.
 
 --base CHECKOUT times another checkout of pushaff (e.g. the code before a change, `git
@@ -111,11 +112,13 @@ def measure(repeats: int) -> list[dict]:
 
 
 def onnx_lrn(shape) -> tuple:
-    """(("lrn onnxruntime", its LearnedAffordance, (10,)),) where planner.runtime exists."""
+    """(("lrn onnxruntime", its LearnedAffordance, (1, 3, 10)),) where planner.runtime exists:
+    what the harness runs (conf/planner/lrn.yaml), beside the torch reference."""
     from pushaff.planning.learned import LearnedAffordance
 
     try:
-        return (("lrn onnxruntime", LearnedAffordance(shape, runtime="onnxruntime"), (10,)),)
+        return (("lrn onnxruntime", LearnedAffordance(shape, runtime="onnxruntime"),
+                 (1, 3, 10)),)
     except TypeError:  # a checkout without planner.runtime
         return ()
 
