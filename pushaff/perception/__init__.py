@@ -1,6 +1,7 @@
 """Perception (docs/design.md §3): the pipeline from an RGB-D frame to the object's pose
-and shape (`pipeline`), the networks it and the learned affordance run (`nets`) and the
-inference runtimes (`runtime`)."""
+and shape (`pipeline`; its settings `config`, its orientation search `orientation`, its
+segmentation window `window`), the networks it and the learned affordance run (`nets`)
+and the inference runtimes (`runtime`)."""
 
 from pushaff.core.lazy import exports
 

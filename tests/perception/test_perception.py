@@ -380,7 +380,7 @@ def test_the_crop_goes_where_the_object_is_expected_after_a_long_push(
 
 
 def test_a_crop_the_object_reaches_the_edge_of_falls_back_to_the_whole_frame():
-    from pushaff.perception.pipeline import crop_window, inside_window
+    from pushaff.perception.window import crop_window, inside_window
 
     cfg = PerceptionConfig(crop=80, crop_margin=12)
     assert crop_window(None, (128, 128), cfg) is None  # no last mask: the whole frame
