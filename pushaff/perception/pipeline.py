@@ -59,6 +59,12 @@ if TYPE_CHECKING:
 
     from pushaff.perception.nets import VisionNet
 
+# how many fine steps of a symmetric object's copies are searched on whole multiples of
+# the step, whose views recur from frame to frame and are kept (RotatedViews): the first
+# step's (1 degree) recur in about 8 of 9; the next one's (0.25 degrees) in about half,
+# which gains less than keeping their whole views costs
+GRID_STEPS = 1
+
 # (rgb, depth[, window=]) -> (H, W) object probability: SegmentationNet.predict
 Segmenter = Callable[..., np.ndarray]
 # (size, size, 3) shape-CNN inputs -> (size, size, 3) outline, normal x, normal y
@@ -386,11 +392,6 @@ class Perception:
         return p
 
 
-# the fine steps of a symmetric object's copies searched on whole multiples of the step:
-# their views recur from frame to frame and are kept (RotatedViews). The first step's (1
-# degree) do in about 8 of 9; the next one's (0.25 degrees) in about half, less than the
-# whole views they are kept as cost over the parts the scores need
-GRID_STEPS = 1
 
 def largest_component(mask: np.ndarray) -> np.ndarray:
     """The largest 8-connected component of a boolean mask (drops speckle)."""

@@ -15,7 +15,8 @@ Window = tuple[int, int, int, int]  # (row0, row1, col0, col1) of a part of a fr
 # px beyond the margins of a segmentation window: the object moves and turns between frames
 # (a frame during a push comes with no prediction of where). Measured over 30 trials
 # (rig=sim, ana, EKF; tri1, butter, hex): with no slack 58 frames fell back to the whole
-# frame, with 8 px none (42 of them found in the second window)
+# frame; with 8 px and a second window (Perception._segment_cnn) none did, and 41 of 474
+# needed the second window
 WINDOW_SLACK = 8
 
 

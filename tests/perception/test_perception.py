@@ -139,6 +139,38 @@ def test_scores_over_the_views_support_equal_those_over_the_whole_view(test_shap
         assert np.allclose(part, full[rs, cs], atol=1e-6)
 
 
+def test_a_search_on_whole_steps_keeps_its_first_views_and_finds_the_same_minimum(ushape):
+    """refine_rotation(on_grid=1): the first fine step's angles are whole multiples of it,
+    kept in RotatedViews, so a second search nearby warps fewer views; its minimum is the
+    plain search's within a tenth of the last step."""
+    import pushaff.perception.orientation as orientation
+    from pushaff.perception.orientation import refine_rotation
+
+    cfg = PerceptionConfig()
+    ref = rasterise(ushape, theta=0.4)[..., 0].astype(np.float32)
+    step, f = math.radians(cfg.coarse_step_deg), math.radians(cfg.fine_steps_deg[0])
+    views = RotatedViews(ref)
+    for a, d in ((0.3, 0.0123), (0.31, 0.0157)):
+        cur = rasterise(ushape, theta=0.4 + a + d)[..., 0].astype(np.float32)
+        plain = refine_rotation(ref, cur, a, step, cfg)
+        grid = refine_rotation(ref, cur, a, step, cfg, views, on_grid=1)
+        assert abs(grid - plain) < 0.1 * math.radians(cfg.fine_steps_deg[-1])
+    kept = np.array(list(views.views))
+    assert len(kept) and np.allclose(kept / f, np.round(kept / f), atol=1e-9)
+    warps = []
+    rotate = orientation.rotate_view
+    orientation.rotate_view = lambda v, a, *rest: warps.append(a) or rotate(v, a, *rest)
+    try:  # the same first step again: none of its views warped anew
+        refine_rotation(ref, cur, 0.31, step, cfg, views, on_grid=1)
+    finally:
+        orientation.rotate_view = rotate
+    n_first = int(round(step / f)) * 2 + 1
+    assert len(warps) == sum(len(np.arange(-w, w + s / 2, s)) for w, s in
+                             zip(np.radians(cfg.fine_steps_deg[:-1]),
+                                 np.radians(cfg.fine_steps_deg[1:])))
+    assert len(kept) >= n_first
+
+
 def test_symmetric_object_takes_the_copy_nearest_the_prior(test_shapes):
     hexagon = test_shapes["hex"]
     ref = rasterise(hexagon, theta=0.0)[..., 0]
